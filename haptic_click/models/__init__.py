@@ -1,0 +1,37 @@
+"""State-space models of haptic sequences: the paper's deep POMDP and its baselines.
+
+Every model is a :class:`Representation` (``loss``, ``features``, ``step``,
+``predict``, ``filter``), so training, evaluation and Q-learning take any of them.
+"""
+
+from .base import LossOptions, OnlineFilter, Representation
+from .baselines import LSTMPredictor, NonRecurrent
+from .chance import ChancePredictor
+from .generative import ObservationModel, RewardModel, TransitionModel
+from .pomdp import HapticPOMDP, POMDPFilter, sequence_elbo
+from .recognition import RecognitionNet
+
+#: CLI / results-key names of the model classes (DESIGN §10 keys).
+MODELS = {
+    "ours": HapticPOMDP,
+    "lstm": LSTMPredictor,
+    "non_recurrent": NonRecurrent,
+    "chance": ChancePredictor,
+}
+
+__all__ = [
+    "MODELS",
+    "ChancePredictor",
+    "HapticPOMDP",
+    "LSTMPredictor",
+    "LossOptions",
+    "NonRecurrent",
+    "ObservationModel",
+    "OnlineFilter",
+    "POMDPFilter",
+    "RecognitionNet",
+    "Representation",
+    "RewardModel",
+    "TransitionModel",
+    "sequence_elbo",
+]

@@ -1,0 +1,111 @@
+"""The chance predictor of Table I: ``o_{t+h}`` predicted by a random training frame."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+from .base import OnlineFilter, Representation, as_obs, batch_mask, check_horizons
+
+
+class ChancePredictor(Representation):
+    """``p(o_{t+h}) = Uniform(training frames)``: predicts a frame drawn at random.
+
+    It has no parameters and no state: :meth:`fit` stores every valid frame
+    of the training set, and :meth:`predict` draws from them (seeded). Its
+    features are empty (``F = 0``); Q-learning has no use for it (the chance
+    *controller* is ``sim.ChanceController``). ``train_elbo`` calls :meth:`fit`.
+
+    Args:
+        obs_dim: ``D``.
+        n_actions: ``A`` (kept for the interface).
+        n_frames: size of the frame bank (set by :meth:`fit`; given when a
+            checkpoint rebuilds the model).
+        seed: seed of the draws when ``predict`` gets no generator.
+    """
+
+    def __init__(self, obs_dim: int, n_actions: int = 3, n_frames: int = 0, seed: int = 0):
+        super().__init__()
+        self.obs_dim, self.n_actions, self.feature_dim = int(obs_dim), int(n_actions), 0
+        self.seed = int(seed)
+        self.register_buffer("frames", torch.zeros(int(n_frames), self.obs_dim))
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """Constructor arguments (``n_frames`` follows the fitted bank)."""
+        return dict(
+            obs_dim=self.obs_dim, n_actions=self.n_actions,
+            n_frames=int(self.frames.shape[0]), seed=self.seed,
+        )  # fmt: skip
+
+    def fit(self, data: Any) -> ChancePredictor:
+        """Store every valid frame of a dataset (or of a batch dict).
+
+        Args:
+            data: a ``HapticDataset`` (``.obs``, ``.mask``) or a dict with
+                ``obs [N,T,D]`` and ``mask`` or ``lengths``.
+
+        Returns:
+            ``self``.
+        """
+        if isinstance(data, Mapping):
+            obs, mask = as_obs(data["obs"]), batch_mask(data)
+        else:
+            obs, mask = as_obs(data.obs), torch.as_tensor(np.asarray(data.mask))
+        frames = obs[mask.bool()]
+        if frames.shape[0] == 0:
+            raise ValueError("ChancePredictor.fit: the dataset has no valid frame")
+        self.frames = frames.clone()
+        return self
+
+    def loss(self, batch, generator=None, options=None):
+        """Not trainable: use :meth:`fit`."""
+        raise NotImplementedError("ChancePredictor has nothing to train; call fit(dataset)")
+
+    def features(self, obs, actions, sample=False, generator=None):
+        """Empty features ``[B, T, 0]``."""
+        obs = as_obs(obs)
+        return obs.new_zeros(obs.shape[0], obs.shape[1], 0)
+
+    def step(self, feat, action, sample=False, generator=None):
+        """Identity on the empty features."""
+        return feat
+
+    def predict(self, obs, actions, horizons=(1, 5, 10), generator=None):
+        """A random training frame for every step and horizon.
+
+        Args:
+            obs: ``[B, T, D]`` (only its shape is used).
+            actions: ignored.
+            horizons: steps ahead.
+            generator: source of the draws; ``None`` = a fresh one seeded with
+                ``seed`` (so repeated calls repeat the draws).
+
+        Returns:
+            ``{h: [B, T, D]}``.
+        """
+        hs = check_horizons(horizons)
+        if self.frames.shape[0] == 0:
+            raise RuntimeError("ChancePredictor.predict before fit(dataset)")
+        obs = as_obs(obs)
+        if generator is None:
+            generator = torch.Generator().manual_seed(self.seed)
+        b, t = obs.shape[:2]
+        out = {}
+        for h in hs:
+            idx = torch.randint(self.frames.shape[0], (b, t), generator=generator)
+            out[h] = self.frames[idx]
+        return out
+
+    def filter(self, batch_size: int) -> OnlineFilter:
+        """Filter returning empty features ``[B, 0]``."""
+        return _EmptyFilter(batch_size)
+
+
+class _EmptyFilter(OnlineFilter):
+    def step(self, obs, prev_action):
+        self.t += 1
+        return torch.zeros(self.batch_size, 0)

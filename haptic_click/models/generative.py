@@ -1,0 +1,177 @@
+"""The generative factors of the deep POMDP (paper §III-A).
+
+``p(s_1) = N(0, I)``, then for every step
+
+* :class:`TransitionModel`  ``p(s_t | s_{t-1}, a_t)``,
+* :class:`ObservationModel` ``p(o_t | s_t)``,
+* :class:`RewardModel`      ``p(r_t | s_t)``,
+
+each a two-layer MLP with a Gaussian head (the reward head is categorical by
+default; the paper's Gaussian is an option).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from .gaussian import gaussian_log_prob, mlp, positive_std
+
+REWARD_HEADS = ("categorical", "gaussian")
+
+
+class TransitionModel(nn.Module):
+    """``p(s_t | s_{t-1}, a_t) = N(f_mu(s_{t-1}, a_t), diag f_sigma(s_{t-1}, a_t)^2)``.
+
+    Args:
+        latent_dim: ``S``.
+        n_actions: ``A`` (actions enter one-hot).
+        hidden_dim: width of the MLP.
+        std_floor: lower bound of ``f_sigma`` (0 = only a numerical guard).
+        identity_init: parameterise the mean as ``s_{t-1} + MLP(s_{t-1}, a_t)``
+            with the last layer zero-initialised, so that the model starts as
+            the identity map (a helper from later work; off in the paper).
+    """
+
+    def __init__(
+        self,
+        latent_dim: int,
+        n_actions: int,
+        hidden_dim: int,
+        std_floor: float = 0.0,
+        identity_init: bool = False,
+    ):
+        super().__init__()
+        self.latent_dim = latent_dim
+        self.n_actions = n_actions
+        self.std_floor = std_floor
+        self.identity_init = identity_init
+        self.net = mlp(latent_dim + n_actions, hidden_dim, 2 * latent_dim)
+        if identity_init:
+            last = self.net[-1]
+            nn.init.zeros_(last.weight[:latent_dim])
+            nn.init.zeros_(last.bias[:latent_dim])
+
+    def forward(self, prev_state: torch.Tensor, action_onehot: torch.Tensor):
+        """Mean and std of the next state.
+
+        Args:
+            prev_state: ``s_{t-1}``, ``[..., S]``.
+            action_onehot: ``a_t`` one-hot, ``[..., A]``.
+
+        Returns:
+            ``(mean, std)``, each ``[..., S]``.
+        """
+        out = self.net(torch.cat([prev_state, action_onehot], dim=-1))
+        mean, raw_std = out.split(self.latent_dim, dim=-1)
+        if self.identity_init:
+            mean = prev_state + mean
+        return mean, positive_std(raw_std, self.std_floor)
+
+
+class ObservationModel(nn.Module):
+    """``p(o_t | s_t) = N(g_mu(s_t), diag g_sigma(s_t)^2)`` over the ``D`` tactile values.
+
+    Args:
+        latent_dim: ``S``.
+        obs_dim: ``D``.
+        hidden_dim: width of the MLP.
+        std_floor: lower bound of ``g_sigma`` (0 = only a numerical guard).
+    """
+
+    def __init__(self, latent_dim: int, obs_dim: int, hidden_dim: int, std_floor: float = 0.0):
+        super().__init__()
+        self.obs_dim = obs_dim
+        self.std_floor = std_floor
+        self.net = mlp(latent_dim, hidden_dim, 2 * obs_dim)
+
+    def forward(self, state: torch.Tensor):
+        """Mean and std of the observation.
+
+        Args:
+            state: ``s_t``, ``[..., S]``.
+
+        Returns:
+            ``(mean, std)``, each ``[..., D]``.
+        """
+        mean, raw_std = self.net(state).split(self.obs_dim, dim=-1)
+        return mean, positive_std(raw_std, self.std_floor)
+
+    def log_prob(self, obs: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """``log p(o_t | s_t)`` summed over the ``D`` values.
+
+        Args:
+            obs: ``[..., D]``.
+            state: ``[..., S]``.
+
+        Returns:
+            ``[...]``.
+        """
+        mean, std = self(state)
+        return gaussian_log_prob(obs, mean, std)
+
+
+class RewardModel(nn.Module):
+    """``p(r_t | s_t)``: categorical over the labels -1/0/+1, or the paper's Gaussian.
+
+    The expert label takes three values, so by default the head is a
+    categorical over ``n_classes`` (class ``r + 1``); with
+    ``head="gaussian"`` it is ``N(r_t; h_mu(s_t), h_sigma(s_t)^2)`` on the
+    label as a real number, as in the paper.
+
+    Args:
+        latent_dim: ``S``.
+        hidden_dim: width of the MLP.
+        head: ``"categorical"`` or ``"gaussian"``.
+        n_classes: number of reward classes (categorical head), labels
+            ``-1 .. n_classes - 2``.
+        std_floor: lower bound of the Gaussian head's std.
+    """
+
+    def __init__(
+        self,
+        latent_dim: int,
+        hidden_dim: int,
+        head: str = "categorical",
+        n_classes: int = 3,
+        std_floor: float = 0.0,
+    ):
+        super().__init__()
+        if head not in REWARD_HEADS:
+            raise ValueError(f"reward head must be one of {REWARD_HEADS}, got {head!r}")
+        self.head = head
+        self.n_classes = n_classes
+        self.std_floor = std_floor
+        self.net = mlp(latent_dim, hidden_dim, n_classes if head == "categorical" else 2)
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        """Raw head output: logits ``[..., n_classes]`` or ``(mean, raw std)`` ``[..., 2]``."""
+        return self.net(state)
+
+    def log_prob(self, reward: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """``log p(r_t | s_t)``.
+
+        Args:
+            reward: labels ``[...]`` (int, -1/0/+1).
+            state: ``[..., S]``.
+
+        Returns:
+            ``[...]``.
+        """
+        out = self(state)
+        if self.head == "categorical":
+            cls = (reward.long() + 1).clamp(0, self.n_classes - 1)
+            return -F.cross_entropy(out.flatten(0, -2), cls.flatten(), reduction="none").view(
+                cls.shape
+            )
+        mean, raw_std = out[..., :1], out[..., 1:]
+        return gaussian_log_prob(reward.float()[..., None], mean, positive_std(raw_std, self.std_floor))
+
+    def expected(self, state: torch.Tensor) -> torch.Tensor:
+        """Expected reward ``E[r_t | s_t]``, ``[...]``."""
+        out = self(state)
+        if self.head == "categorical":
+            labels = torch.arange(self.n_classes, dtype=out.dtype, device=out.device) - 1.0
+            return (out.softmax(-1) * labels).sum(-1)
+        return out[..., 0]

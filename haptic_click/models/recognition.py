@@ -1,0 +1,80 @@
+"""The recognition network ``q(s_t | o_<=t, a_<=t)`` (paper §III-B).
+
+Two LSTMs, one over the observations and one over the one-hot actions,
+whose outputs an MLP merges into the mean and std of a diagonal Gaussian. It
+is a causal filter: step ``t`` never sees ``o_{t+1}`` or later, so all steps
+are computed in one pass and the same network runs online, one step at a
+time (:class:`RecognitionState`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+from torch import nn
+
+from .gaussian import mlp, positive_std
+
+LSTMState = tuple[torch.Tensor, torch.Tensor]
+
+
+@dataclasses.dataclass
+class RecognitionState:
+    """Carried state of both LSTMs, each ``(h, c)`` of shape ``[1, B, H]``."""
+
+    obs: LSTMState | None = None
+    act: LSTMState | None = None
+
+
+class RecognitionNet(nn.Module):
+    """``q(s_t | o_<=t, a_<=t) = N(mu_t, diag sigma_t^2)`` from two LSTMs and a merging MLP.
+
+    Args:
+        obs_dim: ``D``.
+        n_actions: ``A``.
+        latent_dim: ``S``.
+        hidden_dim: hidden size of the observation LSTM and of the merging MLP.
+        action_hidden_dim: hidden size of the action LSTM (actions are simple).
+        std_floor: lower bound of ``sigma_t`` (0 = only a numerical guard).
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        n_actions: int,
+        latent_dim: int,
+        hidden_dim: int,
+        action_hidden_dim: int = 16,
+        std_floor: float = 0.0,
+    ):
+        super().__init__()
+        self.latent_dim = latent_dim
+        self.std_floor = std_floor
+        self.obs_lstm = nn.LSTM(obs_dim, hidden_dim, batch_first=True)
+        self.act_lstm = nn.LSTM(n_actions, action_hidden_dim, batch_first=True)
+        self.merge = mlp(hidden_dim + action_hidden_dim, hidden_dim, 2 * latent_dim)
+
+    def forward(
+        self,
+        obs: torch.Tensor,
+        action_onehot: torch.Tensor,
+        state: RecognitionState | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor, RecognitionState]:
+        """Filtered posterior of every step.
+
+        Args:
+            obs: ``[B, T, D]``.
+            action_onehot: ``[B, T, A]`` (row ``t`` holds ``a_t``).
+            state: LSTM state after earlier steps (``None`` = start of episodes).
+
+        Returns:
+            ``(mean, std, state)``: ``[B, T, S]`` each, and the state after the
+            last step (to continue online).
+        """
+        state = state or RecognitionState()
+        h_obs, obs_state = self.obs_lstm(obs, state.obs)
+        h_act, act_state = self.act_lstm(action_onehot, state.act)
+        out = self.merge(torch.cat([h_obs, h_act], dim=-1))
+        mean, raw_std = out.split(self.latent_dim, dim=-1)
+        return mean, positive_std(raw_std, self.std_floor), RecognitionState(obs_state, act_state)

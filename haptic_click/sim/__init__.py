@@ -1,0 +1,1 @@
+"""The procedural detent-knob tactile simulator (numpy only)."""

@@ -1,0 +1,210 @@
+"""`BatchSim`: B episodes of one knob stepped together, with expert labels.
+
+An episode: at reset the gripper has grasped the knob and holds it for a
+calibration window (`calib_steps` frames, which fix the normalisation), then
+the controller picks a phase every 50 ms: 0 hold, 1 rotate, 2 stop. The plan
+only moves forward (the executed phase is the maximum of all phases asked so
+far). The episode terminates `settle_steps` after the stop, or at once on a
+slip or when the mechanism nearly breaks; it is truncated at `max_steps`.
+
+Expert labels (the reward): +1 while the click has completed and the knob is
+in its stoppable window, -1 from the first failure on and at stopped frames
+outside the window, 0 otherwise.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from .fingertip import N_TAXELS
+from .knobs import KnobSpec, get_knob
+from .physics import (CONTROL_DT, DEG, DT, FAILURES, SLIP_FAIL_DEG, SUBSTEPS, TOUCH_NM,
+                      KnobDynamics, draw_knob_params)
+from .sensor import Normaliser, SensorChain, draw_sensor_params
+from .tactile import Tactile, draw_grasp_params
+
+SENSOR_HZ = 35.0
+_CODE = {name: i + 1 for i, name in enumerate(FAILURES)}
+TRUTH_STEP_KEYS = ("knob_angle", "gripper_angle", "contact_torque", "click", "slip", "wall")
+
+
+def _validate_actions(actions, n: int) -> np.ndarray:
+    a = np.asarray(actions)
+    if a.shape != (n,):
+        raise ValueError(f"actions must have shape ({n},), got {a.shape}")
+    if not np.issubdtype(a.dtype, np.integer):
+        if not (np.issubdtype(a.dtype, np.floating) and np.all(a == np.round(a))):
+            raise ValueError(f"actions must be integers 0 (hold), 1 (rotate) or 2 (stop), got {a!r}")
+    if np.any((a < 0) | (a > 2)):
+        raise ValueError(f"actions must be 0 (hold), 1 (rotate) or 2 (stop), got {a!r}")
+    return a.astype(np.int64)
+
+
+class BatchSim:
+    """B simulated grasp-and-turn episodes of one knob.
+
+    Args:
+        knob: knob name or `KnobSpec`.
+        seeds: one seed (int or `numpy.random.SeedSequence`) per episode; each
+            episode draws everything from its own generator.
+        max_steps: truncation (control steps after reset).
+        settle_steps: control steps between the stop and the end of the episode.
+        calib_steps: frames of the stationary hold that fix the normalisation.
+    """
+
+    def __init__(self, knob: str | KnobSpec, seeds: Sequence, max_steps: int = 160,
+                 settle_steps: int = 6, calib_steps: int = 10):
+        self.spec = get_knob(knob)
+        if len(seeds) == 0:
+            raise ValueError("BatchSim needs at least one seed")
+        self.seeds = list(seeds)
+        self.n = len(self.seeds)
+        self.max_steps, self.settle_steps, self.calib_steps = max_steps, settle_steps, calib_steps
+        self.rows = np.arange(self.n)
+        self.t = -1
+
+    # ------------------------------------------------------------------ reset
+    def reset(self) -> np.ndarray:
+        """Grasp, hold for the calibration window, and return o_0 [B, 44] float32."""
+        self.rngs = [np.random.default_rng(s) for s in self.seeds]
+        knob = [draw_knob_params(self.spec, r) for r in self.rngs]
+        grasp = [draw_grasp_params(self.spec, r) for r in self.rngs]
+        sens = [draw_sensor_params(r) for r in self.rngs]
+        self.dyn = KnobDynamics(self.spec, knob)
+        self.kp = self.dyn.p
+        self.tactile = Tactile(self.spec, grasp, self.kp)
+        self.sp = {k: np.stack([s[k] for s in sens]) for k in sens[0]}
+        f0 = self.tactile.forces(self.dyn.thg, self.dyn.ring)
+        self.sensor = SensorChain(self.sp, f0)
+        self.phase_t0 = self.sp["phase"][:, 0]
+        self.last_sample = self.phase_t0.copy()
+        self.step_index = 0
+        grasp_raw = self._read(f0, first=True)
+        hold = [self._read(f0) for _ in range(self.calib_steps)]
+        self.normalise = Normaliser(grasp_raw, np.stack(hold, axis=1))
+        self.obs = self.normalise(hold[-1])
+        self.raw = hold[-1]
+        n = self.n
+        self.t = 0
+        self.phase = np.zeros(n, dtype=np.int64)
+        self.done = np.zeros(n, dtype=bool)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.truncated = np.zeros(n, dtype=bool)
+        self.clicked = np.zeros(n, dtype=bool)
+        self.click_step = np.full(n, -1, dtype=np.int64)
+        self.stop_step = np.full(n, -1, dtype=np.int64)
+        self.stop_count = np.zeros(n, dtype=np.int64)
+        self.code = np.zeros(n, dtype=np.int64)
+        self.success = np.zeros(n, dtype=bool)
+        self.truth = self._truth(np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
+        return self.obs.copy()
+
+    def _read(self, forces: np.ndarray, first: bool = False, idx_time=None) -> np.ndarray:
+        """Read the arrays at the latest 35 Hz sample of the current control period."""
+        end = (self.step_index + 1) * CONTROL_DT
+        k = np.floor((end - self.phase_t0) * SENSOR_HZ)
+        sample = self.phase_t0 + k / SENSOR_HZ
+        dt = np.maximum(sample - self.last_sample, 0.0) if not first else np.zeros(self.n)
+        self.last_sample = sample
+        self.step_index += 0 if first else 1
+        draws = np.stack([r.standard_normal((2, N_TAXELS)) for r in self.rngs])
+        return self.sensor.read(forces, dt[:, None], draws[:, 0], draws[:, 1])
+
+    def _sample_substep(self) -> np.ndarray:
+        """[B] index of the substep of the latest sensor sample in this period."""
+        start = self.step_index * CONTROL_DT
+        k = np.floor((start + CONTROL_DT - self.phase_t0) * SENSOR_HZ)
+        sample = self.phase_t0 + k / SENSOR_HZ
+        return np.clip(np.rint((sample - start) / DT).astype(np.int64) - 1, 0, SUBSTEPS - 1)
+
+    def _truth(self, click, slip, wall) -> dict[str, np.ndarray]:
+        d = self.dyn
+        return {"knob_angle": d.th.astype(np.float32), "gripper_angle": d.thg.astype(np.float32),
+                "contact_torque": d.tc.astype(np.float32) if np.ndim(d.tc) else np.zeros(self.n, np.float32),
+                "click": click, "slip": slip, "wall": wall}
+
+    # ------------------------------------------------------------------- step
+    def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Execute one phase per episode for 50 ms and read the next frame.
+
+        Args:
+            actions: [B] ints in {0, 1, 2}; ignored for finished episodes.
+
+        Returns:
+            obs [B, 44] float32, reward [B] int8, terminated [B] bool, truncated [B] bool.
+            Finished episodes repeat their last frame with reward 0.
+        """
+        if self.t < 0:
+            raise RuntimeError("call reset() before step()")
+        a = _validate_actions(actions, self.n)
+        live = ~self.done
+        self.phase = np.where(live, np.maximum(self.phase, a), self.phase)
+        idx = self._sample_substep()
+        out = self.dyn.advance(self.phase == 1, live)
+        forces = self.tactile.forces(out["thg"][idx, self.rows], out["ring"][idx, self.rows])
+        raw = self._read(forces)
+        obs = self.normalise(raw)
+        self.t += 1
+        kp = self.kp
+        click_now = live & ~self.clicked & (out["th_max"] >= kp["click_angle"])
+        self.click_step = np.where(click_now, self.t, self.click_step)
+        self.clicked |= click_now
+        wall = out["wall_max"] > TOUCH_NM
+        events = np.zeros(self.n, dtype=np.int64)
+        for name, hit in (("second_click", self._second_click(out["th_max"])),
+                          ("excessive_rotation", wall),
+                          ("wall_push", out["wall_max"] > 0.4 * kp["break"]),
+                          ("near_breaking", out["wall_max"] > kp["break"]),
+                          ("slip", np.abs(self.dyn.delta) > SLIP_FAIL_DEG * DEG)):
+            events = np.where(hit, _CODE[name], events)  # later entries are more severe
+        worse = live & (events > 0) & ((self.code == 0) | (events < self.code))
+        self.code = np.where(worse, events, self.code)
+        stopped = self.phase == 2
+        self.stop_step = np.where(live & stopped & (self.stop_step < 0), self.t, self.stop_step)
+        self.stop_count += live & stopped
+        in_window = self.clicked & ~wall & (self.dyn.th > kp["window_lo"] - 1e-9) & (
+            self.dyn.th < kp["window_hi"])
+        if self.spec.mechanism == "switch":
+            in_window = self.clicked & (out["wall_max"] <= TOUCH_NM)
+        failed = self.code > 0
+        reward = np.where(failed, -1, np.where(self.phase == 0, 0, np.where(
+            in_window, 1, np.where(stopped, -1, 0))))
+        terminal = live & ((self.code == _CODE["slip"]) | (self.code == _CODE["near_breaking"])
+                           | (self.stop_count >= self.settle_steps))
+        trunc = live & ~terminal & (self.t >= self.max_steps)
+        self._judge(terminal & ~failed, in_window)
+        self.code = np.where(trunc & (self.code == 0), _CODE["timeout"], self.code)
+        self.terminated |= terminal
+        self.truncated |= trunc
+        self.obs = np.where(live[:, None], obs, self.obs)
+        self.raw = np.where(live[:, None], raw, self.raw)
+        self.truth = self._truth(click_now, out["slipped"] & live, wall & live)
+        self.done |= terminal | trunc
+        return self.obs.copy(), np.where(live, reward, 0).astype(np.int8), terminal, trunc
+
+    def _second_click(self, th_max: np.ndarray) -> np.ndarray:
+        if self.spec.mechanism != "wells":
+            return np.zeros(self.n, dtype=bool)
+        return th_max >= self.kp["window_hi"]
+
+    def _judge(self, ending: np.ndarray, in_window: np.ndarray) -> None:
+        """Success or the end-state failure of episodes that stopped cleanly."""
+        ok = ending & in_window
+        self.success |= ok
+        bad = ending & ~in_window
+        if self.spec.mechanism == "wells":
+            short = self.dyn.th < self.kp["click_angle"]
+            self.code = np.where(bad & short, _CODE["insufficient_rotation"], self.code)
+            self.code = np.where(bad & ~short, _CODE["stuck"], self.code)
+        else:
+            self.code = np.where(bad, _CODE["insufficient_rotation"], self.code)
+
+    @property
+    def failure(self) -> list[str | None]:
+        """Per episode: the failure reason, or None (success, or still running)."""
+        return [None if c == 0 else FAILURES[c - 1] for c in self.code]
+
+    def click_time(self) -> np.ndarray:
+        """[B] seconds from reset to the step of the click (NaN if none)."""
+        return np.where(self.click_step >= 0, self.click_step * CONTROL_DT, np.nan)

@@ -1,0 +1,115 @@
+"""Collecting datasets with the chance controller, as the paper did."""
+from __future__ import annotations
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ..data import HapticDataset
+from .batch import TRUTH_STEP_KEYS, BatchSim
+from .controller import ChanceController
+from .knobs import KnobSpec, get_knob
+from .seeding import episode_seeds
+
+
+def rollout(sim: BatchSim, policy, progress: bool = False) -> dict[str, np.ndarray]:
+    """Run every episode of `sim` to its end under `policy` (batched).
+
+    Args:
+        sim: a fresh `BatchSim` (it is reset here).
+        policy: anything with `reset(n)` and `act(obs [n, 44]) -> [n]`.
+
+    Returns:
+        dict of padded arrays: obs [B, T, 44], actions [B, T], rewards [B, T],
+        lengths [B], the per-step truth [B, T] and per-episode results.
+    """
+    obs = sim.reset()
+    policy.reset(sim.n)
+    frames, acts, rews = [obs], [np.zeros(sim.n, np.int64)], [np.zeros(sim.n, np.int8)]
+    truth = {k: [sim.truth[k]] for k in TRUTH_STEP_KEYS}
+    lengths = np.ones(sim.n, dtype=np.int64)
+    while not sim.done.all():
+        live = ~sim.done
+        a = np.where(live, policy.act(obs), 0)
+        obs, r, _, _ = sim.step(a)
+        lengths += live
+        frames.append(obs), acts.append(np.where(live, sim.phase, 0)), rews.append(r)
+        for k in TRUTH_STEP_KEYS:
+            truth[k].append(sim.truth[k])
+    t = np.arange(len(frames))[None, :]
+    pad = t < lengths[:, None]
+    out = {"obs": np.stack(frames, 1) * pad[..., None], "actions": np.stack(acts, 1) * pad,
+           "rewards": (np.stack(rews, 1) * pad).astype(np.int8), "lengths": lengths,
+           "success": sim.success.copy(), "failure": np.array([f or "" for f in sim.failure]),
+           "click_step": sim.click_step.copy(), "stop_step": sim.stop_step.copy(),
+           "direction": sim.kp["direction"].astype(np.int64)}
+    for k in TRUTH_STEP_KEYS:
+        out[k] = np.stack(truth[k], 1) * pad
+    return out
+
+
+def collect(knob: str | KnobSpec, n_success: int, n_failure: int, seed: int = 0,
+            batch_size: int = 256, max_episodes: int = 20000, progress: bool = True) -> HapticDataset:
+    """Collect a dataset with the chance controller (the paper's procedure).
+
+    Episodes run in batches; the first `n_success` successes and the first
+    `n_failure` failures, in episode order, are kept, so the result depends
+    only on the arguments.
+
+    Args:
+        knob: knob name or spec.
+        n_success: successful episodes to keep.
+        n_failure: failed episodes to keep.
+        seed: the one seed of the dataset.
+        batch_size: episodes simulated together.
+        max_episodes: give up after this many episodes (RuntimeError).
+        progress: show a tqdm bar.
+
+    Returns:
+        `HapticDataset` with ground truth (`truth`) and metadata (`meta`).
+    """
+    spec = get_knob(knob)
+    if n_success < 0 or n_failure < 0 or n_success + n_failure == 0:
+        raise ValueError("n_success and n_failure must be >= 0 and not both 0")
+    keep: list[tuple[int, dict, int]] = []
+    got = {True: 0, False: 0}
+    want = {True: n_success, False: n_failure}
+    start = 0
+    bar = tqdm(total=n_success + n_failure, desc=f"collect {spec.name}", disable=not progress)
+    while got[True] < n_success or got[False] < n_failure:
+        if start >= max_episodes:
+            raise RuntimeError(f"collect: only {got} after {start} episodes of {spec.name}")
+        stop = start + batch_size
+        sim = BatchSim(spec, episode_seeds(seed, "collect", start, stop))
+        ctrl = ChanceController(spec, episode_seeds(seed, "controller", start, start + 1)[0])
+        out = rollout(sim, ctrl)
+        for b in range(sim.n):
+            ok = bool(out["success"][b])
+            if got[ok] < want[ok]:
+                got[ok] += 1
+                keep.append((start + b, out, b))
+                bar.update(1)
+        start = stop
+    bar.close()
+    return _to_dataset(spec, keep, seed, start)
+
+
+def _to_dataset(spec: KnobSpec, keep, seed: int, n_run: int) -> HapticDataset:
+    t_max = max(int(out["lengths"][b]) for _, out, b in keep)
+
+    def gather(key):
+        rows = []
+        for _, out, b in keep:
+            v = out[key][b][:out["lengths"][b]]
+            rows.append(np.concatenate([v, np.zeros((t_max - len(v),) + v.shape[1:], v.dtype)]))
+        return np.stack(rows)
+
+    truth = {k: gather(k) for k in TRUTH_STEP_KEYS}
+    for k in ("failure", "click_step", "stop_step", "direction"):
+        truth[k] = np.array([out[k][b] for _, out, b in keep])
+    truth["episode"] = np.array([i for i, _, _ in keep], dtype=np.int64)
+    meta = {"knob": spec.name, "seed": seed, "episodes_run": n_run, "controller": "chance",
+            "control_dt": 0.05, "phases": ["hold", "rotate", "stop"]}
+    return HapticDataset(obs=gather("obs").astype(np.float32), actions=gather("actions"),
+                         rewards=gather("rewards"), lengths=np.array([out["lengths"][b] for _, out, b in keep]),
+                         success=np.array([out["success"][b] for _, out, b in keep]),
+                         truth=truth, meta=meta)

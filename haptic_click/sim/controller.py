@@ -1,0 +1,59 @@
+"""The paper's chance controller: the nominal plan with a random rotation amount.
+
+It holds for a short random time, rotates at the nominal speed, and stops
+after a rotation amount drawn uniformly from the knob's
+`chance_rotation_deg`. It is the data-collection controller and the "chance"
+row of Table I. It reads nothing but its own clock.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .knobs import KnobSpec, get_knob
+
+
+class ChanceController:
+    """Hold, rotate for a random amount, stop.
+
+    Every policy in the project shares this interface: `reset(n)` starts n
+    episodes, `act(obs)` maps o_t ([44] or [n, 44]) to a_{t+1}.
+
+    Args:
+        knob: knob name or spec (for its nominal speed and rotation range).
+        seed: int, `SeedSequence` or `Generator`; all randomness comes from it.
+        hold_steps: range (inclusive) of control steps held before rotating.
+    """
+
+    def __init__(self, knob: str | KnobSpec, seed=None, hold_steps: tuple[int, int] = (4, 12)):
+        self.spec = get_knob(knob)
+        self.rng = np.random.default_rng(seed)
+        self.hold_steps = hold_steps
+        self.reset()
+
+    def reset(self, n: int = 1) -> None:
+        """Draw the plan of `n` new episodes."""
+        if n < 1:
+            raise ValueError(f"n must be >= 1, got {n}")
+        self.n = n
+        self.t = np.zeros(n, dtype=np.int64)
+        lo, hi = self.spec.chance_rotation_deg
+        self.hold = self.rng.integers(self.hold_steps[0], self.hold_steps[1] + 1, n)
+        amount = self.rng.uniform(lo, hi, n)
+        self.rotate = np.maximum(np.rint(amount / self.spec.rotation_speed_dps / 0.05), 1).astype(np.int64)
+
+    def act(self, obs):
+        """Next phase for each episode: 0 hold, 1 rotate, 2 stop.
+
+        Args:
+            obs: [44] or [n, 44] current frames (only their count is used).
+
+        Returns:
+            int for a single frame, else [n] int64.
+        """
+        obs = np.asarray(obs)
+        single = obs.ndim == 1
+        if (1 if single else obs.shape[0]) != self.n:
+            raise ValueError(f"expected {self.n} observation(s), got shape {obs.shape}")
+        self.t += 1
+        a = np.where(self.t <= self.hold, 0, np.where(self.t <= self.hold + self.rotate, 1, 2))
+        return int(a[0]) if single else a

@@ -1,0 +1,177 @@
+"""Batched knob physics at 1 kHz: the grasp, the knob, the click, the labels.
+
+One `BatchSim` steps B episodes at once (state arrays of shape [B]); each
+episode draws its own knob and grasp variation from its own
+`numpy.random.Generator`, so a batch of one gives exactly what a bigger batch
+gives for that episode's seed. Per 50 ms control step the physics runs 50
+substeps of
+
+    J θ'' = τ_c − τ_detent(θ) − τ_wall(θ) − T_c·sat(θ'/ω_c) − b θ'
+    τ_c   = k_s (θ_g − θ − δ)     sticking while |τ_c| ≤ τ_s, else sliding at τ_k
+
+with the wrist angle θ_g following the commanded phase, and a fingertip
+oscillator (8-20 Hz, damping 0.1-0.3) that rings when the click releases the
+twist. The tactile frame is read at 35 Hz from the state at the latest sample
+instant (`tactile.py`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .knobs import DEG, KnobSpec, switch_torque, wells_torque
+
+DT = 0.001          # physics step (s)
+CONTROL_DT = 0.05   # control period (s), 20 Hz
+SUBSTEPS = 50
+GRID_DEG = 0.05     # resolution of the tabulated detent profile
+GRID_LO_DEG = -20.0
+GRID_HI_DEG = 200.0
+SLIP_FAIL_DEG = 3.0
+TOUCH_NM = 0.004    # wall torque that counts as having reached the wall
+
+FAILURES = ("slip", "near_breaking", "wall_push", "excessive_rotation", "second_click",
+            "stuck", "insufficient_rotation", "timeout")
+"""Failure reasons, most severe first for the events that can upgrade."""
+
+_GRID = np.arange(GRID_LO_DEG, GRID_HI_DEG + GRID_DEG, GRID_DEG) * DEG
+
+
+def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, float]:
+    """One episode's knob and grasp variation (all randomness from `rng`).
+
+    Returns:
+        dict of floats (SI units, angles in rad) used by `BatchSim`.
+    """
+    v = spec.variation
+    jit = lambda x, s=v: x * rng.uniform(1.0 - s, 1.0 + s)  # noqa: E731
+    p: dict[str, float] = {}
+    if spec.mechanism == "switch":
+        on_side = rng.random() < 0.5  # starts at the "on" end and turns back
+        p["direction"] = -1.0 if on_side else 1.0
+        p["click_start"] = jit(spec.click_start_deg, 0.3) * DEG
+        p["click_width"] = jit(spec.click_width_deg, 0.5 * v) * DEG
+        frac = spec.peak_fraction - (0.12 if on_side else 0.0)
+        p["peak_fraction"] = float(np.clip(jit(frac, 0.5 * v), 0.5, 0.9))
+        p["detent_peak"] = jit(spec.detent_peak_nm * (0.8 if on_side else 1.0))
+        p["snap"] = rng.uniform(0.3, 0.8) * DEG
+        p["wall"] = p["click_start"] + p["click_width"] + (spec.wall_deg - spec.click_start_deg
+                                                           - spec.click_width_deg) * DEG * rng.uniform(0.8, 1.2)
+        p["click_angle"] = p["click_start"] + p["peak_fraction"] * p["click_width"] + p["snap"]
+        p["window_lo"], p["window_hi"] = p["click_angle"], p["wall"]
+    else:
+        p["direction"] = 1.0
+        p["spacing"] = spec.click_width_deg * DEG
+        p["capture"] = jit(spec.capture_deg, 0.5 * v) * DEG
+        p["detent_peak"] = jit(spec.detent_peak_nm)
+        p["snap"] = rng.uniform(0.5, 1.5) * DEG
+        p["wall"] = spec.wall_deg * DEG
+        k = spec.target_well
+        p["click_angle"] = (k - 1) * p["spacing"] + p["capture"]
+        p["window_lo"] = k * p["spacing"] - p["capture"]
+        p["window_hi"] = k * p["spacing"] + p["capture"]
+    p["wall_lo"] = -rng.uniform(0.5, 2.0) * DEG
+    p["inertia"] = jit(spec.inertia)
+    p["friction"] = jit(spec.friction_nm)
+    p["k_s"] = rng.uniform(1.0, 5.0)                      # finger-knob coupling, N·m/rad
+    p["damping"] = 2 * 0.3 * np.sqrt(p["k_s"] * p["inertia"])
+    p["k_w"] = rng.uniform(10.0, 50.0)                    # wall stiffness, N·m/rad
+    p["b_w"] = 2 * 0.5 * np.sqrt(p["k_w"] * p["inertia"])
+    p["break"] = jit(spec.break_torque_nm)
+    p["normal"] = rng.uniform(*spec.grasp_force_n)
+    mu = rng.uniform(*spec.mu_s)
+    if spec.shape == "bar":  # torque carried by the pads' moment: an edge lifts at N W / 3
+        p["slip_limit"] = p["normal"] * 0.0168 / 3.0 * 2.0 * rng.uniform(0.9, 1.1)
+    else:
+        p["slip_limit"] = 2.0 * mu * p["normal"] * spec.diameter_mm / 2000.0
+    p["slip_kinetic"] = 0.8 * p["slip_limit"]
+    p["ring_w"] = 2 * np.pi * rng.uniform(8.0, 20.0)
+    p["ring_zeta"] = rng.uniform(0.1, 0.3)
+    p["speed"] = jit(spec.rotation_speed_dps, 0.1) * DEG
+    return p
+
+
+def detent_table(spec: KnobSpec, p: dict[str, float]) -> np.ndarray:
+    """Tabulate one episode's detent torque on the travel grid (`GRID_DEG` steps)."""
+    if spec.mechanism == "switch":
+        return switch_torque(_GRID, p["click_start"], p["click_width"], p["peak_fraction"],
+                             p["detent_peak"], p["snap"])
+    return wells_torque(_GRID, p["spacing"], p["capture"], p["detent_peak"], p["snap"], spec.n_wells)
+
+
+class KnobDynamics:
+    """The mechanical state of B episodes and its 1 kHz integration.
+
+    Args:
+        spec: the knob.
+        params: list of B dicts from `draw_knob_params`.
+    """
+
+    def __init__(self, spec: KnobSpec, params: list[dict[str, float]]):
+        self.spec = spec
+        self.p = {k: np.array([q[k] for q in params]) for k in params[0]}
+        self.table = np.stack([detent_table(spec, q) for q in params])  # [B, G]
+        b = len(params)
+        self.rows = np.arange(b)
+        self.th = np.zeros(b)       # knob travel angle
+        self.om = np.zeros(b)
+        self.thg = np.zeros(b)      # wrist angle (travel direction)
+        self.omg = np.zeros(b)
+        self.delta = np.zeros(b)    # slip offset between pads and knob
+        self.ring = np.zeros(b)     # torque felt at the fingertips (rings)
+        self.ring_v = np.zeros(b)
+        self.slipping = np.zeros(b, dtype=bool)
+        self.tc = np.zeros(b)
+
+    def detent(self, th: np.ndarray) -> np.ndarray:
+        """[B] detent torque at knob angles `th`, by linear interpolation of the table."""
+        x = np.clip((th - _GRID[0]) / (GRID_DEG * DEG), 0.0, len(_GRID) - 1.001)
+        i = x.astype(np.int64)
+        f = x - i
+        t0 = self.table[self.rows, i]
+        return t0 + f * (self.table[self.rows, i + 1] - t0)
+
+    def advance(self, rotate: np.ndarray, active: np.ndarray):
+        """Run one control period (50 substeps).
+
+        Args:
+            rotate: [B] bool, the wrist turns during this period.
+            active: [B] bool, episodes still running; the wrist of the others
+                stays put (their state is no longer read).
+
+        Returns:
+            dict of per-substep histories [50, B] (th, thg, ring) and per-period
+            summaries [B] (wall_max, th_max, slipped).
+        """
+        p = self.p
+        cmd = np.where(rotate & active, p["speed"], 0.0)
+        hist = np.empty((3, SUBSTEPS, len(cmd)))
+        wall_max = np.zeros(len(cmd))
+        th_max = self.th.copy()
+        slipped = np.zeros(len(cmd), dtype=bool)
+        inv_j = 1.0 / p["inertia"]
+        w2, zw = p["ring_w"] ** 2, 2 * p["ring_zeta"] * p["ring_w"]
+        for k in range(SUBSTEPS):
+            self.omg += (cmd - self.omg) * (DT / 0.03)   # wrist velocity loop, 30 ms
+            self.thg += self.omg * DT
+            twist = self.thg - self.th - self.delta
+            tc = p["k_s"] * twist
+            limit = np.where(self.slipping, p["slip_kinetic"], p["slip_limit"])
+            over = np.abs(tc) > limit
+            self.slipping = over
+            tc = np.where(over, np.sign(twist) * p["slip_kinetic"], tc)
+            self.delta = np.where(over, self.thg - self.th - tc / p["k_s"], self.delta)
+            slipped |= over
+            pen = np.maximum(self.th - p["wall"], 0.0) + np.minimum(self.th - p["wall_lo"], 0.0)
+            tw = np.where(pen != 0.0, p["k_w"] * pen + p["b_w"] * self.om, 0.0)
+            fr = p["friction"] * self.om / np.sqrt(self.om * self.om + 4e-4)
+            acc = (tc - self.detent(self.th) - tw - fr - p["damping"] * self.om) * inv_j
+            self.om = self.om + acc * DT
+            self.th = self.th + self.om * DT
+            self.ring_v += (w2 * (tc - self.ring) - zw * self.ring_v) * DT
+            self.ring += self.ring_v * DT
+            np.maximum(wall_max, np.abs(tw), out=wall_max)
+            np.maximum(th_max, self.th, out=th_max)
+            hist[0, k], hist[1, k], hist[2, k] = self.th, self.thg, self.ring
+        self.tc = tc
+        return {"th": hist[0], "thg": hist[1], "ring": hist[2], "wall_max": wall_max,
+                "th_max": th_max, "slipped": slipped}

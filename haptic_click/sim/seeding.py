@@ -1,0 +1,28 @@
+"""Seed streams: one user seed, separate streams for data and evaluation.
+
+Episode i of purpose P under seed S uses `SeedSequence([S, P], spawn_key=(i,))`,
+so the episodes used for training data (purpose "collect") and those used to
+evaluate policies (purpose "evaluate") can never coincide.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+PURPOSES = {"collect": 0, "evaluate": 1, "controller": 2, "demo": 3}
+
+
+def episode_seeds(seed: int, purpose: str, start: int, stop: int) -> list[np.random.SeedSequence]:
+    """Seeds of episodes `start..stop-1` of one stream.
+
+    Args:
+        seed: the user's seed (int >= 0).
+        purpose: one of `PURPOSES`.
+        start: first episode index.
+        stop: one past the last.
+    """
+    if purpose not in PURPOSES:
+        raise ValueError(f"unknown seed purpose {purpose!r}; one of {sorted(PURPOSES)}")
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    return [np.random.SeedSequence([int(seed), PURPOSES[purpose]], spawn_key=(i,))
+            for i in range(start, stop)]

@@ -1,0 +1,80 @@
+"""From the grasp and the knob's state to the force on each of the 44 cells.
+
+The grasp is drawn per episode: normal force, where along and across the pads
+the knob touches, the tilt of a tapered knob, the cover's blur, the offset
+between wrist and knob axes (as the wrist turns, the offset changes the
+squeeze and slides the contact across the pad: the main source of
+grasp-to-grasp variation), and the pads' shear compliance (the carried torque
+rolls a cylinder's contact line across the columns).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .fingertip import N_CELLS, N_TAXELS, PAD_TIP_X_MM, contact_forces
+from .knobs import KnobSpec
+
+
+def draw_grasp_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, float]:
+    """One episode's grasp (lengths in mm, forces in N); all randomness from `rng`."""
+    p: dict[str, float] = {}
+    p["tip_gap"] = rng.uniform(0.5, 4.0)
+    if spec.shape == "tapered":  # flat pads touch only the thick end: a short patch
+        p["insert"] = rng.uniform(0.6, 1.0) * spec.depth_mm
+        p["patch"] = rng.uniform(2.0, 5.0)
+        p["tilt"] = rng.uniform(-0.12, 0.12)
+        p["z_spread"] = 3.0
+    else:
+        p["insert"] = rng.uniform(0.55, 1.0) * spec.depth_mm
+        p["patch"] = p["insert"]
+        p["tilt"] = rng.uniform(-0.02, 0.02)
+        p["z_spread"] = 1.5
+    for f in (1, 2):
+        p[f"z0_{f}"] = rng.uniform(-p["z_spread"], p["z_spread"])
+    p["sigma"] = rng.uniform(1.8, 2.4)
+    p["offset"] = rng.uniform(0.0, 1.0)            # wrist-knob axis offset
+    p["offset_angle"] = rng.uniform(0.0, 2 * np.pi)
+    p["k_grip"] = rng.uniform(1.0, 3.0)            # squeeze change per mm of offset, N/mm
+    p["shear"] = rng.uniform(0.3, 0.5)             # contact roll per N of tangential force, mm/N
+    p["axial"] = rng.uniform(0.3, 1.0)
+    return p
+
+
+class Tactile:
+    """Cell forces of B grasps on one knob.
+
+    Args:
+        spec: the knob.
+        grasp: list of B dicts from `draw_grasp_params`.
+        knob: stacked knob parameters (for `normal` and `direction`).
+    """
+
+    def __init__(self, spec: KnobSpec, grasp: list[dict[str, float]], knob: dict[str, np.ndarray]):
+        self.spec = spec
+        self.g = {k: np.array([q[k] for q in grasp]) for k in grasp[0]}
+        self.normal0 = knob["normal"]
+        self.direction = knob["direction"]
+        g = self.g
+        self.x_b = PAD_TIP_X_MM - g["tip_gap"]
+        # the contact's proximal end; a tapered knob touches only near its thick end
+        self.x_a = self.x_b - g["insert"]
+        if spec.shape == "tapered":
+            self.x_b = self.x_a + g["patch"]
+        self.radius_m = spec.diameter_mm / 2000.0
+
+    def forces(self, thg: np.ndarray, ring: np.ndarray) -> np.ndarray:
+        """[B, 44] cell forces for wrist angles `thg` and felt torques `ring` [B]."""
+        g = self.g
+        turn = self.direction * thg
+        ey = g["offset"] * (np.cos(g["offset_angle"] - turn) - np.cos(g["offset_angle"]))
+        ez = g["offset"] * (np.sin(g["offset_angle"] - turn) - np.sin(g["offset_angle"]))
+        normal = np.maximum(self.normal0 + g["k_grip"] * ey, 0.2)
+        per_finger = 0.5 * self.direction * ring        # each finger carries half, sign by direction
+        roll = g["shear"] * per_finger / (2 * self.radius_m) * 0.5  # tangential N -> mm
+        out = np.empty((len(thg), N_TAXELS))
+        for f, sign in ((1, 1.0), (2, -1.0)):           # the second finger is mirrored in z
+            z_c = g[f"z0_{f}"] + sign * ez + roll
+            out[:, (f - 1) * N_CELLS:f * N_CELLS] = contact_forces(
+                self.spec.shape, normal, z_c, self.x_a, self.x_b, g["tilt"], per_finger,
+                g["sigma"], g["axial"])
+        return out
