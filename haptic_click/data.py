@@ -1,21 +1,17 @@
 """HapticDataset: padded tactile episodes, phases, expert labels and ground truth.
 
-Row ``t`` of an episode follows DESIGN §4: phase ``a_t`` was executed for 50 ms, then ``o_t`` was
-read and ``r_t`` is the expert label; row 0 is the reset frame with ``a_0 = 0``. Episodes are
-padded to a common length ``T``; only the first ``lengths[i]`` rows of episode ``i`` are data.
-Use :attr:`HapticDataset.mask` (or a batch's ``"mask"``) and never read values beyond the lengths.
-
-Padding is never "fixed" (nothing is silently zeroed, truncated or clipped) but it must still hold
-*valid* values (finite observations, actions in range, rewards in {-1, 0, 1}), so that a model
+Row ``t`` of an episode follows DESIGN §4: phase ``a_t`` was executed for 50 ms, then ``o_t``
+was read and ``r_t`` is the expert label; row 0 is the reset frame with ``a_0 = 0``. Episodes
+are padded to a common length ``T`` and only the first ``lengths[i]`` rows of episode ``i`` are
+data: use :attr:`HapticDataset.mask` (or a batch's ``"mask"``), never the padding. Padding is
+never "fixed" (nothing is zeroed, truncated or clipped behind your back), but it must still hold
+*valid* values (finite observations, actions in range, rewards in {-1, 0, 1}) so that a model
 that embeds padded actions cannot crash; :meth:`HapticDataset.from_arrays` pads with zeros.
 
-File format (``.npz``, written and read without pickle, schema version :data:`SCHEMA_VERSION`)::
-
-    schema_version  int64 []         n_actions  int64 []     meta  unicode [] (JSON text)
-    obs  actions  rewards  lengths  success                  as the attributes
-    truth/<name>                                              one entry per ground-truth array
-
-Zip entries carry a fixed timestamp, so saving the same dataset twice gives identical bytes.
+File format: ``.npz`` without pickle, schema version :data:`SCHEMA_VERSION`, keys
+``schema_version`` (int64 []), ``n_actions`` (int64 []), ``meta`` (unicode [], JSON text),
+``obs actions rewards lengths success`` (as the attributes) and ``truth/<name>``. Zip entries
+carry a fixed timestamp, so saving the same dataset twice gives identical bytes.
 """
 
 from __future__ import annotations
@@ -39,7 +35,7 @@ _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 class DatasetError(ValueError):
-    """Bad dataset content; the message names the source (a file or ``<arrays>``) and the field."""
+    """Bad dataset content; the message names the source (a file or ``<arrays>``) and field."""
 
 
 def _err(src: str, field: str, msg: str) -> DatasetError:
@@ -47,7 +43,7 @@ def _err(src: str, field: str, msg: str) -> DatasetError:
 
 
 def _check_values(src, field, x, ok, expect, lengths=None):
-    """Raise naming the first element of ``x`` where ``ok`` is False (with its position)."""
+    """Raise naming the first element of ``x`` where ``ok`` is False, with its position."""
     if ok.all():
         return
     loc = np.argwhere(~ok)[0]
@@ -58,13 +54,14 @@ def _check_values(src, field, x, ok, expect, lengths=None):
 
 
 def _int_field(src, field, x, shape, lo, hi, expect, lengths=None, kinds="iu"):
-    """Check the shape, integer values (integer dtype or whole floats) and range [lo, hi] of x."""
+    """Check shape, integer values (integer dtype or whole floats) and range [lo, hi] of x."""
     if x.shape != shape:
         names = "[N]" if len(shape) == 1 else "[N, T]"
         raise _err(src, field, f"expected shape {names} = {list(shape)}, got {list(x.shape)}")
     if x.dtype.kind == "f":
         with np.errstate(invalid="ignore"):
-            _check_values(src, field, x, np.isfinite(x) & (x == np.round(x)), "integers", lengths)
+            whole = np.isfinite(x) & (x == np.round(x))
+        _check_values(src, field, x, whole, "integers", lengths)
     elif x.dtype.kind not in kinds:
         what = "booleans" if "b" in kinds else "integers"
         raise _err(src, field, f"expected {what}, got dtype {x.dtype}")
@@ -74,7 +71,7 @@ def _int_field(src, field, x, shape, lo, hi, expect, lengths=None, kinds="iu"):
 
 def _scalar_int(src, field, x):
     if x.shape != () or x.dtype.kind not in "iu":
-        raise _err(src, field, f"expected an integer scalar, got dtype {x.dtype} shape {list(x.shape)}")
+        raise _err(src, field, f"expected an integer scalar, got {x.dtype} {list(x.shape)}")
     return int(x)
 
 
@@ -82,34 +79,35 @@ def _pad(src, field, seqs, lens, T):
     """Stack per-episode arrays ``[T_i, ...]`` into ``[N, T, ...]``, padding with zeros."""
     seqs = [np.asarray(s) for s in seqs]
     if len(seqs) != len(lens):
-        raise _err(src, field, f"expected {len(lens)} episodes (one per obs array), got {len(seqs)}")
+        raise _err(src, field, f"expected {len(lens)} episodes like obs, got {len(seqs)}")
+    tail = seqs[0].shape[1:]
     for i, s in enumerate(seqs):
-        if s.ndim < 1 or len(s) != lens[i] or s.shape[1:] != seqs[0].shape[1:]:
-            raise _err(src, field, f"episode {i}: expected shape [{lens[i]}"
-                       f"{''.join(f', {d}' for d in seqs[0].shape[1:])}] like obs, got {list(s.shape)}")
+        if s.ndim < 1 or len(s) != lens[i] or s.shape[1:] != tail:
+            want = [int(lens[i]), *tail]
+            raise _err(src, field, f"episode {i}: expected shape {want}, got {list(s.shape)}")
     try:
         dtype = reduce(np.promote_types, {s.dtype for s in seqs})
     except TypeError as e:
         raise _err(src, field, f"episodes have incompatible dtypes ({e})") from e
-    out = np.zeros((len(seqs), T) + seqs[0].shape[1:], dtype)
+    out = np.zeros((len(seqs), T, *tail), dtype)
     for i, s in enumerate(seqs):
         out[i, : len(s)] = s
     return out
 
 
 def _pad_time(x: np.ndarray, T: int) -> np.ndarray:
-    out = np.zeros((x.shape[0], T) + x.shape[2:], x.dtype)
+    out = np.zeros((x.shape[0], T, *x.shape[2:]), x.dtype)
     out[:, : x.shape[1]] = x
     return out
 
 
 def _kind(x: np.ndarray) -> str:
-    """Dtype family for concatenation: numbers mix, bools and strings only with themselves."""
+    """Dtype family for concat: numbers mix; bools and strings only with themselves."""
     return "number" if x.dtype.kind in "iuf" else x.dtype.kind
 
 
 def _write_npz(fh, arrays: Mapping[str, np.ndarray]) -> None:
-    """Write an ``.npz`` like ``np.savez_compressed`` but with fixed timestamps (reproducible)."""
+    """Write an ``.npz`` like ``np.savez_compressed``, with fixed timestamps (reproducible)."""
     with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for key, value in arrays.items():
             info = zipfile.ZipInfo(key + ".npy", date_time=_ZIP_TIME)
@@ -122,33 +120,32 @@ class HapticDataset:
     """Episodes of tactile observations with phases, expert rewards and optional ground truth.
 
     Args:
-        obs: observations, float-castable, ``[N, T, D]`` (any width ``D``; 44 for the simulator).
+        obs: observations, float-castable, ``[N, T, D]`` (any width; 44 for the simulator).
         actions: phases, integers in ``[0, n_actions)``, ``[N, T]``.
         rewards: expert labels, integers in {-1, 0, 1}, ``[N, T]``.
         lengths: valid steps per episode, integers in ``[1, T]``, ``[N]``.
         success: whether each episode succeeded, booleans (or 0/1), ``[N]``.
         truth: ground truth for analysis only (models never read it): name -> ``[N]`` or
             ``[N, T]`` array of bools, numbers or unicode strings (no object arrays).
-        meta: JSON-serialisable dict, e.g. ``{"knob": "fan", "seed": 0}``; stored as its JSON
+        meta: JSON-serialisable dict, e.g. ``{"knob": "fan", "seed": 0}``; kept as its JSON
             round trip (tuples become lists; numpy scalars are rejected).
         n_actions: number of phases (3 for the knob task: hold, rotate, stop).
-        source: name used in error messages (the file path when loading).
+        source: the name error messages give (the file path when loading).
 
     Attributes:
         obs: float32 ``[N, T, D]``. actions: int64 ``[N, T]``. rewards: int8 ``[N, T]``.
-        lengths: int64 ``[N]``. success: bool ``[N]``. truth: dict. meta: dict. n_actions: int.
+        lengths: int64 ``[N]``. success: bool ``[N]``. truth, meta: dicts. n_actions: int.
+        All arrays are copies of the inputs.
 
     Raises:
-        DatasetError: on any missing field, wrong shape or dtype, NaN/inf, or out-of-range value.
+        DatasetError: a missing field, wrong shape or dtype, NaN/inf, or out-of-range value.
     """
 
     def __init__(self, obs, actions, rewards, lengths, success, truth=None, meta=None,
                  n_actions=3, *, source: str = "<arrays>"):
         src = str(source)
-        given = {"obs": obs, "actions": actions, "rewards": rewards, "lengths": lengths,
-                 "success": success}
         arr = {}
-        for name, value in given.items():
+        for name, value in zip(_ARRAYS, (obs, actions, rewards, lengths, success)):
             if value is None:
                 raise _err(src, name, "missing")
             try:
@@ -157,24 +154,27 @@ class HapticDataset:
                 raise _err(src, name, f"not a rectangular array ({e})") from e
         x = arr["obs"]
         if x.ndim != 3 or 0 in x.shape:
-            raise _err(src, "obs", f"expected a non-empty [N, T, D] array, got shape {list(x.shape)}")
+            raise _err(src, "obs", f"expected a non-empty [N, T, D] array, got {list(x.shape)}")
         if x.dtype.kind not in "fiu":
             raise _err(src, "obs", f"expected floats, got dtype {x.dtype}")
-        N, T, D = x.shape
+        N, T, _ = x.shape
+        lens = _int_field(src, "lengths", arr["lengths"], (N,), 1, T, f"in [1, T={T}]")
+        lens = lens.astype(np.int64)
         with np.errstate(over="ignore"):
             x = x.astype(np.float32)
-        _check_values(src, "obs", x, np.isfinite(x), "finite (as float32)")
+        _check_values(src, "obs", x, np.isfinite(x), "finite (as float32)", lens)
         if isinstance(n_actions, (bool, np.bool_)) or not isinstance(n_actions, (int, np.integer)) \
                 or n_actions < 1:
             raise _err(src, "n_actions", f"expected an integer >= 1, got {n_actions!r}")
         n_actions = int(n_actions)
-
-        lens = _int_field(src, "lengths", arr["lengths"], (N,), 1, T, f"in [1, T={T}]").astype(np.int64)
-        a = _int_field(src, "actions", arr["actions"], (N, T), 0, n_actions - 1, f"in [0, {n_actions})", lens)
+        a = _int_field(src, "actions", arr["actions"], (N, T), 0, n_actions - 1,
+                       f"in [0, {n_actions})", lens)
         r = _int_field(src, "rewards", arr["rewards"], (N, T), -1, 1, "in {-1, 0, 1}", lens)
-        s = _int_field(src, "success", arr["success"], (N,), 0, 1, "booleans (or 0/1)", kinds="biu")
+        s = _int_field(src, "success", arr["success"], (N,), 0, 1, "booleans (or 0/1)",
+                       kinds="biu")
         self.obs, self.lengths, self.n_actions = x, lens, n_actions
-        self.actions, self.rewards, self.success = a.astype(np.int64), r.astype(np.int8), s.astype(bool)
+        self.actions, self.rewards = a.astype(np.int64), r.astype(np.int8)
+        self.success = s.astype(bool)
         self.truth = self._check_truth(src, truth, N, T, lens)
         try:
             self.meta = json.loads(json.dumps({} if meta is None else meta, allow_nan=False))
@@ -185,12 +185,10 @@ class HapticDataset:
 
     @staticmethod
     def _check_truth(src, truth, N, T, lens) -> dict[str, np.ndarray]:
-        if truth is None:
-            return {}
-        if not isinstance(truth, Mapping):
+        if not isinstance(truth, Mapping | None):
             raise _err(src, "truth", f"expected a dict of arrays, got {type(truth).__name__}")
         out = {}
-        for key, value in truth.items():
+        for key, value in (truth or {}).items():
             field = f"{_TRUTH}{key}"
             if not isinstance(key, str) or not key:
                 raise _err(src, field, "names must be non-empty strings")
@@ -205,32 +203,28 @@ class HapticDataset:
                 raise _err(src, field, f"expected shape [N] = [{N}] or [N, T] = [{N}, {T}], "
                            f"got {list(v.shape)}")
             if v.dtype.kind == "f":
-                _check_values(src, field, v, np.isfinite(v), "finite", lens if v.ndim == 2 else None)
+                _check_values(src, field, v, np.isfinite(v), "finite", lens)
             out[key] = v
         return out
 
     @classmethod
     def from_arrays(cls, obs, actions, rewards=None, success=None, truth=None, meta=None,
                     n_actions=None, *, lengths=None) -> HapticDataset:
-        """Build a dataset from your own recordings, ragged or padded.
-
-        Ragged: ``obs`` is a list of ``[T_i, D]`` arrays and ``actions`` / ``rewards`` lists of
-        ``[T_i]`` arrays; a ``truth`` value that is a list of ``[T_i]`` arrays is padded too
-        (others must be ``[N]``). Padded: ``obs`` is ``[N, T, D]`` with ``lengths`` ``[N]``
-        (all ``T`` if omitted) and the other arrays already padded. Padding is zeros.
+        """Build a dataset from your own recordings, ragged or padded, of any width ``D``.
 
         Args:
-            obs: ``[T_i, D]`` per episode, or ``[N, T, D]``.
-            actions: ``[T_i]`` per episode, or ``[N, T]``.
+            obs: a list of ``[T_i, D]`` arrays (ragged), or ``[N, T, D]`` (padded).
+            actions: a list of ``[T_i]`` arrays, or ``[N, T]``.
             rewards: like ``actions``; default all 0.
             success: ``[N]``; default all False (never guessed from the rewards).
-            truth: name -> per-episode ``[N]`` or per-step (``[T_i]`` each, or ``[N, T]``).
+            truth: name -> ``[N]`` per episode, or per step: a list of ``[T_i]`` arrays
+                (ragged) or ``[N, T]`` (padded).
             meta: JSON-serialisable dict.
             n_actions: default ``max(actions) + 1`` (at least 1).
-            lengths: ``[N]`` valid steps, padded form only.
+            lengths: ``[N]``, padded form only; default all ``T``.
 
         Returns:
-            The validated dataset.
+            The validated dataset; ragged inputs are padded with zeros to the longest ``T_i``.
         """
         src = "<arrays>"
         if lengths is None and not (isinstance(obs, np.ndarray) and obs.ndim == 3):
@@ -239,14 +233,15 @@ class HapticDataset:
                 raise _err(src, "obs", "expected at least one episode")
             for i, o in enumerate(episodes):
                 if o.ndim != 2 or 0 in o.shape:
-                    raise _err(src, "obs", f"episode {i}: expected shape [T_i, D], got {list(o.shape)}")
+                    raise _err(src, "obs", f"episode {i}: expected [T_i, D], got {list(o.shape)}")
             lengths = np.array([len(o) for o in episodes], np.int64)
             T = int(lengths.max())
-            obs, actions = _pad(src, "obs", episodes, lengths, T), _pad(src, "actions", actions, lengths, T)
+            obs = _pad(src, "obs", episodes, lengths, T)
+            actions = _pad(src, "actions", actions, lengths, T)
             if rewards is not None:
                 rewards = _pad(src, "rewards", rewards, lengths, T)
             truth = {k: _pad(src, _TRUTH + k, v, lengths, T)
-                     if isinstance(v, (list, tuple)) and all(np.ndim(e) >= 1 for e in v) else v
+                     if isinstance(v, list | tuple) and all(np.ndim(e) >= 1 for e in v) else v
                      for k, v in (truth or {}).items()}
         obs = np.asarray(obs)
         if obs.ndim != 3:
@@ -255,7 +250,7 @@ class HapticDataset:
         lengths = np.full(N, T, np.int64) if lengths is None else lengths
         rewards = np.zeros((N, T), np.int8) if rewards is None else rewards
         success = np.zeros(N, bool) if success is None else success
-        if n_actions is None:
+        if n_actions is None:  # bad actions get n_actions=1 here and a clear error below
             a = np.asarray(actions)
             ok = a.size and a.dtype.kind in "iuf" and np.isfinite(a).all()
             n_actions = max(int(np.floor(a.max())) + 1, 1) if ok else 1
@@ -263,7 +258,10 @@ class HapticDataset:
 
     # ----------------------------------------------------------------------------- files
     def save(self, path: str | os.PathLike, overwrite: bool = False) -> Path:
-        """Write the dataset to ``path`` (exactly that name) atomically: temp file + ``os.replace``.
+        """Write to exactly ``path``, atomically (temp file in the same directory, ``os.replace``).
+
+        Returns:
+            The path written.
 
         Raises:
             FileExistsError: ``path`` exists and ``overwrite`` is False.
@@ -278,13 +276,13 @@ class HapticDataset:
                   **{name: getattr(self, name) for name in _ARRAYS},
                   **{_TRUTH + k: self.truth[k] for k in sorted(self.truth)}}
         tmp = path.parent / f".{path.name}.{uuid.uuid4().hex[:12]}.tmp"
-        try:
+        try:  # O_EXCL with mode 0o666: a fresh file with the usual (umask) permissions
             with os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), "wb") as fh:
                 _write_npz(fh, arrays)
                 fh.flush()
                 os.fsync(fh.fileno())
             if path.exists() and not overwrite:
-                raise FileExistsError(f"{path}: appeared while writing; pass overwrite=True to replace it")
+                raise FileExistsError(f"{path}: appeared while writing; pass overwrite=True")
             os.replace(tmp, path)
         except BaseException:
             tmp.unlink(missing_ok=True)
@@ -299,40 +297,35 @@ class HapticDataset:
             FileNotFoundError: no such file.
             DatasetError: not an ``.npz``, corrupted, unknown schema version, or bad content.
         """
-        src = str(path)
+        src, key = str(path), None
         if not Path(path).is_file():
             raise FileNotFoundError(f"{src}: no such dataset file")
         with open(path, "rb") as fh:
             if fh.read(4) not in (b"PK\x03\x04", b"PK\x05\x06"):
                 raise DatasetError(f"{src}: not a .npz dataset (no zip signature)")
-        try:  # a damaged file can fail in many ways (zip, zlib, header parsing): all mean "corrupt"
-            npz = np.load(path, allow_pickle=False)
+        try:  # damage fails in many ways (zip, zlib, .npy header parsing): all mean "corrupt"
+            with np.load(path, allow_pickle=False) as npz:
+                data = {}
+                for key in npz.files:
+                    data[key] = npz[key]
         except MemoryError:
             raise
         except Exception as e:
-            raise DatasetError(f"{src}: not a readable .npz dataset ({type(e).__name__}: {e})") from e
-        data = {}
-        with npz:
-            for key in npz.files:
-                try:
-                    data[key] = npz[key]
-                except MemoryError:
-                    raise
-                except Exception as e:
-                    raise _err(src, key, f"cannot be read ({type(e).__name__}: {e})") from e
+            what = "not a readable .npz dataset" if key is None else f"field '{key}': unreadable"
+            raise DatasetError(f"{src}: {what} ({type(e).__name__}: {e})") from e
         if "schema_version" not in data:
             raise _err(src, "schema_version", "missing (not a haptic_click dataset?)")
         version = _scalar_int(src, "schema_version", data.pop("schema_version"))
         if version != SCHEMA_VERSION:
             raise _err(src, "schema_version", f"unknown version {version} (this version of "
                        f"haptic_click reads {SCHEMA_VERSION})")
-        for name in _ARRAYS + ("n_actions",):
+        for name in (*_ARRAYS, "n_actions"):
             if name not in data:
                 raise _err(src, name, "missing")
         n_actions = _scalar_int(src, "n_actions", data.pop("n_actions"))
         meta = data.pop("meta", np.array("{}"))
         if meta.shape != () or meta.dtype.kind != "U":
-            raise _err(src, "meta", f"expected a JSON string, got dtype {meta.dtype} shape {list(meta.shape)}")
+            raise _err(src, "meta", f"expected a JSON string, got {meta.dtype} {list(meta.shape)}")
         try:
             meta = json.loads(meta.item())
         except ValueError as e:
@@ -340,7 +333,7 @@ class HapticDataset:
         truth = {k[len(_TRUTH):]: data.pop(k) for k in sorted(data) if k.startswith(_TRUTH)}
         arrays = {name: data.pop(name) for name in _ARRAYS}
         if data:
-            raise _err(src, sorted(data)[0], f"unknown field for schema version {SCHEMA_VERSION}")
+            raise _err(src, sorted(data)[0], f"unknown field in schema version {SCHEMA_VERSION}")
         return cls(**arrays, truth=truth, meta=meta, n_actions=n_actions, source=src)
 
     # ---------------------------------------------------------------------------- access
@@ -369,11 +362,11 @@ class HapticDataset:
         return sel
 
     def subset(self, idx) -> HapticDataset:
-        """Episodes ``idx`` (int, slice, index or bool array), keeping the padded length ``T``."""
+        """Episodes ``idx`` (int, slice, index or bool array); keeps the padded length ``T``."""
         sel = self._index(idx)
-        return HapticDataset(self.obs[sel], self.actions[sel], self.rewards[sel], self.lengths[sel],
-                             self.success[sel], {k: v[sel] for k, v in self.truth.items()},
-                             self.meta, self.n_actions)
+        return HapticDataset(self.obs[sel], self.actions[sel], self.rewards[sel],
+                             self.lengths[sel], self.success[sel],
+                             {k: v[sel] for k, v in self.truth.items()}, self.meta, self.n_actions)
 
     __getitem__ = subset
 
@@ -381,8 +374,8 @@ class HapticDataset:
               ) -> tuple[HapticDataset, HapticDataset]:
         """Split by episode into ``(train, val)``, keeping the success ratio in both parts.
 
-        ``round(val_fraction * N)`` episodes (at least 1, at most ``N - 1``) go to ``val``; each
-        part keeps the original episode order. The same seed gives the same split.
+        ``round(val_fraction * N)`` episodes (at least 1, at most ``N - 1``) go to ``val``;
+        each part keeps the original episode order. The same seed gives the same split.
         """
         n = len(self)
         if not 0 < val_fraction < 1 or n < 2:
@@ -391,23 +384,25 @@ class HapticDataset:
         rng = np.random.default_rng(seed)
         n_val = int(np.clip(round(val_fraction * n), 1, n - 1))
         succ, fail = np.flatnonzero(self.success), np.flatnonzero(~self.success)
-        k = int(np.clip(round(n_val * len(succ) / n), max(0, n_val - len(fail)), min(len(succ), n_val)))
+        k = int(np.clip(round(n_val * len(succ) / n), n_val - min(len(fail), n_val),
+                        min(len(succ), n_val)))
         val = np.sort(np.concatenate([rng.choice(succ, k, replace=False),
                                       rng.choice(fail, n_val - k, replace=False)]))
         return self.subset(np.setdiff1d(np.arange(n), val)), self.subset(val)
 
     @classmethod
     def concat(cls, datasets: Sequence[HapticDataset]) -> HapticDataset:
-        """Join datasets with equal ``obs_dim``, ``n_actions`` and truth names, padding to the max ``T``.
+        """Join datasets of equal ``obs_dim``, ``n_actions`` and truth names; pad to the max ``T``.
 
-        ``meta`` is kept if all are equal, else becomes ``{"parts": [meta, ...]}``.
+        ``meta`` is kept if all are equal, else it becomes ``{"parts": [meta, ...]}``.
         """
         ds = list(datasets)
         if not ds:
             raise ValueError("concat needs at least one dataset")
         src, first = "<concat>", ds[0]
         for j, d in enumerate(ds[1:], 1):
-            for field, a, b in (("obs", d.obs_dim, first.obs_dim), ("n_actions", d.n_actions, first.n_actions),
+            for field, a, b in (("obs", d.obs_dim, first.obs_dim),
+                                ("n_actions", d.n_actions, first.n_actions),
                                 ("truth", sorted(d.truth), sorted(first.truth))):
                 if a != b:
                     raise _err(src, field, f"dataset {j} has {a}, dataset 0 has {b}")
@@ -418,22 +413,23 @@ class HapticDataset:
                                f"dataset 0 has {w.dtype} {list(w.shape)}")
         T = max(d.padded_length for d in ds)
 
-        def cat(get, per_step=True):
-            return np.concatenate([_pad_time(get(d), T) if per_step else get(d) for d in ds])
+        def cat(arrays):
+            return np.concatenate([_pad_time(x, T) if x.ndim >= 2 else x for x in arrays])
 
-        truth = {k: cat(lambda d, k=k: d.truth[k], v.ndim == 2) for k, v in first.truth.items()}
-        meta = first.meta if all(d.meta == first.meta for d in ds) else {"parts": [d.meta for d in ds]}
-        return cls(cat(lambda d: d.obs), cat(lambda d: d.actions), cat(lambda d: d.rewards),
-                   cat(lambda d: d.lengths, False), cat(lambda d: d.success, False),
-                   truth, meta, first.n_actions)
+        truth = {k: cat([d.truth[k] for d in ds]) for k in first.truth}
+        meta = first.meta if all(d.meta == first.meta for d in ds) else {
+            "parts": [d.meta for d in ds]}
+        return cls(*(cat([getattr(d, name) for d in ds]) for name in _ARRAYS), truth, meta,
+                   first.n_actions)
 
     # --------------------------------------------------------------------------- batches
     def to_batch(self, idx=None) -> dict[str, torch.Tensor]:
-        """Episodes ``idx`` (default all) as torch tensors, trimmed to their longest length ``L``.
+        """Episodes ``idx`` (default all) as torch tensors, trimmed to their longest length.
 
         Returns:
             ``{"obs": float32 [B, L, D], "actions": int64 [B, L], "rewards": int64 [B, L],
-            "mask": bool [B, L], "lengths": int64 [B]}``; the tensors own fresh memory.
+            "mask": bool [B, L], "lengths": int64 [B]}`` with ``L = max(lengths)``; the
+            tensors own fresh memory (changing them never changes the dataset).
         """
         sel = self._index(idx)
         lengths = self.lengths[sel]
@@ -447,30 +443,30 @@ class HapticDataset:
     def batches(self, batch_size: int, shuffle: bool = True,
                 seed: int | np.random.Generator | None = None,
                 drop_last: bool = False) -> Iterator[dict[str, torch.Tensor]]:
-        """Minibatches (see :meth:`to_batch`) over all episodes, once.
+        """One pass of minibatches (dicts as in :meth:`to_batch`) over all episodes.
 
         Args:
-            batch_size: episodes per batch (the last one may be smaller unless ``drop_last``).
-            shuffle: permute the episodes with ``numpy.random.default_rng(seed)``; an int seed
-                gives the same order every time, a Generator a new order on every call.
+            batch_size: episodes per batch (the last may be smaller unless ``drop_last``).
+            shuffle: permute with ``numpy.random.default_rng(seed)``: an int seed gives the
+                same order every time, a Generator a new order on every call.
+            seed: int, ``numpy.random.Generator`` or None (fresh entropy).
+            drop_last: skip a last, smaller batch.
         """
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-        order = np.random.default_rng(seed).permutation(len(self)) if shuffle else np.arange(len(self))
-        stop = len(order) - len(order) % batch_size if drop_last else len(order)
+        n = len(self)
+        order = np.random.default_rng(seed).permutation(n) if shuffle else np.arange(n)
+        stop = n - n % batch_size if drop_last else n
         return (self.to_batch(order[i:i + batch_size]) for i in range(0, stop, batch_size))
 
     def summary(self) -> dict[str, Any]:
         """Counts and sizes: episodes, successes, lengths, dimensions, truth names, meta."""
         return {"episodes": len(self), "successes": int(self.success.sum()),
-                "failures": int((~self.success).sum()), "mean_length": float(self.lengths.mean()),
-                "min_length": int(self.lengths.min()), "max_length": int(self.lengths.max()),
-                "padded_length": self.padded_length, "obs_dim": self.obs_dim,
-                "n_actions": self.n_actions, "truth": sorted(self.truth), "meta": self.meta}
+                "failures": int((~self.success).sum()),
+                "mean_length": float(self.lengths.mean()), "min_length": int(self.lengths.min()),
+                "max_length": int(self.lengths.max()), "padded_length": self.padded_length,
+                "obs_dim": self.obs_dim, "n_actions": self.n_actions,
+                "truth": sorted(self.truth), "meta": self.meta}
 
     def __repr__(self) -> str:
-        s = self.summary()
-        return (f"HapticDataset(episodes={s['episodes']}, successes={s['successes']}, "
-                f"obs_dim={s['obs_dim']}, n_actions={s['n_actions']}, lengths {s['min_length']}-"
-                f"{s['max_length']} (mean {s['mean_length']:.1f}), padded_length={s['padded_length']}, "
-                f"truth={s['truth']}, meta={s['meta']})")
+        return f"HapticDataset({', '.join(f'{k}={v!r}' for k, v in self.summary().items())})"

@@ -1,6 +1,7 @@
 """Tests for haptic_click.data: validation, files, splits and batches."""
 
 import json
+import struct
 import zipfile
 
 import numpy as np
@@ -46,8 +47,9 @@ def assert_same(a, b):
 def file_arrays(ds):
     """The raw arrays of a dataset file, to be corrupted one field at a time."""
     out = {"schema_version": np.int64(SCHEMA_VERSION), "n_actions": np.int64(ds.n_actions),
-           "meta": np.array(json.dumps(ds.meta)), "obs": ds.obs.copy(), "actions": ds.actions.copy(),
-           "rewards": ds.rewards.copy(), "lengths": ds.lengths.copy(), "success": ds.success.copy()}
+           "meta": np.array(json.dumps(ds.meta))}
+    out.update({name: getattr(ds, name).copy() for name in ("obs", "actions", "rewards", "lengths",
+                                                              "success")})
     out.update({f"truth/{k}": v.copy() for k, v in ds.truth.items()})
     return out
 
@@ -117,6 +119,12 @@ def _drop(key):
 
 
 T = 9  # padded length of make_dataset()
+
+
+def _valid(f):
+    return np.arange(T) < f["lengths"][:, None]
+
+
 BAD_FILES = {
     "missing obs": (_drop("obs"), "obs"),
     "missing actions": (_drop("actions"), "actions"),
@@ -130,11 +138,12 @@ BAD_FILES = {
     "obs 2-d": (_set("obs", lambda f: f["obs"][:, :, 0]), "obs"),
     "obs strings": (_set("obs", lambda f: f["obs"].astype("U8")), "obs"),
     "obs nan": (_set("obs", lambda f: np.where(np.arange(44) == 3, np.nan, f["obs"])), "obs"),
-    "obs inf in padding": (_set("obs", lambda f: np.where(np.arange(T)[:, None] < f["lengths"][:, None, None],
-                                                          f["obs"], np.inf)), "obs"),
+    "obs inf in padding": (_set("obs", lambda f: np.where(_valid(f)[..., None], f["obs"], np.inf)),
+                           "obs"),
     "obs overflows float32": (_set("obs", lambda f: f["obs"].astype(np.float64) * 1e300), "obs"),
     "actions shape": (_set("actions", lambda f: f["actions"][:, :-1]), "actions"),
-    "actions range": (_set("actions", lambda f: np.where(np.arange(T) == 2, 5, f["actions"])), "actions"),
+    "actions range": (_set("actions", lambda f: np.where(np.arange(T) == 2, 5, f["actions"])),
+                      "actions"),
     "actions negative": (_set("actions", lambda f: f["actions"] - 1), "actions"),
     "actions fractional": (_set("actions", lambda f: f["actions"] + 0.5), "actions"),
     "actions strings": (_set("actions", lambda f: f["actions"].astype("U2")), "actions"),
@@ -149,10 +158,14 @@ BAD_FILES = {
     "success strings": (_set("success", lambda f: f["success"].astype("U5")), "success"),
     "n_actions zero": (_set("n_actions", np.int64(0)), "n_actions"),
     "n_actions array": (_set("n_actions", np.array([3])), "n_actions"),
-    "truth shape": (_set("truth/knob_angle", lambda f: f["truth/knob_angle"][:, :-1]), "truth/knob_angle"),
-    "truth nan": (_set("truth/knob_angle", lambda f: f["truth/knob_angle"] * np.nan), "truth/knob_angle"),
-    "truth complex": (_set("truth/click_step", lambda f: f["truth/click_step"] + 1j), "truth/click_step"),
-    "truth object": (_set("truth/failure", lambda f: f["truth/failure"].astype(object)), "truth/failure"),
+    "truth shape": (_set("truth/knob_angle", lambda f: f["truth/knob_angle"][:, :-1]),
+                    "truth/knob_angle"),
+    "truth nan": (_set("truth/knob_angle", lambda f: f["truth/knob_angle"] * np.nan),
+                  "truth/knob_angle"),
+    "truth complex": (_set("truth/click_step", lambda f: f["truth/click_step"] + 1j),
+                      "truth/click_step"),
+    "truth object": (_set("truth/failure", lambda f: f["truth/failure"].astype(object)),
+                     "truth/failure"),
     "meta not json": (_set("meta", np.array("{not json")), "meta"),
     "meta not a dict": (_set("meta", np.array("[1, 2]")), "meta"),
     "meta bytes": (_set("meta", np.array(b"{}")), "meta"),
@@ -169,15 +182,18 @@ def test_bad_file_names_file_and_field(tmp_path, case):
     np.savez(path, **arrays)  # pickles object arrays: load must still refuse them
     with pytest.raises(DatasetError) as info:
         HapticDataset.load(path)
-    assert str(path) in str(info.value) and f"field '{field}'" in str(info.value), str(info.value)
+    message = str(info.value)
+    assert str(path) in message and f"field '{field}'" in message, message
+    if case.endswith("in padding"):
+        assert "padding must hold valid values" in message, message
 
 
 def test_bad_file_message_format(tmp_path):
     arrays = file_arrays(make_dataset())
     arrays["actions"][1, 2] = 5
     np.savez(tmp_path / "fan.npz", **arrays)
-    with pytest.raises(DatasetError, match=r"fan.npz: field 'actions': values must be in \[0, 3\), "
-                                           r"found 5 \(episode 1, step 2"):
+    expected = r"fan.npz: field 'actions': values must be in \[0, 3\), found 5 \(episode 1, step 2"
+    with pytest.raises(DatasetError, match=expected):
         HapticDataset.load(tmp_path / "fan.npz")
 
 
@@ -192,8 +208,9 @@ def test_not_an_npz_or_corrupted(tmp_path, content):
         make_dataset().save(path)
         raw = bytearray(path.read_bytes())
         with zipfile.ZipFile(path) as zf:
-            info = zf.getinfo("obs.npy")
-        start = info.header_offset + 30 + len(info.filename) + 20  # inside the zip64 local header
+            offset = zf.getinfo("obs.npy").header_offset
+        name_len, extra_len = struct.unpack("<HH", raw[offset + 26: offset + 30])
+        start = offset + 30 + name_len + extra_len  # first byte of obs's compressed data
         raw[start + content: start + content + 40] = bytes(40)
         path.write_bytes(bytes(raw))
     else:
@@ -208,7 +225,8 @@ def test_constructor_errors_name_arrays_and_field():
     args = dict(obs=ds.obs, actions=ds.actions, rewards=ds.rewards, lengths=ds.lengths,
                 success=ds.success)
     for field, value in [("obs", ds.obs[:0]), ("actions", ds.actions.astype(np.float64) + 0.5),
-                         ("rewards", None), ("lengths", ds.lengths + 100), ("success", ds.success[:3])]:
+                         ("rewards", None), ("lengths", ds.lengths + 100),
+                         ("success", ds.success[:3])]:
         with pytest.raises(DatasetError, match=f"<arrays>: field '{field}'"):
             HapticDataset(**{**args, field: value})
     with pytest.raises(DatasetError, match="<arrays>: field 'meta'"):
@@ -234,10 +252,10 @@ def test_from_arrays_ragged_any_width():
     actions = [rng.integers(0, 5, n) for n in lens]
     actions[1][0] = 4
     depth = [rng.random(n) for n in lens]
-    ds = HapticDataset.from_arrays(obs, actions, truth={"depth": depth, "who": ["a", "b", "c", "d"]},
-                                   meta={"sensor": "mine"})
+    truth = {"depth": depth, "who": ["a", "b", "c", "d"]}
+    ds = HapticDataset.from_arrays(obs, actions, truth=truth, meta={"sensor": "mine"})
     assert (len(ds), ds.padded_length, ds.obs_dim, ds.n_actions) == (4, 11, 7, 5)
-    assert ds.obs.dtype == np.float32 and ds.actions.dtype == np.int64 and ds.rewards.dtype == np.int8
+    assert (ds.obs.dtype, ds.actions.dtype, ds.rewards.dtype) == (np.float32, np.int64, np.int8)
     np.testing.assert_array_equal(ds.lengths, lens)
     assert not ds.success.any() and not ds.rewards.any()
     for i, n in enumerate(lens):
@@ -265,7 +283,8 @@ def test_from_arrays_padded_with_lengths():
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.lists(st.integers(1, 20), min_size=1, max_size=6), st.integers(1, 5), st.integers(0, 2**31))
+@given(st.lists(st.integers(1, 20), min_size=1, max_size=6), st.integers(1, 5),
+       st.integers(0, 2**31))
 def test_ragged_round_trip_property(tmp_path_factory, lens, D, seed):
     rng = np.random.default_rng(seed)
     obs = [rng.normal(size=(n, D)).astype(np.float32) for n in lens]
@@ -335,7 +354,8 @@ def test_batches_shapes_dtypes_mask():
         assert set(batch) == {"obs", "actions", "rewards", "mask", "lengths"}
         B, L = batch["actions"].shape
         assert batch["obs"].shape == (B, L, 44) and batch["obs"].dtype == torch.float32
-        assert batch["actions"].dtype == batch["rewards"].dtype == batch["lengths"].dtype == torch.int64
+        for key in ("actions", "rewards", "lengths"):
+            assert batch[key].dtype == torch.int64, key
         assert batch["mask"].dtype == torch.bool and L == int(batch["lengths"].max())
         assert torch.equal(batch["mask"].sum(1), batch["lengths"])
         seen += batch["lengths"].tolist()

@@ -53,7 +53,7 @@ def sequence_elbo(
     - sum_{t>=2} KL(q(s_t) || p(s_t | s_{t-1}^{(l)}, a_t))`` with
     ``s^{(l)} = mu + sigma * eps`` one reparameterised sample per step. Steps
     where ``mask`` is False contribute nothing (selected with ``where``, so
-    padding values, even non-finite ones, never leak in).
+    the values of padded steps, even non-finite ones, never reach the ELBO).
 
     Args:
         q_mean: ``[B, T, S]`` filtered posterior means.

@@ -53,7 +53,7 @@ class KnobEnv(gym.Env):
 
     def __init__(self, knob: str | KnobSpec = "stirrer", seed: int | None = None,
                  max_steps: int = 160, render_mode: str | None = None):
-        self.spec: KnobSpec = get_knob(knob)
+        self.knob: KnobSpec = get_knob(knob)
         self.max_steps = max_steps
         self.render_mode = render_mode
         self.observation_space = spaces.Box(-1.0, 1.0, (N_TAXELS,), np.float32)
@@ -65,7 +65,7 @@ class KnobEnv(gym.Env):
         if seed is None and self._first_seed is not None:
             seed, self._first_seed = self._first_seed, None
         super().reset(seed=seed)
-        self.sim = BatchSim(self.spec, [self.np_random], max_steps=self.max_steps)
+        self.sim = BatchSim(self.knob, [self.np_random], max_steps=self.max_steps)
         obs = self.sim.reset()[0]
         return obs, self._info()
 

@@ -87,14 +87,14 @@ KNOBS: dict[str, KnobSpec] = {
         mechanism="switch", click_start_deg=8.0, click_width_deg=30.0,
         peak_fraction=0.8, wall_deg=50.0, detent_peak_nm=0.045,
         friction_nm=0.004, grasp_force_n=(6.0, 14.0), break_torque_nm=0.16,
-        rotation_speed_dps=40.0, chance_rotation_deg=(15.0, 60.0),
+        rotation_speed_dps=40.0, chance_rotation_deg=(10.0, 68.0),
     ),
     "speaker": KnobSpec(
         name="speaker", shape="tapered", diameter_mm=13.1, depth_mm=12.8,
         mechanism="switch", click_start_deg=6.0, click_width_deg=30.0,
         peak_fraction=0.75, wall_deg=46.0, detent_peak_nm=0.025,
         friction_nm=0.003, grasp_force_n=(5.0, 12.0), break_torque_nm=0.09,
-        rotation_speed_dps=40.0, chance_rotation_deg=(15.0, 55.0), variation=0.25,
+        rotation_speed_dps=40.0, chance_rotation_deg=(10.0, 64.0), variation=0.25,
     ),
     "fan": KnobSpec(
         name="fan", shape="bar", diameter_mm=25.1, depth_mm=14.0,
@@ -103,7 +103,7 @@ KNOBS: dict[str, KnobSpec] = {
         capture_deg=20.0, n_wells=3, target_well=1,
         friction_nm=0.01, inertia=4.0e-5, grasp_force_n=(20.0, 30.0),
         break_torque_nm=0.35, rotation_speed_dps=45.0,
-        chance_rotation_deg=(15.0, 150.0),
+        chance_rotation_deg=(15.0, 160.0),
     ),
 }
 

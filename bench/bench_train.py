@@ -1,0 +1,117 @@
+"""Benchmark: one training epoch of each model over 400 sequences (~60 steps, D=44).
+
+DESIGN §12 target: one ELBO epoch over 400 sequences in <= 2 s on 2 CPU cores.
+Prints the figures and writes them to ``bench/results/train.json`` (atomic).
+Asserts nothing. Run: ``python bench/bench_train.py [--epochs 3]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from haptic_click.models import HapticPOMDP, LSTMPredictor, NonRecurrent
+from haptic_click.train import ELBOConfig, train_elbo
+
+N_SEQ, MEAN_LEN, OBS_DIM, N_ACTIONS = 400, 60, 44, 3
+
+
+def synthetic_data(seed: int = 0) -> dict[str, torch.Tensor]:
+    """Padded batch dict of smooth random sequences with lengths 40..80."""
+    rng = np.random.default_rng(seed)
+    lengths = rng.integers(MEAN_LEN - 20, MEAN_LEN + 21, size=N_SEQ)
+    t_max = int(lengths.max())
+    obs = np.cumsum(rng.normal(0, 0.05, (N_SEQ, t_max, OBS_DIM)), axis=1).clip(-1, 1)
+    steps = np.arange(t_max)[None]
+    switch = rng.integers(5, 30, size=(N_SEQ, 1))
+    actions = np.where(steps < switch, 0, np.where(steps < lengths[:, None] - 5, 1, 2))
+    rewards = rng.integers(-1, 2, size=(N_SEQ, t_max))
+    mask = steps < lengths[:, None]
+    obs = np.where(mask[..., None], obs, 0.0)
+    return {
+        "obs": torch.as_tensor(obs, dtype=torch.float32),
+        "actions": torch.as_tensor(actions, dtype=torch.int64),
+        "rewards": torch.as_tensor(rewards, dtype=torch.int64),
+        "mask": torch.as_tensor(mask),
+    }
+
+
+def time_epochs(model, data, epochs: int) -> dict[str, float]:
+    """Median epoch time (first epoch excluded as warm-up when epochs > 1)."""
+    cfg = ELBOConfig(epochs=epochs, seed=0)
+    history = train_elbo(model, data, config=cfg, progress=False)
+    times = history["time_s"][1:] or history["time_s"]
+    epoch_s = float(np.median(times))
+    steps = int(data["mask"].sum())
+    return {
+        "epoch_s": epoch_s,
+        "sequences_per_s": N_SEQ / epoch_s,
+        "steps_per_s": steps / epoch_s,
+        "batch_size": cfg.batch_size,
+        "n_params": sum(p.numel() for p in model.parameters()),
+    }
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--epochs", type=int, default=3)
+    parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "train.json"))
+    args = parser.parse_args(argv)
+
+    data = synthetic_data()
+    models = {
+        "ours": HapticPOMDP(OBS_DIM, N_ACTIONS),
+        "lstm": LSTMPredictor(OBS_DIM, N_ACTIONS),
+        "non_recurrent": NonRecurrent(OBS_DIM, N_ACTIONS),
+    }
+    results = {}
+    tracemalloc.start()
+    for name, model in models.items():
+        results[name] = time_epochs(model, data, args.epochs)
+        print(
+            f"{name:14s} epoch {results[name]['epoch_s']:.3f} s  "
+            f"{results[name]['sequences_per_s']:.0f} seq/s  {results[name]['n_params']} params"
+        )
+    _, traced_peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    peak_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB -> MiB (Linux)
+    report = {
+        "benchmark": "train_epoch",
+        "n_sequences": N_SEQ,
+        "mean_length": float(data["mask"].sum(1).float().mean()),
+        "obs_dim": OBS_DIM,
+        "epochs_timed": args.epochs,
+        "models": results,
+        "target_epoch_s": 2.0,
+        "peak_rss_mib": peak_rss,
+        "peak_python_alloc_mib": traced_peak / 2**20,
+        "torch_threads": torch.get_num_threads(),
+        "cpu_count": os.cpu_count(),
+        "torch": torch.__version__,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+    }
+    print(f"peak RSS {peak_rss:.0f} MiB, peak python allocations {report['peak_python_alloc_mib']:.1f} MiB")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(json.dumps(report, indent=2) + "\n")
+    os.replace(tmp, out)
+    print(f"wrote {out}")
+    return report
+
+
+if __name__ == "__main__":
+    t0 = time.perf_counter()
+    main()
+    print(f"total {time.perf_counter() - t0:.1f} s")

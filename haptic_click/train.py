@@ -1,0 +1,396 @@
+"""Training of any :class:`~haptic_click.models.Representation` on its loss, and checkpoints.
+
+For :class:`~haptic_click.models.HapticPOMDP` the loss is the negative ELBO
+(paper §III-C); the baselines bring their own losses through the same
+``model.loss(batch, generator, options)``. Training is deterministic on CPU
+for a seed: the shuffling and every reparameterised sample come from
+explicit generators; the model's initialisation comes from its own ``seed``.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import os
+import time
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from .models import LossOptions, Representation
+from .models.base import batch_mask
+
+SCHEMA_VERSION = 1
+_FORMAT = "haptic_click.checkpoint"
+OPTIMIZERS = ("adam", "adadelta")
+_DEFAULT_LR = {"adam": 1e-3, "adadelta": 1.0}
+
+
+class TrainingError(RuntimeError):
+    """Training cannot go on (a non-finite loss or gradient)."""
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is unreadable, of another schema, class or configuration."""
+
+
+@dataclasses.dataclass
+class ELBOConfig:
+    """Settings of :func:`train_elbo`. Every later-work helper is off by default.
+
+    The helpers that shape the model itself live in the model's constructor,
+    not here: ``HapticPOMDP(std_floor=..., identity_init_transition=...)``.
+    """
+
+    epochs: int = 50
+    """Maximum number of passes over the training set."""
+    batch_size: int = 32
+    """Sequences per minibatch."""
+    optimizer: str = "adam"
+    """``"adam"`` or ``"adadelta"`` (the paper's)."""
+    lr: float | None = None
+    """Learning rate; ``None`` = 1e-3 for Adam, 1.0 for AdaDelta."""
+    weight_decay: float = 0.0
+    """L2 weight decay of the optimiser."""
+    patience: int | None = 10
+    """Stop after this many epochs without a better validation loss (``None`` = never)."""
+    min_delta: float = 0.0
+    """Smallest decrease of the validation loss that counts as better."""
+    restore_best: bool = True
+    """With validation data, end with the weights of the best validation epoch."""
+    seed: int = 0
+    """Seed of the shuffling and of the reparameterised samples."""
+    kl_anneal_epochs: int = 0
+    """Raise the KL weight linearly from 1/n to 1 over this many epochs (0 = off)."""
+    free_nats: float = 0.0
+    """Per-step KL below this many nats is not penalised (0 = off)."""
+    overshooting: int = 0
+    """Horizon K of an extra multi-step observation loss, k = 1..K (0 = off)."""
+    overshooting_weight: float = 1.0
+    """Weight of the multi-step loss."""
+    grad_clip: float | None = None
+    """Clip the global gradient norm to this value (``None`` = off)."""
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` on an impossible setting."""
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
+        if self.epochs < 0 or self.batch_size < 1:
+            raise ValueError("epochs must be >= 0 and batch_size >= 1")
+        if self.patience is not None and self.patience < 1:
+            raise ValueError("patience must be >= 1 or None")
+        if self.kl_anneal_epochs < 0 or self.free_nats < 0 or self.overshooting < 0:
+            raise ValueError("kl_anneal_epochs, free_nats and overshooting must be >= 0")
+
+    def loss_options(self, epoch: int) -> LossOptions:
+        """Loss switches for a 0-based epoch (KL weight after annealing)."""
+        kl_weight = 1.0
+        if self.kl_anneal_epochs > 0:
+            kl_weight = min(1.0, (epoch + 1) / self.kl_anneal_epochs)
+        return LossOptions(kl_weight, self.free_nats, self.overshooting, self.overshooting_weight)
+
+
+def iterate_batches(
+    data: Any, batch_size: int, shuffle: bool = False, seed: int | None = None
+) -> Iterator[dict[str, torch.Tensor]]:
+    """Minibatches of a ``HapticDataset`` or of one batch dict.
+
+    Args:
+        data: anything with ``.batches(batch_size, shuffle, seed)`` (a
+            ``HapticDataset``), or a dict with ``obs [N,T,D]``, ``actions [N,T]``,
+            ``rewards [N,T]`` and ``mask`` or ``lengths``.
+        batch_size: sequences per batch.
+        shuffle: permute the sequences (seeded).
+        seed: seed of the permutation.
+
+    Yields:
+        Dicts with ``obs``, ``actions``, ``rewards``, ``mask``, ``lengths``,
+        trimmed to the longest sequence of the batch.
+    """
+    if not isinstance(data, Mapping):
+        yield from data.batches(batch_size, shuffle=shuffle, seed=seed)
+        return
+    mask = batch_mask(data)
+    n = mask.shape[0]
+    if shuffle:
+        order = torch.randperm(n, generator=torch.Generator().manual_seed(int(seed or 0)))
+    else:
+        order = torch.arange(n)
+    for start in range(0, n, batch_size):
+        idx = order[start : start + batch_size]
+        m = mask[idx]
+        t = max(int(m.sum(1).max()), 1)
+        batch = {k: torch.as_tensor(data[k])[idx][:, :t] for k in ("obs", "actions", "rewards")}
+        batch.update(mask=m[:, :t], lengths=m.sum(1))
+        yield batch
+
+
+def _epoch_seed(seed: int, epoch: int) -> int:
+    return int(np.random.SeedSequence([int(seed), int(epoch)]).generate_state(1)[0])
+
+
+def _run_epoch(model, data, cfg, options, generator, optimizer=None, epoch=0, on_fail=None):
+    """One pass; trains when ``optimizer`` is given. Returns step-weighted mean terms."""
+    sums: dict[str, float] = {}
+    total = 0
+    seed = _epoch_seed(cfg.seed, epoch) if optimizer is not None else None
+    for i, batch in enumerate(iterate_batches(data, cfg.batch_size, optimizer is not None, seed)):
+        loss, terms = model.loss(batch, generator, options)
+        terms = {"loss": float(loss.detach()), **terms}
+        if not math.isfinite(terms["loss"]):
+            on_fail(f"loss is {terms['loss']} at epoch {epoch + 1}, batch {i}")
+        if optimizer is not None:
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            params = [p for p in model.parameters() if p.requires_grad]
+            max_norm = cfg.grad_clip if cfg.grad_clip is not None else math.inf
+            norm = float(torch.nn.utils.clip_grad_norm_(params, max_norm))
+            if not math.isfinite(norm):
+                on_fail(f"gradient norm is {norm} at epoch {epoch + 1}, batch {i}")
+            optimizer.step()
+            terms["grad_norm"] = norm
+        w = int(batch_mask(batch).sum())
+        total += w
+        for k, v in terms.items():
+            sums[k] = sums.get(k, 0.0) + w * v
+    return {k: v / max(total, 1) for k, v in sums.items()}
+
+
+def train_elbo(
+    model: Representation,
+    train: Any,
+    val: Any = None,
+    config: ELBOConfig | None = None,
+    progress: bool = True,
+    checkpoint_dir: str | os.PathLike | None = None,
+) -> dict[str, Any]:
+    """Fit a representation by minimising ``model.loss`` (the negative ELBO for ours).
+
+    Args:
+        model: any :class:`Representation`; one without trainable parameters
+            (the chance predictor) is ``fit(train)`` instead.
+        train: a ``HapticDataset`` or a batch dict (see :func:`iterate_batches`).
+        val: held-out data for early stopping (evaluated with the plain loss,
+            no annealing or helpers, and the same noise every epoch).
+        config: settings; ``None`` = ``ELBOConfig()``.
+        progress: show a tqdm bar over epochs.
+        checkpoint_dir: if given, ``last.pt`` is written after every good epoch
+            and ``best.pt`` at every validation improvement.
+
+    Returns:
+        History: ``epoch`` (list), ``train`` and ``val`` (dicts of per-epoch
+        lists of every term, ``loss`` included; ``val`` empty without data),
+        ``kl_weight``, ``time_s``, ``best_epoch``, ``stopped_early``, ``config``.
+
+    Raises:
+        TrainingError: on a non-finite loss or gradient; the model is restored
+            to the last good epoch and ``last.pt`` on disk is left as it was.
+    """
+    cfg = config or ELBOConfig()
+    cfg.validate()
+    history: dict[str, Any] = {
+        "epoch": [], "train": {}, "val": {}, "kl_weight": [], "time_s": [],
+        "best_epoch": None, "stopped_early": False, "config": dataclasses.asdict(cfg),
+    }  # fmt: skip
+    params = [p for p in model.parameters() if p.requires_grad]
+    if not params:
+        if hasattr(model, "fit"):
+            model.fit(train)
+            return history
+        raise TrainingError(f"{type(model).__name__} has no trainable parameters")
+    lr = cfg.lr if cfg.lr is not None else _DEFAULT_LR[cfg.optimizer]
+    opt_cls = torch.optim.Adam if cfg.optimizer == "adam" else torch.optim.Adadelta
+    optimizer = opt_cls(params, lr=lr, weight_decay=cfg.weight_decay)
+    generator = torch.Generator().manual_seed(int(cfg.seed))
+    ckpt_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
+    good_state = copy.deepcopy(model.state_dict())
+    best_state, best_loss, bad_epochs = None, math.inf, 0
+
+    def fail(message: str) -> None:
+        model.load_state_dict(good_state)
+        where = f"; last good checkpoint: {ckpt_dir / 'last.pt'}" if ckpt_dir else ""
+        raise TrainingError(
+            f"training {type(model).__name__} stopped: {message}; model restored to the last "
+            f"good epoch ({len(history['epoch'])}){where}"
+        )
+
+    bar = tqdm(range(cfg.epochs), desc=f"train {type(model).__name__}", disable=not progress)
+    for epoch in bar:
+        start = time.perf_counter()
+        options = cfg.loss_options(epoch)
+        model.train()
+        terms = _run_epoch(model, train, cfg, options, generator, optimizer, epoch, fail)
+        val_terms = {}
+        if val is not None:
+            model.eval()
+            val_gen = torch.Generator().manual_seed(int(cfg.seed) + 1)
+            with torch.no_grad():
+                val_terms = _run_epoch(model, val, cfg, None, val_gen, None, epoch, fail)
+        good_state = copy.deepcopy(model.state_dict())
+        history["epoch"].append(epoch + 1)
+        history["kl_weight"].append(options.kl_weight)
+        history["time_s"].append(time.perf_counter() - start)
+        for key, values in (("train", terms), ("val", val_terms)):
+            for k, v in values.items():
+                history[key].setdefault(k, []).append(v)
+        monitor = val_terms.get("loss")
+        if ckpt_dir is not None:
+            save_checkpoint(model, ckpt_dir / "last.pt", extra={"history": history}, overwrite=True)
+        bar.set_postfix(loss=f"{terms['loss']:.3f}", val=f"{monitor:.3f}" if monitor is not None else "-")
+        if monitor is None:
+            continue
+        if monitor < best_loss - cfg.min_delta:
+            best_loss, best_state, bad_epochs = monitor, good_state, 0
+            history["best_epoch"] = epoch + 1
+            if ckpt_dir is not None:
+                save_checkpoint(model, ckpt_dir / "best.pt", extra={"history": history}, overwrite=True)
+        else:
+            bad_epochs += 1
+            if cfg.patience is not None and bad_epochs >= cfg.patience:
+                history["stopped_early"] = True
+                break
+    bar.close()
+    if best_state is not None and cfg.restore_best:
+        model.load_state_dict(best_state)
+    model.eval()
+    return history
+
+
+# -- checkpoints -----------------------------------------------------------------
+
+
+def save_checkpoint(
+    model: Representation,
+    path: str | os.PathLike,
+    extra: Mapping[str, Any] | None = None,
+    overwrite: bool = False,
+) -> Path:
+    """Write weights, class name, constructor config, dims and schema version, atomically.
+
+    Args:
+        model: the model.
+        path: target file (parents are created).
+        extra: JSON-serialisable metadata (history, data description, ...).
+        overwrite: replace an existing file.
+
+    Returns:
+        The path written.
+
+    Raises:
+        FileExistsError: ``path`` exists and ``overwrite`` is False.
+        CheckpointError: ``extra`` is not JSON-serialisable.
+    """
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists (pass overwrite=True to replace it)")
+    try:
+        extra = json.loads(json.dumps(dict(extra or {})))
+    except (TypeError, ValueError) as err:
+        raise CheckpointError(f"checkpoint extra must be JSON-serialisable: {err}") from None
+    payload = {
+        "format": _FORMAT,
+        "schema_version": SCHEMA_VERSION,
+        "class": type(model).__name__,
+        "config": model.config,
+        "dims": {"obs_dim": model.obs_dim, "n_actions": model.n_actions, "feature_dim": model.feature_dim},
+        "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
+        "extra": extra,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        torch.save(payload, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
+    """Load and validate a checkpoint's payload without building the model.
+
+    Returns:
+        Dict with ``class``, ``config``, ``dims``, ``state_dict``, ``extra``, ``schema_version``.
+
+    Raises:
+        FileNotFoundError: no such file.
+        CheckpointError: unreadable, not a checkpoint, or another schema version.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises many types on a corrupted file
+        raise CheckpointError(f"{path} is not a readable checkpoint ({type(err).__name__})") from None
+    if not isinstance(payload, dict) or payload.get("format") != _FORMAT:
+        raise CheckpointError(f"{path} is not a haptic_click checkpoint")
+    if payload.get("schema_version") != SCHEMA_VERSION:
+        raise CheckpointError(
+            f"{path} has checkpoint schema {payload.get('schema_version')!r}, "
+            f"this version reads {SCHEMA_VERSION}"
+        )
+    return payload
+
+
+def _representation_classes() -> dict[str, type]:
+    found, todo = {}, [Representation]
+    while todo:
+        cls = todo.pop()
+        for sub in cls.__subclasses__():
+            found.setdefault(sub.__name__, sub)
+            todo.append(sub)
+    return found
+
+
+def load_checkpoint(
+    path: str | os.PathLike,
+    expect_class: type | str | None = None,
+    expect_config: Mapping[str, Any] | None = None,
+) -> Representation:
+    """Rebuild a model from :func:`save_checkpoint` (``torch.load(weights_only=True)``).
+
+    Args:
+        path: checkpoint file.
+        expect_class: class (or class name) the checkpoint must hold.
+        expect_config: constructor settings the checkpoint must match (a subset).
+
+    Returns:
+        The model, in eval mode.
+
+    Raises:
+        FileNotFoundError: no such file.
+        CheckpointError: corrupted, another schema, class or configuration, or
+            weights that do not fit the configuration.
+    """
+    payload = read_checkpoint(path)
+    name, config = payload["class"], dict(payload["config"])
+    if expect_class is not None:
+        want = expect_class if isinstance(expect_class, str) else expect_class.__name__
+        if name != want:
+            raise CheckpointError(f"{path} holds a {name}, expected a {want}")
+    if expect_config is not None:
+        diff = {k: (config.get(k), v) for k, v in expect_config.items() if config.get(k) != v}
+        if diff:
+            text = ", ".join(f"{k}={a!r} (expected {b!r})" for k, (a, b) in diff.items())
+            raise CheckpointError(f"{path} has another configuration: {text}")
+    classes = _representation_classes()
+    if name not in classes:
+        raise CheckpointError(f"{path} holds an unknown model class {name!r}")
+    try:
+        model = classes[name](**config)
+        model.load_state_dict(payload["state_dict"], strict=True)
+    except (TypeError, RuntimeError, ValueError) as err:
+        first = str(err).splitlines()[0]
+        raise CheckpointError(f"{path}: weights/config do not fit {name}: {first}") from None
+    dims = {"obs_dim": model.obs_dim, "n_actions": model.n_actions, "feature_dim": model.feature_dim}
+    if dims != payload.get("dims"):
+        raise CheckpointError(f"{path}: dims {payload.get('dims')} do not match the rebuilt {dims}")
+    model.eval()
+    return model
