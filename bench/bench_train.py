@@ -1,8 +1,11 @@
 """Benchmark: one training epoch of each model over 400 sequences (~60 steps, D=44).
 
 DESIGN §12 target: one ELBO epoch over 400 sequences in <= 2 s on 2 CPU cores.
-Prints the figures and writes them to ``bench/results/train.json`` (atomic).
-Asserts nothing. Run: ``python bench/bench_train.py [--epochs 3]``.
+Also times one online filter step (batch of 1 and of 200 episodes), the
+representation half of a policy step. Prints the figures and writes them to
+``bench/results/train.json`` (atomic). Asserts nothing; the machine may be
+shared, so both the median and the fastest epoch are reported.
+Run: ``python bench/bench_train.py [--epochs 4]``.
 """
 
 from __future__ import annotations
@@ -14,7 +17,6 @@ import platform
 import resource
 import sys
 import time
-import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -47,24 +49,36 @@ def synthetic_data(seed: int = 0) -> dict[str, torch.Tensor]:
 
 
 def time_epochs(model, data, epochs: int) -> dict[str, float]:
-    """Median epoch time (first epoch excluded as warm-up when epochs > 1)."""
+    """Epoch times of ``train_elbo`` (the first epoch is a warm-up when epochs > 1)."""
     cfg = ELBOConfig(epochs=epochs, seed=0)
     history = train_elbo(model, data, config=cfg, progress=False)
     times = history["time_s"][1:] or history["time_s"]
     epoch_s = float(np.median(times))
-    steps = int(data["mask"].sum())
     return {
         "epoch_s": epoch_s,
+        "epoch_s_min": float(min(times)),
         "sequences_per_s": N_SEQ / epoch_s,
-        "steps_per_s": steps / epoch_s,
+        "steps_per_s": int(data["mask"].sum()) / epoch_s,
         "batch_size": cfg.batch_size,
         "n_params": sum(p.numel() for p in model.parameters()),
     }
 
 
+def time_filter(model, batch: int, steps: int = 200) -> float:
+    """Median milliseconds of one ``filter(batch).step``."""
+    filt = model.filter(batch)
+    obs, act = torch.zeros(batch, OBS_DIM), torch.zeros(batch, dtype=torch.long)
+    times = []
+    for _ in range(steps):
+        start = time.perf_counter()
+        filt.step(obs, act)
+        times.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(times))
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--epochs", type=int, default=3)
+    parser.add_argument("--epochs", type=int, default=4)
     parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "train.json"))
     args = parser.parse_args(argv)
 
@@ -75,15 +89,15 @@ def main(argv: list[str] | None = None) -> dict:
         "non_recurrent": NonRecurrent(OBS_DIM, N_ACTIONS),
     }
     results = {}
-    tracemalloc.start()
     for name, model in models.items():
-        results[name] = time_epochs(model, data, args.epochs)
+        r = results[name] = time_epochs(model, data, args.epochs)
+        r["filter_step_ms_b1"] = time_filter(model, 1)
+        r["filter_step_ms_b200"] = time_filter(model, 200)
         print(
-            f"{name:14s} epoch {results[name]['epoch_s']:.3f} s  "
-            f"{results[name]['sequences_per_s']:.0f} seq/s  {results[name]['n_params']} params"
+            f"{name:14s} epoch {r['epoch_s']:.3f} s (min {r['epoch_s_min']:.3f})  "
+            f"{r['sequences_per_s']:.0f} seq/s  filter step {r['filter_step_ms_b1']:.3f} ms "
+            f"(B=200: {r['filter_step_ms_b200']:.3f} ms)  {r['n_params']} params"
         )
-    _, traced_peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
     peak_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB -> MiB (Linux)
     report = {
         "benchmark": "train_epoch",
@@ -94,14 +108,13 @@ def main(argv: list[str] | None = None) -> dict:
         "models": results,
         "target_epoch_s": 2.0,
         "peak_rss_mib": peak_rss,
-        "peak_python_alloc_mib": traced_peak / 2**20,
         "torch_threads": torch.get_num_threads(),
         "cpu_count": os.cpu_count(),
         "torch": torch.__version__,
         "python": sys.version.split()[0],
         "platform": platform.platform(),
     }
-    print(f"peak RSS {peak_rss:.0f} MiB, peak python allocations {report['peak_python_alloc_mib']:.1f} MiB")
+    print(f"peak RSS {peak_rss:.0f} MiB (whole process, ru_maxrss)")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")

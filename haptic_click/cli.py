@@ -65,7 +65,125 @@ def cmd_simulate(args) -> None:
     print(json.dumps(summary, indent=2, default=str))
 
 
-COMMANDS = {"simulate": cmd_simulate}
+def _load_data(args):
+    from .data import HapticDataset
+    from .standard import load_standard
+
+    if getattr(args, "data", None):
+        return HapticDataset.load(args.data)
+    return load_standard("knobs-v1", args.knob)
+
+
+def cmd_train(args) -> None:
+    """Train one representation on a dataset; writes RUN/model.pt, history.json, config.json."""
+    import dataclasses
+
+    from .models import MODELS
+    from .train import ELBOConfig, save_checkpoint, train_elbo
+
+    out = Path(args.out)
+    if (out / "model.pt").exists() and not args.force:
+        raise CLIError(f"{out / 'model.pt'} exists; pass --force to overwrite")
+    data = _load_data(args)
+    train, val = data.split(0.2, seed=args.seed)
+    cls = MODELS[args.model]
+    model = cls(data.obs_dim, data.n_actions, seed=args.seed)
+    cfg = ELBOConfig(epochs=args.epochs, seed=args.seed, optimizer=args.optimizer)
+    hist = train_elbo(model, train, val, cfg, progress=not args.quiet)
+    out.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(model, out / "model.pt", overwrite=True)
+    run = {"model": args.model, "knob": args.knob, "data": args.data, "seed": args.seed,
+           "elbo": dataclasses.asdict(cfg), "val_fraction": 0.2}
+    (out / "run.json").write_text(json.dumps(run, indent=2))
+    (out / "history.json").write_text(json.dumps(hist, indent=1, default=float))
+    print(f"trained {args.model} on {len(train)} sequences; checkpoint {out / 'model.pt'}")
+
+
+def _load_run(run_dir: str):
+    from .train import load_checkpoint
+
+    run = Path(run_dir)
+    if not (run / "run.json").exists() or not (run / "model.pt").exists():
+        raise CLIError(f"{run} is not a training run (needs run.json and model.pt from `haptic-click train`)")
+    info = json.loads((run / "run.json").read_text())
+    return info, load_checkpoint(run / "model.pt")
+
+
+def cmd_evaluate(args) -> None:
+    """Evaluate a training run: prediction error on its held-out split, or closed loop."""
+    from .data import HapticDataset
+    from .evaluate import closed_loop, prediction_error
+    from .standard import load_standard
+
+    info, model = _load_run(args.run)
+    data = HapticDataset.load(info["data"]) if info.get("data") else load_standard("knobs-v1", info["knob"])
+    train, val = data.split(info["val_fraction"], seed=info["seed"])
+    if args.what == "prediction":
+        err = prediction_error(model, val)
+        print(json.dumps({str(h): list(v) for h, v in err.items()}))
+        return
+    from .policy import LatentQPolicy
+    from .qlearn import load_q
+
+    qpath = Path(args.run) / "q.pt"
+    if not qpath.exists():
+        raise CLIError(f"{qpath} is missing; run `haptic-click qlearn --run {args.run}` first")
+    r = closed_loop(LatentQPolicy(model, load_q(qpath)), info["knob"], args.episodes, seed=args.seed)
+    print(json.dumps({k: r[k] for k in ("rate", "ci95", "episodes", "failures", "timing")}))
+
+
+def cmd_qlearn(args) -> None:
+    """Algorithm 1 on a training run's representation; writes RUN/q.pt."""
+    from .data import HapticDataset
+    from .qlearn import QConfig, save_q, train_q
+    from .standard import load_standard
+
+    info, model = _load_run(args.run)
+    qpath = Path(args.run) / "q.pt"
+    if qpath.exists() and not args.force:
+        raise CLIError(f"{qpath} exists; pass --force to overwrite")
+    data = HapticDataset.load(info["data"]) if info.get("data") else load_standard("knobs-v1", info["knob"])
+    train, _ = data.split(info["val_fraction"], seed=info["seed"])
+    q, hist = train_q(model, train, explore=not args.no_explore,
+                      config=QConfig(iterations=args.iterations, seed=info["seed"]), progress=not args.quiet)
+    save_q(q, qpath, overwrite=True)
+    print(f"Q-network written to {qpath} (final loss {hist['loss'][-1]:.4f})")
+
+
+def cmd_reproduce(args) -> None:
+    """Every row of Tables I and II on the three knobs."""
+    import dataclasses
+
+    from .reproduce import ReproduceConfig, reproduce
+
+    cfg = ReproduceConfig.preset(args.quick, seed=args.seed)
+    if args.knobs:
+        cfg = dataclasses.replace(cfg, knobs=tuple(args.knobs))
+    if args.episodes:
+        cfg = dataclasses.replace(cfg, episodes=args.episodes)
+    if args.epochs:
+        cfg = dataclasses.replace(cfg, elbo=dataclasses.replace(cfg.elbo, epochs=args.epochs))
+    if args.q_iterations:
+        cfg = dataclasses.replace(cfg, q=dataclasses.replace(cfg.q, iterations=args.q_iterations))
+    res = reproduce(cfg, args.out, force=args.force, progress=not args.quiet)
+    print((Path(args.out) / "tables.md").read_text())
+    print(f"wrote {Path(args.out) / 'results.json'} in {res['wall_time_s']:.0f} s")
+
+
+def cmd_view(args) -> None:
+    """Serve the 3D viewer of recorded (or closed-loop) episodes on 127.0.0.1."""
+    try:
+        from .widgets.viewer import serve
+    except ImportError as e:  # the interactive layer is an extra
+        raise CLIError(f"the viewer needs the [notebooks] extra ({e})") from None
+    from .widgets.viewer import episodes_for_cli
+
+    episodes = episodes_for_cli(args.knob, run=args.run, episode=args.episode, seed=args.seed)
+    serve(episodes, port=args.port, block=True)
+
+
+COMMANDS = {"simulate": cmd_simulate, "train": cmd_train, "evaluate": cmd_evaluate, "qlearn": cmd_qlearn,
+            "reproduce": cmd_reproduce, "view": cmd_view}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -81,12 +199,44 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--standard", help="build a whole standard dataset (e.g. knobs-v1) into --out")
     s.add_argument("--force", action="store_true", help="overwrite existing output")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
-    for register in _EXTRA_PARSERS:
-        register(sub)
+    t = sub.add_parser("train", help="train a representation (ours, lstm, non_recurrent)")
+    t.add_argument("--knob", choices=KNOB_NAMES, default="stirrer")
+    t.add_argument("--data", help="a HapticDataset .npz (default: knobs-v1 for --knob)")
+    t.add_argument("--model", choices=("ours", "lstm", "non_recurrent"), default="ours")
+    t.add_argument("--epochs", type=_pos_int, default=40)
+    t.add_argument("--optimizer", choices=("adam", "adadelta"), default="adam")
+    t.add_argument("--seed", type=_nonneg_int, default=0)
+    t.add_argument("--out", required=True, help="run folder")
+    t.add_argument("--force", action="store_true")
+    t.add_argument("--quiet", action="store_true")
+    e = sub.add_parser("evaluate", help="evaluate a run: prediction error or closed-loop success")
+    e.add_argument("what", choices=("prediction", "closed-loop"))
+    e.add_argument("--run", required=True)
+    e.add_argument("--episodes", type=_pos_int, default=200)
+    e.add_argument("--seed", type=_nonneg_int, default=0)
+    q = sub.add_parser("qlearn", help="offline deep Q-learning (Algorithm 1) on a run's representation")
+    q.add_argument("--run", required=True)
+    q.add_argument("--iterations", type=_pos_int, default=150)
+    q.add_argument("--no-explore", action="store_true", help="train on D_gt alone")
+    q.add_argument("--force", action="store_true")
+    q.add_argument("--quiet", action="store_true")
+    r = sub.add_parser("reproduce", help="train and evaluate every row of Tables I and II")
+    r.add_argument("--quick", action="store_true", help="small budgets (<= 3 min)")
+    r.add_argument("--seed", type=_nonneg_int, default=0)
+    r.add_argument("--out", default="runs/reproduce")
+    r.add_argument("--knobs", nargs="+", choices=KNOB_NAMES)
+    r.add_argument("--episodes", type=_pos_int, help="evaluation episodes per cell (override)")
+    r.add_argument("--epochs", type=_pos_int, help="training epochs (override; for smoke tests)")
+    r.add_argument("--q-iterations", type=_pos_int, help="Algorithm 1 iterations (override)")
+    r.add_argument("--force", action="store_true")
+    r.add_argument("--quiet", action="store_true")
+    v = sub.add_parser("view", help="3D viewer of episodes (viser, 127.0.0.1)")
+    v.add_argument("--knob", choices=KNOB_NAMES, default="fan")
+    v.add_argument("--run", help="a reproduce output folder: episodes under the learned policy")
+    v.add_argument("--episode", type=_nonneg_int, default=0)
+    v.add_argument("--seed", type=_nonneg_int, default=0)
+    v.add_argument("--port", type=_nonneg_int, default=None)
     return p
-
-
-_EXTRA_PARSERS: list = []
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     except CLIError as e:
         print(f"haptic-click {args.command}: error: {e}", file=sys.stderr)
         return 2
-    except (ValueError, FileNotFoundError, FileExistsError, RuntimeError) as e:
+    except (ValueError, OSError, RuntimeError) as e:
         print(f"haptic-click {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

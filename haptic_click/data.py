@@ -300,19 +300,20 @@ class HapticDataset:
         src, key = str(path), None
         if not Path(path).is_file():
             raise FileNotFoundError(f"{src}: no such dataset file")
-        with open(path, "rb") as fh:
+        with open(path, "rb") as fh:  # our handle: np.load leaks its own on a broken zip
             if fh.read(4) not in (b"PK\x03\x04", b"PK\x05\x06"):
                 raise DatasetError(f"{src}: not a .npz dataset (no zip signature)")
-        try:  # damage fails in many ways (zip, zlib, .npy header parsing): all mean "corrupt"
-            with np.load(path, allow_pickle=False) as npz:
-                data = {}
-                for key in npz.files:
-                    data[key] = npz[key]
-        except MemoryError:
-            raise
-        except Exception as e:
-            what = "not a readable .npz dataset" if key is None else f"field '{key}': unreadable"
-            raise DatasetError(f"{src}: {what} ({type(e).__name__}: {e})") from e
+            fh.seek(0)
+            try:  # damage fails in many ways (zip, zlib, .npy header parsing): all mean corrupt
+                with np.load(fh, allow_pickle=False) as npz:
+                    data = {}
+                    for key in npz.files:
+                        data[key] = npz[key]
+            except MemoryError:
+                raise
+            except Exception as e:
+                what = "not a readable .npz" if key is None else f"field '{key}': unreadable"
+                raise DatasetError(f"{src}: {what} ({type(e).__name__}: {e})") from e
         if "schema_version" not in data:
             raise _err(src, "schema_version", "missing (not a haptic_click dataset?)")
         version = _scalar_int(src, "schema_version", data.pop("schema_version"))

@@ -102,3 +102,7 @@ def prediction_error(
 # Closed loop (Table I, right) and stop timing (Table II) — owned by the control
 # module's developer; add below this line.
 # =============================================================================
+
+
+# Closed-loop evaluation lives in its own module; re-exported here (DESIGN §5).
+from .closed_loop import closed_loop  # noqa: E402

@@ -140,11 +140,12 @@ def _run_epoch(model, data, cfg, options, generator, optimizer=None, epoch=0, on
     sums: dict[str, float] = {}
     total = 0
     seed = _epoch_seed(cfg.seed, epoch) if optimizer is not None else None
+    part = "training" if optimizer is not None else "validation"
     for i, batch in enumerate(iterate_batches(data, cfg.batch_size, optimizer is not None, seed)):
         loss, terms = model.loss(batch, generator, options)
         terms = {"loss": float(loss.detach()), **terms}
         if not math.isfinite(terms["loss"]):
-            on_fail(f"loss is {terms['loss']} at epoch {epoch + 1}, batch {i}")
+            on_fail(f"{part} loss is {terms['loss']} at epoch {epoch + 1}, batch {i}")
         if optimizer is not None:
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
@@ -214,7 +215,8 @@ def train_elbo(
 
     def fail(message: str) -> None:
         model.load_state_dict(good_state)
-        where = f"; last good checkpoint: {ckpt_dir / 'last.pt'}" if ckpt_dir else ""
+        last = ckpt_dir / "last.pt" if ckpt_dir is not None else None
+        where = f"; last good checkpoint: {last}" if last is not None and last.exists() else ""
         raise TrainingError(
             f"training {type(model).__name__} stopped: {message}; model restored to the last "
             f"good epoch ({len(history['epoch'])}){where}"

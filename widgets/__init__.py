@@ -1,8 +1,43 @@
 """Interactive figures, apps and the 3D viewer for haptic_click.
 
-Installed as ``haptic_click.widgets``. This package imports nothing on its own,
-so ``import haptic_click.widgets`` stays cheap; import the submodule you need:
+Installed as ``haptic_click.widgets``. Importing the package imports nothing
+heavy: the names below load their submodule on first use.
 
+- ``haptic_click.widgets.figures``: plotly figures of every plot (pure
+  functions, data in, ``go.Figure`` out) and ``setup_notebook_plotly``;
+- ``haptic_click.widgets.apps``: ipywidgets apps on ``FigureWidget``
+  (``TactileScrubber``, ``LatentExplorer``, ``PolicyStepper``, ``KnobLab``);
+- ``haptic_click.widgets.episodes``: episode dicts from datasets, simulator
+  runs and closed-loop policy runs (numpy only);
 - ``haptic_click.widgets.viewer``: the viser 3D scene of the gripper turning a
   knob (``KnobViewer``, ``serve``, ``record``).
 """
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    # figures (figures.py re-exports sim_figures and model_figures)
+    **{name: "figures" for name in (
+        "setup_notebook_plotly", "detent_torque_figure", "fingertip_figure", "fingertip_geometry",
+        "update_fingertip_figure", "tactile_figure", "failure_examples", "failure_gallery_figure",
+        "normalisation_figure", "elbo_figure", "prediction_figure", "prediction_error_bars",
+        "prediction_error_table", "probe_figure", "tsne_figure", "tsne_panels", "q_values_figure",
+        "success_rate_figure")},
+    **{name: "apps" for name in ("TactileScrubber", "LatentExplorer", "PolicyStepper", "KnobLab")},
+    **{name: "episodes" for name in ("episode_from_dataset", "simulate_episode", "policy_episode",
+                                     "summary_signals")},
+}
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+        globals()[name] = value
+        return value
+    if name in ("figures", "apps", "episodes", "style", "sim_figures", "model_figures", "viewer"):
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = sorted(_EXPORTS)

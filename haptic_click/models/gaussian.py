@@ -109,8 +109,8 @@ def standard_normal(
 ) -> torch.Tensor:
     """Draw ``N(0, 1)`` noise from an explicit generator.
 
-    For ``[batch, time, K]`` shapes the noise is drawn time-major, so that
-    appending padding steps at the end of the time axis never changes the
+    For ``[batch, time, K]`` shapes the noise is drawn one step at a time, so
+    that appending padding steps at the end of the time axis never changes the
     noise of the earlier steps (padding then leaves a sampled ELBO unchanged).
 
     Args:
@@ -122,8 +122,8 @@ def standard_normal(
     Returns:
         Noise of the requested shape.
     """
-    if len(shape) == 3:
+    if len(shape) == 3:  # one draw per step: torch's vectorised sampler mixes blocks of 16
         b, t, k = shape
-        eps = torch.randn((t, b, k), generator=generator, dtype=like.dtype, device=like.device)
-        return eps.transpose(0, 1)
+        steps = [torch.randn((b, k), generator=generator, dtype=like.dtype) for _ in range(t)]
+        return torch.stack(steps, dim=1).to(like.device) if steps else like.new_zeros(shape)
     return torch.randn(shape, generator=generator, dtype=like.dtype, device=like.device)

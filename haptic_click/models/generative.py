@@ -161,6 +161,7 @@ class RewardModel(nn.Module):
         """
         out = self(state)
         if self.head == "categorical":
+            # clamp only guards padded steps (masked out later); datasets validate real labels
             cls = (reward.long() + 1).clamp(0, self.n_classes - 1)
             return -F.cross_entropy(out.flatten(0, -2), cls.flatten(), reduction="none").view(
                 cls.shape

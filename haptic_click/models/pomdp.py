@@ -138,7 +138,10 @@ class HapticPOMDP(Representation):
     """``p(o, r, s | a)`` with ``q(s_t | o_<=t, a_<=t)``: the paper's deep POMDP.
 
     Features are the filtered posterior (mean by default); :meth:`step` is
-    the learned transition ``f_mu``.
+    the learned transition ``f_mu``. Time convention: row 0 (the reset frame)
+    is the paper's step 1, whose posterior is compared to the prior
+    ``N(0, I)``; ``features[:, t]`` summarises ``o_<=t, a_<=t`` and
+    ``step(s_t, a_{t+1})`` gives ``s_{t+1}``.
 
     Args:
         obs_dim: ``D`` (44 for the two PR2 fingertips).

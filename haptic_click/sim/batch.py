@@ -7,9 +7,9 @@ only moves forward (the executed phase is the maximum of all phases asked so
 far). The episode terminates `settle_steps` after the stop, or at once on a
 slip or when the mechanism nearly breaks; it is truncated at `max_steps`.
 
-Expert labels (the reward): +1 while the click has completed and the knob is
-in its stoppable window, -1 from the first failure on and at stopped frames
-outside the window, 0 otherwise.
+Expert labels (the reward): +1 at the frames where the task has succeeded
+(stopped, the click completed, the knob in its stoppable window), -1 from the
+first failure on and at stopped frames outside the window, 0 otherwise.
 """
 from __future__ import annotations
 
@@ -142,7 +142,9 @@ class BatchSim:
         self.phase = np.where(live, np.maximum(self.phase, a), self.phase)
         idx = self._sample_substep()
         out = self.dyn.advance(self.phase == 1, live)
-        forces = self.tactile.forces(out["thg"][idx, self.rows], out["ring"][idx, self.rows])
+        at = (idx, self.rows)
+        forces = self.tactile.forces(out["thg"][at], out["ring"][at], out["omg"][at] / self.kp["speed"],
+                                     self.step_index * CONTROL_DT + (idx + 1) * DT)
         raw = self._read(forces)
         obs = self.normalise(raw)
         self.t += 1
@@ -168,8 +170,7 @@ class BatchSim:
         if self.spec.mechanism == "switch":
             in_window = self.clicked & (out["wall_max"] <= TOUCH_NM)
         failed = self.code > 0
-        reward = np.where(failed, -1, np.where(self.phase == 0, 0, np.where(
-            in_window, 1, np.where(stopped, -1, 0))))
+        reward = np.where(failed, -1, np.where(stopped, np.where(in_window, 1, -1), 0))
         terminal = live & ((self.code == _CODE["slip"]) | (self.code == _CODE["near_breaking"])
                            | (self.stop_count >= self.settle_steps))
         trunc = live & ~terminal & (self.t >= self.max_steps)

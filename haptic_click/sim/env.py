@@ -33,9 +33,9 @@ class KnobEnv(gym.Env):
     asked so far.
 
     ## Rewards
-    The expert label: +1 while the click has completed and the knob is in its
-    stoppable window, -1 from the first failure on (and at stopped frames
-    outside the window), 0 otherwise.
+    The expert label: +1 at frames where the task has succeeded (stopped with
+    the click completed and the knob in its stoppable window), -1 from the
+    first failure on (and at stopped frames outside the window), 0 otherwise.
 
     ## Info
     `success` (bool), `failure` (reason string or None), `t`, `click_step`

@@ -139,12 +139,12 @@ class KnobDynamics:
                 stays put (their state is no longer read).
 
         Returns:
-            dict of per-substep histories [50, B] (th, thg, ring) and per-period
+            dict of per-substep histories [50, B] (th, thg, ring, omg) and per-period
             summaries [B] (wall_max, th_max, slipped).
         """
         p = self.p
         cmd = np.where(rotate & active, p["speed"], 0.0)
-        hist = np.empty((3, SUBSTEPS, len(cmd)))
+        hist = np.empty((4, SUBSTEPS, len(cmd)))
         wall_max = np.zeros(len(cmd))
         th_max = self.th.copy()
         slipped = np.zeros(len(cmd), dtype=bool)
@@ -171,7 +171,7 @@ class KnobDynamics:
             self.ring += self.ring_v * DT
             np.maximum(wall_max, np.abs(tw), out=wall_max)
             np.maximum(th_max, self.th, out=th_max)
-            hist[0, k], hist[1, k], hist[2, k] = self.th, self.thg, self.ring
+            hist[0, k], hist[1, k], hist[2, k], hist[3, k] = self.th, self.thg, self.ring, self.omg
         self.tc = tc
-        return {"th": hist[0], "thg": hist[1], "ring": hist[2], "wall_max": wall_max,
+        return {"th": hist[0], "thg": hist[1], "ring": hist[2], "omg": hist[3], "wall_max": wall_max,
                 "th_max": th_max, "slipped": slipped}

@@ -37,6 +37,10 @@ def draw_grasp_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, flo
     p["k_grip"] = rng.uniform(1.0, 3.0)            # squeeze change per mm of offset, N/mm
     p["shear"] = rng.uniform(0.3, 0.5)             # contact roll per N of tangential force, mm/N
     p["axial"] = rng.uniform(0.3, 1.0)
+    # wrist gear-mesh vibration while turning (aliased by the 35 Hz sampling)
+    p["vib_hz"] = rng.uniform(25.0, 60.0)
+    p["vib_n"] = rng.uniform(0.05, 0.3)            # normal-force amplitude, N
+    p["vib_phase"] = rng.uniform(0.0, 2 * np.pi)
     return p
 
 
@@ -62,13 +66,24 @@ class Tactile:
             self.x_b = self.x_a + g["patch"]
         self.radius_m = spec.diameter_mm / 2000.0
 
-    def forces(self, thg: np.ndarray, ring: np.ndarray) -> np.ndarray:
-        """[B, 44] cell forces for wrist angles `thg` and felt torques `ring` [B]."""
+    def forces(self, thg: np.ndarray, ring: np.ndarray, turning: np.ndarray | None = None,
+               time_s: np.ndarray | None = None) -> np.ndarray:
+        """[B, 44] cell forces.
+
+        Args:
+            thg: [B] wrist angles (rad of travel).
+            ring: [B] torque felt at the fingertips (N·m).
+            turning: [B] wrist speed as a fraction of nominal (drives the gear vibration).
+            time_s: [B] sample instants (s).
+        """
         g = self.g
         turn = self.direction * thg
         ey = g["offset"] * (np.cos(g["offset_angle"] - turn) - np.cos(g["offset_angle"]))
         ez = g["offset"] * (np.sin(g["offset_angle"] - turn) - np.sin(g["offset_angle"]))
-        normal = np.maximum(self.normal0 + g["k_grip"] * ey, 0.2)
+        normal = self.normal0 + g["k_grip"] * ey
+        if turning is not None:
+            normal = normal + turning * g["vib_n"] * np.sin(2 * np.pi * g["vib_hz"] * time_s + g["vib_phase"])
+        normal = np.maximum(normal, 0.2)
         per_finger = 0.5 * self.direction * ring        # each finger carries half, sign by direction
         roll = g["shear"] * per_finger / (2 * self.radius_m) * 0.5  # tangential N -> mm
         out = np.empty((len(thg), N_TAXELS))

@@ -1,0 +1,146 @@
+"""Closed-loop policies. Every one has `reset(n)` and `act(obs) -> action`.
+
+`act` takes o_t ([44] or [n, 44]) and returns a_{t+1}; a policy remembers
+its own last phase. The plan only moves forward (hold -> rotate -> stop), so
+the learned policies choose among the phases at or after the current one.
+None of them reads the simulator's ground truth.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .data import HapticDataset
+from .models.base import Representation
+from .qlearn import QNetwork
+
+
+def _as_frames(obs, n: int, obs_dim: int) -> tuple[np.ndarray, bool]:
+    x = np.asarray(obs, dtype=np.float32)
+    single = x.ndim == 1
+    x = x[None] if single else x
+    if x.ndim != 2 or x.shape != (n, obs_dim):
+        raise ValueError(f"expected observations of shape ({obs_dim},) or ({n}, {obs_dim}), got {np.shape(obs)}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("observations must be finite")
+    return x, single
+
+
+class LatentQPolicy:
+    """Act greedily on `Q(s_t, ·)` with `s_t` filtered online by a representation.
+
+    The recurrent state is carried from step to step (`model.filter`), never
+    re-encoding the whole history, so a step costs one filter update and one
+    Q evaluation. Works for ours and for the learned baselines alike.
+
+    Args:
+        model: a trained `Representation`.
+        q: its `QNetwork`.
+        name: label for tables.
+
+    Attributes:
+        last_q: [n, 3] numpy Q-values of the last step (None before the first).
+    """
+
+    def __init__(self, model: Representation, q: QNetwork, name: str = "ours"):
+        if q.feature_dim != model.feature_dim:
+            raise ValueError(f"Q-network expects {q.feature_dim} features, the model gives {model.feature_dim}")
+        self.model, self.q, self.name = model.eval(), q.eval(), name
+        self.reset()
+
+    def reset(self, n: int = 1) -> None:
+        """Start `n` new episodes."""
+        if n < 1:
+            raise ValueError(f"n must be >= 1, got {n}")
+        self.n = n
+        self.filter = self.model.filter(n)
+        self.phase = np.zeros(n, dtype=np.int64)
+        self.last_q = None
+
+    def act(self, obs):
+        """o_t -> a_{t+1} (int for one frame, else [n] int64)."""
+        x, single = _as_frames(obs, self.n, self.model.obs_dim)
+        with torch.no_grad():
+            feat = self.filter.step(torch.from_numpy(x), torch.from_numpy(self.phase))
+            qv = self.q(feat).numpy()
+        self.last_q = qv
+        allowed = np.arange(qv.shape[1])[None, :] >= self.phase[:, None]
+        a = np.where(allowed, qv, -np.inf).argmax(axis=1)
+        self.phase = np.maximum(self.phase, a)
+        return int(a[0]) if single else a
+
+
+class ThresholdPolicy:
+    """Stop at the first frame whose change exceeds a threshold (no learned state).
+
+    The teaching baseline: hold for `hold` steps, rotate, and stop as soon as
+    `||o_t - o_{t-1}||` exceeds `threshold` during rotation. `fit` tunes the
+    threshold (and `hold`) on training sequences only, from their expert
+    labels: a threshold is good when stopping right after its first trigger
+    lands on a +1 frame.
+
+    Args:
+        threshold: change of the frame (L2 over the 44 values) that triggers the stop.
+        hold: steps held before rotating.
+    """
+
+    name = "threshold"
+
+    def __init__(self, threshold: float = 1.0, hold: int = 6, obs_dim: int = 44):
+        self.threshold, self.hold, self.obs_dim = float(threshold), int(hold), obs_dim
+        self.reset()
+
+    @classmethod
+    def fit(cls, data: HapticDataset, grid: int = 200) -> "ThresholdPolicy":
+        """Tune the threshold on training sequences, from their frames, phases and labels only.
+
+        Each sequence says where stopping was right: a stop labelled +1 was
+        in time (a trigger at or before it scores), a stop labelled -1 with no
+        failure before it was too early (a trigger before it is penalised),
+        and a failure while still rotating (the first -1 frame) must be
+        preceded by the trigger. The threshold with the best score wins.
+        """
+        change = np.linalg.norm(np.diff(data.obs, axis=1), axis=2)  # change at frame t = 1..T-1
+        t = np.arange(1, data.padded_length)[None, :]
+        rotating = (data.actions[:, 1:] == 1) & (t < data.lengths[:, None])
+        stop = np.array([np.argmax(a == 2) if (a == 2).any() else -1 for a in data.actions])
+        neg = data.rewards == -1
+        first_neg = np.where(neg.any(axis=1), neg.argmax(axis=1), -1)
+        cand = np.quantile(change[rotating], np.linspace(0.3, 0.999, grid))
+        best, best_score = cand[-1], -np.inf
+        for th in cand:
+            trig = rotating & (change > th)
+            stop_at = np.where(trig.any(axis=1), trig.argmax(axis=1) + 2, 10**9)  # frame of a_{t+1} = 2
+            score = 0
+            for i in range(len(data)):
+                if stop[i] >= 0 and data.rewards[i, stop[i]] == 1:
+                    score += stop_at[i] <= stop[i]
+                elif first_neg[i] >= 0 and stop[i] >= 0 and first_neg[i] >= stop[i]:
+                    score -= stop_at[i] <= stop[i]
+                elif first_neg[i] >= 0:
+                    score += stop_at[i] < first_neg[i]
+            if score > best_score:
+                best, best_score = th, score
+        rot_start = np.array([np.argmax(a == 1) for a in data.actions])
+        policy = cls(threshold=float(best), hold=int(np.median(rot_start)) - 1, obs_dim=data.obs_dim)
+        policy.train_score = float(best_score) / len(data)
+        return policy
+
+    def reset(self, n: int = 1) -> None:
+        """Start `n` new episodes."""
+        if n < 1:
+            raise ValueError(f"n must be >= 1, got {n}")
+        self.n, self.t = n, 0
+        self.prev = None
+        self.phase = np.zeros(n, dtype=np.int64)
+
+    def act(self, obs):
+        """o_t -> a_{t+1} (int for one frame, else [n] int64)."""
+        x, single = _as_frames(obs, self.n, self.obs_dim)
+        self.t += 1
+        if self.prev is not None:
+            trig = (self.phase == 1) & (np.linalg.norm(x - self.prev, axis=1) > self.threshold)
+            self.phase = np.where(trig, 2, self.phase)
+        self.prev = x
+        self.phase = np.where((self.phase == 0) & (self.t > self.hold), 1, self.phase)
+        return int(self.phase[0]) if single else self.phase.copy()

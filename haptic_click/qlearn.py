@@ -1,0 +1,269 @@
+"""Offline deep Q-learning in a learned state space: the paper's Algorithm 1.
+
+Transitions `<s_t, a_{t+1}, r_{t+1}, s_{t+1}>` come from recorded sequences,
+with states from the representation's recognition network (reparameterised
+samples, drawn anew every `resample_every` iterations): that is `D_gt`.
+Every iteration also builds `D_explore`: from the states of *successful*
+training sequences, an epsilon-greedy action; where it differs from the
+recorded action the reward is -1 (the deviation penalty), else the recorded
+reward; the next state comes from the learned transition `model.step`. DQN
+updates with a target network then minimise `(r + gamma max_a Q'(s', a) -
+Q(s, a))^2` on minibatches of `D_gt ∪ D_explore`. "Without exploration"
+trains on `D_gt` alone.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm.auto import tqdm
+
+from .data import HapticDataset
+from .models.base import Representation, seeded_init
+
+
+@dataclass
+class QConfig:
+    """Settings of `train_q` (Algorithm 1)."""
+
+    iterations: int = 150
+    """Outer iterations (each rebuilds D_explore)."""
+    updates_per_iteration: int = 8
+    """DQN minibatch updates per iteration."""
+    batch_size: int = 512
+    """Transitions per minibatch."""
+    gamma: float = 0.9
+    """Discount factor."""
+    lr: float = 1e-3
+    """Adam learning rate of the Q-network."""
+    hidden: int = 64
+    """Width of the Q-network's hidden layer (two fully connected layers)."""
+    epsilon: float = 0.3
+    """Exploration rate of the epsilon-greedy actions in D_explore."""
+    target_every: int = 5
+    """Iterations between target-network updates."""
+    resample_every: int = 10
+    """Iterations between fresh reparameterised state samples of D_gt."""
+    explore: bool = True
+    """Build D_explore (False: the paper's "without exploration" ablation)."""
+    seed: int = 0
+    """Seed of every random choice (samples, actions, minibatches, init)."""
+
+    def validate(self) -> None:
+        """Raise ValueError on an impossible setting."""
+        for name in ("iterations", "updates_per_iteration", "batch_size", "hidden", "target_every",
+                     "resample_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"QConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if not 0.0 <= self.gamma < 1.0:
+            raise ValueError(f"QConfig.gamma must be in [0, 1), got {self.gamma}")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise ValueError(f"QConfig.epsilon must be in [0, 1], got {self.epsilon}")
+
+
+class QNetwork(nn.Module):
+    """`Q(s_t, a)`: the value of choosing phase `a` as `a_{t+1}` in state `s_t`.
+
+    Two fully connected layers (the paper's), with a ReLU between.
+
+    Args:
+        feature_dim: size F of the state.
+        n_actions: number of phases.
+        hidden: hidden width.
+    """
+
+    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64):
+        super().__init__()
+        self.feature_dim, self.n_actions, self.hidden = feature_dim, n_actions, hidden
+        self.net = nn.Sequential(nn.Linear(feature_dim, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
+
+    @property
+    def config(self) -> dict[str, int]:
+        """Constructor arguments."""
+        return {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden}
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        """[..., F] states -> [..., A] action values."""
+        return self.net(s)
+
+
+@dataclass
+class Transitions:
+    """A set of transitions `<s, a, r, s', done>` (all tensors share the first dim)."""
+
+    s: torch.Tensor
+    a: torch.Tensor
+    r: torch.Tensor
+    s2: torch.Tensor
+    done: torch.Tensor
+
+    def __len__(self) -> int:
+        return self.s.shape[0]
+
+    @staticmethod
+    def cat(parts: list["Transitions"]) -> "Transitions":
+        """Concatenate transition sets."""
+        return Transitions(*(torch.cat([getattr(p, f.name) for p in parts])
+                             for f in dataclasses.fields(Transitions)))
+
+
+def recorded_transitions(states: torch.Tensor, data: HapticDataset) -> tuple[Transitions, torch.Tensor]:
+    """`D_gt`: every recorded transition of `data`, with given states.
+
+    Args:
+        states: [N, T, F] per-step states of the sequences.
+        data: the sequences (actions, rewards, lengths).
+
+    Returns:
+        (transitions, success flag of each transition's sequence [M]).
+    """
+    n, t = data.actions.shape
+    valid = torch.as_tensor(np.arange(t - 1)[None, :] < (data.lengths[:, None] - 1))  # t+1 inside
+    acts = torch.as_tensor(data.actions, dtype=torch.long)
+    rews = torch.as_tensor(data.rewards.astype(np.float32))
+    last = torch.as_tensor(np.arange(1, t)[None, :] == (data.lengths[:, None] - 1))
+    succ = torch.as_tensor(data.success)[:, None].expand(n, t - 1)
+    pick = lambda x: x[valid]  # noqa: E731
+    tr = Transitions(s=pick(states[:, :-1]), a=pick(acts[:, 1:]), r=pick(rews[:, 1:]),
+                     s2=pick(states[:, 1:]), done=pick(last).float())
+    return tr, pick(succ)
+
+
+def explore_transitions(model: Representation, q: QNetwork, d_gt: Transitions, from_success: torch.Tensor,
+                        epsilon: float, generator: torch.Generator) -> Transitions:
+    """`D_explore`: epsilon-greedy actions from the states of successful sequences.
+
+    The reward is -1 where the action differs from the recorded one and the
+    recorded reward where it does not; the next state comes from the learned
+    transition `model.step` for the chosen action (the recorded next state
+    when the action is the recorded one).
+
+    Args:
+        model: the representation (its `step` is the learned transition).
+        q: current Q-network (for the greedy part).
+        d_gt: recorded transitions.
+        from_success: [M] bool, which of them belong to successful sequences.
+        epsilon: probability of a uniformly random action.
+        generator: randomness of the action choice.
+    """
+    idx = torch.nonzero(from_success).squeeze(1)
+    s, a_rec = d_gt.s[idx], d_gt.a[idx]
+    with torch.no_grad():
+        greedy = q(s).argmax(dim=1)
+    rand = torch.randint(0, q.n_actions, greedy.shape, generator=generator)
+    explore = torch.rand(greedy.shape, generator=generator) < epsilon
+    a = torch.where(explore, rand, greedy)
+    same = a == a_rec
+    with torch.no_grad():
+        imagined = model.step(s, a)
+    s2 = torch.where(same[:, None], d_gt.s2[idx], imagined)
+    r = torch.where(same, d_gt.r[idx], torch.full_like(d_gt.r[idx], -1.0))
+    done = torch.where(same, d_gt.done[idx], torch.zeros_like(d_gt.done[idx]))
+    return Transitions(s=s, a=a, r=r, s2=s2, done=done)
+
+
+def bellman_targets(q_target: QNetwork, tr: Transitions, gamma: float) -> torch.Tensor:
+    """`r + gamma (1 - done) max_a Q_target(s', a)` for every transition [M]."""
+    with torch.no_grad():
+        return tr.r + gamma * (1.0 - tr.done) * q_target(tr.s2).max(dim=1).values
+
+
+def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
+            config: QConfig | None = None, progress: bool = True) -> tuple[QNetwork, dict[str, Any]]:
+    """Algorithm 1: offline deep Q-learning in the state space of `model`.
+
+    Args:
+        model: a trained representation (ours, LSTM, non-recurrent); frozen here.
+        dataset: training sequences (never the evaluation episodes).
+        explore: add D_explore each iteration (overrides `config.explore`).
+        config: settings; None = `QConfig()`.
+        progress: tqdm bar over iterations.
+
+    Returns:
+        (Q-network, history with per-iteration `loss`, `mean_q`, `n_gt`, `n_explore`).
+    """
+    cfg = dataclasses.replace(config or QConfig(), explore=explore)
+    cfg.validate()
+    if len(dataset) == 0 or not dataset.success.any() and cfg.explore:
+        raise ValueError("train_q needs a dataset with at least one successful sequence to explore from")
+    gen = torch.Generator().manual_seed(cfg.seed)
+    with seeded_init(cfg.seed):
+        q = QNetwork(model.feature_dim, model.n_actions, cfg.hidden)
+    q_target = copy.deepcopy(q)
+    opt = torch.optim.Adam(q.parameters(), lr=cfg.lr)
+    obs = torch.as_tensor(dataset.obs)
+    acts = torch.as_tensor(dataset.actions, dtype=torch.long)
+    was_training = model.training
+    model.eval()
+    history: dict[str, list] = {"loss": [], "mean_q": [], "n_gt": [], "n_explore": []}
+    bar = tqdm(range(cfg.iterations), desc="Q-learning" + ("" if cfg.explore else " (no exploration)"),
+               disable=not progress)
+    d_gt = from_success = None
+    for it in bar:
+        if it % cfg.resample_every == 0:
+            with torch.no_grad():
+                states = model.features(obs, acts, sample=True, generator=gen)
+            d_gt, from_success = recorded_transitions(states, dataset)
+        parts = [d_gt]
+        if cfg.explore:
+            parts.append(explore_transitions(model, q, d_gt, from_success, cfg.epsilon, gen))
+        data = Transitions.cat(parts)
+        losses = []
+        for _ in range(cfg.updates_per_iteration):
+            idx = torch.randint(0, len(data), (min(cfg.batch_size, len(data)),), generator=gen)
+            batch = Transitions(*(getattr(data, f.name)[idx] for f in dataclasses.fields(Transitions)))
+            target = bellman_targets(q_target, batch, cfg.gamma)
+            pred = q(batch.s).gather(1, batch.a[:, None]).squeeze(1)
+            loss = ((target - pred) ** 2).mean()
+            if not torch.isfinite(loss):
+                raise RuntimeError(f"Q-learning diverged at iteration {it} (loss {loss.item()})")
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            losses.append(loss.item())
+        if (it + 1) % cfg.target_every == 0:
+            q_target.load_state_dict(q.state_dict())
+        with torch.no_grad():
+            history["mean_q"].append(float(q(d_gt.s).max(dim=1).values.mean()))
+        history["loss"].append(float(np.mean(losses)))
+        history["n_gt"].append(len(d_gt))
+        history["n_explore"].append(len(data) - len(d_gt))
+        bar.set_postfix(loss=f"{history['loss'][-1]:.3f}")
+    model.train(was_training)
+    q.eval()
+    return q, history
+
+
+def save_q(q: QNetwork, path, overwrite: bool = False):
+    """Write a Q-network (config + weights) atomically; refuses to overwrite unless asked."""
+    import os
+    from pathlib import Path
+
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists; pass overwrite=True")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save({"kind": "QNetwork", "config": q.config, "state_dict": q.state_dict()}, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def load_q(path) -> QNetwork:
+    """Read a Q-network written by `save_q` (weights_only)."""
+    try:
+        blob = torch.load(path, weights_only=True)
+        if blob.get("kind") != "QNetwork":
+            raise ValueError("not a Q-network checkpoint")
+        q = QNetwork(**blob["config"])
+        q.load_state_dict(blob["state_dict"])
+    except FileNotFoundError:
+        raise
+    except Exception as e:  # corrupted or foreign file
+        raise ValueError(f"{path}: cannot read a Q-network ({e})") from None
+    return q.eval()

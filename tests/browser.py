@@ -1,0 +1,259 @@
+"""Headless Chromium driven over the DevTools protocol, and a static file server, for tests.
+
+No selenium or playwright: Debian's ``chromium`` plus ``websockets``. The browser
+is started with every host but 127.0.0.1 mapped away, so a page that needs the
+internet shows up as failed requests. Typical use::
+
+    with StaticServer(site_dir) as server, Chromium() as browser:
+        report = browser.load(server.url + "tutorials/", ready="document.title !== ''")
+        assert not report.problems(), report.problems()
+
+Both are context managers and stop what they started: the server through
+``shutdown()``, the browser through its own process handle (PID).
+"""
+
+from __future__ import annotations
+
+import base64
+import contextlib
+import dataclasses
+import functools
+import http.server
+import json
+import shutil
+import socket
+import subprocess
+import tempfile
+import threading
+import time
+import urllib.request
+from pathlib import Path
+from typing import Any
+
+from websockets.sync.client import connect
+
+FLAGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+    "--disable-quic", "--no-first-run", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--disable-extensions",
+    "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
+    "--remote-debugging-address=127.0.0.1",
+]
+
+
+def chromium_path() -> str | None:
+    """The Chromium (or Chrome) executable on PATH, if any."""
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        found = shutil.which(name)
+        if found:
+            return found
+    return None
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    extensions_map = {**http.server.SimpleHTTPRequestHandler.extensions_map,
+                      ".js": "text/javascript", ".viser": "application/octet-stream"}
+
+    def log_message(self, format: str, *args: Any) -> None:  # noqa: A002
+        pass
+
+
+class StaticServer:
+    """Serve a folder on 127.0.0.1 (a free port) from a thread; ``url`` ends with ``/``."""
+
+    def __init__(self, root: str | Path):
+        handler = functools.partial(_QuietHandler, directory=str(root))
+        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}/"
+        self._thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
+
+    def __enter__(self) -> "StaticServer":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+        self._thread.join(10)
+
+
+@dataclasses.dataclass
+class PageReport:
+    """What happened while a page loaded."""
+
+    url: str
+    ready: bool
+    """Whether the ``ready`` expression became true before the timeout."""
+    value: Any
+    """The value of the ``expr`` evaluated at the end."""
+    failed_requests: list[str]
+    exceptions: list[str]
+    console_errors: list[str]
+    responses: dict[str, int]
+    """URL -> HTTP status of every response."""
+    screenshot: Path | None = None
+
+    def problems(self) -> list[str]:
+        out = [f"failed request: {r}" for r in self.failed_requests]
+        out += [f"JS exception: {e}" for e in self.exceptions]
+        out += [f"console error: {e}" for e in self.console_errors]
+        if not self.ready:
+            out.append("page never became ready")
+        return out
+
+
+class Chromium:
+    """One headless Chromium with one tab, loaded page after page."""
+
+    def __init__(self, executable: str | None = None, size: tuple[int, int] = (1280, 900),
+                 timeout: float = 30.0):
+        self.executable = executable or chromium_path()
+        if self.executable is None:
+            raise FileNotFoundError("chromium is not installed")
+        self.size, self.timeout = size, timeout
+        self._events: list[dict] = []
+        self._id = 0
+
+    # -- lifecycle --------------------------------------------------------------------------------
+
+    def __enter__(self) -> "Chromium":
+        self._profile = tempfile.mkdtemp(prefix="hc_chromium_")
+        port = free_port()
+        self._proc = subprocess.Popen(
+            [self.executable, *FLAGS, f"--remote-debugging-port={port}",
+             f"--user-data-dir={self._profile}", "about:blank"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            ws_url = self._page_ws_url(port)
+            self._ws = connect(ws_url, max_size=None, open_timeout=self.timeout)
+            for domain in ("Page", "Runtime", "Network"):
+                self.send(f"{domain}.enable")
+            self.send("Emulation.setDeviceMetricsOverride", width=self.size[0],
+                      height=self.size[1], deviceScaleFactor=1, mobile=False)
+        except BaseException:
+            self._stop()
+            raise
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        with contextlib.suppress(Exception):
+            self._ws.close()
+        self._stop()
+
+    def _stop(self) -> None:
+        self._proc.terminate()
+        try:
+            self._proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait(10)
+        shutil.rmtree(self._profile, ignore_errors=True)
+
+    def _page_ws_url(self, port: int) -> str:
+        deadline = time.monotonic() + self.timeout
+        while time.monotonic() < deadline:
+            if self._proc.poll() is not None:
+                raise RuntimeError(f"chromium exited with status {self._proc.returncode}")
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=2) as r:
+                    tabs = json.load(r)
+                return next(t for t in tabs if t["type"] == "page")["webSocketDebuggerUrl"]
+            except (OSError, StopIteration, ValueError):
+                time.sleep(0.1)
+        raise TimeoutError("chromium's DevTools endpoint did not come up")
+
+    # -- protocol ---------------------------------------------------------------------------------
+
+    def send(self, method: str, **params: Any) -> dict:
+        """Call a DevTools method and return its result; events met meanwhile are kept."""
+        self._id += 1
+        self._ws.send(json.dumps({"id": self._id, "method": method, "params": params}))
+        deadline = time.monotonic() + self.timeout
+        while True:
+            msg = json.loads(self._ws.recv(timeout=max(0.01, deadline - time.monotonic())))
+            if msg.get("id") == self._id:
+                if "error" in msg:
+                    raise RuntimeError(f"{method}: {msg['error']}")
+                return msg.get("result", {})
+            self._events.append(msg)
+
+    def pump(self, seconds: float) -> None:
+        """Collect events for ``seconds``."""
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                self._events.append(json.loads(self._ws.recv(timeout=left)))
+            except TimeoutError:
+                break
+
+    def evaluate(self, expression: str) -> Any:
+        result = self.send("Runtime.evaluate", expression=expression, returnByValue=True,
+                           awaitPromise=True)
+        if "exceptionDetails" in result:
+            raise RuntimeError(f"{expression!r} threw: {result['exceptionDetails'].get('text')}")
+        return result.get("result", {}).get("value")
+
+    # -- pages ------------------------------------------------------------------------------------
+
+    def load(self, url: str, ready: str = "document.readyState === 'complete'",
+             expr: str = "document.title", timeout: float | None = None, settle: float = 1.0,
+             screenshot: str | Path | None = None) -> PageReport:
+        """Open ``url``, wait until ``ready`` is true, let it run ``settle`` s more, report.
+
+        Args:
+            url: the page.
+            ready: JS expression polled until truthy (or ``timeout``).
+            expr: JS expression whose value is returned in the report (promises awaited).
+            timeout: seconds to wait for ``ready`` (default: the browser's timeout).
+            settle: seconds to keep collecting events after ``ready``.
+            screenshot: where to save a PNG of the viewport.
+        """
+        self.send("Page.navigate", url="about:blank")
+        self.pump(0.2)
+        self._events.clear()
+        self.send("Page.navigate", url=url)
+        deadline = time.monotonic() + (timeout or self.timeout)
+        is_ready = False
+        while time.monotonic() < deadline:
+            try:
+                is_ready = bool(self.evaluate(f"document.readyState === 'complete' && ({ready})"))
+            except RuntimeError:
+                is_ready = False
+            if is_ready:
+                break
+            self.pump(0.25)
+        self.pump(settle)
+        value = self.evaluate(expr)
+        shot = None
+        if screenshot is not None:
+            shot = Path(screenshot)
+            data = self.send("Page.captureScreenshot", format="png")["data"]
+            shot.write_bytes(base64.b64decode(data))
+        return self._report(url, is_ready, value, shot)
+
+    def _report(self, url: str, ready: bool, value: Any, shot: Path | None) -> PageReport:
+        urls, responses, failed, exceptions, console = {}, {}, [], [], []
+        for msg in self._events:
+            p, method = msg.get("params", {}), msg.get("method")
+            if method == "Network.requestWillBeSent":
+                urls[p["requestId"]] = p["request"]["url"]
+            elif method == "Network.responseReceived":
+                status = int(p["response"]["status"])
+                responses[p["response"]["url"]] = status
+                if status >= 400:
+                    failed.append(f"{p['response']['url']} (HTTP {status})")
+            elif method == "Network.loadingFailed" and not p.get("canceled"):
+                failed.append(f"{urls.get(p['requestId'], '?')} ({p.get('errorText')})")
+            elif method == "Runtime.exceptionThrown":
+                d = p["exceptionDetails"]
+                exceptions.append(str(d.get("exception", {}).get("description") or d.get("text")))
+            elif method == "Runtime.consoleAPICalled" and p.get("type") == "error":
+                console.append(" ".join(str(a.get("value", a.get("description", "")))
+                                        for a in p.get("args", [])))
+        return PageReport(url, ready, value, failed, exceptions, console, responses, shot)

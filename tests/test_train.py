@@ -1,0 +1,257 @@
+"""Training, checkpoints and prediction error."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from haptic_click.evaluate import prediction_error, prediction_errors
+from haptic_click.models import ChancePredictor, HapticPOMDP, LSTMPredictor, NonRecurrent, Representation
+from haptic_click.train import (
+    CheckpointError,
+    ELBOConfig,
+    TrainingError,
+    iterate_batches,
+    load_checkpoint,
+    read_checkpoint,
+    save_checkpoint,
+    train_elbo,
+)
+
+D, A = 6, 3
+
+
+def make_data(n=8, t=16, seed=0, min_len=6):
+    g = torch.Generator().manual_seed(seed)
+    lengths = torch.randint(min_len, t + 1, (n,), generator=g)
+    lengths[0] = t
+    mask = torch.arange(t)[None] < lengths[:, None]
+    phase = torch.rand(n, 1, D, generator=g) * 6
+    obs = 0.8 * torch.sin(torch.arange(t)[None, :, None] * 0.4 + phase)
+    return {
+        "obs": torch.where(mask[..., None], obs, 0.0),
+        "actions": (torch.arange(t)[None] >= lengths[:, None] // 2).long() + (torch.arange(t)[None] >= lengths[:, None] - 2).long(),
+        "rewards": torch.randint(-1, 2, (n, t), generator=g),
+        "mask": mask,
+        "lengths": lengths,
+    }
+
+
+def tiny_pomdp(**kw):
+    return HapticPOMDP(D, A, latent_dim=4, hidden_dim=24, action_hidden_dim=4, **kw)
+
+
+# -- training -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "model", [tiny_pomdp(), LSTMPredictor(D, A, hidden_dim=16)], ids=lambda m: type(m).__name__
+)
+def test_tiny_dataset_is_overfit(model):
+    data = make_data(n=4, min_len=16)
+    cfg = ELBOConfig(epochs=80, batch_size=4, lr=1e-2, seed=0)
+    history = train_elbo(model, data, config=cfg, progress=False)
+    loss = history["train"]["loss"]
+    assert len(loss) == 80 and history["epoch"][-1] == 80
+    assert loss[-1] < 0.5 * loss[0]  # nats per step (ours) / squared error (lstm) at least halved
+
+
+def test_same_seed_same_curve_and_options_are_honoured():
+    train, val = make_data(seed=0), make_data(n=4, seed=1)
+    cfg = ELBOConfig(
+        epochs=3, batch_size=3, seed=7, kl_anneal_epochs=3, free_nats=0.1, overshooting=2, grad_clip=5.0
+    )
+    runs = [train_elbo(tiny_pomdp(seed=1), train, val, cfg, progress=False) for _ in range(2)]
+    assert runs[0]["train"] == runs[1]["train"] and runs[0]["val"] == runs[1]["val"]
+    other = train_elbo(tiny_pomdp(seed=1), train, val, ELBOConfig(**{**cfg.__dict__, "seed": 8}), progress=False)
+    assert other["train"]["loss"] != runs[0]["train"]["loss"]
+    h = runs[0]
+    assert h["kl_weight"] == pytest.approx([1 / 3, 2 / 3, 1.0])
+    assert all(v < 0 for v in h["train"]["overshoot_loglik"])  # the multi-step loss is on
+    assert all(v == 0 for v in h["val"]["overshoot_loglik"])  # validation is the plain ELBO
+    assert h["val"]["loss"] == pytest.approx([-e for e in h["val"]["elbo"]])
+    assert max(h["train"]["grad_norm"]) < 1e6
+
+
+def test_adadelta_and_baselines_train():
+    data = make_data()
+    for model in (tiny_pomdp(), NonRecurrent(D, A, latent_dim=4, hidden_dim=16)):
+        h = train_elbo(model, data, config=ELBOConfig(epochs=2, optimizer="adadelta"), progress=False)
+        assert all(math.isfinite(v) for v in h["train"]["loss"])
+    chance = ChancePredictor(D)
+    train_elbo(chance, data, progress=False)  # no parameters: fit() instead
+    assert chance.frames.shape == (int(data["mask"].sum()), D)
+    with pytest.raises(ValueError):
+        train_elbo(tiny_pomdp(), data, config=ELBOConfig(optimizer="sgd"))
+
+
+class _Quadratic(Representation):
+    """Toy model: loss (w - target)^2 with target the batch's mean observation."""
+
+    def __init__(self, seed: int = 0):
+        super().__init__()
+        self.obs_dim, self.n_actions, self.feature_dim = D, A, 1
+        self._config = {"seed": seed}
+        self.w = torch.nn.Parameter(torch.zeros(()))
+        self.calls, self.nan_after = 0, None
+
+    def loss(self, batch, generator=None, options=None):
+        self.calls += 1
+        loss = (self.w - batch["obs"][batch["mask"]].mean()) ** 2
+        if self.nan_after is not None and self.calls > self.nan_after:
+            loss = loss * float("nan")
+        return loss, {}
+
+
+def _const(value, n=4, t=5):
+    return {
+        "obs": torch.full((n, t, D), float(value)),
+        "actions": torch.zeros(n, t, dtype=torch.long),
+        "rewards": torch.zeros(n, t, dtype=torch.long),
+        "mask": torch.ones(n, t, dtype=torch.bool),
+    }
+
+
+def test_early_stopping_keeps_the_best_weights(tmp_path):
+    model = _Quadratic()
+    cfg = ELBOConfig(epochs=50, batch_size=4, lr=0.1, patience=3)
+    h = train_elbo(model, _const(1.0), _const(-1.0), cfg, progress=False, checkpoint_dir=tmp_path)
+    assert h["stopped_early"] and h["best_epoch"] == 1 and len(h["epoch"]) == 4
+    best = read_checkpoint(tmp_path / "best.pt")
+    assert torch.equal(best["state_dict"]["w"], model.w.detach())
+    assert best["extra"]["history"]["epoch"] == [1]
+    assert read_checkpoint(tmp_path / "last.pt")["extra"]["history"]["epoch"] == [1, 2, 3, 4]
+
+
+def test_nan_loss_raises_and_keeps_the_last_good_checkpoint(tmp_path):
+    model = _Quadratic()
+    model.nan_after = 2  # one batch per epoch: epochs 1-2 fine, epoch 3 NaN
+    cfg = ELBOConfig(epochs=10, batch_size=4, lr=0.1)
+    with pytest.raises(TrainingError, match="training loss is nan at epoch 3.*last.pt"):
+        train_elbo(model, _const(1.0), config=cfg, progress=False, checkpoint_dir=tmp_path)
+    last = read_checkpoint(tmp_path / "last.pt")
+    assert last["extra"]["history"]["epoch"] == [1, 2]
+    assert torch.equal(last["state_dict"]["w"], model.w.detach())  # model restored too
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+# -- checkpoints ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "model",
+    [tiny_pomdp(reward_head="gaussian"), NonRecurrent(D, A, hidden_dim=8), LSTMPredictor(D, A, hidden_dim=8)],
+    ids=lambda m: type(m).__name__,
+)
+def test_checkpoint_round_trip(model, tmp_path):
+    data = make_data()
+    path = save_checkpoint(model, tmp_path / "m.pt", extra={"note": "x", "tuple": (1, 2)})
+    loaded = load_checkpoint(path, expect_class=type(model), expect_config=model.config)
+    assert type(loaded) is type(model) and loaded.config == model.config
+    for key, value in model.state_dict().items():
+        assert torch.equal(loaded.state_dict()[key], value)
+    with torch.no_grad():
+        torch.testing.assert_close(
+            loaded.predict(data["obs"], data["actions"], (2,))[2],
+            model.predict(data["obs"], data["actions"], (2,))[2],
+        )
+    assert read_checkpoint(path)["extra"] == {"note": "x", "tuple": [1, 2]}
+    with pytest.raises(FileExistsError):
+        save_checkpoint(model, path)
+    save_checkpoint(model, path, overwrite=True)
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_checkpoint_errors(tmp_path):
+    model = tiny_pomdp()
+    path = save_checkpoint(model, tmp_path / "m.pt")
+    with pytest.raises(CheckpointError, match="holds a HapticPOMDP, expected a LSTMPredictor"):
+        load_checkpoint(path, expect_class=LSTMPredictor)
+    with pytest.raises(CheckpointError, match="another configuration: latent_dim=4 .expected 8"):
+        load_checkpoint(path, expect_config={"latent_dim": 8})
+    raw = path.read_bytes()
+    for i, junk in enumerate((raw[: len(raw) // 2], b"not a checkpoint", raw[:100] + bytes(200) + raw[300:])):
+        bad = tmp_path / f"bad{i}.pt"
+        bad.write_bytes(junk)
+        with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+            load_checkpoint(bad)
+    payload = read_checkpoint(path)
+    torch.save({**payload, "schema_version": 99}, tmp_path / "future.pt")
+    with pytest.raises(CheckpointError, match="schema 99"):
+        load_checkpoint(tmp_path / "future.pt")
+    torch.save({**payload, "config": {**payload["config"], "hidden_dim": 8}}, tmp_path / "shape.pt")
+    with pytest.raises(CheckpointError, match="do not fit HapticPOMDP"):
+        load_checkpoint(tmp_path / "shape.pt")
+    torch.save({"weights": 1}, tmp_path / "foreign.pt")
+    with pytest.raises(CheckpointError, match="not a haptic_click checkpoint"):
+        load_checkpoint(tmp_path / "foreign.pt")
+    with pytest.raises(FileNotFoundError):
+        load_checkpoint(tmp_path / "missing.pt")
+    with pytest.raises(CheckpointError, match="JSON"):
+        save_checkpoint(model, tmp_path / "x.pt", extra={"a": object()})
+
+
+# -- prediction error -----------------------------------------------------------------
+
+
+class _Oracle(Representation):
+    """Predicts the true future frame (zeros where it is unknown)."""
+
+    def __init__(self, future):
+        super().__init__()
+        self.future, self.obs_dim, self.n_actions, self.feature_dim = future, D, A, 0
+
+    def predict(self, obs, actions, horizons=(1, 5, 10), generator=None):
+        t = obs.shape[1]
+        out = {}
+        for h in horizons:
+            shifted = torch.zeros_like(obs)
+            if h < t:
+                shifted[:, : t - h] = obs[:, h:]
+            out[h] = shifted
+        return out
+
+
+def test_prediction_error_shapes_and_perfect_predictor():
+    data = make_data(n=7, t=16)
+    horizons = (1, 5, 10, 40)
+    errs = prediction_errors(_Oracle(None), data, horizons, batch_size=3)
+    lengths = data["mask"].sum(1).numpy()
+    for h in horizons:
+        assert errs[h].shape == (int(np.clip(lengths - h, 0, None).sum()),)
+    result = prediction_error(_Oracle(None), data, horizons, batch_size=3)
+    assert result[1] == (0.0, 0.0) and result[10] == (0.0, 0.0)
+    assert all(math.isnan(v) for v in result[40])  # no sequence is long enough
+    chance = ChancePredictor(D).fit(data)
+    a, b = prediction_error(chance, data), prediction_error(chance, data)
+    assert a == b and a[1][0] > 0 and set(a) == {1, 5, 10}
+    model = tiny_pomdp()
+    res = prediction_error(model, data, batch_size=4)
+    assert all(math.isfinite(m) and s >= 0 for m, s in res.values()) and model.training
+
+
+def test_iterate_batches_trims_and_covers():
+    data = make_data(n=7)
+    batches = list(iterate_batches(data, 3, shuffle=True, seed=1))
+    assert [len(b["lengths"]) for b in batches] == [3, 3, 1]
+    assert sum(int(b["mask"].sum()) for b in batches) == int(data["mask"].sum())
+    for b in batches:
+        assert b["obs"].shape[1] == int(b["lengths"].max())
+
+
+def test_works_with_haptic_dataset():
+    data_mod = pytest.importorskip("haptic_click.data")
+    d = make_data(n=6)
+    lengths = d["lengths"].numpy()
+    ds = data_mod.HapticDataset.from_arrays(
+        [d["obs"][i, : lengths[i]].numpy() for i in range(6)],
+        [d["actions"][i, : lengths[i]].numpy() for i in range(6)],
+        rewards=[d["rewards"][i, : lengths[i]].numpy().astype(np.int8) for i in range(6)],
+    )
+    model = tiny_pomdp()
+    h = train_elbo(model, ds, ds, ELBOConfig(epochs=2, batch_size=4), progress=False)
+    assert len(h["val"]["elbo"]) == 2
+    assert set(prediction_error(model, ds, (1, 3))) == {1, 3}

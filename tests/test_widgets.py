@@ -1,0 +1,351 @@
+"""Figures return the traces they promise; every app's callbacks work from Python; latent tools."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import plotly.graph_objects as go
+import plotly.io as pio
+import pytest
+
+import haptic_click as hc
+from haptic_click import latent
+from haptic_click.models import HapticPOMDP, LSTMPredictor
+from haptic_click.sim import FAILURES, LAYOUT
+from haptic_click.stats import wilson_interval
+from haptic_click.widgets import apps, episodes, figures
+from haptic_click.widgets.style import pressure_colors, traces_named
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_torch_thread():
+    """Tiny models: one thread is as fast, and far faster when pytest -n 2 shares the cores."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def data():
+    return {k: hc.load_standard("knobs-v1", knob=k) for k in ("stirrer", "speaker", "fan")}
+
+
+@pytest.fixture(scope="module")
+def small(data):
+    ds = data["stirrer"]
+    return ds[np.r_[np.flatnonzero(ds.success)[:4], np.flatnonzero(~ds.success)[:4]]]
+
+
+@pytest.fixture(scope="module")
+def model():
+    return HapticPOMDP(44, 3, latent_dim=4, hidden_dim=16, action_hidden_dim=4, seed=0).eval()
+
+
+class QPolicy:
+    """The chance plan, plus made-up Q-values that favour the action it takes."""
+
+    def __init__(self, knob="stirrer", seed=1):
+        self.ctrl = hc.sim.ChanceController(knob, seed=seed)
+
+    def reset(self):
+        self.ctrl.reset(1)
+        self.last_q = None
+
+    def act(self, obs):
+        a = self.ctrl.act(obs)
+        self.last_q = np.eye(3)[a][None] + 0.1 * float(np.mean(obs))
+        return a
+
+
+def names(fig):
+    return [t.name for t in fig.data]
+
+
+def shape(fig, name):
+    return next(s for s in fig.layout.shapes if s.name == name)
+
+
+# -- figures of the simulator and of episodes ------------------------------------
+
+
+def test_setup_notebook_plotly_uses_the_offline_renderer():
+    before = pio.renderers.default, pio.templates.default
+    try:
+        figures.setup_notebook_plotly()
+        assert pio.renderers.default == "notebook"
+        html = pio.renderers["notebook"].to_mimebundle(go.Figure(go.Scatter(y=[1, 2])).to_dict())["text/html"]
+        assert "Plotly.newPlot" in html and "https://" not in html  # offline: nothing fetched
+    finally:
+        pio.renderers.default, pio.templates.default = before
+
+
+def test_detent_torque_figure_traces_and_peak():
+    fig = figures.detent_torque_figure(["stirrer", "fan"], n_episodes=2, seed=0)
+    assert names(fig) == ["stirrer episode 0", "stirrer episode 1", "stirrer nominal",
+                          "fan episode 0", "fan episode 1", "fan nominal"]
+    nominal = traces_named(fig, "stirrer nominal")[0]
+    assert max(nominal.y) == pytest.approx(1e3 * hc.sim.KNOBS["stirrer"].detent_peak_nm, rel=0.02)
+    assert min(traces_named(fig, "fan nominal")[0].y) < 0  # the wells pull forward on their back side
+
+
+def test_fingertip_figure_draws_44_cells_at_the_layout_positions():
+    frame = np.linspace(-1, 1, 44)
+    fig = figures.fingertip_figure(frame)
+    assert names(fig) == ["finger 1", "finger 2"]
+    np.testing.assert_allclose(fig.data[0].marker.color, frame[:22])
+    np.testing.assert_allclose(fig.data[1].marker.color, frame[22:])
+    cells = [s for s in fig.layout.shapes if s.name and s.name.startswith("cell ")]
+    assert len(cells) == 44
+    assert [s.fillcolor for s in cells] == pressure_colors(frame)
+    g = figures.fingertip_geometry()
+    pad = LAYOUT.pad
+    np.testing.assert_allclose(g["u"][pad], LAYOUT.center[pad, 2])  # real across-pad positions
+    np.testing.assert_allclose(g["v"][pad], LAYOUT.center[pad, 0])  # real along-finger positions
+    boxes = [(g["u"][k] - g["w"][k] / 2, g["u"][k] + g["w"][k] / 2, g["v"][k] - g["h"][k] / 2,
+              g["v"][k] + g["h"][k] / 2) for k in range(22)]
+    for i in range(22):  # no two cells of a finger overlap
+        for j in range(i):
+            a, b = boxes[i], boxes[j]
+            overlap = min(a[1], b[1]) - max(a[0], b[0]), min(a[3], b[3]) - max(a[2], b[2])
+            assert min(overlap) < 0.05, (i, j)  # the layout's rounding
+    figures.update_fingertip_figure(fig, -frame)
+    np.testing.assert_allclose(fig.data[0].marker.color, -frame[:22])
+    assert shape(fig, "cell 0").fillcolor == pressure_colors(-frame)[0]
+    layout_only = figures.fingertip_figure()
+    assert names(layout_only) == ["finger 1", "finger 2"]
+
+
+def test_tactile_figure_traces(data, model):
+    ds = data["stirrer"]
+    i = int(np.flatnonzero(ds.success & (ds.truth["click_step"] >= 0))[0])
+    ep = episodes.episode_from_dataset(ds, i)
+    fig = figures.tactile_figure(ds, i, cursor=5)
+    n = set(names(fig))
+    assert {"finger 1 pad", "finger 2 pad", "column asymmetry", "reward +1", "reward -1", "click",
+            "cells", "knob angle", "gripper angle", "phase: hold", "phase: rotate"} <= n
+    heat = traces_named(fig, "cells")[0]
+    assert np.asarray(heat.z).shape == (44, ds.lengths[i])
+    assert len(traces_named(fig, "reward +1")[0].x) == int((ep["rewards"] == 1).sum())
+    assert traces_named(fig, "click")[0].x[0] == pytest.approx(ep["click_step"] * 0.05)
+    cur = shape(fig, "cursor")
+    assert cur.visible and cur.x0 == pytest.approx(0.25)
+    np.testing.assert_allclose(traces_named(fig, "knob angle")[0].y, np.degrees(ep["knob_angle"]), rtol=1e-5)
+    pred = np.full_like(ep["obs"], np.nan)
+    pred[1:] = ep["obs"][:-1]
+    fig = figures.tactile_figure(ep, prediction=pred, show_cells=False, show_truth=False)
+    assert "predicted column asymmetry" in names(fig) and "cells" not in names(fig)
+    assert np.isnan(traces_named(fig, "predicted finger 1 pad")[0].y[0])
+
+
+def test_failure_gallery_covers_every_outcome(data):
+    found = figures.failure_examples(data)
+    seen = {str(f) or "success" for ds in data.values() for f in ds.truth["failure"]}
+    assert set(found) == seen and list(found)[0] == "success"
+    assert list(found)[1:] == [f for f in FAILURES if f in seen]
+    for mode, (knob, i) in found.items():
+        assert (str(data[knob].truth["failure"][i]) or "success") == mode
+    fig = figures.failure_gallery_figure(data)
+    titles = [a.text for a in fig.layout.annotations]
+    for mode, (knob, i) in found.items():
+        assert f"{mode}: {knob} #{i}" in titles
+    assert {t.meta for t in fig.data if t.name == "knob angle"} == set(found)
+
+
+def test_normalisation_figure_shows_raw_and_normalised():
+    ep = episodes.simulate_episode("stirrer", seed=3)
+    assert ep["raw"].shape == ep["obs"].shape and ep["raw"].dtype.kind == "i"
+    fig = figures.normalisation_figure(ep, cells=[7, 30])
+    assert names(fig)[:4] == ["raw cell 7", "normalised cell 7", "raw cell 30", "normalised cell 30"]
+    np.testing.assert_array_equal(fig.data[0].y, ep["raw"][:, 7])
+    np.testing.assert_allclose(fig.data[1].y, ep["obs"][:, 7])
+    with pytest.raises(ValueError, match="raw"):
+        figures.normalisation_figure(episodes.episode_from_dataset(hc.load_standard(knob="fan"), 0))
+
+
+# -- figures of models and results ---------------------------------------------------
+
+
+def test_elbo_figure_from_a_real_history(small):
+    from haptic_click.train import ELBOConfig, train_elbo
+
+    m = HapticPOMDP(44, 3, latent_dim=4, hidden_dim=16, action_hidden_dim=4, seed=0)
+    history = train_elbo(m, small[:6], small[6:], ELBOConfig(epochs=2, batch_size=4), progress=False)
+    fig = figures.elbo_figure(history)
+    assert names(fig) == [f"{s} {k}" for k in ("loss", "obs_loglik", "reward_loglik", "kl")
+                          for s in ("train", "val")]
+    np.testing.assert_allclose(traces_named(fig, "val loss")[0].y, history["val"]["loss"])
+    lstm = figures.elbo_figure({"epoch": [1, 2], "train": {"pred_sse": [3.0, 2.0]}, "val": {}})
+    assert names(lstm) == ["train pred_sse"]
+
+
+def test_prediction_figure_shifts_predictions_to_the_time_they_predict():
+    rng = np.random.default_rng(0)
+    obs, mean, std = rng.normal(size=(20, 44)), rng.normal(size=(20, 44)), np.ones((20, 44))
+    fig = figures.prediction_figure(obs, mean, std, horizon=5, cells=[3])
+    assert names(fig) == ["cell 3 ±2σ", "cell 3 truth", "cell 3 predicted"]
+    pred = traces_named(fig, "cell 3 predicted")[0]
+    assert pred.x[0] == pytest.approx(0.25) and len(pred.x) == 15
+    np.testing.assert_allclose(pred.y, mean[:15, 3])
+    assert len(fig.data[0].x) == 30
+
+
+def test_prediction_error_bars_and_table():
+    res = {"ours": {1: (0.5, 0.1), 5: (0.7, 0.2)}, "chance": {"1": [1.0, 0.3], "5": [1.1, 0.3]}}
+    bars = figures.prediction_error_bars(res)
+    assert names(bars) == ["ours", "chance"] and list(bars.data[0].x) == ["t+1", "t+5"]
+    assert list(bars.data[1].y) == [1.0, 1.1] and list(bars.data[0].error_y.array) == [0.1, 0.2]
+    table = figures.prediction_error_table(res)
+    assert isinstance(table.data[0], go.Table)
+    assert table.data[0].cells.values[1][0] == "0.500 ± 0.100"
+
+
+def test_tsne_figure_traces():
+    rng = np.random.default_rng(0)
+    paths = [rng.normal(size=(n, 2)) for n in (5, 7, 6)]
+    rewards = [np.r_[np.zeros(4), 1], np.r_[np.zeros(5), -1, -1], np.zeros(6)]
+    fig = figures.tsne_figure(paths, [True, False, True], rewards, highlight=1)
+    assert names(fig) == ["success paths", "failure paths", "episode 0", "episode 1", "episode 2",
+                          "start", "reward +1", "reward -1", "selected"]
+    ep1 = traces_named(fig, "episode 1")[0]
+    assert ep1.legendgroup == "failure" and set(ep1.customdata) == {1}
+    assert len(traces_named(fig, "reward -1")[0].x) == 2
+    np.testing.assert_allclose(fig.data[-1].x, paths[1][:, 0])
+    panels = figures.tsne_panels({"a": dict(paths=paths, success=[1, 0, 1]),
+                                  "b": dict(paths=paths, success=[1, 1, 0], rewards=rewards)})
+    assert {t.meta for t in panels.data} == {"a", "b"}
+
+
+def test_q_values_figure_and_policy_episode():
+    ep = episodes.policy_episode("stirrer", QPolicy(), seed=2)
+    T = len(ep["obs"])
+    assert ep["q_values"].shape == (T, 3) and np.isnan(ep["q_values"][-1]).all()
+    assert ep["chosen"][-1] == -1
+    np.testing.assert_array_equal(np.argmax(ep["q_values"][:-1], 1), ep["chosen"][:-1])
+    fig = figures.q_values_figure(ep["q_values"], ep["phase"], ep["chosen"], knob_angle=ep["knob_angle"],
+                                  click_step=ep["click_step"], cursor=3)
+    assert {"Q(hold)", "Q(rotate)", "Q(stop)", "chosen", "executed phase", "chosen phase",
+            "knob angle"} <= set(names(fig))
+    assert len(traces_named(fig, "chosen")[0].x) == T - 1
+    np.testing.assert_allclose(traces_named(fig, "Q(stop)")[0].y, ep["q_values"][:, 2])
+    assert shape(fig, "cursor").x0 == pytest.approx(0.15)
+
+
+def test_success_rate_figure_uses_wilson_intervals():
+    fig = figures.success_rate_figure({"stirrer": {"chance": (35, 100),
+                                                   "ours": {"rate": 0.8, "ci95": [0.7, 0.87], "episodes": 100}},
+                                       "fan": {"chance": (29, 100)}})
+    assert names(fig) == ["chance", "ours"]
+    chance = fig.data[0]
+    lo, hi = wilson_interval(35, 100)
+    assert chance.y[0] == pytest.approx(0.35)
+    assert chance.error_y.array[0] == pytest.approx(hi - 0.35)
+    assert chance.error_y.arrayminus[0] == pytest.approx(0.35 - lo)
+    assert np.isnan(fig.data[1].y[1])  # no "ours" entry for the fan
+
+
+# -- latent paths, projection, probes ------------------------------------------------
+
+
+def test_latent_paths_project_and_probe(small, model):
+    paths = latent.latent_paths(model, small, batch_size=3)
+    assert [len(p) for p in paths] == list(small.lengths) and paths[0].shape[1] == 4
+    feats = model.features(small.to_batch([1])["obs"], small.to_batch([1])["actions"])[0].detach().numpy()
+    np.testing.assert_allclose(paths[1], feats, rtol=1e-5, atol=1e-6)
+    two = latent.project(paths, seed=0, max_iter=250)
+    assert [p.shape for p in two] == [(n, 2) for n in small.lengths]
+    np.testing.assert_allclose(latent.project(paths, seed=0, max_iter=250)[0], two[0])
+    clicked = latent.clicked_state(small)
+    x, ys, ep = latent.step_table(paths, small, {"angle": small.truth["knob_angle"], "clicked": clicked})
+    assert x.shape == (small.lengths.sum(), 4) and ep.max() == len(small) - 1
+    train, test = ep < 6, ep >= 6
+    r2 = latent.probe_score(x[train], ys["angle"][train], x[test], ys["angle"][test])
+    acc = latent.probe_score(x[train], ys["clicked"][train], x[test], ys["clicked"][test], "classification")
+    assert np.isfinite(r2) and 0.0 <= acc <= 1.0
+    raw, _, _ = latent.step_table(small.obs, small, {})
+    assert raw.shape == (small.lengths.sum(), 44)
+
+
+def test_predict_with_uncertainty(small, model):
+    b = small.to_batch([0, 1])
+    mean, std = latent.predict_with_uncertainty(model, b["obs"], b["actions"], horizon=2, n_samples=8)
+    assert mean.shape == std.shape == tuple(b["obs"].shape) and (std > 0).all()
+    ref = model.predict(b["obs"], b["actions"], (2,))[2].detach().numpy()
+    assert np.abs(mean - ref).mean() < 1.0  # sampled around the mean rollout
+    lstm = LSTMPredictor(44, 3, hidden_dim=8)
+    m2, s2 = latent.predict_with_uncertainty(lstm, b["obs"], b["actions"], horizon=1)
+    assert s2 is None and m2.shape == mean.shape
+
+
+# -- apps: drive the callbacks from Python ------------------------------------------
+
+
+def test_tactile_scrubber(data):
+    ds = data["stirrer"]
+    app = apps.TactileScrubber(ds, episode=0)
+    assert app.slider.max == ds.lengths[0] - 1
+    app.slider.value = 7
+    np.testing.assert_allclose(app.fig_fingertips.data[0].marker.color, ds.obs[0, 7, :22])
+    np.testing.assert_allclose(app.fig_fingertips.data[1].marker.color, ds.obs[0, 7, 22:])
+    assert shape(app.fig_signals, "cursor").x0 == pytest.approx(0.35)
+    assert "t = 0.35 s" in app.info.value
+    app.episode.value = 3
+    assert app.slider.value == 0 and app.slider.max == ds.lengths[3] - 1
+    heat = traces_named(app.fig_signals, "cells")[0]
+    np.testing.assert_allclose(np.asarray(heat.z), ds.obs[3, : ds.lengths[3]].T)
+    assert isinstance(app.widget, apps.W.VBox) and isinstance(app.static_figure(), go.Figure)
+
+
+def test_latent_explorer(small, model):
+    paths = [np.random.default_rng(i).normal(size=(n, 2)) for i, n in enumerate(small.lengths)]
+    app = apps.LatentExplorer(paths, small, model=model)
+    np.testing.assert_allclose(traces_named(app.fig_tsne, "selected")[0].x, paths[0][:, 0])
+    app.episode.value = 4
+    np.testing.assert_allclose(traces_named(app.fig_tsne, "selected")[0].y, paths[4][:, 1])
+    assert "predicted finger 1 pad" in names(app.fig_signals)
+    np.testing.assert_allclose(traces_named(app.fig_signals, "finger 1 pad")[0].y,
+                               episodes.summary_signals(small.obs[4, : small.lengths[4]])["finger 1 pad"])
+    trace = traces_named(app.fig_tsne, "episode 6")[0]
+    app._on_path_click(trace, SimpleNamespace(point_inds=[2]), None)  # what a click in the browser calls
+    assert app.episode.value == 6
+    np.testing.assert_allclose(traces_named(app.fig_tsne, "selected")[0].x, paths[6][:, 0])
+    plain = apps.LatentExplorer(paths, small)
+    assert not any(n.startswith("predicted") for n in names(plain.fig_signals))
+
+
+def test_policy_stepper():
+    app = apps.PolicyStepper("stirrer", QPolicy(), seed=2)
+    ep = app.episode
+    np.testing.assert_allclose(traces_named(app.fig, "Q(rotate)")[0].y, ep["q_values"][:, 1])
+    app.slider.value = 5
+    assert shape(app.fig, "cursor").x0 == pytest.approx(0.25)
+    assert f"next: <b>{episodes.PHASES[ep['chosen'][5]]}</b>" in app.info.value
+    app.next.click()
+    assert app.slider.value == 6
+    app.prev.click(), app.prev.click()
+    assert app.slider.value == 4
+    app.seed.value = 11
+    app.run.click()
+    assert app.slider.value == 0 and app.episode is not ep
+    assert len(traces_named(app.fig, "knob angle")[0].y) == len(app.episode["obs"])
+    chance = apps.PolicyStepper("stirrer", hc.sim.ChanceController("stirrer", seed=0), seed=1)
+    assert chance.episode["q_values"] is None and "no Q-values" in chance.info.value
+
+
+def test_knob_lab():
+    app = apps.KnobLab("stirrer", seed=0)
+    before = np.array(traces_named(app.fig, "knob angle")[0].y)
+    app.detent.value = 4 * app.detent.value  # a much stiffer click
+    assert app.spec.detent_peak_nm == pytest.approx(4 * hc.sim.KNOBS["stirrer"].detent_peak_nm)
+    after = np.array(traces_named(app.fig, "knob angle")[0].y)
+    assert len(before) != len(after) or not np.allclose(before, after)
+    peak = max(traces_named(app.fig_detent, "stirrer nominal")[0].y)
+    assert peak == pytest.approx(app.detent.value, rel=0.02)
+    app.grasp.value = 3.0
+    assert app.spec.grasp_force_n == (3.0, 3.0) and app.episode["outcome"] in app.info.value
+    fan = apps.KnobLab("fan")
+    fan.click_angle.value = 12.0
+    assert fan.spec.capture_deg == 12.0 and fan.spec.click_start_deg == 0.0

@@ -1,0 +1,210 @@
+"""Plotly figures of the simulator: the knobs' detent torque and the fingertip layout.
+
+Pure functions (data in, ``go.Figure`` out); re-exported by :mod:`.figures`.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from haptic_click.sim import LAYOUT, KnobSpec, get_knob, switch_torque, wells_torque
+from haptic_click.sim.knobs import DEG
+from haptic_click.sim.physics import GRID_DEG, GRID_HI_DEG, GRID_LO_DEG, detent_table, draw_knob_params
+
+from .style import PRESSURE_SCALE, TEMPLATE, pressure_colors
+
+_REGION_COLORS = {"pad": "#c6dbef", "side": "#fdd0a2", "tip": "#c7e9c0", "back": "#dadaeb"}
+
+
+# ----------------------------------------------------------------------------- knobs
+def nominal_knob_params(spec: KnobSpec) -> dict[str, float]:
+    """The detent parameters of a knob's nominal mechanism (no per-episode variation), rad and N·m."""
+    if spec.mechanism == "switch":
+        return {"click_start": spec.click_start_deg * DEG, "click_width": spec.click_width_deg * DEG,
+                "peak_fraction": spec.peak_fraction, "detent_peak": spec.detent_peak_nm,
+                "snap": 0.55 * DEG}
+    return {"spacing": spec.click_width_deg * DEG, "capture": spec.capture_deg * DEG,
+            "detent_peak": spec.detent_peak_nm, "snap": 1.0 * DEG}
+
+
+def detent_curve(spec: KnobSpec, params: Mapping[str, float] | None = None,
+                 lo_deg: float = -5.0, hi_deg: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Detent torque against travel: ``(angle_deg [G], torque_nm [G])``.
+
+    Args:
+        spec: the knob.
+        params: one episode's parameters (``draw_knob_params``); default nominal.
+        lo_deg, hi_deg: travel range (default up to 5 deg past the far wall).
+    """
+    hi_deg = spec.wall_deg + 5.0 if hi_deg is None else hi_deg
+    u_deg = np.arange(GRID_LO_DEG, GRID_HI_DEG + GRID_DEG, GRID_DEG)
+    keep = (u_deg >= lo_deg) & (u_deg <= hi_deg)
+    if params is None:
+        p = nominal_knob_params(spec)
+        u = u_deg * DEG
+        if spec.mechanism == "switch":
+            tau = switch_torque(u, p["click_start"], p["click_width"], p["peak_fraction"],
+                                p["detent_peak"], p["snap"])
+        else:
+            tau = wells_torque(u, p["spacing"], p["capture"], p["detent_peak"], p["snap"], spec.n_wells)
+    else:
+        tau = detent_table(spec, dict(params))
+    return u_deg[keep], np.asarray(tau)[keep]
+
+
+def detent_torque_figure(knobs: Sequence[str | KnobSpec] = ("stirrer", "speaker", "fan"),
+                         n_episodes: int = 5, seed: int = 0) -> go.Figure:
+    """Detent torque against knob travel, one row per knob.
+
+    Traces per knob (``name``): ``"<knob> nominal"`` (the nominal mechanism)
+    and ``"<knob> episode <k>"`` for ``n_episodes`` per-episode draws
+    (``draw_knob_params``; a switch that starts on its "on" side clicks
+    earlier and softer). Shapes: the far wall (dashed line) and the nominal
+    success window (green band).
+
+    Args:
+        knobs: knob names or specs.
+        n_episodes: per-episode variations drawn per knob (0 = none).
+        seed: seed of those draws.
+    """
+    specs = [get_knob(k) for k in knobs]
+    fig = make_subplots(rows=len(specs), cols=1, vertical_spacing=0.08,
+                        subplot_titles=[f"{s.name}: {s.mechanism} ({s.shape})" for s in specs])
+    rng = np.random.default_rng(seed)
+    for row, spec in enumerate(specs, 1):
+        for k in range(n_episodes):
+            u, tau = detent_curve(spec, draw_knob_params(spec, rng))
+            fig.add_trace(go.Scatter(x=u, y=1e3 * tau, mode="lines", name=f"{spec.name} episode {k}",
+                                     line=dict(color="#bbbbbb", width=1), legendgroup="episodes",
+                                     showlegend=row == 1 and k == 0), row=row, col=1)
+        u, tau = detent_curve(spec)
+        fig.add_trace(go.Scatter(x=u, y=1e3 * tau, mode="lines", name=f"{spec.name} nominal",
+                                 line=dict(color="#1f77b4", width=2.5)), row=row, col=1)
+        lo, hi = spec.success_window_deg()
+        fig.add_vrect(x0=lo, x1=hi, fillcolor="#2ca02c", opacity=0.12, line_width=0, row=row, col=1)
+        fig.add_vline(x=spec.wall_deg, line_dash="dash", line_color="black", row=row, col=1)
+        fig.update_yaxes(title_text="torque (mN·m)", row=row, col=1)
+    fig.update_xaxes(title_text="knob travel from the start wall (deg)", row=len(specs), col=1)
+    fig.update_layout(height=260 * len(specs) + 80, template=TEMPLATE, showlegend=False,
+                      title="Detent torque against angle (grey: per-episode variation; green: "
+                            "success window; dashed: far wall)")
+    return fig
+
+
+# ------------------------------------------------------------------------ fingertips
+def fingertip_geometry() -> dict[str, np.ndarray]:
+    """Where the 44 cells are drawn by :func:`fingertip_figure`, in mm.
+
+    Each finger is drawn in its own frame (the second is the first mirrored
+    in y and z, so one table describes both): ``u`` across the pad (the
+    layout's z), ``v`` along the finger toward the tip (x). Pad and side
+    cells sit at their real ``(z, x)``; the tip cells, which face along x,
+    are drawn in a band just beyond the distal end with their extent across
+    the finger as seen from the tip; the back cell, behind the pad, is drawn
+    beside the finger at its real x.
+
+    Returns:
+        ``u``, ``v``, ``w``, ``h`` ``[44]`` (centre and size), ``finger``
+        ``[44]`` (1 or 2), ``cell`` ``[44]`` (index within the finger),
+        ``region`` ``[44]`` (layout region names).
+    """
+    c, s, n = LAYOUT.center, LAYOUT.size, LAYOUT.normal
+    u, v, w, h = (np.zeros(22) for _ in range(4))
+    for i, region in enumerate(LAYOUT.region):
+        if region == "pad":
+            u[i], v[i], w[i], h[i] = c[i, 2], c[i, 0], s[i, 0], s[i, 1]
+        elif region.startswith("side"):
+            u[i], v[i], w[i], h[i] = c[i, 2], c[i, 0], s[i, 1], s[i, 0]
+        elif region.startswith("tip"):  # seen from the tip: extent across z of the (tilted) face
+            u[i], v[i], w[i], h[i] = c[i, 2], 34.5, s[i, 0] * np.sqrt(max(1 - n[i, 2] ** 2, 0.0)), s[i, 1]
+        else:  # back
+            u[i], v[i], w[i], h[i] = 19.5, c[i, 0], s[i, 1], s[i, 0]
+    tile = lambda x: np.concatenate([x, x])  # noqa: E731
+    return {"u": tile(u), "v": tile(v), "w": tile(w), "h": tile(h),
+            "finger": np.repeat([1, 2], 22), "cell": tile(np.arange(22)),
+            "region": np.array(list(LAYOUT.region) * 2)}
+
+
+def _region_color(region: str) -> str:
+    return _REGION_COLORS[region.split("(")[0].split("-")[0]]
+
+
+def fingertip_figure(frame=None, title: str | None = None, show_ids: bool = True) -> go.Figure:
+    """Both fingertips' 22 cells each, drawn at their positions (see :func:`fingertip_geometry`).
+
+    Traces: ``"finger 1"`` and ``"finger 2"``, one marker per cell at its
+    centre, ``marker.color`` = the frame's values (cells 0-21 and 22-43)
+    on the shared colour axis (-1 blue, +1 red), hover text = cell, region,
+    sensitivity and value. The cells themselves are rectangle shapes named
+    ``"cell <k>"`` (k = 0..43) filled with the same colours. Without a frame
+    the cells are coloured by region and the markers show the sensitivity.
+
+    Args:
+        frame: ``[44]`` normalised values, or None (layout only).
+        title: figure title.
+        show_ids: print the cell index on each cell.
+    """
+    g = fingertip_geometry()
+    fig = make_subplots(rows=1, cols=2, horizontal_spacing=0.06,
+                        subplot_titles=["finger 1 (cells 0-21)", "finger 2 (cells 22-43)"])
+    cpn = np.tile(LAYOUT.counts_per_n, 2)
+    values = None if frame is None else np.asarray(frame, float).reshape(-1)
+    if values is not None and values.shape != (44,):
+        raise ValueError(f"frame must have 44 values, got {values.shape}")
+    fills = pressure_colors(values) if values is not None else [_region_color(r) for r in g["region"]]
+    for k in range(44):
+        col = int(g["finger"][k])
+        x0, y0 = g["u"][k] - g["w"][k] / 2, g["v"][k] - g["h"][k] / 2
+        fig.add_shape(type="rect", x0=x0, x1=x0 + g["w"][k], y0=y0, y1=y0 + g["h"][k],
+                      fillcolor=fills[k], line=dict(color="#555555", width=1), layer="below",
+                      name=f"cell {k}", row=1, col=col)
+    for f in (1, 2):
+        sel = g["finger"] == f
+        idx = np.flatnonzero(sel)
+        hover = [f"cell {k} ({g['region'][k]}), {cpn[k]:.0f} counts/N"
+                 + ("" if values is None else f"<br>value {values[k]:+.3f}") for k in idx]
+        if values is None:
+            marker = dict(size=6, color="#555555", symbol="circle")
+        else:
+            marker = dict(size=7, color=values[sel], coloraxis="coloraxis", symbol="square",
+                          line=dict(color="#555555", width=0.5))
+        fig.add_trace(go.Scatter(x=g["u"][sel], y=g["v"][sel], name=f"finger {f}",
+                                 mode="markers+text" if show_ids else "markers",
+                                 text=[str(k) for k in idx] if show_ids else None,
+                                 textposition="top center", textfont=dict(size=9), marker=marker,
+                                 hovertext=hover, hoverinfo="text", showlegend=False), row=1, col=f)
+        fig.update_xaxes(title_text="across the pad, z (mm)", range=[-16, 24], row=1, col=f)
+        fig.update_yaxes(title_text="along the finger, x (mm) → tip", range=[-4, 39],
+                         scaleanchor=f"x{'' if f == 1 else f}", row=1, col=f)
+    fig.update_layout(coloraxis=dict(colorscale=PRESSURE_SCALE, cmin=-1, cmax=1,
+                                     colorbar=dict(title="reading")),
+                      template=TEMPLATE, height=520, title=title or "PR2 fingertip layout",
+                      margin=dict(t=80))
+    if values is None:
+        fig.update_layout(coloraxis_showscale=False)
+        for label, (u, v) in {"pad (1600 counts/N)": (0, -2.5), "side (400)": (-11.5, 26),
+                              "tip (600)": (0, 38), "back (600)": (19.5, 37)}.items():
+            for col in (1, 2):
+                fig.add_annotation(x=u, y=v, text=label, showarrow=False, font=dict(size=10),
+                                   row=1, col=col)
+    return fig
+
+
+def update_fingertip_figure(fig: go.Figure, frame) -> None:
+    """Recolour a :func:`fingertip_figure` (or its ``FigureWidget``) with a new ``[44]`` frame, in place."""
+    values = np.asarray(frame, float).reshape(44)
+    fills = pressure_colors(values)
+    cpn = np.tile(LAYOUT.counts_per_n, 2)
+    region = fingertip_geometry()["region"]
+    for shape in fig.layout.shapes:
+        if shape.name and shape.name.startswith("cell "):
+            shape.fillcolor = fills[int(shape.name[5:])]
+    for trace in fig.data:
+        if trace.name in ("finger 1", "finger 2"):
+            off = 0 if trace.name == "finger 1" else 22
+            trace.marker.color = values[off:off + 22]
+            trace.hovertext = [f"cell {k} ({region[k]}), {cpn[k]:.0f} counts/N<br>value {values[k]:+.3f}"
+                               for k in range(off, off + 22)]
