@@ -118,3 +118,6 @@ nav:
       - haptic_click.models: api/models.md
       - haptic_click.train: api/train.md
       - haptic_click.evaluate: api/evaluate.md
+      - haptic_click.qlearn: api/qlearn.md
+      - haptic_click.policy: api/policy.md
+      - haptic_click.latent: api/latent.md

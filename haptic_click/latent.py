@@ -5,7 +5,7 @@
   the deep POMDP), one ``[T_i, F]`` array per episode;
 * :func:`project`: a t-SNE of all those states together (the paper's Fig. 5),
   split back into paths;
-* :func:`step_table` and :func:`probe_score`: linear probes from states (or
+* :func:`step_table`, :func:`fit_probe` and :func:`probe_score`: linear probes from states (or
   raw observations) to the simulator's ground truth, fit on some episodes and
   scored on others;
 * :func:`predict_with_uncertainty`: ``h``-step predictive mean and std of the
@@ -105,6 +105,12 @@ def clicked_state(dataset: HapticDataset) -> np.ndarray:
     return (cs >= 0) & (np.arange(dataset.padded_length)[None, :] >= cs)
 
 
+def near_click(dataset: HapticDataset, radius: int = 3) -> np.ndarray:
+    """bool ``[N, T]``: steps within ``radius`` of the episode's click (none if it never clicks)."""
+    cs = np.asarray(dataset.truth["click_step"])[:, None]
+    return (cs >= 0) & (np.abs(np.arange(dataset.padded_length)[None, :] - cs) <= radius) & dataset.mask
+
+
 def step_table(features: Sequence[np.ndarray] | np.ndarray, dataset: HapticDataset,
                targets: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
     """Stack the valid steps of every episode into rows for a probe.
@@ -127,18 +133,20 @@ def step_table(features: Sequence[np.ndarray] | np.ndarray, dataset: HapticDatas
     return x, ys, episode
 
 
-def probe_score(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test: np.ndarray,
-                kind: str = "regression", alpha: float = 1.0, seed: int = 0) -> float:
-    """Fit a linear probe on some rows and score it on others.
+def fit_probe(x: np.ndarray, y: np.ndarray, kind: str = "regression", alpha: float = 1.0,
+              seed: int = 0):
+    """Fit a linear probe: standardised ``Ridge`` (regression) or ``LogisticRegression`` (classification).
 
     Args:
-        x_train, x_test: ``[M, F]`` features.
-        y_train, y_test: ``[M]`` targets.
-        kind: ``"regression"`` (standardised ``Ridge``, returns R²) or
-            ``"classification"`` (standardised ``LogisticRegression``,
-            returns accuracy).
+        x: ``[M, F]`` features.
+        y: ``[M]`` targets.
+        kind: ``"regression"`` or ``"classification"``.
         alpha: ridge penalty (regression) or inverse ``C`` (classification).
         seed: random state of the solver.
+
+    Returns:
+        The fitted scikit-learn pipeline; its ``score`` is R² (regression)
+        or accuracy (classification).
     """
     from sklearn.linear_model import LogisticRegression, Ridge
     from sklearn.pipeline import make_pipeline
@@ -150,8 +158,18 @@ def probe_score(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_
         est = LogisticRegression(C=1.0 / alpha, max_iter=2000, random_state=seed)
     else:
         raise ValueError(f"kind must be 'regression' or 'classification', got {kind!r}")
-    model = make_pipeline(StandardScaler(), est).fit(x_train, y_train)
-    return float(model.score(x_test, y_test))
+    return make_pipeline(StandardScaler(), est).fit(x, y)
+
+
+def probe_score(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test: np.ndarray,
+                kind: str = "regression", alpha: float = 1.0, seed: int = 0) -> float:
+    """Fit a linear probe (:func:`fit_probe`) on some rows and score it on others.
+
+    Returns:
+        R² (regression) or accuracy (classification) on the test rows; NaN if there are none.
+    """
+    model = fit_probe(x_train, y_train, kind, alpha, seed)
+    return float(model.score(x_test, y_test)) if len(y_test) else float("nan")
 
 
 def predict_with_uncertainty(model: Any, obs, actions, horizon: int = 1, n_samples: int = 32,

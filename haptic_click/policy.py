@@ -26,6 +26,12 @@ def _as_frames(obs, n: int, obs_dim: int) -> tuple[np.ndarray, bool]:
     return x, single
 
 
+def plan_hold_steps(data: HapticDataset) -> int:
+    """The nominal plan's hold: the median number of hold steps in recorded sequences."""
+    rot_start = np.array([np.argmax(a >= 1) for a in data.actions])
+    return max(int(np.median(rot_start)) - 1, 0)
+
+
 class LatentQPolicy:
     """Act greedily on `Q(s_t, ·)` with `s_t` filtered online by a representation.
 
@@ -37,15 +43,21 @@ class LatentQPolicy:
         model: a trained `Representation`.
         q: its `QNetwork`.
         name: label for tables.
+        hold_steps: if given, the hold phase follows the nominal plan (hold for
+            this many steps, then rotate) and Q decides only when to stop, the
+            decision the paper learns; None lets Q choose every phase (with
+            negative values a greedy Q may prefer to hold forever).
 
     Attributes:
         last_q: [n, 3] numpy Q-values of the last step (None before the first).
     """
 
-    def __init__(self, model: Representation, q: QNetwork, name: str = "ours"):
+    def __init__(self, model: Representation, q: QNetwork, name: str = "ours", hold_steps: int | None = None):
         if q.feature_dim != model.feature_dim:
             raise ValueError(f"Q-network expects {q.feature_dim} features, the model gives {model.feature_dim}")
-        self.model, self.q, self.name = model.eval(), q.eval(), name
+        if hold_steps is not None and hold_steps < 0:
+            raise ValueError(f"hold_steps must be >= 0, got {hold_steps}")
+        self.model, self.q, self.name, self.hold_steps = model.eval(), q.eval(), name, hold_steps
         self.reset()
 
     def reset(self, n: int = 1) -> None:
@@ -55,6 +67,7 @@ class LatentQPolicy:
         self.n = n
         self.filter = self.model.filter(n)
         self.phase = np.zeros(n, dtype=np.int64)
+        self.t = 0
         self.last_q = None
 
     def act(self, obs):
@@ -64,7 +77,13 @@ class LatentQPolicy:
             feat = self.filter.step(torch.from_numpy(x), torch.from_numpy(self.phase))
             qv = self.q(feat).numpy()
         self.last_q = qv
-        allowed = np.arange(qv.shape[1])[None, :] >= self.phase[:, None]
+        self.t += 1
+        floor = self.phase
+        if self.hold_steps is not None:
+            floor = np.maximum(floor, 1 if self.t > self.hold_steps else 0)
+        allowed = np.arange(qv.shape[1])[None, :] >= floor[:, None]
+        if self.hold_steps is not None and self.t <= self.hold_steps:
+            allowed = np.arange(qv.shape[1])[None, :] == 0
         a = np.where(allowed, qv, -np.inf).argmax(axis=1)
         self.phase = np.maximum(self.phase, a)
         return int(a[0]) if single else a
@@ -121,8 +140,7 @@ class ThresholdPolicy:
                     score += stop_at[i] < first_neg[i]
             if score > best_score:
                 best, best_score = th, score
-        rot_start = np.array([np.argmax(a == 1) for a in data.actions])
-        policy = cls(threshold=float(best), hold=int(np.median(rot_start)) - 1, obs_dim=data.obs_dim)
+        policy = cls(threshold=float(best), hold=plan_hold_steps(data), obs_dim=data.obs_dim)
         policy.train_score = float(best_score) / len(data)
         return policy
 

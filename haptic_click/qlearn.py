@@ -10,6 +10,12 @@ reward; the next state comes from the learned transition `model.step`. DQN
 updates with a target network then minimise `(r + gamma max_a Q'(s', a) -
 Q(s, a))^2` on minibatches of `D_gt ∪ D_explore`. "Without exploration"
 trains on `D_gt` alone.
+
+The plan only moves forward (hold -> rotate -> stop; the environment executes
+the largest phase asked so far), so in a state whose current phase is `p`
+only the actions `a >= p` are distinct: exploration draws among them and the
+Bellman target maximises over them (`forward_only=True`, the default; it
+uses only the robot's own action history, never the simulator's state).
 """
 from __future__ import annotations
 
@@ -51,6 +57,8 @@ class QConfig:
     """Iterations between fresh reparameterised state samples of D_gt."""
     explore: bool = True
     """Build D_explore (False: the paper's "without exploration" ablation)."""
+    forward_only: bool = True
+    """Restrict exploration and the Bellman max to phases at or after the current one."""
     seed: int = 0
     """Seed of every random choice (samples, actions, minibatches, init)."""
 
@@ -101,6 +109,8 @@ class Transitions:
     r: torch.Tensor
     s2: torch.Tensor
     done: torch.Tensor
+    phase: torch.Tensor
+    """The phase executed at `s` (a_t): actions below it are the same as it."""
 
     def __len__(self) -> int:
         return self.s.shape[0]
@@ -130,12 +140,18 @@ def recorded_transitions(states: torch.Tensor, data: HapticDataset) -> tuple[Tra
     succ = torch.as_tensor(data.success)[:, None].expand(n, t - 1)
     pick = lambda x: x[valid]  # noqa: E731
     tr = Transitions(s=pick(states[:, :-1]), a=pick(acts[:, 1:]), r=pick(rews[:, 1:]),
-                     s2=pick(states[:, 1:]), done=pick(last).float())
+                     s2=pick(states[:, 1:]), done=pick(last).float(), phase=pick(acts[:, :-1]))
     return tr, pick(succ)
 
 
+def allowed_actions(phase: torch.Tensor, n_actions: int, forward_only: bool = True) -> torch.Tensor:
+    """[M, A] bool: the actions distinct in a state whose current phase is `phase` [M]."""
+    a = torch.arange(n_actions)[None, :]
+    return a >= phase[:, None] if forward_only else torch.ones(len(phase), n_actions, dtype=torch.bool)
+
+
 def explore_transitions(model: Representation, q: QNetwork, d_gt: Transitions, from_success: torch.Tensor,
-                        epsilon: float, generator: torch.Generator) -> Transitions:
+                        epsilon: float, generator: torch.Generator, forward_only: bool = True) -> Transitions:
     """`D_explore`: epsilon-greedy actions from the states of successful sequences.
 
     The reward is -1 where the action differs from the recorded one and the
@@ -148,14 +164,17 @@ def explore_transitions(model: Representation, q: QNetwork, d_gt: Transitions, f
         q: current Q-network (for the greedy part).
         d_gt: recorded transitions.
         from_success: [M] bool, which of them belong to successful sequences.
-        epsilon: probability of a uniformly random action.
+        epsilon: probability of a uniformly random (allowed) action.
         generator: randomness of the action choice.
+        forward_only: choose only among the phases at or after the current one.
     """
     idx = torch.nonzero(from_success).squeeze(1)
-    s, a_rec = d_gt.s[idx], d_gt.a[idx]
+    s, a_rec, phase = d_gt.s[idx], d_gt.a[idx], d_gt.phase[idx]
+    ok = allowed_actions(phase, q.n_actions, forward_only)
     with torch.no_grad():
-        greedy = q(s).argmax(dim=1)
-    rand = torch.randint(0, q.n_actions, greedy.shape, generator=generator)
+        greedy = q(s).masked_fill(~ok, -torch.inf).argmax(dim=1)
+    u = torch.rand(ok.shape, generator=generator).masked_fill(~ok, -1.0)
+    rand = u.argmax(dim=1)  # uniform among the allowed actions
     explore = torch.rand(greedy.shape, generator=generator) < epsilon
     a = torch.where(explore, rand, greedy)
     same = a == a_rec
@@ -164,13 +183,18 @@ def explore_transitions(model: Representation, q: QNetwork, d_gt: Transitions, f
     s2 = torch.where(same[:, None], d_gt.s2[idx], imagined)
     r = torch.where(same, d_gt.r[idx], torch.full_like(d_gt.r[idx], -1.0))
     done = torch.where(same, d_gt.done[idx], torch.zeros_like(d_gt.done[idx]))
-    return Transitions(s=s, a=a, r=r, s2=s2, done=done)
+    return Transitions(s=s, a=a, r=r, s2=s2, done=done, phase=phase)
 
 
-def bellman_targets(q_target: QNetwork, tr: Transitions, gamma: float) -> torch.Tensor:
-    """`r + gamma (1 - done) max_a Q_target(s', a)` for every transition [M]."""
+def bellman_targets(q_target: QNetwork, tr: Transitions, gamma: float, forward_only: bool = True) -> torch.Tensor:
+    """`r + gamma (1 - done) max_{a'} Q_target(s', a')` for every transition [M].
+
+    With `forward_only` the max runs over `a' >= a` (the phase at `s'` is `a`).
+    """
     with torch.no_grad():
-        return tr.r + gamma * (1.0 - tr.done) * q_target(tr.s2).max(dim=1).values
+        ok = allowed_actions(torch.maximum(tr.a, tr.phase), q_target.n_actions, forward_only)
+        best = q_target(tr.s2).masked_fill(~ok, -torch.inf).max(dim=1).values
+        return tr.r + gamma * (1.0 - tr.done) * best
 
 
 def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
@@ -211,13 +235,13 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
             d_gt, from_success = recorded_transitions(states, dataset)
         parts = [d_gt]
         if cfg.explore:
-            parts.append(explore_transitions(model, q, d_gt, from_success, cfg.epsilon, gen))
+            parts.append(explore_transitions(model, q, d_gt, from_success, cfg.epsilon, gen, cfg.forward_only))
         data = Transitions.cat(parts)
         losses = []
         for _ in range(cfg.updates_per_iteration):
             idx = torch.randint(0, len(data), (min(cfg.batch_size, len(data)),), generator=gen)
             batch = Transitions(*(getattr(data, f.name)[idx] for f in dataclasses.fields(Transitions)))
-            target = bellman_targets(q_target, batch, cfg.gamma)
+            target = bellman_targets(q_target, batch, cfg.gamma, cfg.forward_only)
             pred = q(batch.s).gather(1, batch.a[:, None]).squeeze(1)
             loss = ((target - pred) ** 2).mean()
             if not torch.isfinite(loss):
@@ -229,7 +253,8 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
         if (it + 1) % cfg.target_every == 0:
             q_target.load_state_dict(q.state_dict())
         with torch.no_grad():
-            history["mean_q"].append(float(q(d_gt.s).max(dim=1).values.mean()))
+            ok = allowed_actions(d_gt.phase, q.n_actions, cfg.forward_only)
+            history["mean_q"].append(float(q(d_gt.s).masked_fill(~ok, -torch.inf).max(dim=1).values.mean()))
         history["loss"].append(float(np.mean(losses)))
         history["n_gt"].append(len(d_gt))
         history["n_explore"].append(len(data) - len(d_gt))

@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing
 import os
 import platform
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,7 +58,11 @@ class ReproduceConfig:
     episodes: int = 200
     """Closed-loop evaluation episodes per cell."""
     elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=40, patience=8))
-    """Training of every representation."""
+    """Training of the baselines (LSTM, non-recurrent)."""
+    ours_free_nats: float = 3.0
+    """Free nats of ours' KL terms (a later-work helper, chosen by the ablation; 0 = the paper's ELBO)."""
+    ours_identity_init: bool = True
+    """Identity-initialised (residual) transition of ours (a later-work helper, chosen by the ablation)."""
     q: QConfig = field(default_factory=QConfig)
     """Algorithm 1."""
     latent_dim: int = 16
@@ -65,14 +71,16 @@ class ReproduceConfig:
     """Hidden width of the networks (LSTMs included)."""
     val_fraction: float = 0.2
     """Held-out share of the sequences (prediction error, early stopping)."""
+    workers: int = 2
+    """Knobs run in parallel processes (one torch thread each); results do not depend on it."""
 
     @classmethod
     def preset(cls, quick: bool, seed: int = 0, **overrides) -> "ReproduceConfig":
         """The full or the `--quick` budget."""
         if quick:
             base = cls(seed=seed, quick=True, episodes=100,
-                       elbo=ELBOConfig(epochs=8, patience=None, seed=seed),
-                       q=QConfig(iterations=60, seed=seed), hidden_dim=64)
+                       elbo=ELBOConfig(epochs=15, patience=None, seed=seed),
+                       q=QConfig(iterations=80, seed=seed))
         else:
             base = cls(seed=seed, elbo=ELBOConfig(epochs=40, patience=8, seed=seed), q=QConfig(seed=seed))
         return dataclasses.replace(base, **overrides)
@@ -100,14 +108,16 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, progress: bool = True) 
     train, val = data.split(cfg.val_fraction, seed=cfg.seed)
     d, a = data.obs_dim, data.n_actions
     models = {
-        "ours": HapticPOMDP(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=cfg.seed),
+        "ours": HapticPOMDP(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim,
+                            identity_init_transition=cfg.ours_identity_init, seed=cfg.seed),
         "lstm": LSTMPredictor(d, a, hidden_dim=cfg.hidden_dim, seed=cfg.seed),
         "non_recurrent": NonRecurrent(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=cfg.seed),
         "chance": ChancePredictor(d, a, seed=cfg.seed),
     }
     res: dict[str, Any] = {"prediction": {}, "success": {}, "timing": {}, "history": {}}
+    ours_cfg = dataclasses.replace(cfg.elbo, free_nats=cfg.ours_free_nats)
     for name, model in models.items():
-        hist = train_elbo(model, train, val, cfg.elbo, progress=progress)
+        hist = train_elbo(model, train, val, ours_cfg if name == "ours" else cfg.elbo, progress=progress)
         res["history"][name] = {"train_loss": hist["train"].get("loss", []), "val_loss": hist["val"].get("loss", [])}
         err = prediction_error(model, val)
         res["prediction"][name] = {str(h): [float(m), float(s)] for h, (m, s) in err.items()}
@@ -130,6 +140,19 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, progress: bool = True) 
     return res
 
 
+def _run_knob_worker(job) -> dict[str, Any]:
+    """One knob in a worker process: one torch thread (small models; 2 cores)."""
+    import torch
+
+    knob, cfg, out, *rest = job
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return run_knob(knob, cfg, out, progress=bool(rest and rest[0]))
+    finally:
+        torch.set_num_threads(threads)
+
+
 def reproduce(cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False,
               progress: bool = True) -> dict[str, Any]:
     """Run everything and write `results.json` and `tables.md` into `out`.
@@ -144,8 +167,13 @@ def reproduce(cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False,
     t0 = time.time()
     results: dict[str, Any] = {"prediction": {}, "success": {}, "timing": {}, "timing_by_row": {},
                                "histories": {}}
-    for knob in cfg.knobs:
-        r = run_knob(knob, cfg, out, progress=progress)
+    if cfg.workers > 1 and len(cfg.knobs) > 1:
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(cfg.workers, len(cfg.knobs)), mp_context=ctx) as pool:
+            done = list(pool.map(_run_knob_worker, [(k, cfg, out) for k in cfg.knobs]))
+    else:
+        done = [_run_knob_worker((k, cfg, out, progress)) for k in cfg.knobs]
+    for knob, r in zip(cfg.knobs, done):
         results["prediction"][knob] = r["prediction"]
         results["success"][knob] = r["success"]
         results["timing"][knob] = r["timing"]["ours"]

@@ -108,8 +108,9 @@ figures.fingertip_figure(stirrer.obs[i_ok, click], title=f"stirrer episode {i_ok
 # column asymmetry, which the carried torque tilts and the click flips for a
 # frame or two); the middle row shows every cell; the bottom row is the
 # simulator's ground truth, which no model ever sees. Green triangles mark the
-# frames the expert labels +1 (the click has completed and the knob is in its
-# window), black crosses −1.
+# frames the expert labels +1 (the task has succeeded: stopped after the click,
+# with the knob in its stoppable window), black crosses −1 (from the first
+# failure on).
 
 # %%
 for knob, ds in data.items():

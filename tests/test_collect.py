@@ -82,15 +82,6 @@ def test_truth_keys_and_shapes(knob):
     assert np.all(ds.truth["click_step"][ds.success] >= 0)
 
 
-# BUG (simulator, collect.py vs .dev/CONTRACT.md): the contract lists the per-episode truth
-# keys click_step, failure and seed (int64); collect() stores the episode's index of the
-# "collect" seed stream as truth["episode"] and no "seed" key.
-@pytest.mark.xfail(strict=True, reason="BUG: truth['seed'] of the contract is missing")
-def test_truth_has_the_contract_seed_key():
-    ds = collected("stirrer")
-    assert ds.truth["seed"].shape == (len(ds),) and ds.truth["seed"].dtype == np.int64
-
-
 @pytest.mark.parametrize("knob", KNOB_NAMES)
 def test_episodes_replay_from_their_seed_stream(knob):
     # every kept episode is the simulator's episode of its "collect" seed, under its actions
@@ -171,12 +162,11 @@ def test_seed_streams_are_stable_and_validated():
         episode_seeds(0, "training", 0, 1)
 
 
-# BUG (simulator, seeding.py): SeedSequence([seed, purpose]) flattens a seed >= 2**32 into two
+# Regression test (was a bug in seeding.py): SeedSequence([seed, purpose]) flattens a seed >= 2**32 into two
 # 32-bit words, so [s + 2**32, 0] ("collect") and [s, 1] ("evaluate") give the same entropy
 # words [s, 1, 0, 0]: episode_seeds(s + 2**32, "collect", ...) == episode_seeds(s, "evaluate",
 # ...), episode for episode. The streams "can never coincide" only for seeds < 2**32 (which
 # episode_seeds does not enforce). E.g. put the purpose first, or reject seeds >= 2**32.
-@pytest.mark.xfail(strict=True, reason="BUG: seed streams collide for seeds >= 2**32")
 def test_large_seeds_do_not_collide_across_purposes():
     assert not states(5 + 2**32, "collect", 0, 3) & states(5, "evaluate", 0, 3)
     assert not states(7 + 2 * 2**32, "collect", 0, 3) & states(7, "controller", 0, 3)

@@ -73,6 +73,17 @@ def test_notebook_html_is_cleaned_of_cdn_and_widget_scripts():
     assert "plotly-graph-div" in out
 
 
+def test_widget_without_static_figure_is_found():
+    find = _hook("tutorials").widgets_without_static_view
+    view = '<script type="application/vnd.jupyter.widget-view+json">{}</script>'
+    cell = '<div class="jp-Cell jp-CodeCell jp-Notebook-cell">{}</div>'
+    md = '<div class="jp-Cell jp-MarkdownCell jp-Notebook-cell">text</div>'
+    figure = '<div class="plotly-graph-div"></div>'
+    assert find(cell.format(view) + md + cell.format(figure)) == []  # the next code cell
+    assert find(cell.format(figure) + cell.format(view)) == []  # the code cell before
+    assert find(cell.format(view) + cell.format("text") + cell.format(figure)) == [1]
+
+
 def test_benchmark_json_renders_as_tables(tmp_path):
     pages = _hook("pages")
     path = tmp_path / "demo.json"
@@ -126,7 +137,7 @@ def built_site(tmp_path_factory) -> Path:
     built = json.loads(record.read_text())
     if built["returncode"] != 0:
         log = built["log"]
-        problems = [ln for ln in log.splitlines() if re.match(r"(WARNING|ERROR)\b", ln)]
+        problems = re.findall(r"^(?:WARNING|ERROR)\b.*(?:\n[ \t]+\S.*)*", log, re.M)
         pytest.fail(f"mkdocs build --strict failed ({built['returncode']}):\n"
                     + "\n".join(problems[:30]) + "\n--- log tail ---\n" + log[-4000:])
     return site
@@ -162,27 +173,42 @@ def test_docs_build_strict(built_site):
 
 PLOTS = "document.querySelectorAll('.js-plotly-plot').length"
 MATH = "document.querySelectorAll('mjx-container').length"
-CANVAS = ("(() => { const f = document.querySelector('iframe.hc-replay');"
-          " const d = f && f.contentDocument; return !!(d && d.querySelector('canvas')); })()")
+REPLAY = ("(() => { const f = document.querySelector('iframe.hc-replay');"
+          " const d = f && f.contentDocument; if (!d || !d.querySelector('canvas')) return false;"
+          " return f.contentWindow.performance.getEntriesByType('resource')"
+          ".some(e => e.name.endsWith('.viser')); })()")
 PAGES = [pytest.param("", f"{PLOTS} > 0 && {MATH} > 0", id="home"),
          pytest.param("concepts/elbo/", f"{MATH} > 10", id="concepts-elbo"),
-         pytest.param("replays/", CANVAS, id="replays")]
+         pytest.param("replays/", REPLAY, id="replays")]
 PAGES += [pytest.param(f"tutorials/{nb.stem}/", f"{PLOTS} > 0", id=f"tutorial-{nb.stem}")
           for nb in NOTEBOOKS] or [
     pytest.param("tutorials/", "true", id="tutorials",
                  marks=pytest.mark.skip(reason="no notebooks in notebooks/ yet"))]
 
 
+@pytest.fixture(scope="session")
+def site_server(built_site):
+    with StaticServer(built_site) as server:
+        yield server
+
+
+@pytest.fixture(scope="session")
+def chromium():
+    if chromium_path() is None:
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    with Chromium() as browser:
+        yield browser
+
+
 @pytest.mark.browser
 @pytest.mark.skipif(chromium_path() is None, reason="chromium is not installed "
                     "(apt-get install chromium)")
 @pytest.mark.parametrize(("path", "ready"), PAGES)
-def test_page_renders_offline_in_chromium(built_site, tmp_path, path, ready):
+def test_page_renders_offline_in_chromium(site_server, chromium, tmp_path, path, ready):
     shot = tmp_path / "page.png"
-    with StaticServer(built_site) as server, Chromium() as browser:
-        report = browser.load(server.url + path, ready=ready, expr=f"[{PLOTS}, {MATH}]",
-                              timeout=60, settle=3.0 if path == "replays/" else 1.0,
-                              screenshot=shot)
+    report = chromium.load(site_server.url + path, ready=ready, expr=f"[{PLOTS}, {MATH}]",
+                           timeout=60, settle=1.5 if path == "replays/" else 0.5,
+                           screenshot=shot)
     assert not report.problems(), f"{path}: {report.problems()} (screenshot {shot})"
     if path == "replays/":
         fetched = {u: s for u, s in report.responses.items() if u.endswith(".viser")}

@@ -210,10 +210,9 @@ def test_invalid_actions_raise_value_error(bad):
     assert env.sim.t == 1
 
 
-# BUG (simulator, env.py KnobEnv.step): a 0-d numpy array is converted with int() *before*
+# Regression test (was a bug in env.py KnobEnv.step): a 0-d numpy array is converted with int() *before*
 # it is validated, so np.array(1.5) is silently truncated to 1 (rotate) instead of raising
 # ValueError; np.array([1]) raises TypeError from int() instead of ValueError.
-@pytest.mark.xfail(strict=True, reason="BUG: KnobEnv.step truncates float ndarray actions")
 @pytest.mark.parametrize("bad", [np.array(1.5), np.array([1])])
 def test_invalid_ndarray_actions_raise_value_error(bad):
     env = KnobEnv("stirrer")

@@ -214,7 +214,8 @@ def test_negative_labels_from_the_failure_on(knob):
         else:
             assert r[-1] == -1
             if g["failure"][b] in ("insufficient_rotation", "stuck"):
-                assert np.all(r[act == 2] == -1)
+                # stopped outside the window: 0 while settling, -1 at the verdict (last frame)
+                assert np.all(r[act == 2][:-1] == 0)
 
 
 @pytest.mark.parametrize("knob", sorted(KNOBS))
@@ -225,17 +226,18 @@ def test_successful_episodes_end_with_positive_frames(knob):
         r = g["reward"][b, :g["lengths"][b]]
         first = np.flatnonzero(r == 1)[0]
         assert np.all(r[first:] == 1)  # a block of +1 up to the end
-        assert len(r) - first >= settle - 3
+        # a knob that stops in the fan's dead zone can still be pulled into the well while it
+        # settles, so the block may be short, but it always holds the verdict frame
+        assert len(r) - first >= 1 and first > g["stop_step"][b] - 1 - settle
 
 
-# BUG (simulator, batch.py labels): the stop frame is labelled before the knob has settled.
+# Regression test (was a bug in batch.py labels): the stop frame is labelled before the knob has settled.
 # When the click completes (or the fan's knob reaches its well) only after the stop command --
 # the wrist's 30 ms velocity loop and the stored twist carry the knob on -- the first stopped
 # frame(s) get -1 ("stopped outside the window") in an episode that then succeeds. Reproducer:
 # KnobEnv("stirrer").reset(seed=8), actions [0]*5 + [1]*16 + [2]*...: stop at step 22, click at
 # step 23, rewards end [0, -1, 1, 1, 1, 1, 1], success. About 1-4 % of the successes of the
 # grid below and of the chance controller. A -1 in a success tells the Q-learner stopping fails.
-@pytest.mark.xfail(strict=True, reason="BUG: -1 labels inside successful episodes")
 @pytest.mark.parametrize("knob", sorted(KNOBS))
 def test_successful_episodes_have_no_negative_labels(knob):
     g = grid_of(knob)

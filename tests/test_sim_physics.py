@@ -211,13 +211,12 @@ def test_detent_tables(knob, seed):
         assert np.all(table[between] == 0.0)  # stuck in between: no torque
 
 
-# BUG (simulator, physics.draw_knob_params): DESIGN §6 asks for a snap-through, i.e. the detent
+# Regression test (was a bug in physics.draw_knob_params): DESIGN §6 asks for a snap-through, i.e. the detent
 # torque falling faster than the finger coupling (dτ/dθ < -k_s). The snap width is drawn as
 # 0.3-0.8 deg (switch) / 0.5-1.5 deg (wells) independently of the peak torque and of k_s
 # (1-5 N·m/rad), so in many episodes the steepest slope is shallower than that episode's k_s:
 # the click is then quasi-static (knob speed only ~2x the wrist's at the click instead of ~8x).
 # Measured over 2000 seeds: speaker 35 %, fan 6.7 %, stirrer 3.6 % of the episodes.
-@pytest.mark.xfail(strict=True, reason="BUG: snap-through slope shallower than k_s in some episodes")
 @pytest.mark.parametrize("knob", KNOB_NAMES)
 def test_snap_through_is_steeper_than_the_episode_coupling(knob):
     spec = KNOBS[knob]

@@ -165,6 +165,12 @@ def test_check_episode_names_the_bad_field():
         hv.check_episode({**ep, "knob_angle": np.full(len(ep["obs"]), np.nan)})
     with pytest.raises(ValueError, match="phase"):
         hv.check_episode({**ep, "phase": ep["phase"] + 3})
+    q = ep["q_values"].copy()
+    q[-1] = np.nan  # a step without a decision is fine ...
+    assert np.isnan(hv.check_episode({**ep, "q_values": q})["q_values"][-1]).all()
+    q[0] = np.inf  # ... an infinite value is not
+    with pytest.raises(ValueError, match="q_values"):
+        hv.check_episode({**ep, "q_values": q})
 
 
 def test_episode_from_dataset_trims_to_length():

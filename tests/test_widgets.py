@@ -8,6 +8,7 @@ import numpy as np
 import plotly.graph_objects as go
 import plotly.io as pio
 import pytest
+import torch
 
 import haptic_click as hc
 from haptic_click import latent
@@ -21,8 +22,6 @@ from haptic_click.widgets.style import pressure_colors, traces_named
 @pytest.fixture(scope="module", autouse=True)
 def one_torch_thread():
     """Tiny models: one thread is as fast, and far faster when pytest -n 2 shares the cores."""
-    import torch
-
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     yield
@@ -265,6 +264,13 @@ def test_latent_paths_project_and_probe(small, model):
     r2 = latent.probe_score(x[train], ys["angle"][train], x[test], ys["angle"][test])
     acc = latent.probe_score(x[train], ys["clicked"][train], x[test], ys["clicked"][test], "classification")
     assert np.isfinite(r2) and 0.0 <= acc <= 1.0
+    near = latent.near_click(small, radius=2)
+    cs = small.truth["click_step"]
+    assert near.sum() == sum(min(c + 3, n) - max(c - 2, 0) for c, n in zip(cs, small.lengths) if c >= 0)
+    assert not (near & ~small.mask).any()
+    probe = latent.fit_probe(x[train], ys["clicked"][train], "classification")
+    assert probe.score(x[test], ys["clicked"][test]) == pytest.approx(acc)
+    assert np.isnan(latent.probe_score(x[train], ys["angle"][train], x[:0], ys["angle"][:0]))
     raw, _, _ = latent.step_table(small.obs, small, {})
     assert raw.shape == (small.lengths.sum(), 44)
 
@@ -349,3 +355,27 @@ def test_knob_lab():
     fan = apps.KnobLab("fan")
     fan.click_angle.value = 12.0
     assert fan.spec.capture_deg == 12.0 and fan.spec.click_start_deg == 0.0
+
+
+def test_policy_stepper_with_a_latent_q_policy(model):
+    from haptic_click.policy import LatentQPolicy
+    from haptic_click.qlearn import QNetwork
+
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        q = QNetwork(model.feature_dim)
+    app = apps.PolicyStepper("fan", LatentQPolicy(model, q, hold_steps=3), seed=0, max_steps=30)
+    ep = app.episode
+    assert ep["q_values"].shape == (len(ep["obs"]), 3) and np.isfinite(ep["q_values"][:-1]).all()
+    assert set(ep["chosen"][:-1]) <= {0, 1, 2} and (ep["chosen"][:3] == 0).all()
+    app.slider.value = 2
+    assert "Q = hold" in app.info.value
+
+
+def test_tactile_scrubber_on_episode_dicts():
+    eps = [episodes.simulate_episode("speaker", seed=s) for s in (0, 1)]
+    app = apps.TactileScrubber(eps, episode=1)
+    app.slider.value = 3
+    np.testing.assert_allclose(app.fig_fingertips.data[1].marker.color, eps[1]["obs"][3, 22:])
+    app.episode.value = 0
+    assert app.slider.max == len(eps[0]["obs"]) - 1

@@ -276,7 +276,8 @@ class PolicyStepper(_App):
         chosen = "— (episode over)" if last else PHASES[int(ep["chosen"][t])]
         clicked = ep["click_step"] >= 0 and t >= ep["click_step"]
         self.info.value = (f"step {t} ({t * ep['dt']:.2f} s) · executed <b>{PHASES[int(ep['phase'][t])]}</b>"
-                           f" · next: <b>{chosen}</b> · {q_text} · knob {np.degrees(ep['knob_angle'][t]):.1f}°"
+                           f" · next: <b>{chosen}</b> · {q_text}"
+                           f" · knob {np.degrees(ep['knob_angle'][t]):.1f}°"
                            f" · {'clicked' if clicked else 'no click yet'} · outcome {ep['outcome']}")
 
 
@@ -327,7 +328,8 @@ class KnobLab(_App):
         self.fig_detent = go.FigureWidget()
         for w in (self.detent, self.click_angle, self.friction, self.grasp, self.rotation, self.seed):
             w.observe(lambda _: self.regenerate(), names="value")
-        controls = W.VBox([self.detent, self.click_angle, self.friction, self.grasp, self.rotation, self.seed])
+        controls = W.VBox([self.detent, self.click_angle, self.friction, self.grasp, self.rotation,
+                           self.seed])
         self.widget = W.VBox([W.HBox([controls, self.info]), self.fig_detent, self.fig])
         self.regenerate()
 
@@ -337,7 +339,8 @@ class KnobLab(_App):
         change: dict[str, Any] = {"detent_peak_nm": self.detent.value / 1e3,
                                   "friction_nm": self.friction.value / 1e3,
                                   "grasp_force_n": (self.grasp.value, self.grasp.value)}
-        change["click_start_deg" if self.base.mechanism == "switch" else "capture_deg"] = self.click_angle.value
+        key = "click_start_deg" if self.base.mechanism == "switch" else "capture_deg"
+        change[key] = self.click_angle.value
         return self.base.replace(**change)
 
     def regenerate(self) -> None:

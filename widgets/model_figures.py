@@ -49,7 +49,8 @@ def elbo_figure(history: Mapping[str, Any], terms: Sequence[str] | None = None) 
         for split, data, dash in (("train", train, "solid"), ("val", val, "dash")):
             if key in data:
                 fig.add_trace(go.Scatter(x=epochs, y=data[key], mode="lines+markers", name=f"{split} {key}",
-                                         line=dict(dash=dash, color="#1f77b4" if split == "train" else "#ff7f0e"),
+                                         line=dict(dash=dash, color="#1f77b4" if split == "train"
+                                                   else "#ff7f0e"),
                                          marker=dict(size=4)), row=r, col=c)
         if history.get("best_epoch"):
             fig.add_vline(x=history["best_epoch"], line_dash="dot", line_color="#2ca02c", row=r, col=c)
@@ -91,7 +92,8 @@ def prediction_figure(obs, mean, std=None, horizon: int = 1, cells: Sequence[int
         m = mean[: T - h, k]
         if std is not None:
             s = 2 * np.asarray(std, float)[: T - h, k]
-            fig.add_trace(go.Scatter(x=np.concatenate([tp, tp[::-1]]), y=np.concatenate([m + s, (m - s)[::-1]]),
+            band_x, band_y = np.concatenate([tp, tp[::-1]]), np.concatenate([m + s, (m - s)[::-1]])
+            fig.add_trace(go.Scatter(x=band_x, y=band_y,
                                      fill="toself", mode="lines", line=dict(width=0), name=f"cell {k} ±2σ",
                                      fillcolor="rgba(255,127,14,0.25)", legendgroup="band",
                                      showlegend=r == 1, hoverinfo="skip"), row=r, col=1)
@@ -135,7 +137,8 @@ def prediction_error_bars(results: Mapping[str, Mapping[Any, Sequence[float]]],
                              marker_color=MODEL_COLORS.get(m)))
     fig.update_layout(template=TEMPLATE, barmode="group", yaxis_title="L2 error over the 44 values",
                       yaxis_rangemode="tozero",
-                      xaxis_title="prediction horizon", title=title or "Multi-step prediction error (Table I, left)")
+                      xaxis_title="prediction horizon",
+                      title=title or "Multi-step prediction error (Table I, left)")
     return fig
 
 
@@ -188,9 +191,10 @@ def tsne_figure(paths: Sequence[np.ndarray], success, rewards=None, highlight: i
         group = "success" if ok else "failure"
         fig.add_trace(go.Scatter(x=p[:, 0], y=p[:, 1], mode="lines+markers", name=f"episode {i}",
                                  legendgroup=group, showlegend=False, customdata=np.full(len(p), i),
-                                 opacity=0.6, line=dict(color=SUCCESS_COLOR if ok else FAILURE_COLOR, width=1),
-                                 marker=dict(size=3),
-                                 hovertemplate=f"episode {i} ({group}), step %{{pointNumber}}<extra></extra>"))
+                                 opacity=0.45, marker=dict(size=3),
+                                 line=dict(color=SUCCESS_COLOR if ok else FAILURE_COLOR, width=0.8),
+                                 hovertemplate=f"episode {i} ({group}), step %{{pointNumber}}"
+                                               "<extra></extra>"))
     if paths:
         starts = np.stack([p[0] for p in paths])
         fig.add_trace(go.Scatter(x=starts[:, 0], y=starts[:, 1], mode="markers", name="start",
@@ -281,15 +285,14 @@ def q_values_figure(q_values, phase=None, chosen=None, dt: float = 0.05, knob_an
                            xref="x domain", yref="y domain")
     row = 2
     if phase is not None or chosen is not None:
-        for key, arr, style in (("executed phase", phase, dict(shape="hv", color="black")),
-                                ("chosen phase", chosen, dict(color="#ff7f0e"))):
-            if arr is not None:
-                y = np.asarray(arr, float)
-                y[y < 0] = np.nan  # -1: no decision (the last row)
-                fig.add_trace(go.Scatter(x=t, y=y, name=key, mode="lines" if key[0] == "e" else "markers",
-                                         line=style if key[0] == "e" else None,
-                                         marker=None if key[0] == "e" else dict(color=style["color"], size=7)),
-                              row=row, col=1)
+        if phase is not None:
+            fig.add_trace(go.Scatter(x=t, y=np.asarray(phase), name="executed phase", mode="lines",
+                                     line=dict(shape="hv", color="black")), row=row, col=1)
+        if chosen is not None:
+            y = np.asarray(chosen, float)
+            y[y < 0] = np.nan  # -1: no decision (the last row)
+            fig.add_trace(go.Scatter(x=t, y=y, name="chosen phase", mode="markers",
+                                     marker=dict(color="#ff7f0e", size=7)), row=row, col=1)
         fig.update_yaxes(tickvals=[0, 1, 2], ticktext=list(PHASES), range=[-0.3, 2.3], row=row, col=1)
         row += 1
     if knob_angle is not None:
@@ -304,7 +307,8 @@ def q_values_figure(q_values, phase=None, chosen=None, dt: float = 0.05, knob_an
         add_phase_bands(fig, phase, dt, rows=range(1, len(names) + 1))
     add_cursor(fig, None if cursor is None else cursor * dt)
     fig.update_xaxes(title_text="time (s)", row=len(names), col=1)
-    fig.update_layout(template=TEMPLATE, height=250 + 170 * len(names), title=title or "Q-values along the episode")
+    fig.update_layout(template=TEMPLATE, height=250 + 170 * len(names),
+                      title=title or "Q-values along the episode")
     return fig
 
 
@@ -335,7 +339,8 @@ def success_rate_figure(results: Mapping[str, Mapping[str, Any]], title: str | N
     for m in models:
         vals = [(_rate(results[k][m]) if m in results[k] else (np.nan, np.nan, np.nan, 0)) for k in knobs]
         rate = np.array([v[0] for v in vals])
-        fig.add_trace(go.Bar(name=m, x=knobs, y=rate, marker_color=MODEL_COLORS.get(m), customdata=[[v[1], v[2], v[3]] for v in vals],
+        fig.add_trace(go.Bar(name=m, x=knobs, y=rate, marker_color=MODEL_COLORS.get(m),
+                             customdata=[[v[1], v[2], v[3]] for v in vals],
                              error_y=dict(type="data", symmetric=False, array=[v[2] - v[0] for v in vals],
                                           arrayminus=[v[0] - v[1] for v in vals]),
                              hovertemplate=f"{m}: %{{y:.1%}} [%{{customdata[0]:.1%}}, %{{customdata[1]:.1%}}]"
@@ -369,8 +374,8 @@ def probe_figure(scores: Mapping[str, Mapping[str, Mapping[str, float]]],
         for j, f in enumerate(feats):
             y = [scores[k].get(f, {}).get(target, np.nan) for k in knobs]
             fig.add_trace(go.Bar(name=f, x=knobs, y=y, meta=target, legendgroup=f, showlegend=c == 1,
-                                 marker_color=palette[j % len(palette)], text=[f"{v:.2f}" for v in y],
-                                 textposition="outside"), row=1, col=c)
+                                 marker_color=palette[j % len(palette)],
+                                 hovertemplate=f"{f}: %{{y:.3f}}<extra>%{{x}}</extra>"), row=1, col=c)
     fig.update_layout(template=TEMPLATE, barmode="group", height=420,
                       title=title or "Linear probes on held-out episodes")
     return fig

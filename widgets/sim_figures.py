@@ -38,6 +38,9 @@ def detent_curve(spec: KnobSpec, params: Mapping[str, float] | None = None,
         spec: the knob.
         params: one episode's parameters (``draw_knob_params``); default nominal.
         lo_deg, hi_deg: travel range (default up to 5 deg past the far wall).
+
+    Points inside straight pieces of the tabulated curve are dropped (the
+    line through the others is the same curve), which keeps figures small.
     """
     hi_deg = spec.wall_deg + 5.0 if hi_deg is None else hi_deg
     u_deg = np.arange(GRID_LO_DEG, GRID_HI_DEG + GRID_DEG, GRID_DEG)
@@ -52,7 +55,10 @@ def detent_curve(spec: KnobSpec, params: Mapping[str, float] | None = None,
             tau = wells_torque(u, p["spacing"], p["capture"], p["detent_peak"], p["snap"], spec.n_wells)
     else:
         tau = detent_table(spec, dict(params))
-    return u_deg[keep], np.asarray(tau)[keep]
+    u_deg, tau = u_deg[keep], np.asarray(tau)[keep]
+    bend = np.abs(np.diff(tau, 2)) > 1e-12 * max(float(np.abs(tau).max()), 1e-12)
+    corner = np.r_[True, bend, True]
+    return u_deg[corner], tau[corner]
 
 
 def detent_torque_figure(knobs: Sequence[str | KnobSpec] = ("stirrer", "speaker", "fan"),

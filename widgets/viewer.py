@@ -56,8 +56,8 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
-from .viewer_scene import (MM, PHASES, as_episodes, add_gripper, add_knob, box_mm,
-                           check_episode, diverging_rgb, episode_from_dataset,
+from .viewer_scene import (MM, PHASES, add_gripper, add_knob, as_episodes, box_mm,
+                           check_episode, diverging_rgb, episode_from_dataset, episodes_for_cli,
                            load_fingertip_layout, rest_episode)
 
 __all__ = ["KnobViewer", "serve", "record", "episodes_for_cli", "check_episode",
@@ -264,7 +264,7 @@ class KnobViewer:
         ep = self.episode
         T, clicks, q = len(ep["obs"]), np.flatnonzero(ep["click"]), ep["q_values"]
         at = ", ".join(str(c) for c in clicks[:8]) + (" ..." if len(clicks) > 8 else "")
-        if q is None:
+        if q is None or np.isnan(q[t]).any():
             q_text = "n/a"
         else:
             best = int(np.argmax(q[t]))
@@ -323,63 +323,6 @@ def serve(episodes: Any, port: int | None = None, block: bool = True, *, episode
         finally:
             viewer.stop()
     return viewer
-
-
-class _KeepQ:
-    """Wraps a policy with ``last_q`` and keeps its Q-values of every step."""
-
-    def __init__(self, policy: Any) -> None:
-        self.policy, self.q = policy, []
-
-    def reset(self, n: int = 1) -> None:
-        self.policy.reset(n)
-        self.q = []
-
-    def act(self, obs: np.ndarray) -> Any:
-        a = self.policy.act(obs)
-        self.q.append(np.array(self.policy.last_q, dtype=float))
-        return a
-
-
-def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: int = 0,
-                     seed: int = 0, n: int = 6) -> list[dict[str, Any]]:
-    """Episodes for ``haptic-click view``: ``n`` consecutive ones, episode ``episode`` first.
-
-    Args:
-        knob: "stirrer", "speaker" or "fan".
-        run: a ``haptic-click reproduce`` folder: fresh closed-loop episodes (the "evaluate"
-            seed stream, as ``closed_loop``) under its learned policy ``ours``
-            (``run/<knob>/ours.pt`` and ``q_ours.pt``), with its Q-values. None: chance-controller
-            data, the standard dataset knobs-v1 for seed 0, freshly collected otherwise.
-        episode: index of the first episode (in the dataset, or in the evaluation stream).
-        seed: dataset / evaluation seed.
-        n: how many episodes to offer in the menu.
-    """
-    import haptic_click as hc
-
-    if run is None:
-        ds = (hc.load_standard("knobs-v1", knob) if seed == 0
-              else hc.sim.collect(knob, (episode + n + 1) // 2, (episode + n + 1) // 2, seed=seed,
-                                   progress=False))
-        if not 0 <= episode < len(ds):
-            raise ValueError(f"--episode {episode}: the {knob} data has {len(ds)} episodes")
-        return [episode_from_dataset(ds, i, name=f"{knob} #{i}")
-                for i in range(episode, min(episode + n, len(ds)))]
-    from types import SimpleNamespace
-
-    from haptic_click.policy import LatentQPolicy
-    from haptic_click.qlearn import load_q
-    from haptic_click.train import load_checkpoint
-
-    folder = Path(run) / knob
-    policy = _KeepQ(LatentQPolicy(load_checkpoint(folder / "ours.pt"), load_q(folder / "q_ours.pt")))
-    sim = hc.sim.BatchSim(knob, hc.sim.episode_seeds(seed, "evaluate", episode, episode + n))
-    out = hc.sim.rollout(sim, policy)
-    q = np.stack(policy.q + policy.q[-1:], axis=1)  # Q(s_t, .) of row t; the last row repeats
-    ds = SimpleNamespace(obs=out["obs"], actions=out["actions"], lengths=out["lengths"],
-                         success=out["success"], truth=out, meta={"knob": knob})
-    return [episode_from_dataset(ds, b, q_values=q[b], name=f"{knob} #{episode + b} ours")
-            for b in range(n)]
 
 
 def _write_new(path: Path, data: bytes, overwrite: bool) -> None:

@@ -1,7 +1,8 @@
 """What the viewer draws: the episode dict that drives it, and the scene's geometry.
 
 **Episode.** ``check_episode`` defines the dict the simulator writes (one
-episode, ``T`` steps); ``episode_from_dataset`` builds it from a HapticDataset row.
+episode, ``T`` steps); ``episode_from_dataset`` builds it from a HapticDataset
+row and ``episodes_for_cli`` from data or a policy run (for ``haptic-click view``).
 
 **Geometry.** The PR2 fingertip layout, the three knobs and the gripper. Sizes
 are in millimetres here and sent to viser in metres (``MM``). ``/rig`` has z
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import importlib.resources
+import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -50,7 +52,8 @@ def check_episode(episode: Mapping[str, Any]) -> dict[str, Any]:
         ``knob`` "stirrer" | "speaker" | "fan" (required); ``obs`` float [T, 44] in [-1, 1]
         (required; values outside are drawn saturated); ``phase`` int [T] in {0 hold,
         1 rotate, 2 stop}; ``knob_angle``, ``gripper_angle`` float [T] rad; ``click`` bool [T];
-        ``q_values`` float [T, 3] or None; ``outcome`` str ("success" or a failure reason);
+        ``q_values`` float [T, 3] or None (NaN rows: no decision at that step);
+        ``outcome`` str ("success" or a failure reason);
         ``dt`` float (0.05); ``name`` str (a label for menus). Missing optional keys default
         to zeros / False / None / "" / 0.05 / "".
 
@@ -70,8 +73,9 @@ def check_episode(episode: Mapping[str, Any]) -> dict[str, Any]:
         arr = np.full(shape, default, dtype) if value is None else np.asarray(value, dtype=dtype)
         if arr.shape != shape:
             raise ValueError(f"episode[{key!r}]: expected shape {list(shape)}, got {list(arr.shape)}")
-        if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-            raise ValueError(f"episode[{key!r}]: contains NaN or inf")
+        bad = np.isinf(arr) if key == "q_values" else ~np.isfinite(arr)  # NaN Q row: no decision
+        if arr.dtype.kind == "f" and bad.any():
+            raise ValueError(f"episode[{key!r}]: contains {'inf' if key == 'q_values' else 'NaN or inf'}")
         return arr
 
     out = {"knob": knob, "obs": field("obs", np.float32, (T, 2 * N_CELLS), 0.0),
@@ -93,6 +97,9 @@ def check_episode(episode: Mapping[str, Any]) -> dict[str, Any]:
 def episode_from_dataset(ds: Any, i: int, *, q_values: np.ndarray | None = None,
                          knob: str | None = None, name: str = "") -> dict[str, Any]:
     """Build the episode dict of row ``i`` of a ``HapticDataset`` (its first ``lengths[i]`` steps).
+
+    The viewer's subset of ``haptic_click.widgets.episodes.episode_from_dataset``, whose
+    richer dicts play here as they are; this one only needs the dataset's arrays.
 
     Args:
         ds: a HapticDataset (``obs``, ``actions``, ``lengths``, ``success``, ``truth``, ``meta``).
@@ -133,6 +140,63 @@ def as_episodes(episodes: Any) -> list[dict[str, Any]]:
     if not out:
         raise ValueError("episodes: empty")
     return out
+
+
+class _KeepQ:
+    """Wraps a policy with ``last_q`` and keeps its Q-values of every step."""
+
+    def __init__(self, policy: Any) -> None:
+        self.policy, self.q = policy, []
+
+    def reset(self, n: int = 1) -> None:
+        self.policy.reset(n)
+        self.q = []
+
+    def act(self, obs: np.ndarray) -> Any:
+        a = self.policy.act(obs)
+        self.q.append(np.array(self.policy.last_q, dtype=float))
+        return a
+
+
+def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: int = 0,
+                     seed: int = 0, n: int = 6) -> list[dict[str, Any]]:
+    """Episodes for ``haptic-click view``: ``n`` consecutive ones, episode ``episode`` first.
+
+    Args:
+        knob: "stirrer", "speaker" or "fan".
+        run: a ``haptic-click reproduce`` folder: fresh closed-loop episodes (the "evaluate"
+            seed stream, as ``closed_loop``) under its learned policy ``ours``
+            (``run/<knob>/ours.pt`` and ``q_ours.pt``), with its Q-values. None: chance-controller
+            data, the standard dataset knobs-v1 for seed 0, freshly collected otherwise.
+        episode: index of the first episode (in the dataset, or in the evaluation stream).
+        seed: dataset / evaluation seed.
+        n: how many episodes to offer in the menu.
+    """
+    import haptic_click as hc
+
+    if run is None:
+        ds = (hc.load_standard("knobs-v1", knob) if seed == 0
+              else hc.sim.collect(knob, (episode + n + 1) // 2, (episode + n + 1) // 2, seed=seed,
+                                   progress=False))
+        if not 0 <= episode < len(ds):
+            raise ValueError(f"--episode {episode}: the {knob} data has {len(ds)} episodes")
+        return [episode_from_dataset(ds, i, name=f"{knob} #{i}")
+                for i in range(episode, min(episode + n, len(ds)))]
+    from types import SimpleNamespace
+
+    from haptic_click.policy import LatentQPolicy
+    from haptic_click.qlearn import load_q
+    from haptic_click.train import load_checkpoint
+
+    folder = Path(run) / knob
+    policy = _KeepQ(LatentQPolicy(load_checkpoint(folder / "ours.pt"), load_q(folder / "q_ours.pt")))
+    sim = hc.sim.BatchSim(knob, hc.sim.episode_seeds(seed, "evaluate", episode, episode + n))
+    out = hc.sim.rollout(sim, policy)
+    q = np.stack(policy.q + policy.q[-1:], axis=1)  # Q(s_t, .) of row t; the last row repeats
+    ds = SimpleNamespace(obs=out["obs"], actions=out["actions"], lengths=out["lengths"],
+                         success=out["success"], truth=out, meta={"knob": knob})
+    return [episode_from_dataset(ds, b, q_values=q[b], name=f"{knob} #{episode + b} ours")
+            for b in range(n)]
 
 
 def diverging_rgb(values: np.ndarray) -> np.ndarray:

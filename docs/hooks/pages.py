@@ -19,6 +19,7 @@ import ast
 import json
 import logging
 import math
+import re
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -36,9 +37,20 @@ REPLAYS = "replays"
 PLOTLY_URI = "assets/javascripts/plotly.min.js"  # copied by the offline hook
 VISER_CLIENT = "viser-client"  # copied by the offline hook
 _tmp: tempfile.TemporaryDirectory | None = None
+_titles: dict[str, str] = {}  # recording uri -> link text
 
 
 # --- the home figure --------------------------------------------------------------------------------
+
+
+def _examples(ds) -> tuple[int, int]:
+    """A successful episode and a failed one that went past its click (else any failure)."""
+    import numpy as np
+
+    clicked = np.asarray(ds.truth["click_step"]) >= 0
+    ok = int(np.flatnonzero(ds.success)[0])
+    late = np.flatnonzero(~ds.success & clicked)
+    return ok, int(late[0] if len(late) else np.flatnonzero(~ds.success)[0])
 
 
 def episodes_figure():
@@ -50,9 +62,9 @@ def episodes_figure():
     import haptic_click as hc
 
     ds = hc.load_standard(knob="stirrer", progress=False)
-    picks = [("success", int(np.flatnonzero(ds.success)[0])),
-             ("failure: " + str(ds.truth["failure"][int(np.flatnonzero(~ds.success)[0])]),
-              int(np.flatnonzero(~ds.success)[0]))]
+    ok, failed = _examples(ds)
+    reason = str(ds.truth["failure"][failed]).replace("_", " ")
+    picks = [("success", ok), (f"failure: {reason}", failed)]
     fig = make_subplots(rows=2, cols=2, shared_xaxes="columns", vertical_spacing=0.08,
                         horizontal_spacing=0.08, row_heights=[0.62, 0.38],
                         subplot_titles=[name for name, _ in picks])
@@ -78,7 +90,7 @@ def episodes_figure():
         fig.update_xaxes(title_text="time (s)", row=2, col=col)
     fig.update_yaxes(title_text="taxel (2 × 22)", row=1, col=1)
     fig.update_yaxes(title_text="angle (deg)", row=2, col=1)
-    fig.update_layout(height=520, margin=dict(l=60, r=20, t=40, b=50),
+    fig.update_layout(height=540, margin=dict(l=60, r=20, t=64, b=50),
                       legend=dict(orientation="h", y=-0.16), template="plotly_white")
     return fig
 
@@ -116,7 +128,8 @@ def _script_summary(name: str) -> str:
     if not script.is_file():
         return ""
     doc = ast.get_docstring(ast.parse(script.read_text()))
-    return doc.strip().split("\n\n")[0].replace("\n", " ") if doc else ""
+    first = doc.strip().split("\n\n")[0].replace("\n", " ") if doc else ""
+    return re.sub(r"^Benchmark:\s*", "", first)
 
 
 def benchmark_section(path: Path) -> str:
@@ -160,19 +173,20 @@ def benchmarks_markdown() -> str:
 
 
 def _record_defaults(out: Path) -> list[Path]:
-    """One success and one failure per knob of knobs-v1, as .viser recordings."""
-    import numpy as np
-
+    """One success and one failure (past the click if any) per knob of knobs-v1, as .viser."""
     import haptic_click as hc
     from haptic_click.widgets.viewer import episode_from_dataset, record
 
     paths = []
     for knob in KNOBS:
         ds = hc.load_standard(knob=knob, progress=False)
-        for outcome, pool in (("success", ds.success), ("failure", ~ds.success)):
-            i = int(np.flatnonzero(pool)[0])
-            paths.append(record(episode_from_dataset(ds, i), out / f"{knob}_{outcome}.viser",
-                                overwrite=True))
+        for outcome, i in zip(("success", "failure"), _examples(ds)):
+            path = record(episode_from_dataset(ds, i), out / f"{knob}_{outcome}.viser",
+                          overwrite=True)
+            reason = str(ds.truth["failure"][i]) if "failure" in ds.truth else ""
+            _titles[f"{REPLAYS}/{path.name}"] = f"{knob}: {outcome}" + (
+                f" ({reason.replace('_', ' ')})" if outcome == "failure" and reason else "")
+            paths.append(path)
     return paths
 
 
@@ -197,9 +211,7 @@ def _replay_order(uri: str) -> tuple:
 
 
 def _replay_title(uri: str) -> str:
-    stem = Path(uri).stem
-    knob, _, outcome = stem.partition("_")
-    return f"{knob} ({outcome})" if knob in KNOBS and outcome else stem
+    return _titles.get(uri, Path(uri).stem.replace("_", " "))
 
 
 def replays_html(page, files: Files) -> str:

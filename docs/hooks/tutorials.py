@@ -160,7 +160,7 @@ def _first_markdown(path: Path) -> tuple[str, str]:
         title = next((ln[2:].strip() for ln in lines if ln.startswith("# ")), path.stem)
         body = [ln for ln in lines if not ln.startswith("#")]
         para = " ".join("\n".join(body).strip().split("\n\n")[0].split())
-        return title, para
+        return title, re.sub(r"\$\$(.+?)\$\$", r"$\1$", para)  # a one-line summary: inline math
     return path.stem, ""
 
 
@@ -211,5 +211,27 @@ def clean_notebook_html(html: str) -> str:
     return _WIDGET_VIEW.sub(WIDGET_NOTE, html)
 
 
+_CELL = re.compile(r'(?=<div class="jp-Cell )')
+_STATIC = ("plotly-graph-div", "<img ", "<svg ")
+
+
+def widgets_without_static_view(html: str) -> list[int]:
+    """Code cells (1-based) that show a live widget with no static figure in them or beside them.
+
+    "Beside" is the code cell just before or just after; a static figure is a plotly
+    div, an image or an SVG.
+    """
+    cells = [c for c in _CELL.split(html) if c.startswith('<div class="jp-Cell jp-CodeCell')]
+    static = [any(s in c for s in _STATIC) for c in cells]
+    return [i + 1 for i, c in enumerate(cells) if "application/vnd.jupyter.widget-view+json" in c
+            and not any(static[j] for j in (i - 1, i, i + 1) if 0 <= j < len(cells))]
+
+
 def on_page_content(html: str, page, config, files) -> str:
-    return clean_notebook_html(html) if is_tutorial(page) else html
+    if not is_tutorial(page):
+        return html
+    for cell in widgets_without_static_view(html):
+        log.warning("%s: code cell %d shows an ipywidgets app with no static figure next to it "
+                    "(a plotly figure in that cell or the one before or after); the built page "
+                    "would show only a note", page.file.src_uri, cell)
+    return clean_notebook_html(html)

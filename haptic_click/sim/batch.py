@@ -9,7 +9,8 @@ slip or when the mechanism nearly breaks; it is truncated at `max_steps`.
 
 Expert labels (the reward): +1 at the frames where the task has succeeded
 (stopped, the click completed, the knob in its stoppable window), -1 from the
-first failure on and at stopped frames outside the window, 0 otherwise.
+first failure on and at the last frame of an episode that stopped outside the
+window, 0 otherwise (also while a stopped knob settles).
 """
 from __future__ import annotations
 
@@ -170,9 +171,11 @@ class BatchSim:
         if self.spec.mechanism == "switch":
             in_window = self.clicked & (out["wall_max"] <= TOUCH_NM)
         failed = self.code > 0
-        reward = np.where(failed, -1, np.where(stopped, np.where(in_window, 1, -1), 0))
         terminal = live & ((self.code == _CODE["slip"]) | (self.code == _CODE["near_breaking"])
                            | (self.stop_count >= self.settle_steps))
+        # stopped outside the window: 0 while the knob settles (the click may still complete),
+        # -1 at the end, when the verdict is in
+        reward = np.where(failed, -1, np.where(stopped, np.where(in_window, 1, np.where(terminal, -1, 0)), 0))
         trunc = live & ~terminal & (self.t >= self.max_steps)
         self._judge(terminal & ~failed, in_window)
         self.code = np.where(trunc & (self.code == 0), _CODE["timeout"], self.code)

@@ -51,9 +51,10 @@ def collect(knob: str | KnobSpec, n_success: int, n_failure: int, seed: int = 0,
             batch_size: int = 256, max_episodes: int = 20000, progress: bool = True) -> HapticDataset:
     """Collect a dataset with the chance controller (the paper's procedure).
 
-    Episodes run in batches; the first `n_success` successes and the first
-    `n_failure` failures, in episode order, are kept, so the result depends
-    only on the arguments.
+    Episodes run in batches; every episode (its physics and its plan) draws
+    from its own seed, and the first `n_success` successes and the first
+    `n_failure` failures in episode order are kept, so the result does not
+    depend on `batch_size`.
 
     Args:
         knob: knob name or spec.
@@ -80,7 +81,7 @@ def collect(knob: str | KnobSpec, n_success: int, n_failure: int, seed: int = 0,
             raise RuntimeError(f"collect: only {got} after {start} episodes of {spec.name}")
         stop = start + batch_size
         sim = BatchSim(spec, episode_seeds(seed, "collect", start, stop))
-        ctrl = ChanceController(spec, episode_seeds(seed, "controller", start, start + 1)[0])
+        ctrl = ChanceController(spec, episode_seeds(seed, "controller", start, stop))
         out = rollout(sim, ctrl)
         for b in range(sim.n):
             ok = bool(out["success"][b])

@@ -20,15 +20,19 @@ class ChanceController:
 
     Args:
         knob: knob name or spec (for its nominal speed and rotation range).
-        seed: int, `SeedSequence` or `Generator`; all randomness comes from it.
+        seed: int, `SeedSequence` or `Generator` (one stream for all episodes),
+            or a list of them, one per episode (each episode's plan then
+            comes from its own generator, whatever the batching).
         hold_steps: range (inclusive) of control steps held before rotating.
     """
 
     def __init__(self, knob: str | KnobSpec, seed=None, hold_steps: tuple[int, int] = (4, 12)):
         self.spec = get_knob(knob)
-        self.rng = np.random.default_rng(seed)
+        self.per_episode = isinstance(seed, (list, tuple))
+        self.seeds = list(seed) if self.per_episode else None
+        self.rng = None if self.per_episode else np.random.default_rng(seed)
         self.hold_steps = hold_steps
-        self.reset()
+        self.reset(len(self.seeds) if self.per_episode else 1)
 
     def reset(self, n: int = 1) -> None:
         """Draw the plan of `n` new episodes."""
@@ -37,8 +41,15 @@ class ChanceController:
         self.n = n
         self.t = np.zeros(n, dtype=np.int64)
         lo, hi = self.spec.chance_rotation_deg
-        self.hold = self.rng.integers(self.hold_steps[0], self.hold_steps[1] + 1, n)
-        amount = self.rng.uniform(lo, hi, n)
+        if self.per_episode:
+            if n != len(self.seeds):
+                raise ValueError(f"this controller has plans for {len(self.seeds)} episodes, asked for {n}")
+            rngs = [np.random.default_rng(s) for s in self.seeds]
+            self.hold = np.array([r.integers(self.hold_steps[0], self.hold_steps[1] + 1) for r in rngs])
+            amount = np.array([r.uniform(lo, hi) for r in rngs])
+        else:
+            self.hold = self.rng.integers(self.hold_steps[0], self.hold_steps[1] + 1, n)
+            amount = self.rng.uniform(lo, hi, n)
         self.rotate = np.maximum(np.rint(amount / self.spec.rotation_speed_dps / 0.05), 1).astype(np.int64)
 
     def act(self, obs):

@@ -35,7 +35,8 @@ class KnobEnv(gym.Env):
     ## Rewards
     The expert label: +1 at frames where the task has succeeded (stopped with
     the click completed and the knob in its stoppable window), -1 from the
-    first failure on (and at stopped frames outside the window), 0 otherwise.
+    first failure on (and at the last frame of an episode that stopped
+    outside the window), 0 otherwise.
 
     ## Info
     `success` (bool), `failure` (reason string or None), `t`, `click_step`
@@ -74,9 +75,14 @@ class KnobEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self.sim.done[0]:
             raise RuntimeError("the episode is over; call reset()")
-        if not self.action_space.contains(action if not isinstance(action, np.ndarray) else int(action)):
+        a = np.asarray(action) if isinstance(action, (np.ndarray, np.generic)) else action
+        if isinstance(a, np.ndarray):
+            if a.shape != () or not np.issubdtype(a.dtype, np.integer):
+                raise ValueError(f"invalid action {action!r}: expected a scalar integer 0, 1 or 2")
+            a = int(a)
+        if isinstance(a, bool) or not isinstance(a, int) or not self.action_space.contains(a):
             raise ValueError(f"invalid action {action!r}: expected 0 (hold), 1 (rotate) or 2 (stop)")
-        obs, reward, terminated, truncated = self.sim.step(np.array([int(action)]))
+        obs, reward, terminated, truncated = self.sim.step(np.array([a]))
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), self._info()
 
     def _info(self) -> dict[str, Any]:

@@ -45,6 +45,7 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
     v = spec.variation
     jit = lambda x, s=v: x * rng.uniform(1.0 - s, 1.0 + s)  # noqa: E731
     p: dict[str, float] = {}
+    p["k_s"] = rng.uniform(1.0, 5.0)                      # finger-knob coupling, N·m/rad
     if spec.mechanism == "switch":
         on_side = rng.random() < 0.5  # starts at the "on" end and turns back
         p["direction"] = -1.0 if on_side else 1.0
@@ -53,7 +54,8 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
         frac = spec.peak_fraction - (0.12 if on_side else 0.0)
         p["peak_fraction"] = float(np.clip(jit(frac, 0.5 * v), 0.5, 0.9))
         p["detent_peak"] = jit(spec.detent_peak_nm * (0.8 if on_side else 1.0))
-        p["snap"] = rng.uniform(0.3, 0.8) * DEG
+        # snap-through: the torque must fall faster than the coupling, 1.5 peak / snap > k_s
+        p["snap"] = min(rng.uniform(0.3, 0.8) * DEG, 0.7 * 1.5 * p["detent_peak"] / p["k_s"])
         p["wall"] = p["click_start"] + p["click_width"] + (spec.wall_deg - spec.click_start_deg
                                                            - spec.click_width_deg) * DEG * rng.uniform(0.8, 1.2)
         p["click_angle"] = p["click_start"] + p["peak_fraction"] * p["click_width"] + p["snap"]
@@ -63,7 +65,7 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
         p["spacing"] = spec.click_width_deg * DEG
         p["capture"] = jit(spec.capture_deg, 0.5 * v) * DEG
         p["detent_peak"] = jit(spec.detent_peak_nm)
-        p["snap"] = rng.uniform(0.5, 1.5) * DEG
+        p["snap"] = min(rng.uniform(0.5, 1.5) * DEG, 0.7 * p["detent_peak"] / p["k_s"])
         p["wall"] = spec.wall_deg * DEG
         k = spec.target_well
         p["click_angle"] = (k - 1) * p["spacing"] + p["capture"]
@@ -72,14 +74,15 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
     p["wall_lo"] = -rng.uniform(0.5, 2.0) * DEG
     p["inertia"] = jit(spec.inertia)
     p["friction"] = jit(spec.friction_nm)
-    p["k_s"] = rng.uniform(1.0, 5.0)                      # finger-knob coupling, N·m/rad
     p["damping"] = 2 * 0.3 * np.sqrt(p["k_s"] * p["inertia"])
     p["k_w"] = rng.uniform(10.0, 50.0)                    # wall stiffness, N·m/rad
     p["b_w"] = 2 * 0.5 * np.sqrt(p["k_w"] * p["inertia"])
     p["break"] = jit(spec.break_torque_nm)
     p["normal"] = rng.uniform(*spec.grasp_force_n)
     mu = rng.uniform(*spec.mu_s)
-    if spec.shape == "bar":  # torque carried by the pads' moment: an edge lifts at N W / 3
+    if spec.shape == "bar":
+        # torque carried by the pads' moment: an edge lifts at N W / 3 (both fingers); the
+        # bar rolls out of the lifted pads at about twice that
         p["slip_limit"] = p["normal"] * 0.0168 / 3.0 * 2.0 * rng.uniform(0.9, 1.1)
     else:
         p["slip_limit"] = 2.0 * mu * p["normal"] * spec.diameter_mm / 2000.0

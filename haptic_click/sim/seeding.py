@@ -1,6 +1,8 @@
 """Seed streams: one user seed, separate streams for data and evaluation.
 
-Episode i of purpose P under seed S uses `SeedSequence([S, P], spawn_key=(i,))`,
+Episode i of purpose P under seed S uses `SeedSequence([P, S], spawn_key=(i,))`
+(the purpose first, so no seed of one stream can alias another's: numpy
+splits a large S into several 32-bit words),
 so the episodes used for training data (purpose "collect") and those used to
 evaluate policies (purpose "evaluate") can never coincide.
 """
@@ -24,5 +26,5 @@ def episode_seeds(seed: int, purpose: str, start: int, stop: int) -> list[np.ran
         raise ValueError(f"unknown seed purpose {purpose!r}; one of {sorted(PURPOSES)}")
     if not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    return [np.random.SeedSequence([int(seed), PURPOSES[purpose]], spawn_key=(i,))
+    return [np.random.SeedSequence([PURPOSES[purpose], int(seed)], spawn_key=(i,))
             for i in range(start, stop)]
