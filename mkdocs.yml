@@ -40,6 +40,7 @@ plugins:
       execute: true
       allow_errors: false
       kernel_name: python3
+      include_requirejs: false  # plotly 7 needs no require.js (nbconvert's comes from a CDN)
       include_source: true # a download link to the notebook's .py on each tutorial
       toc_depth: 3
   - mkdocstrings:
@@ -81,9 +82,6 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.inlinehilite
   - pymdownx.superfences
-  - pymdownx.snippets:
-      base_path: [.]
-      check_paths: true
 
 extra_javascript:
   - javascripts/mathjax.js

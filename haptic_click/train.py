@@ -48,8 +48,8 @@ class ELBOConfig:
     not here: ``HapticPOMDP(std_floor=..., identity_init_transition=...)``.
     """
 
-    epochs: int = 50
-    """Maximum number of passes over the training set."""
+    epochs: int = 200
+    """Maximum number of passes over the training set (early stopping usually ends sooner)."""
     batch_size: int = 32
     """Sequences per minibatch."""
     optimizer: str = "adam"
@@ -58,7 +58,7 @@ class ELBOConfig:
     """Learning rate; ``None`` = 1e-3 for Adam, 1.0 for AdaDelta."""
     weight_decay: float = 0.0
     """L2 weight decay of the optimiser."""
-    patience: int | None = 10
+    patience: int | None = 20
     """Stop after this many epochs without a better validation loss (``None`` = never)."""
     min_delta: float = 0.0
     """Smallest decrease of the validation loss that counts as better."""

@@ -95,6 +95,15 @@ def test_benchmark_json_renders_as_tables(tmp_path):
     assert "| models | `epoch_s` | `n` |" in md and "| `lstm` | 0.1 |  |" in md
 
 
+def test_include_marker_takes_repository_files_only():
+    pages = _hook("pages")
+    md = pages.on_page_markdown("<!-- hc:include datasets/knobs-v1/README.md -->", None, None, None)
+    assert md.startswith("# knobs-v1")
+    for bad in ("../etc/passwd", "datasets/missing.md"):
+        with pytest.raises(pages.PluginError):
+            pages.on_page_markdown(f"<!-- hc:include {bad} -->", None, None, None)
+
+
 def test_results_page_falls_back_to_the_newest_run(tmp_path, monkeypatch):
     results = _hook("results")
     monkeypatch.setattr(results, "TABLES", tmp_path / "docs" / "tables.md")

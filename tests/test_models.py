@@ -327,7 +327,10 @@ def test_future_actions_and_seeded_randomness():
     for p1, p2 in zip(m1.parameters(), m2.parameters()):
         assert torch.equal(p1, p2)
     batch = make_batch()
-    f = [m1.features(batch["obs"], batch["actions"], True, torch.Generator().manual_seed(5)) for _ in range(2)]
+    f = [
+        m1.features(batch["obs"], batch["actions"], True, torch.Generator().manual_seed(5))
+        for _ in range(2)
+    ]
     assert torch.equal(f[0], f[1])
     x = standard_normal((2, 3, 4), torch.Generator().manual_seed(0), torch.zeros(()))
     y = standard_normal((2, 5, 4), torch.Generator().manual_seed(0), torch.zeros(()))

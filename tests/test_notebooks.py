@@ -52,9 +52,10 @@ def test_notebook_runs_in_smoke_mode(script, monkeypatch):
 @pytest.mark.parametrize("script", SCRIPTS, ids=[p.stem for p in SCRIPTS])
 def test_paired_ipynb_is_in_sync_and_has_no_outputs(script):
     paired = script.with_suffix(".ipynb")
-    assert paired.exists(), f"run `jupytext --to ipynb {script.name}` in notebooks/"
+    assert paired.exists(), f"run `jupytext --update --to ipynb {script.name}` in notebooks/"
     ipynb = jupytext.read(paired)
     source = jupytext.read(script)
     assert [c.source for c in ipynb.cells] == [c.source for c in source.cells], \
-        f"{paired.name} is out of date: run `jupytext --to ipynb {script.name}`"
+        f"{paired.name} is out of date: run `jupytext --update --to ipynb {script.name}` " \
+        "(--update keeps the cell ids)"
     assert all(not c.get("outputs") for c in ipynb.cells if c.cell_type == "code")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -31,9 +32,11 @@ def make_data(n=8, t=16, seed=0, min_len=6):
     mask = torch.arange(t)[None] < lengths[:, None]
     phase = torch.rand(n, 1, D, generator=g) * 6
     obs = 0.8 * torch.sin(torch.arange(t)[None, :, None] * 0.4 + phase)
+    steps = torch.arange(t)[None]
+    actions = (steps >= lengths[:, None] // 2).long() + (steps >= lengths[:, None] - 2).long()
     return {
         "obs": torch.where(mask[..., None], obs, 0.0),
-        "actions": (torch.arange(t)[None] >= lengths[:, None] // 2).long() + (torch.arange(t)[None] >= lengths[:, None] - 2).long(),
+        "actions": actions,
         "rewards": torch.randint(-1, 2, (n, t), generator=g),
         "mask": mask,
         "lengths": lengths,
@@ -66,7 +69,8 @@ def test_same_seed_same_curve_and_options_are_honoured():
     )
     runs = [train_elbo(tiny_pomdp(seed=1), train, val, cfg, progress=False) for _ in range(2)]
     assert runs[0]["train"] == runs[1]["train"] and runs[0]["val"] == runs[1]["val"]
-    other = train_elbo(tiny_pomdp(seed=1), train, val, ELBOConfig(**{**cfg.__dict__, "seed": 8}), progress=False)
+    other_cfg = dataclasses.replace(cfg, seed=8)
+    other = train_elbo(tiny_pomdp(seed=1), train, val, other_cfg, progress=False)
     assert other["train"]["loss"] != runs[0]["train"]["loss"]
     h = runs[0]
     assert h["kl_weight"] == pytest.approx([1 / 3, 2 / 3, 1.0])

@@ -37,7 +37,8 @@ def detent_curve(spec: KnobSpec, params: Mapping[str, float] | None = None,
     Args:
         spec: the knob.
         params: one episode's parameters (``draw_knob_params``); default nominal.
-        lo_deg, hi_deg: travel range (default up to 5 deg past the far wall).
+        lo_deg: start of the travel range (deg).
+        hi_deg: end of the range (default: 5 deg past the far wall).
 
     Points inside straight pieces of the tabulated curve are dropped (the
     line through the others is the same curve), which keeps figures small.

@@ -7,6 +7,10 @@ Markers in the Markdown pages are replaced by generated content:
   drawn with the site's own ``plotly.min.js``;
 * ``<!-- hc:benchmarks -->`` one table per ``bench/results/*.json`` (written by
   ``bench/*.py``), with the benchmark script's first docstring line;
+* ``<!-- hc:paper -->`` the paper's reported numbers, from
+  ``haptic_click.reproduce.PAPER`` (the ones the Results page compares against);
+* ``<!-- hc:include PATH -->`` the Markdown file ``PATH`` of the repository
+  (e.g. a dataset's datasheet), which must exist;
 * ``<!-- hc:replays -->`` the stock viser client (copied by the ``offline``
   hook) in an iframe, and a link per ``.viser`` recording: the ones in
   ``docs/replays/`` plus one success and one failure per knob recorded from the
@@ -17,7 +21,6 @@ from __future__ import annotations
 
 import ast
 import json
-import logging
 import math
 import re
 import tempfile
@@ -27,8 +30,6 @@ from typing import Any
 from mkdocs.exceptions import PluginError
 from mkdocs.structure.files import File, Files
 from mkdocs.utils import get_relative_url
-
-log = logging.getLogger("mkdocs.hooks.pages")
 
 REPO = Path(__file__).resolve().parents[2]
 BENCH = REPO / "bench"
@@ -100,6 +101,27 @@ def _figure_html(page) -> str:
     div = episodes_figure().to_html(include_plotlyjs=False, full_html=False,
                                     config={"displaylogo": False, "responsive": True})
     return f'<script src="{src}"></script>\n<div class="hc-figure">{div}</div>'
+
+
+# --- the paper's numbers ----------------------------------------------------------------------------
+
+
+def paper_markdown() -> str:
+    """The paper's Table I (right) and Table II as recorded in ``haptic_click.reproduce.PAPER``."""
+    try:
+        from haptic_click.reproduce import KNOBS as knobs, PAPER
+    except ImportError:
+        return "The paper's numbers are listed beside ours on the [Results](results/index.md) page."
+    names = {"chance": "chance controller", "ours": "its model (with exploration)",
+             "ours_no_explore": "its model without exploration", "lstm": "LSTM representation",
+             "non_recurrent": "non-recurrent network"}
+    rows = [[names.get(row, f"`{row}`")] + [f"{v:g} %" if v is not None else "–" for v in values]
+            for row, values in PAPER["success"].items() if any(v is not None for v in values)]
+    timing = [["its model: stop − click (s)"] + [f"{m:+.2f} ± {sd:.2f}" for m, sd in
+                                       (PAPER["timing"][k] for k in knobs)]]
+    return ("| the paper's closed-loop success (Table I, right) | " + " | ".join(knobs) + " |\n"
+            + "|---|" + "---|" * len(knobs) + "\n"
+            + "\n".join("| " + " | ".join(r) + " |" for r in rows + timing))
 
 
 # --- benchmarks -------------------------------------------------------------------------------------
@@ -236,10 +258,22 @@ def replays_html(page, files: Files) -> str:
 
 # --- markers ----------------------------------------------------------------------------------------
 
+_INCLUDE = re.compile(r"<!-- hc:include (\S+) -->")
+
+
+def _include(match: re.Match) -> str:
+    path = (REPO / match.group(1)).resolve()
+    if REPO not in path.parents or not path.is_file():
+        raise PluginError(f"hc:include: {match.group(1)} is not a file of the repository")
+    return path.read_text()
+
 
 def on_page_markdown(markdown: str, page, config, files) -> str:
+    markdown = _INCLUDE.sub(_include, markdown)
     if "<!-- hc:figure episodes -->" in markdown:
         markdown = markdown.replace("<!-- hc:figure episodes -->", _figure_html(page))
+    if "<!-- hc:paper -->" in markdown:
+        markdown = markdown.replace("<!-- hc:paper -->", paper_markdown())
     if "<!-- hc:benchmarks -->" in markdown:
         markdown = markdown.replace("<!-- hc:benchmarks -->", benchmarks_markdown())
     if "<!-- hc:replays -->" in markdown:

@@ -160,6 +160,9 @@ def _first_markdown(path: Path) -> tuple[str, str]:
         title = next((ln[2:].strip() for ln in lines if ln.startswith("# ")), path.stem)
         body = [ln for ln in lines if not ln.startswith("#")]
         para = " ".join("\n".join(body).strip().split("\n\n")[0].split())
+        para = re.sub(r"^\*\*What this notebook teaches\.?\*\*\s*", "", para)
+        if para.endswith(":") and ". " in para:  # "... rely on:" introduces a list: drop it
+            para = para[: para.rindex(". ") + 1]
         return title, re.sub(r"\$\$(.+?)\$\$", r"$\1$", para)  # a one-line summary: inline math
     return path.stem, ""
 

@@ -39,7 +39,7 @@ class LossOptions:
     free_nats: float = 0.0
     """Per-step KL below this many nats is not penalised (0 = off)."""
     overshoot_horizon: int = 0
-    """Extra multi-step observation loss up to this horizon (0 or 1 = off)."""
+    """Extra observation loss of the transition rolled k = 1..K steps ahead (0 = off)."""
     overshoot_weight: float = 1.0
     """Weight of the multi-step loss relative to the one-step terms."""
 

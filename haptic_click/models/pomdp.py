@@ -7,7 +7,7 @@ trained on the ELBO of :func:`sequence_elbo`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -119,14 +119,14 @@ def sequence_elbo(
 def _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob, opts):
     """Multi-step loss: ``mean_{k=1..K} log p(o_{t+k} | f_mu^k(s_t))`` summed over valid t."""
     b, t, _ = states.shape
-    horizon = min(int(opts.overshoot_horizon), t - 1)
+    horizon = int(opts.overshoot_horizon)
     if horizon < 1:
         return states.new_zeros(b)
     a_pad = torch.cat([action_onehot, action_onehot[:, -1:].expand(b, horizon, -1)], 1)
     o_pad = torch.cat([obs, obs.new_zeros(b, horizon, obs.shape[-1])], 1)
     m_pad = torch.cat([mask, mask.new_zeros(b, horizon)], 1)
     z, total = states, states.new_zeros(b)
-    for k in range(1, horizon + 1):
+    for k in range(1, min(horizon, t - 1) + 1):  # later k have no target in this batch
         z = transition(z, a_pad[:, k : k + t])[0]
         valid = m_pad[:, k : k + t]
         ll = obs_log_prob(o_pad[:, k : k + t], z)

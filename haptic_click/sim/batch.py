@@ -9,8 +9,8 @@ slip or when the mechanism nearly breaks; it is truncated at `max_steps`.
 
 Expert labels (the reward): +1 at the frames where the task has succeeded
 (stopped, the click completed, the knob in its stoppable window), -1 from the
-first failure on and at the last frame of an episode that stopped outside the
-window, 0 otherwise (also while a stopped knob settles).
+first failure on and at stopped frames outside the window (0 while a stopped
+knob still moves on toward the window), 0 otherwise.
 """
 from __future__ import annotations
 
@@ -142,6 +142,7 @@ class BatchSim:
         live = ~self.done
         self.phase = np.where(live, np.maximum(self.phase, a), self.phase)
         idx = self._sample_substep()
+        th_start = self.dyn.th.copy()
         out = self.dyn.advance(self.phase == 1, live)
         at = (idx, self.rows)
         forces = self.tactile.forces(out["thg"][at], out["ring"][at], out["omg"][at] / self.kp["speed"],
@@ -173,9 +174,10 @@ class BatchSim:
         failed = self.code > 0
         terminal = live & ((self.code == _CODE["slip"]) | (self.code == _CODE["near_breaking"])
                            | (self.stop_count >= self.settle_steps))
-        # stopped outside the window: 0 while the knob settles (the click may still complete),
-        # -1 at the end, when the verdict is in
-        reward = np.where(failed, -1, np.where(stopped, np.where(in_window, 1, np.where(terminal, -1, 0)), 0))
+        # stopped outside the window: -1, except while the knob is still moving on toward the
+        # window (it advanced > 0.1 deg in this period: the click may still complete)
+        advancing = (self.dyn.th - th_start > 0.1 * DEG) & ~terminal
+        reward = np.where(failed, -1, np.where(stopped, np.where(in_window, 1, np.where(advancing, 0, -1)), 0))
         trunc = live & ~terminal & (self.t >= self.max_steps)
         self._judge(terminal & ~failed, in_window)
         self.code = np.where(trunc & (self.code == 0), _CODE["timeout"], self.code)

@@ -35,8 +35,8 @@ class KnobEnv(gym.Env):
     ## Rewards
     The expert label: +1 at frames where the task has succeeded (stopped with
     the click completed and the knob in its stoppable window), -1 from the
-    first failure on (and at the last frame of an episode that stopped
-    outside the window), 0 otherwise.
+    first failure on and at stopped frames outside the window (0 while a
+    stopped knob still moves on toward it), 0 otherwise.
 
     ## Info
     `success` (bool), `failure` (reason string or None), `t`, `click_step`
