@@ -14,6 +14,7 @@ theme:
     primary: indigo
     accent: red
   features:
+    - navigation.tabs
     - navigation.sections
     - navigation.top
     - navigation.footer

@@ -132,10 +132,17 @@ class HapticDataset:
         n_actions: number of phases (3 for the knob task: hold, rotate, stop).
         source: the name error messages give (the file path when loading).
 
+    All arrays are copies of the inputs.
+
     Attributes:
-        obs: float32 ``[N, T, D]``. actions: int64 ``[N, T]``. rewards: int8 ``[N, T]``.
-        lengths: int64 ``[N]``. success: bool ``[N]``. truth, meta: dicts. n_actions: int.
-        All arrays are copies of the inputs.
+        obs: float32 ``[N, T, D]``.
+        actions: int64 ``[N, T]``.
+        rewards: int8 ``[N, T]``.
+        lengths: int64 ``[N]``.
+        success: bool ``[N]``.
+        truth: dict of ground-truth arrays.
+        meta: JSON-serialisable dict.
+        n_actions: number of actions.
 
     Raises:
         DatasetError: a missing field, wrong shape or dtype, NaN/inf, or out-of-range value.

@@ -59,6 +59,8 @@ class QConfig:
     """Build D_explore (False: the paper's "without exploration" ablation)."""
     forward_only: bool = True
     """Restrict exploration and the Bellman max to phases at or after the current one."""
+    sample_states: bool = True
+    """D_gt states are reparameterised samples (the paper); False uses the posterior means."""
     seed: int = 0
     """Seed of every random choice (samples, actions, minibatches, init)."""
 
@@ -231,7 +233,7 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
     for it in bar:
         if it % cfg.resample_every == 0:
             with torch.no_grad():
-                states = model.features(obs, acts, sample=True, generator=gen)
+                states = model.features(obs, acts, sample=cfg.sample_states, generator=gen)
             d_gt, from_success = recorded_transitions(states, dataset)
         parts = [d_gt]
         if cfg.explore:
