@@ -57,7 +57,7 @@ class ReproduceConfig:
     """Knobs to run."""
     episodes: int = 200
     """Closed-loop evaluation episodes per cell."""
-    elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=40, patience=8))
+    elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=150, patience=20))
     """Training of the baselines (LSTM, non-recurrent)."""
     ours_free_nats: float = 3.0
     """Free nats of ours' KL terms (a later-work helper, chosen by the ablation; 0 = the paper's ELBO)."""
@@ -79,10 +79,10 @@ class ReproduceConfig:
         """The full or the `--quick` budget."""
         if quick:
             base = cls(seed=seed, quick=True, episodes=100,
-                       elbo=ELBOConfig(epochs=15, patience=None, seed=seed),
-                       q=QConfig(iterations=80, seed=seed))
+                       elbo=ELBOConfig(epochs=40, patience=None, seed=seed),
+                       q=QConfig(iterations=100, seed=seed))
         else:
-            base = cls(seed=seed, elbo=ELBOConfig(epochs=40, patience=8, seed=seed), q=QConfig(seed=seed))
+            base = cls(seed=seed, elbo=ELBOConfig(epochs=150, patience=20, seed=seed), q=QConfig(seed=seed))
         return dataclasses.replace(base, **overrides)
 
 

@@ -114,7 +114,9 @@ def reproduce_job(work):
 
 
 @pytest.fixture(scope="module")
-def dataset(work, reproduce_job):  # requests reproduce_job so that it starts first and runs alongside
+def dataset(work, request):
+    if "PYTEST_XDIST_WORKER" not in os.environ:  # serial run: start reproduce now, it runs alongside
+        request.getfixturevalue("reproduce_job")  # (under xdist the other worker gives the overlap)
     path = work / "d.npz"
     proc = run_cli("simulate", "--knob", "stirrer", "--success", 6, "--failure", 4, "--seed", 3, "--quiet",
                    "--out", path, cwd=work)
@@ -347,7 +349,7 @@ def test_run_with_a_corrupted_model_is_a_one_line_error(run_dir, tmp_path, capsy
     if damage == "truncated":
         (run / "model.pt").write_bytes(blob[: len(blob) // 3])
     elif damage == "garbage":
-        (run / "model.pt").write_bytes(os.urandom(2048))
+        (run / "model.pt").write_bytes(np.random.default_rng(0).bytes(2048))
     elif damage == "empty":
         (run / "model.pt").write_bytes(b"")
     else:
@@ -367,7 +369,7 @@ def test_run_with_a_corrupted_model_is_a_one_line_error(run_dir, tmp_path, capsy
 def test_run_with_a_corrupted_q_is_a_one_line_error(q_run, tmp_path, capsys, damage):
     run = _copy_run(q_run[0], tmp_path / "badq", with_q=True)
     blob = (run / "q.pt").read_bytes()
-    (run / "q.pt").write_bytes(blob[: len(blob) // 2] if damage == "truncated" else os.urandom(1024))
+    (run / "q.pt").write_bytes(blob[: len(blob) // 2] if damage == "truncated" else bytes(range(256)) * 4)
     rc, _, err = in_process(["evaluate", "closed-loop", "--run", run, "--episodes", 2], capsys)
     assert_clean_error(rc, err)
     assert "q.pt" in err
@@ -453,7 +455,7 @@ def test_schema_check_rejects_broken_results():
             check_results_schema(broken, ["fan"])
 
 
-def test_reproduce_quick_writes_results_and_tables(reproduce_job):
+def test_reproduce_quick_writes_results_and_tables_and_refuses_to_overwrite(reproduce_job, capsys):
     job, out = reproduce_job
     rc, stdout, stderr = job.wait()
     assert rc == 0, stderr[-3000:]
@@ -472,11 +474,7 @@ def test_reproduce_quick_writes_results_and_tables(reproduce_job):
     for row in ("ours", "ours_no_explore", "lstm", "non_recurrent"):
         assert (out / "stirrer" / f"q_{row}.pt").is_file()
     assert not list(out.rglob("*.tmp"))
-
-
-def test_reproduce_refuses_to_overwrite_results(reproduce_job, capsys):
-    job, out = reproduce_job
-    assert job.wait()[0] == 0
+    # a second run refuses to overwrite results.json without --force (one test: one reproduce per xdist worker)
     before = (out / "results.json").read_bytes()
     rc, _, err = in_process(["reproduce", "--quick", "--knobs", "stirrer", "--out", out, "--quiet"], capsys)
     assert_clean_error(rc, err)
@@ -484,21 +482,28 @@ def test_reproduce_refuses_to_overwrite_results(reproduce_job, capsys):
     assert (out / "results.json").read_bytes() == before
 
 
-def test_view_serves_the_reproduced_policy(reproduce_job, monkeypatch, capsys):
+def test_view_serves_a_reproduce_folder(tmp_path, monkeypatch, capsys):
+    """`view --run DIR` reads DIR/<knob>/ours.pt and q_ours.pt (as `reproduce` writes them)."""
     pytest.importorskip("viser")
+    from haptic_click.models import HapticPOMDP
+    from haptic_click.qlearn import QNetwork, save_q
+    from haptic_click.train import save_checkpoint
     from haptic_click.widgets import viewer
 
-    job, out = reproduce_job
-    assert job.wait()[0] == 0
+    model = HapticPOMDP(44, 3, latent_dim=4, hidden_dim=16, action_hidden_dim=4)
+    save_checkpoint(model, tmp_path / "stirrer" / "ours.pt")
+    save_q(QNetwork(model.feature_dim, 3, 8), tmp_path / "stirrer" / "q_ours.pt")
     calls = []
     monkeypatch.setattr(viewer, "serve", lambda episodes, port=None, block=True, **kw: calls.append(
         (episodes, port, block)))
-    rc, _, err = in_process(["view", "--knob", "stirrer", "--run", out, "--episode", 2, "--port", 0], capsys)
+    rc, _, err = in_process(["view", "--knob", "stirrer", "--run", tmp_path, "--episode", 2, "--port", 0], capsys)
     assert rc == 0, err
     (episodes, port, block), = calls
     assert port == 0 and block is True and len(episodes) >= 1
     assert all(ep.get("q_values") is not None for ep in episodes)
-    rc, _, err = in_process(["view", "--knob", "stirrer", "--run", out / "missing"], capsys)
+    rc, _, err = in_process(["view", "--knob", "stirrer", "--run", tmp_path / "missing"], capsys)
+    assert_clean_error(rc, err)
+    rc, _, err = in_process(["view", "--knob", "fan", "--run", tmp_path], capsys)  # no fan/ in the folder
     assert_clean_error(rc, err)
 
 

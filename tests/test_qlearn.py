@@ -486,3 +486,18 @@ def test_train_q_without_any_transition_gives_a_clear_error():
                                    success=np.array([True, True, False]), n_actions=A)
     with pytest.raises(ValueError, match="transition"):
         train_q(StubRep(), ds, config=SMALL, progress=False)
+
+
+@pytest.mark.parametrize("sample_states", [True, False])
+def test_train_q_draws_states_as_configured_every_resample_period(sample_states):
+    calls = []
+
+    class Spy(StubRep):
+        def features(self, obs, actions, sample=False, generator=None):
+            calls.append((sample, generator is not None))
+            return super().features(obs, actions, sample, generator)
+
+    cfg = dataclasses.replace(SMALL, iterations=5, resample_every=2, sample_states=sample_states)
+    train_q(Spy(), random_data(), config=cfg, progress=False)
+    assert calls == [(sample_states, True)] * 3  # iterations 0, 2, 4
+    assert QConfig().sample_states is True  # the paper's reparameterised states by default

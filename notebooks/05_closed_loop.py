@@ -1,0 +1,304 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 05 · Closed loop: every policy on the simulator, and the paper's tables
+#
+# **What this notebook teaches.** What the learned policies actually do when
+# they drive the gripper, measured the way the paper does (§IV): every
+# policy runs on fresh simulator episodes it has never seen, and the
+# simulator's ground truth scores them. We reproduce Table I (prediction
+# error, closed-loop success) and Table II (stop time against the click)
+# beside the paper's numbers, look at *how* each policy fails, and step
+# through one episode of the learned policy.
+#
+# The policies: **chance** (the data-collection controller: the nominal
+# plan with a random rotation), **threshold** (stop at the first large
+# change of the tactile frame during rotation, tuned on the training data:
+# a baseline of ours, not the paper's), **non-recurrent** (Embed-to-Control
+# style encoder of the last 5 frames + Q-learning), **LSTM** (DeepMPC-style
+# recurrent predictor + Q-learning), **ours without exploration** and
+# **ours** (the deep POMDP + Algorithm 1, notebook 04).
+#
+# **What it needs.** Notebooks 02 and 04. The numbers come from
+# `haptic-click reproduce` (all three knobs): if `runs/reproduce/results.json`
+# exists (written by `haptic-click reproduce --out runs/reproduce`), it is
+# loaded with its checkpoints; otherwise the `--quick` preset runs here for
+# one knob (about a minute on a CPU). With the environment variable `CI` set
+# (the tests) a tiny budget of one epoch and a few episodes, whose numbers
+# mean nothing.
+
+# %%
+import dataclasses
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from IPython.display import Markdown, display
+
+import haptic_click as hc
+from haptic_click.closed_loop import closed_loop
+from haptic_click.policy import LatentQPolicy, ThresholdPolicy, plan_hold_steps
+from haptic_click.qlearn import QConfig, load_q
+from haptic_click.reproduce import KNOBS, PAPER, ROWS, ReproduceConfig, run_knob, tables_markdown
+from haptic_click.sim import ChanceController, episode_seeds
+from haptic_click.train import ELBOConfig, load_checkpoint
+from haptic_click.widgets import control_figures, figures
+from haptic_click.widgets.apps import PolicyStepper
+
+SMOKE = "CI" in os.environ  # tests and CI: tiny budgets
+torch.set_num_threads(1)  # small models: one thread is as fast, and much faster on a busy machine
+figures.setup_notebook_plotly()  # plotly.js embedded once here: figures render offline
+REPO = Path.cwd().parent if Path.cwd().name == "notebooks" else Path.cwd()
+RUN = Path(os.environ.get("HC_REPRODUCE_RUN", REPO / "runs" / "reproduce"))  # `haptic-click reproduce --out`
+
+# %% [markdown]
+# ## 1. The results: loaded, or reproduced here for one knob
+#
+# `haptic_click.reproduce.run_knob` does everything for one knob: train the
+# representations on the training split (80 %), measure prediction on the
+# held-out split, learn the Q-functions offline, tune the threshold, and run
+# every policy closed loop on fresh episodes (the simulator's "evaluate"
+# seed stream, which never overlaps the data). `haptic-click reproduce` runs
+# it for each knob and writes `results.json` (and `tables.md`).
+
+# %%
+def as_results(per_knob, cfg, wall_time_s):
+    """run_knob outputs -> the results.json layout that `tables_markdown` reads."""
+    res = {"prediction": {}, "success": {}, "timing": {}, "timing_by_row": {}}
+    for knob, r in per_knob.items():
+        res["prediction"][knob], res["success"][knob] = r["prediction"], r["success"]
+        res["timing"][knob], res["timing_by_row"][knob] = r["timing"]["ours"], r["timing"]
+    res["config"] = json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
+    res["versions"] = {"haptic_click": hc.__version__, "python": platform.python_version(),
+                       "torch": torch.__version__, "numpy": np.__version__}
+    res["wall_time_s"] = wall_time_s
+    return res
+
+
+scratch = tempfile.TemporaryDirectory(prefix="hc_nb05_")  # checkpoints of a run made here (removed at the end)
+if SMOKE:
+    source = "a tiny smoke-test budget (the numbers mean nothing)"
+    cfg = ReproduceConfig.preset(quick=True, knobs=("stirrer",), episodes=12, hidden_dim=32,
+                                 elbo=ELBOConfig(epochs=1, patience=None), q=QConfig(iterations=2))
+elif (RUN / "results.json").exists():
+    source = f"{RUN / 'results.json'} (haptic-click reproduce)"
+    results = json.loads((RUN / "results.json").read_text())
+    cfg = ReproduceConfig.preset(quick=results["config"]["quick"], seed=results["config"]["seed"],
+                                 knobs=tuple(results["config"]["knobs"]), episodes=results["config"]["episodes"],
+                                 val_fraction=results["config"]["val_fraction"])
+    run_dir = RUN
+else:
+    source = "the --quick preset, run here for the stirrer"
+    cfg = ReproduceConfig.preset(quick=True, knobs=("stirrer",))
+if SMOKE or not (RUN / "results.json").exists():
+    start = time.perf_counter()
+    run_dir = Path(scratch.name)
+    per_knob = {k: run_knob(k, cfg, run_dir, progress=False) for k in cfg.knobs}
+    results = as_results(per_knob, cfg, time.perf_counter() - start)
+KNOB = cfg.knobs[0]  # the knob studied in detail below
+print(f"results from {source}: knobs {list(results['success'])}, "
+      f"{results['success'][KNOB]['ours']['episodes']} evaluation episodes per cell, "
+      f"{results['wall_time_s']:.0f} s")
+
+# %% [markdown]
+# ## 2. Tables I and II, beside the paper
+#
+# `tables_markdown` writes the same tables as `tables.md`. Two caveats when
+# comparing with the paper. The prediction errors are in this simulator's
+# normalised units, not the paper's (compare how they grow with the
+# horizon, not their size). The paper ran at least 15 real episodes per
+# knob; here each cell has 100 or more simulated ones, hence the Wilson
+# intervals.
+
+# %%
+tables = tables_markdown(results)
+display(Markdown(tables.split("## Configuration")[0]))
+
+# %%
+control_figures.paper_success_figure(results["success"], PAPER["success"], KNOBS).show()
+for knob in results["prediction"]:
+    figures.prediction_error_bars(results["prediction"][knob],
+                                  title=f"{knob}: multi-step prediction error on held-out sequences "
+                                        "(Table I, left)").show()
+
+# %% [markdown]
+# ## 3. Every policy in the simulator
+#
+# The table's closed-loop rows, run again here for one knob so that we can
+# look inside them. The policies are rebuilt from the run's checkpoints
+# (`<knob>/ours.pt`, `<knob>/q_ours.pt`, ...), the threshold is tuned again
+# on the same training split, and `closed_loop` runs each one on the same
+# evaluation episodes, as a batch (one batched simulator, one batched policy
+# step for all running episodes). Everything is seeded, so the rates must
+# be the table's. `keep_rollout=True` keeps the episodes, with the
+# simulator's ground truth, to see where each policy stops.
+#
+# Every `LatentQPolicy` here chooses every phase greedily on its Q,
+# including when to start rotating (`hold_steps=None`, as in `reproduce`).
+
+# %%
+data = hc.load_standard("knobs-v1", KNOB) if cfg.seed == 0 else hc.sim.collect(KNOB, 100, 100, seed=cfg.seed,
+                                                                               progress=False)
+train, val = data.split(cfg.val_fraction, seed=cfg.seed)
+folder = run_dir / KNOB
+reps = {name: load_checkpoint(folder / f"{name}.pt") for name in ("ours", "lstm", "non_recurrent")}
+
+
+def make_policy(row):
+    """A fresh policy of a table row (the chance controller's random plans restart from its seed)."""
+    if row == "chance":
+        return ChanceController(KNOB, episode_seeds(cfg.seed, "controller", 0, 1)[0])
+    if row == "threshold":
+        return ThresholdPolicy.fit(train)
+    rep = reps["ours" if row.startswith("ours") else row]
+    return LatentQPolicy(rep, load_q(folder / f"q_{row}.pt"), name=row)
+
+
+n_episodes = results["success"][KNOB]["ours"]["episodes"]
+runs = {}
+for row in ROWS:
+    start = time.perf_counter()
+    runs[row] = closed_loop(make_policy(row), KNOB, n_episodes, seed=cfg.seed, keep_rollout=True)
+    r, table = runs[row], results["success"][KNOB][row]
+    print(f"{row:16s} {r['rate']:6.1%} [{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}] of {r['episodes']}  "
+          f"(table: {table['rate']:.1%}, same: {np.isclose(r['rate'], table['rate'])})  "
+          f"{time.perf_counter() - start:4.1f} s")
+
+# %% [markdown]
+# ## 4. How each policy fails
+#
+# `closed_loop` names the failure of every episode (the simulator's
+# reasons, notebook 01): `insufficient_rotation` (stopped before the click
+# completed), `near_breaking` / `wall_push` (rotated on into the far wall),
+# `excessive_rotation`, `second_click` and `stuck` (fan), `slip` (the grasp
+# slipped), `timeout` (the episode hit its step limit: a policy that never
+# starts rotating, or never stops).
+
+# %%
+for knob in results["success"]:
+    control_figures.failure_reasons_figure(results["success"][knob],
+                                           title=f"{knob}: closed-loop outcomes per policy "
+                                                 f"({results['success'][knob]['ours']['episodes']} episodes each)").show()
+
+# %% [markdown]
+# Where each policy stops, relative to the click (both from the simulator's
+# ground truth, used only to score): below zero it stopped before the
+# click had completed, far above zero it stopped late. A policy that stops
+# before the click never feels it at all, so those episodes have no delay;
+# the row titles count them, and the episodes that never stopped.
+
+# %%
+def episode_arrays(run):
+    """Per-episode stop step, click step (-1: never) and rotation steps, from the kept rollouts."""
+    cat = lambda key: np.concatenate([o[key] for o in run["rollouts"]])  # noqa: E731
+    rotated = np.concatenate([(o["actions"] >= 1).sum(axis=1) for o in run["rollouts"]])
+    return {"stop_step": cat("stop_step"), "click_step": cat("click_step"), "rotated": rotated,
+            "success": run["success"]}
+
+
+per_episode = {row: episode_arrays(r) for row, r in runs.items()}
+control_figures.stop_timing_figure(per_episode, title=f"{KNOB}: stop time minus click time, every episode").show()
+print(f"{'policy':16s} {'success':>8s} {'stopped before any click':>25s} {'never stopped':>14s} "
+      f"{'never rotated':>14s}   stop - click on successes")
+for row, e in per_episode.items():
+    stop, click, ok = e["stop_step"], e["click_step"], e["success"]
+    delay = (stop - click)[ok] * 0.05
+    med = f"median {np.median(delay):+.2f} s" if ok.any() else "–"
+    print(f"{row:16s} {ok.mean():8.0%} {np.mean((stop >= 0) & (click < 0)):25.0%} {np.mean(stop < 0):14.0%} "
+          f"{np.mean(e['rotated'] == 0):14.0%}   {med}")
+
+# %% [markdown]
+# ### Reading the failures
+#
+# The numbers above are this run's; we describe here what we saw in the
+# `--quick` run and the full `haptic-click reproduce` we made while writing
+# the notebook (seed 0), and the mechanisms behind them.
+#
+# * **The threshold detector was the best policy**, well above chance on the
+#   stirrer (65 % of 100 episodes in the quick run), ahead of every learned
+#   policy. The click is a sharp event: the snap-through rings the
+#   fingertips and flips the left/right column asymmetry for one to three
+#   frames (notebook 01), so a large frame-to-frame change during rotation
+#   *is* the click most of the time. The threshold is also tuned directly
+#   on the decision that matters (where stopping lands on a +1 label). Its
+#   failures are the two ways a detector can be wrong: a noise or grasp
+#   transient above the threshold before the click (`insufficient_rotation`),
+#   or a click too soft to pass it (it rotates on into the wall).
+# * **Chance** fails both ways at random (its rotation amount is drawn
+#   blindly): too early (`insufficient_rotation`) and too late
+#   (`near_breaking`), in the proportions of the data it collected.
+# * **Ours and the other learned policies did not reach the paper's
+#   numbers** (80 / 73 / 87 %). In the quick run, ours failed every episode
+#   by `timeout`: during the hold its Q ranked "hold" above "rotate", so the
+#   greedy policy never started turning. Without exploration it stopped
+#   before the click in every episode. Notebook 04 shows why: the learned
+#   $Q(\text{stop}) - Q(\text{rotate})$ rises smoothly with the time spent
+#   rotating and crosses zero a few steps *before* the click, so the learned
+#   rule is closer to "stop after about this long" than to "stop after the
+#   click". The LSTM and non-recurrent policies show the same failure modes
+#   (too early, or never starting).
+#
+# Why the gap to the paper? Q-learning here sees 160 recorded sequences
+# with sparse labels, and the states are trained to explain the frames,
+# not the decision; a one- to three-frame click is a small part of that
+# loss. The deviation penalty of `D_explore` punishes *any* departure from
+# a successful demonstration, including good ones. And the greedy policy is
+# free to choose the start of the rotation too, a decision the
+# demonstrations never vary on purpose. Each is a lever to try: more
+# data, `QConfig` (ε, γ, iterations), `hold_steps` (below), or a
+# representation trained with a multi-step loss (`ELBOConfig.overshooting`).
+#
+# One diagnostic (not a row of the paper's table): let the nominal plan
+# decide when to start rotating (`hold_steps` = the median hold of the
+# training data), so that the Q-functions decide only when to stop.
+
+# %%
+hold = plan_hold_steps(train)
+for row in ("ours_no_explore", "ours"):
+    r = closed_loop(LatentQPolicy(reps["ours"], load_q(folder / f"q_{row}.pt"), hold_steps=hold), KNOB,
+                    n_episodes, seed=cfg.seed)
+    print(f"{row:16s} with the plan's hold ({hold} steps): {r['rate']:.1%} "
+          f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}], failures {r['failures']}")
+
+# %% [markdown]
+# ## 5. One episode, step by step
+#
+# **Policy stepper.** One fresh `KnobEnv` episode of the learned policy:
+# the Q-values that chose each phase, the phase it asked for and the one
+# executed, and the knob angle with the click (ground truth, for the eye).
+# Step with the buttons or the slider; pick another episode with the seed.
+# Widgets need a running kernel: on the static docs page the figure below
+# the app shows the whole episode.
+
+# %%
+stepper = PolicyStepper(KNOB, make_policy("ours"), seed=0)
+stepper
+
+# %%
+stepper.static_figure().show()
+print(stepper.episode["outcome"], "| stop step", stepper.episode["stop_step"],
+      "| click step", stepper.episode["click_step"])
+
+# %% [markdown]
+# The same episode seed under the threshold detector, which has no
+# Q-values (only its phases are drawn):
+
+# %%
+PolicyStepper(KNOB, make_policy("threshold"), seed=0).static_figure().show()
+scratch.cleanup()

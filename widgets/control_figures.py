@@ -1,0 +1,303 @@
+"""Plotly figures of control: Algorithm 1's transition sets, Q-learning, and closed-loop outcomes.
+
+Pure functions (data in, ``go.Figure`` out), used by notebooks 04 and 05:
+
+* :func:`transition_mix_figure`: what a set of transitions holds (action mix
+  by phase, reward histogram), e.g. ``D_gt`` against ``D_explore``;
+* :func:`q_history_figure`: ``train_q`` histories side by side;
+* :func:`bellman_figure`: rewards, Bellman targets and Q along one sequence;
+* :func:`q_margin_figure`: ``Q(stop) - Q(rotate)`` along many sequences,
+  aligned at an event (e.g. the click);
+* :func:`failure_reasons_figure`: closed-loop outcomes per policy;
+* :func:`stop_timing_figure`: stop time minus click time per policy;
+* :func:`paper_success_figure`: success rates beside the paper's.
+
+Traces are named as each docstring says, so tests can find them.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from haptic_click.sim import FAILURES
+
+from .model_figures import _rate
+from .style import ACTION_COLORS, FAILURE_COLOR, MODEL_COLORS, PHASES, REWARD_COLORS, SUCCESS_COLOR, TEMPLATE
+
+OUTCOME_COLORS = dict(zip(("success", *FAILURES), (
+    SUCCESS_COLOR, "#8c564b", "#d62728", "#ff9896", "#e377c2", "#bcbd22", "#9467bd", "#ff7f0e", "#7f7f7f")))
+"""Bar colours of ``"success"`` and of every failure reason of the simulator."""
+SET_COLORS = ("#1f5fbf", "#ff7f0e", "#2ca02c", "#9467bd")
+
+
+def _field(tr: Any, name: str) -> np.ndarray:
+    value = tr[name] if isinstance(tr, Mapping) else getattr(tr, name)
+    return np.asarray(value)
+
+
+def transition_mix_figure(sets: Mapping[str, Any], title: str | None = None) -> go.Figure:
+    """Composition of transition sets: the action taken in each phase, and the rewards.
+
+    Args:
+        sets: name -> transitions with ``phase`` (``a_t``), ``a`` (``a_{t+1}``)
+            and ``r`` (``r_{t+1}``), each ``[M]`` (a ``qlearn.Transitions`` or
+            a dict of arrays or tensors).
+        title: figure title.
+
+    Traces: per set, two ``go.Bar`` named by the set (``meta`` ``"actions"``
+    and ``"rewards"``), ``y`` = share of the set's transitions; ``x`` =
+    ``"<phase> → <action>"`` pairs and the rewards ``"-1"``, ``"0"``, ``"+1"``.
+    """
+    pairs = [(p, a) for p in range(3) for a in range(3)]
+    fig = make_subplots(rows=1, cols=2, column_widths=[0.68, 0.32], horizontal_spacing=0.08,
+                        subplot_titles=["action a_{t+1} chosen in phase a_t (share of the set)",
+                                        "reward r_{t+1} (share of the set)"])
+    for k, (name, tr) in enumerate(sets.items()):
+        phase, a, r = (_field(tr, f).astype(int) for f in ("phase", "a", "r"))
+        n = max(len(a), 1)
+        color = SET_COLORS[k % len(SET_COLORS)]
+        counts = [int(np.sum((phase == p) & (a == b))) for p, b in pairs]
+        fig.add_trace(go.Bar(name=name, meta="actions", x=[f"{PHASES[p]} → {PHASES[b]}" for p, b in pairs],
+                             y=np.array(counts) / n, customdata=counts, marker_color=color, legendgroup=name,
+                             hovertemplate=f"{name}: %{{y:.1%}} (%{{customdata}})<extra>%{{x}}</extra>"),
+                      row=1, col=1)
+        rc = [int(np.sum(r == v)) for v in (-1, 0, 1)]
+        fig.add_trace(go.Bar(name=name, meta="rewards", x=["-1", "0", "+1"], y=np.array(rc) / n, customdata=rc,
+                             marker_color=color, legendgroup=name, showlegend=False,
+                             hovertemplate=f"{name}: %{{y:.1%}} (%{{customdata}})<extra>r = %{{x}}</extra>"),
+                      row=1, col=2)
+    fig.update_yaxes(tickformat=".0%", rangemode="tozero")
+    fig.update_layout(template=TEMPLATE, barmode="group", height=420,
+                      title=title or "What the transition sets hold")
+    return fig
+
+
+def q_history_figure(histories: Mapping[str, Mapping[str, Sequence[float]]],
+                     title: str | None = None) -> go.Figure:
+    """``train_q`` histories: TD loss, mean ``max_a Q`` on ``D_gt``, and transitions per iteration.
+
+    Args:
+        histories: name -> the history ``train_q`` returns (``loss``,
+            ``mean_q``, ``n_gt``, ``n_explore``, one value per iteration).
+        title: figure title.
+
+    Traces: per history, ``go.Scatter`` named by it with ``meta`` ``"loss"``,
+    ``"mean_q"`` and ``"size"`` (``n_gt + n_explore``).
+    """
+    fig = make_subplots(rows=1, cols=3, horizontal_spacing=0.08,
+                        subplot_titles=["TD loss (minibatch mean, log scale)", "mean max_a Q(s_t, a) on D_gt",
+                                        "transitions per iteration (D_gt ∪ D_explore)"])
+    for k, (name, h) in enumerate(histories.items()):
+        it = np.arange(1, len(h["loss"]) + 1)
+        color = MODEL_COLORS.get(name, SET_COLORS[k % len(SET_COLORS)])
+        size = np.asarray(h["n_gt"]) + np.asarray(h["n_explore"])
+        for col, (meta, y) in enumerate((("loss", h["loss"]), ("mean_q", h["mean_q"]), ("size", size)), 1):
+            fig.add_trace(go.Scatter(x=it, y=np.asarray(y, float), mode="lines", name=name, meta=meta,
+                                     line=dict(color=color), legendgroup=name, showlegend=col == 1),
+                          row=1, col=col)
+    fig.update_yaxes(type="log", row=1, col=1)
+    fig.update_yaxes(rangemode="tozero", row=1, col=3)
+    fig.update_xaxes(title_text="iteration")
+    fig.update_layout(template=TEMPLATE, height=380, title=title or "Q-learning (Algorithm 1)")
+    return fig
+
+
+def bellman_figure(reward, target, q_taken, dt: float = 0.05, click_step: int = -1, stop_step: int = -1,
+                   title: str | None = None) -> go.Figure:
+    """Rewards, Bellman targets and ``Q(s_t, a_{t+1})`` along the transitions of one sequence.
+
+    Transition ``t`` is ``<s_t, a_{t+1}, r_{t+1}, s_{t+1}>``, drawn at ``t * dt``.
+
+    Args:
+        reward: ``[M]`` ``r_{t+1}``.
+        target: ``[M]`` ``r_{t+1} + gamma (1 - done) max_a' Q'(s_{t+1}, a')``.
+        q_taken: ``[M]`` ``Q(s_t, a_{t+1})`` of the network being trained.
+        dt: control period (s).
+        click_step: step of the click (ground truth, for the eye; -1: none).
+        stop_step: first stopped step (-1: none).
+        title: figure title.
+
+    Traces: ``"reward r_{t+1}"`` (bars), ``"Bellman target"``, ``"Q(s_t, a_{t+1})"``,
+    and vertical lines ``"click (truth)"`` and ``"stop"``.
+    """
+    t = np.arange(len(reward)) * dt
+    fig = go.Figure()
+    fig.add_trace(go.Bar(x=t, y=np.asarray(reward, float), name="reward r_{t+1}", opacity=0.45,
+                         marker_color=[REWARD_COLORS.get(int(v), "#bbbbbb") for v in np.asarray(reward)]))
+    fig.add_trace(go.Scatter(x=t, y=np.asarray(target, float), name="Bellman target", mode="lines+markers",
+                             line=dict(color="#333333"), marker=dict(size=5)))
+    fig.add_trace(go.Scatter(x=t, y=np.asarray(q_taken, float), name="Q(s_t, a_{t+1})", mode="lines",
+                             line=dict(color=ACTION_COLORS[2], dash="dash")))
+    for step, name, color in ((click_step, "click (truth)", FAILURE_COLOR), (stop_step, "stop", "#1f77b4")):
+        if step is not None and step >= 0:
+            fig.add_vline(x=step * dt, line=dict(color=color, dash="dot"))
+            fig.add_trace(go.Scatter(x=[step * dt, step * dt], y=[None, None], name=name, mode="lines",
+                                     line=dict(color=color, dash="dot")))
+    fig.update_layout(template=TEMPLATE, height=380, xaxis_title="time of s_t (s)", yaxis_title="value",
+                      title=title or "Bellman targets along one sequence")
+    return fig
+
+
+def q_margin_figure(panels: Mapping[str, Sequence[np.ndarray]], success, align, dt: float = 0.05,
+                    marks=None, mark_name: str = "recorded stop", x_title: str = "time from the click (s)",
+                    title: str | None = None) -> go.Figure:
+    """``Q(stop) - Q(rotate)`` along many sequences, aligned at one step of each, one panel per Q-function.
+
+    Above zero, a greedy policy rotating at that step would stop.
+
+    Args:
+        panels: panel title -> per-sequence margins, each ``[T_i]``.
+        success: ``[N]`` bool, colours the lines (blue success, red failure).
+        align: ``[N]`` step drawn at x = 0 in each sequence.
+        dt: control period (s).
+        marks: ``[N]`` a step to mark on each line (e.g. the recorded stop; -1: none).
+        mark_name: legend name of the marks.
+        x_title: x-axis title.
+        title: figure title.
+
+    Traces: per panel and sequence, ``go.Scatter`` named ``"success"`` or
+    ``"failure"`` (``meta`` = the panel title, ``customdata`` = the sequence
+    index), and one ``mark_name`` marker trace per panel.
+    """
+    success, align = np.asarray(success, bool), np.asarray(align, int)
+    fig = make_subplots(rows=1, cols=len(panels), subplot_titles=list(panels), shared_yaxes=True,
+                        horizontal_spacing=0.05)
+    shown: set[str] = set()
+    for c, (panel, margins) in enumerate(panels.items(), 1):
+        mx, my = [], []
+        for i, m in enumerate(margins):
+            m = np.asarray(m, float)
+            x = (np.arange(len(m)) - align[i]) * dt
+            name = "success" if success[i] else "failure"
+            fig.add_trace(go.Scatter(x=x, y=m, mode="lines", name=name, meta=panel, customdata=[i] * len(m),
+                                     line=dict(color=SUCCESS_COLOR if success[i] else FAILURE_COLOR, width=1),
+                                     opacity=0.6, legendgroup=name, showlegend=name not in shown,
+                                     hovertemplate=f"sequence {i}: %{{y:.2f}} at %{{x:.2f}} s<extra>{panel}</extra>"),
+                          row=1, col=c)
+            shown.add(name)
+            if marks is not None and 0 <= int(marks[i]) < len(m):
+                mx.append(x[int(marks[i])]), my.append(m[int(marks[i])])
+        if marks is not None:
+            fig.add_trace(go.Scatter(x=mx, y=my, mode="markers", name=mark_name, meta=panel,
+                                     marker=dict(symbol="x", size=7, color="black"), legendgroup=mark_name,
+                                     showlegend=c == 1), row=1, col=c)
+        fig.add_hline(y=0, line=dict(color="black", width=1), row=1, col=c)
+        fig.add_vline(x=0, line=dict(color="#999999", dash="dot"), row=1, col=c)
+        fig.update_xaxes(title_text=x_title, row=1, col=c)
+    fig.update_yaxes(title_text="Q(stop) − Q(rotate)", row=1, col=1)
+    fig.update_layout(template=TEMPLATE, height=430,
+                      title=title or "Q(stop) − Q(rotate) along held-out sequences")
+    return fig
+
+
+def failure_reasons_figure(results: Mapping[str, Mapping[str, Any]], title: str | None = None) -> go.Figure:
+    """Closed-loop outcomes of each policy: the share of successes and of each failure reason.
+
+    Args:
+        results: policy -> a ``closed_loop`` result (or a results.json
+            ``success`` entry): ``failures`` (reason -> count), ``episodes``,
+            and ``successes`` or ``rate``.
+        title: figure title.
+
+    Traces: one horizontal ``go.Bar`` per outcome (``"success"``, then the
+    reasons in ``sim.FAILURES`` order), named by it, ``y`` = the policies.
+    """
+    policies = list(results)
+    n = {p: int(results[p]["episodes"]) for p in policies}
+    wins = {p: int(results[p].get("successes", round(results[p]["rate"] * n[p]))) for p in policies}
+    seen = {r for p in policies for r in results[p]["failures"]}
+    fig = go.Figure()
+    for outcome in ("success", *FAILURES, *sorted(seen - set(FAILURES))):
+        if outcome != "success" and outcome not in seen:
+            continue
+        k = [wins[p] if outcome == "success" else int(results[p]["failures"].get(outcome, 0)) for p in policies]
+        fig.add_trace(go.Bar(name=outcome.replace("_", " "), y=policies, x=[c / n[p] for c, p in zip(k, policies)],
+                             orientation="h", customdata=k, marker_color=OUTCOME_COLORS.get(outcome, "#cccccc"),
+                             hovertemplate="%{y}: %{x:.0%} (%{customdata} episodes)<extra>" + outcome + "</extra>"))
+    fig.update_layout(template=TEMPLATE, barmode="stack", height=140 + 45 * len(policies),
+                      xaxis=dict(tickformat=".0%", range=[0, 1], title="share of the episodes"),
+                      yaxis=dict(autorange="reversed"), legend=dict(orientation="h", y=-0.25, traceorder="normal"),
+                      title=title or "Closed-loop outcomes per policy")
+    return fig
+
+
+def stop_timing_figure(runs: Mapping[str, Mapping[str, Any]], dt: float = 0.05, bin_s: float = 0.05,
+                       title: str | None = None) -> go.Figure:
+    """Stop time minus click time (ground truth) of every episode, one row per policy.
+
+    A policy that stops before the click never feels it (the knob stays
+    short of it), so those episodes have no delay: each row's title counts
+    them, and the episodes that never stopped.
+
+    Args:
+        runs: policy -> ``stop_step`` ``[n]`` and ``click_step`` ``[n]`` (-1:
+            never happened) and ``success`` ``[n]``.
+        dt: control period (s).
+        bin_s: histogram bin width (s).
+        title: figure title.
+
+    Traces: per policy, ``go.Histogram`` named ``"success"`` and
+    ``"failure"`` (``meta`` = the policy), ``x`` = stop minus click (s).
+    """
+    names = list(runs)
+    parts, titles = {}, []
+    for p in names:
+        stop, click = (np.asarray(runs[p][k], int) for k in ("stop_step", "click_step"))
+        ok = np.asarray(runs[p]["success"], bool)
+        timed = (stop >= 0) & (click >= 0)
+        parts[p] = ((stop - click) * dt, ok, timed)
+        titles.append(f"{p}: {int(timed.sum())} timed, {int(((stop >= 0) & (click < 0)).sum())} stopped before "
+                      f"any click, {int((stop < 0).sum())} never stopped (of {len(stop)})")
+    fig = make_subplots(rows=len(names), cols=1, shared_xaxes=True, subplot_titles=titles,
+                        vertical_spacing=0.3 / max(len(names), 1))
+    for r, p in enumerate(names, 1):
+        d, ok, timed = parts[p]
+        for name, sel, color in (("success", ok, SUCCESS_COLOR), ("failure", ~ok, FAILURE_COLOR)):
+            fig.add_trace(go.Histogram(x=d[sel & timed], name=name, meta=p, marker_color=color,
+                                       xbins=dict(size=bin_s), legendgroup=name, showlegend=r == 1,
+                                       opacity=0.75), row=r, col=1)
+        fig.add_vline(x=0, line=dict(color="black", dash="dot"), row=r, col=1)
+    fig.update_xaxes(title_text="stop time − click time (s, ground truth)", row=len(names), col=1)
+    fig.update_layout(template=TEMPLATE, barmode="stack", height=110 + 150 * len(names),
+                      title=title or "When each policy stops, relative to the click")
+    return fig
+
+
+def paper_success_figure(success: Mapping[str, Mapping[str, Any]],
+                         paper: Mapping[str, Sequence[float | None]], knob_order: Sequence[str],
+                         title: str | None = None) -> go.Figure:
+    """Reproduced success rates (bars, 95 % Wilson intervals) beside the paper's (diamonds).
+
+    Args:
+        success: ``{knob: {row: {"rate", "ci95", "episodes"}}}`` (results.json).
+        paper: row -> the paper's success in % per knob of ``knob_order`` (None: not reported).
+        knob_order: the knobs of the ``paper`` tuples.
+        title: figure title.
+
+    Traces: ``go.Bar`` per row named by it; ``go.Scatter`` ``"paper: <row>"``
+    for every row the paper reports.
+    """
+    knobs = list(success)
+    rows = list(dict.fromkeys(r for k in knobs for r in success[k]))
+    fig = go.Figure()
+    for row in rows:
+        vals = [_rate(success[k][row]) if row in success[k] else (np.nan,) * 3 + (0,) for k in knobs]
+        fig.add_trace(go.Bar(name=row, x=knobs, y=[v[0] for v in vals], marker_color=MODEL_COLORS.get(row),
+                             offsetgroup=row, error_y=dict(type="data", symmetric=False,
+                                                           array=[v[2] - v[0] for v in vals],
+                                                           arrayminus=[v[0] - v[1] for v in vals])))
+        ref = [paper.get(row, ())[list(knob_order).index(k)] if row in paper and k in knob_order else None
+               for k in knobs]
+        if any(v is not None for v in ref):
+            fig.add_trace(go.Scatter(name=f"paper: {row}", x=knobs, offsetgroup=row, mode="markers",
+                                     y=[np.nan if v is None else v / 100 for v in ref],
+                                     marker=dict(symbol="diamond", size=12, color=MODEL_COLORS.get(row, "black"),
+                                                 line=dict(color="black", width=1.5))))
+    fig.update_layout(template=TEMPLATE, barmode="group", scattermode="group",
+                      yaxis=dict(title="success rate", tickformat=".0%", range=[0, 1.05]),
+                      title=title or "Closed-loop success: this run (bars, 95 % CI) and the paper (diamonds)")
+    return fig
