@@ -58,11 +58,27 @@ def cmd_simulate(args) -> None:
     if not out.parent.exists():
         raise CLIError(f"folder {out.parent} does not exist")
     ds = collect(args.knob, args.success, args.failure, seed=args.seed, progress=not args.quiet)
-    ds.meta["command"] = " ".join(["haptic-click", *sys.argv[1:]])
+    ds.meta["command"] = " ".join(["haptic-click", *args.argv])
     ds.save(out, overwrite=args.force)
     summary = ds.summary()
     summary["path"] = str(out)
     print(json.dumps(summary, indent=2, default=str))
+
+
+def _write_text(path: Path, text: str) -> None:
+    """Atomic text write (temp file + os.replace)."""
+    import os
+
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block), exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _load_data(args):
@@ -92,10 +108,11 @@ def cmd_train(args) -> None:
     hist = train_elbo(model, train, val, cfg, progress=not args.quiet)
     out.mkdir(parents=True, exist_ok=True)
     save_checkpoint(model, out / "model.pt", overwrite=True)
-    run = {"model": args.model, "knob": args.knob, "data": args.data, "seed": args.seed,
+    data_path = str(Path(args.data).resolve()) if args.data else None
+    run = {"model": args.model, "knob": args.knob, "data": data_path, "seed": args.seed,
            "elbo": dataclasses.asdict(cfg), "val_fraction": 0.2}
-    (out / "run.json").write_text(json.dumps(run, indent=2))
-    (out / "history.json").write_text(json.dumps(hist, indent=1, default=float))
+    _write_text(out / "run.json", json.dumps(run, indent=2))
+    _write_text(out / "history.json", json.dumps(hist, indent=1, default=float))
     print(f"trained {args.model} on {len(train)} sequences; checkpoint {out / 'model.pt'}")
 
 
@@ -188,8 +205,8 @@ COMMANDS = {"simulate": cmd_simulate, "train": cmd_train, "evaluate": cmd_evalua
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
-    p = argparse.ArgumentParser(prog="haptic-click", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True)
+    p = _Parser(prog="haptic-click", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("simulate", help="collect a dataset with the chance controller")
     s.add_argument("--knob", choices=KNOB_NAMES)
     s.add_argument("--success", type=_nonneg_int, default=100, help="successful episodes to keep")
@@ -242,7 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `haptic-click` console script."""
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv
     try:
         COMMANDS[args.command](args)
     except CLIError as e:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -74,6 +75,8 @@ class QConfig:
             raise ValueError(f"QConfig.gamma must be in [0, 1), got {self.gamma}")
         if not 0.0 <= self.epsilon <= 1.0:
             raise ValueError(f"QConfig.epsilon must be in [0, 1], got {self.epsilon}")
+        if not (self.lr > 0.0 and math.isfinite(self.lr)):
+            raise ValueError(f"QConfig.lr must be a positive finite number, got {self.lr}")
 
 
 class QNetwork(nn.Module):
@@ -217,6 +220,8 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
     cfg.validate()
     if len(dataset) == 0 or not dataset.success.any() and cfg.explore:
         raise ValueError("train_q needs a dataset with at least one successful sequence to explore from")
+    if not (dataset.lengths > 1).any():
+        raise ValueError("train_q needs sequences of at least 2 steps (every sequence has length 1: no transitions)")
     gen = torch.Generator().manual_seed(cfg.seed)
     with seeded_init(cfg.seed):
         q = QNetwork(model.feature_dim, model.n_actions, cfg.hidden)
@@ -271,13 +276,20 @@ def save_q(q: QNetwork, path, overwrite: bool = False):
     import os
     from pathlib import Path
 
+    import tempfile
+
     path = Path(path)
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path} exists; pass overwrite=True")
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save({"kind": "QNetwork", "config": q.config, "state_dict": q.state_dict()}, tmp)
-    os.replace(tmp, path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save({"kind": "QNetwork", "config": q.config, "state_dict": q.state_dict()}, tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
     return path
 
 
@@ -291,6 +303,6 @@ def load_q(path) -> QNetwork:
         q.load_state_dict(blob["state_dict"])
     except FileNotFoundError:
         raise
-    except Exception as e:  # corrupted or foreign file
-        raise ValueError(f"{path}: cannot read a Q-network ({e})") from None
+    except Exception as e:  # corrupted or foreign file: one line, the error's type
+        raise ValueError(f"{path}: not a readable Q-network checkpoint ({type(e).__name__})") from None
     return q.eval()

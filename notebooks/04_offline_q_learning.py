@@ -29,11 +29,13 @@
 #
 # **What it needs.** Notebook 02 (the model, its ELBO) and notebook 03 (what
 # the latent states look like). It trains one model as `haptic-click reproduce`
-# does (free nats 3, identity-initialised transition; 40 epochs) and two
-# Q-networks: about a minute on a CPU. With the environment variable `CI` set
-# (the tests) a couple of epochs and iterations on a few episodes.
+# does for "ours" (free nats 3, identity-initialised transition, its full
+# budget of up to 150 epochs) and two Q-networks: one to two minutes on a
+# CPU. With the environment variable `CI` set (the tests) a couple of epochs
+# and iterations on a few episodes.
 
 # %%
+import dataclasses
 import os
 
 import numpy as np
@@ -42,9 +44,10 @@ import torch
 import haptic_click as hc
 from haptic_click.models import HapticPOMDP
 from haptic_click.models.base import seeded_init
-from haptic_click.qlearn import (QConfig, QNetwork, allowed_actions, bellman_targets, explore_transitions,
+from haptic_click.qlearn import (QNetwork, allowed_actions, bellman_targets, explore_transitions,
                                  recorded_transitions, train_q)
-from haptic_click.train import ELBOConfig, train_elbo
+from haptic_click.reproduce import ReproduceConfig
+from haptic_click.train import train_elbo
 from haptic_click.widgets import control_figures, figures
 
 SMOKE = "CI" in os.environ  # tests and CI: tiny budgets
@@ -61,7 +64,9 @@ PHASES = ("hold", "rotate", "stop")
 # visible in `ReproduceConfig`): **free nats** (a per-step KL below 3 nats is
 # not penalised, so the states are not squeezed towards the transition
 # prior too early) and an **identity-initialised transition** (the
-# transition starts as $s_t \approx s_{t-1}$ and learns a residual). As
+# transition starts as $s_t \approx s_{t-1}$ and learns a residual). Every
+# setting is read from `ReproduceConfig.preset(quick=False)`, the budget of
+# `haptic-click reproduce`, so this is the stirrer model of its table. As
 # before, 20 % of the episodes are held out; the Q-functions below never
 # see them.
 
@@ -70,9 +75,11 @@ data = hc.load_standard("knobs-v1", knob="stirrer")
 train, val = data.split(0.2, seed=0)
 if SMOKE:
     train, val = train[:32], val[:12]
-model = HapticPOMDP(44, 3, latent_dim=16, hidden_dim=32 if SMOKE else 128, identity_init_transition=True, seed=0)
-history = train_elbo(model, train, val, ELBOConfig(epochs=2 if SMOKE else 40, patience=8, free_nats=3.0, seed=0),
-                     progress=False)
+rcfg = ReproduceConfig.preset(quick=False)  # what `haptic-click reproduce` does for "ours"
+elbo_cfg = dataclasses.replace(rcfg.elbo, free_nats=rcfg.ours_free_nats, epochs=2 if SMOKE else rcfg.elbo.epochs)
+model = HapticPOMDP(44, 3, latent_dim=rcfg.latent_dim, hidden_dim=32 if SMOKE else rcfg.hidden_dim,
+                    identity_init_transition=rcfg.ours_identity_init, seed=rcfg.seed)
+history = train_elbo(model, train, val, elbo_cfg, progress=False)
 model.eval()
 print(f"{len(train)} training episodes ({int(train.success.sum())} successful), {len(val)} held out; "
       f"{len(history['epoch'])} epochs in {sum(history['time_s']):.0f} s, "
@@ -133,7 +140,7 @@ control_figures.transition_mix_figure({"D_gt": d_gt}, title="D_gt: the recorded 
 # %%
 with seeded_init(0):
     q0 = QNetwork(model.feature_dim, model.n_actions, hidden=64)  # what train_q starts from
-d_explore = explore_transitions(model, q0, d_gt, from_success, epsilon=0.3, generator=gen)
+d_explore = explore_transitions(model, q0, d_gt, from_success, epsilon=rcfg.q.epsilon, generator=gen)
 recorded_a = d_gt.a[from_success]
 same = d_explore.a == recorded_a
 print(f"D_explore: {len(d_explore)} transitions (one per transition of a successful sequence); "
@@ -170,7 +177,7 @@ print(f"||f(s_t, a_t+1) - s_t+1||: {err_model:.3f} from the learned transition, 
 # includes what the fingers felt at $t+1$, and no transition model can
 # foresee the sensor noise. When the learned transition does no better
 # than "nothing changes" (it happened in the full-budget run we made while
-# writing this notebook: 0.31 against 0.29), the imagined next states of
+# writing this notebook: 0.26 against 0.24), the imagined next states of
 # `D_explore` are close to copies of $s_t$, so what exploration mainly adds
 # is the −1 on the deviating actions, not new places in the state space.
 #
@@ -186,7 +193,7 @@ print(f"||f(s_t, a_t+1) - s_t+1||: {err_model:.3f} from the learned transition, 
 # but the robot's own action history. By hand, against the library:
 
 # %%
-gamma = 0.9
+gamma = rcfg.q.gamma  # 0.9
 q_target = q0  # at the first iteration the target network is the initial network
 with torch.no_grad():
     next_q = q_target(d_gt.s2)  # [M, 3]
@@ -214,7 +221,7 @@ print(f"with the initial network the targets are the rewards plus noise: "
 # ablation) trains on `D_gt` alone. Same seed, same everything else.
 
 # %%
-qcfg = QConfig(iterations=4 if SMOKE else 150, seed=0)
+qcfg = dataclasses.replace(rcfg.q, iterations=4 if SMOKE else rcfg.q.iterations)  # reproduce's QConfig
 q_nets, q_hist = {}, {}
 for name, explore in (("ours_no_explore", False), ("ours", True)):
     q_nets[name], q_hist[name] = train_q(model, train, explore=explore, config=qcfg, progress=False)
@@ -251,7 +258,7 @@ control_figures.bellman_figure(tr_i.r.numpy(), y_i.numpy(), q_i.numpy(), click_s
 # recorded actions where they led to success):
 
 # %%
-d_explore_end = explore_transitions(model, q_nets["ours"], d_gt, from_success, epsilon=0.3, generator=gen)
+d_explore_end = explore_transitions(model, q_nets["ours"], d_gt, from_success, epsilon=rcfg.q.epsilon, generator=gen)
 control_figures.transition_mix_figure({"D_gt": d_gt, "D_explore (iteration 0)": d_explore,
                                        "D_explore (trained Q)": d_explore_end},
                                       title="D_explore at the first iteration and with the trained Q").show()
@@ -321,14 +328,27 @@ for j in ([i] + ([int(bad_val[0])] if len(bad_val) else [])):
 # just *after* the click on the successful sequences, and before the far
 # wall on the failed ones; the printed summary says where this run's
 # Q-functions cross it. In the full-budget run we made while writing this
-# notebook, both crossed zero a median of 3 steps (0.15 s) *before* the
-# click, on about nine held-out sequences in ten, with and without
-# exploration alike. The margins rise smoothly with the time spent
-# rotating, with no jump at the click: the Q-function has learned mostly
-# *how long* the demonstrations rotated before a +1 (the phase counts of
-# notebook 03 predict roughly when a click is due), not the click itself.
-# A greedy policy on these values stops early on the episodes whose click
-# comes late, which shows up in closed loop as `insufficient_rotation`.
+# notebook:
+#
+# * **with exploration** the margin stayed negative through the rotation
+#   and jumped above zero at the click: it first crossed zero a median of
+#   one step *after* the click, and before it on only 2 of 24 held-out
+#   sequences. The state carries the click, and Q reads it;
+# * **without exploration** the margin was already positive early in the
+#   rotation on three sequences in four (a median of 14 steps before the
+#   click): a greedy policy stops almost at once. Nothing in `D_gt` says
+#   that stopping mid-rotation is bad: the recorded rotate → stop
+#   transitions are mostly rewarded (the table of section 2: 77 × +1, 6 × −1),
+#   and the −1 of a stop that came too early arrives only at the later,
+#   stopped frames (stop → stop), which Q must carry back through its own
+#   estimates. `D_explore` puts a −1 directly on stopping mid-rotation, on
+#   the states of successful sequences.
+#
+# With a shorter training of the representation (e.g. 40 epochs) we saw both
+# Q-functions cross zero a few steps before the click: the margins then rose
+# smoothly with the time spent rotating, a rule closer to "stop after about
+# this long" than to "stop after the click". How much the state knows
+# about the click decides what Q can learn (notebook 03's probes).
 #
 # On recorded sequences the filter sees the recorded actions; on the robot it
 # sees its own, which is a different distribution. Notebook 05 runs these

@@ -58,7 +58,7 @@ from haptic_click.qlearn import QConfig, load_q
 from haptic_click.reproduce import KNOBS, PAPER, ROWS, ReproduceConfig, run_knob, tables_markdown
 from haptic_click.sim import ChanceController, episode_seeds
 from haptic_click.train import ELBOConfig, load_checkpoint
-from haptic_click.widgets import control_figures, figures
+from haptic_click.widgets import control_figures, episodes, figures
 from haptic_click.widgets.apps import PolicyStepper
 
 SMOKE = "CI" in os.environ  # tests and CI: tiny budgets
@@ -111,7 +111,7 @@ if SMOKE or not (RUN / "results.json").exists():
     run_dir = Path(scratch.name)
     per_knob = {k: run_knob(k, cfg, run_dir, progress=False) for k in cfg.knobs}
     results = as_results(per_knob, cfg, time.perf_counter() - start)
-KNOB = cfg.knobs[0]  # the knob studied in detail below
+KNOB = cfg.knobs[0]  # the knob of the policy stepper (section 5)
 print(f"results from {source}: knobs {list(results['success'])}, "
       f"{results['success'][KNOB]['ours']['episodes']} evaluation episodes per cell, "
       f"{results['wall_time_s']:.0f} s")
@@ -140,45 +140,50 @@ for knob in results["prediction"]:
 # %% [markdown]
 # ## 3. Every policy in the simulator
 #
-# The table's closed-loop rows, run again here for one knob so that we can
-# look inside them. The policies are rebuilt from the run's checkpoints
-# (`<knob>/ours.pt`, `<knob>/q_ours.pt`, ...), the threshold is tuned again
-# on the same training split, and `closed_loop` runs each one on the same
-# evaluation episodes, as a batch (one batched simulator, one batched policy
-# step for all running episodes). Everything is seeded, so the rates must
-# be the table's. `keep_rollout=True` keeps the episodes, with the
-# simulator's ground truth, to see where each policy stops.
+# The table's closed-loop rows, run again here so that we can look inside
+# them. For each knob of the results the policies are rebuilt from the
+# run's checkpoints (`<knob>/ours.pt`, `<knob>/q_ours.pt`, ...), the
+# threshold is tuned again on the same training split, and `closed_loop`
+# runs each one on the same evaluation episodes, as a batch (one batched
+# simulator, one batched policy step for all running episodes).
+# Everything is seeded, so the rates must be the table's.
+# `keep_rollout=True` keeps the episodes, with the simulator's ground truth,
+# to see where each policy stops.
 #
 # Every `LatentQPolicy` here chooses every phase greedily on its Q,
 # including when to start rotating (`hold_steps=None`, as in `reproduce`).
 
 # %%
-data = hc.load_standard("knobs-v1", KNOB) if cfg.seed == 0 else hc.sim.collect(KNOB, 100, 100, seed=cfg.seed,
-                                                                               progress=False)
-train, val = data.split(cfg.val_fraction, seed=cfg.seed)
-folder = run_dir / KNOB
-reps = {name: load_checkpoint(folder / f"{name}.pt") for name in ("ours", "lstm", "non_recurrent")}
+def training_split(knob):
+    data = hc.load_standard("knobs-v1", knob) if cfg.seed == 0 else hc.sim.collect(knob, 100, 100, seed=cfg.seed,
+                                                                                   progress=False)
+    return data.split(cfg.val_fraction, seed=cfg.seed)[0]
 
 
-def make_policy(row):
+def make_policy(knob, row, train, hold_steps=None):
     """A fresh policy of a table row (the chance controller's random plans restart from its seed)."""
     if row == "chance":
-        return ChanceController(KNOB, episode_seeds(cfg.seed, "controller", 0, 1)[0])
+        return ChanceController(knob, episode_seeds(cfg.seed, "controller", 0, 1)[0])
     if row == "threshold":
         return ThresholdPolicy.fit(train)
-    rep = reps["ours" if row.startswith("ours") else row]
-    return LatentQPolicy(rep, load_q(folder / f"q_{row}.pt"), name=row)
+    name = "ours" if row.startswith("ours") else row
+    return LatentQPolicy(load_checkpoint(run_dir / knob / f"{name}.pt"), load_q(run_dir / knob / f"q_{row}.pt"),
+                         name=row, hold_steps=hold_steps)
 
 
-n_episodes = results["success"][KNOB]["ours"]["episodes"]
-runs = {}
-for row in ROWS:
-    start = time.perf_counter()
-    runs[row] = closed_loop(make_policy(row), KNOB, n_episodes, seed=cfg.seed, keep_rollout=True)
-    r, table = runs[row], results["success"][KNOB][row]
-    print(f"{row:16s} {r['rate']:6.1%} [{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}] of {r['episodes']}  "
-          f"(table: {table['rate']:.1%}, same: {np.isclose(r['rate'], table['rate'])})  "
-          f"{time.perf_counter() - start:4.1f} s")
+trains = {knob: training_split(knob) for knob in results["success"]}
+runs = {}  # knob -> row -> closed_loop result
+for knob, train in trains.items():
+    runs[knob] = {}
+    n_episodes = results["success"][knob]["ours"]["episodes"]
+    for row in ROWS:
+        start = time.perf_counter()
+        r = runs[knob][row] = closed_loop(make_policy(knob, row, train), knob, n_episodes, seed=cfg.seed,
+                                          keep_rollout=True)
+        table = results["success"][knob][row]
+        print(f"{knob:8s} {row:16s} {r['rate']:6.1%} [{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}] of {r['episodes']}"
+              f"  (table: {table['rate']:.1%}, same: {np.isclose(r['rate'], table['rate'])})"
+              f"  {time.perf_counter() - start:4.1f} s")
 
 # %% [markdown]
 # ## 4. How each policy fails
@@ -191,10 +196,9 @@ for row in ROWS:
 # starts rotating, or never stops).
 
 # %%
-for knob in results["success"]:
-    control_figures.failure_reasons_figure(results["success"][knob],
-                                           title=f"{knob}: closed-loop outcomes per policy "
-                                                 f"({results['success'][knob]['ours']['episodes']} episodes each)").show()
+for knob in runs:
+    control_figures.failure_reasons_figure(runs[knob], title=f"{knob}: closed-loop outcomes per policy "
+                                           f"({runs[knob]['ours']['episodes']} episodes each)").show()
 
 # %% [markdown]
 # Where each policy stops, relative to the click (both from the simulator's
@@ -212,16 +216,17 @@ def episode_arrays(run):
             "success": run["success"]}
 
 
-per_episode = {row: episode_arrays(r) for row, r in runs.items()}
-control_figures.stop_timing_figure(per_episode, title=f"{KNOB}: stop time minus click time, every episode").show()
-print(f"{'policy':16s} {'success':>8s} {'stopped before any click':>25s} {'never stopped':>14s} "
+print(f"{'knob':8s} {'policy':16s} {'success':>8s} {'stopped before any click':>25s} {'never stopped':>14s} "
       f"{'never rotated':>14s}   stop - click on successes")
-for row, e in per_episode.items():
-    stop, click, ok = e["stop_step"], e["click_step"], e["success"]
-    delay = (stop - click)[ok] * 0.05
-    med = f"median {np.median(delay):+.2f} s" if ok.any() else "–"
-    print(f"{row:16s} {ok.mean():8.0%} {np.mean((stop >= 0) & (click < 0)):25.0%} {np.mean(stop < 0):14.0%} "
-          f"{np.mean(e['rotated'] == 0):14.0%}   {med}")
+for knob in runs:
+    per_episode = {row: episode_arrays(r) for row, r in runs[knob].items()}
+    control_figures.stop_timing_figure(per_episode, title=f"{knob}: stop time minus click time, every episode").show()
+    for row, e in per_episode.items():
+        stop, click, ok = e["stop_step"], e["click_step"], e["success"]
+        delay = (stop - click)[ok] * 0.05
+        med = f"median {np.median(delay):+.2f} s" if ok.any() else "–"
+        print(f"{knob:8s} {row:16s} {ok.mean():8.0%} {np.mean((stop >= 0) & (click < 0)):25.0%} "
+              f"{np.mean(stop < 0):14.0%} {np.mean(e['rotated'] == 0):14.0%}   {med}")
 
 # %% [markdown]
 # ### Reading the failures
@@ -269,25 +274,28 @@ for row, e in per_episode.items():
 # training data), so that the Q-functions decide only when to stop.
 
 # %%
-hold = plan_hold_steps(train)
-for row in ("ours_no_explore", "ours"):
-    r = closed_loop(LatentQPolicy(reps["ours"], load_q(folder / f"q_{row}.pt"), hold_steps=hold), KNOB,
-                    n_episodes, seed=cfg.seed)
-    print(f"{row:16s} with the plan's hold ({hold} steps): {r['rate']:.1%} "
-          f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}], failures {r['failures']}")
+for knob, train in trains.items():
+    hold = plan_hold_steps(train)
+    for row in ("ours_no_explore", "ours"):
+        r = closed_loop(make_policy(knob, row, train, hold_steps=hold), knob, runs[knob][row]["episodes"], seed=cfg.seed)
+        print(f"{knob:8s} {row:16s} with the plan's hold ({hold} steps): {r['rate']:6.1%} "
+              f"(greedy hold: {runs[knob][row]['rate']:6.1%}), failures {r['failures']}")
 
 # %% [markdown]
 # ## 5. One episode, step by step
 #
-# **Policy stepper.** One fresh `KnobEnv` episode of the learned policy:
-# the Q-values that chose each phase, the phase it asked for and the one
+# **Policy stepper.** One fresh `KnobEnv` episode of the learned policy
+# (the first of 20 episode seeds on which it succeeds, else seed 0): the
+# Q-values that chose each phase, the phase it asked for and the one
 # executed, and the knob angle with the click (ground truth, for the eye).
 # Step with the buttons or the slider; pick another episode with the seed.
 # Widgets need a running kernel: on the static docs page the figure below
 # the app shows the whole episode.
 
 # %%
-stepper = PolicyStepper(KNOB, make_policy("ours"), seed=0)
+ours = make_policy(KNOB, "ours", trains[KNOB])
+seed = next((k for k in range(20) if episodes.policy_episode(KNOB, ours, seed=k)["success"]), 0)
+stepper = PolicyStepper(KNOB, ours, seed=seed)
 stepper
 
 # %%
@@ -300,5 +308,5 @@ print(stepper.episode["outcome"], "| stop step", stepper.episode["stop_step"],
 # Q-values (only its phases are drawn):
 
 # %%
-PolicyStepper(KNOB, make_policy("threshold"), seed=0).static_figure().show()
+PolicyStepper(KNOB, make_policy(KNOB, "threshold", trains[KNOB]), seed=seed).static_figure().show()
 scratch.cleanup()

@@ -174,9 +174,6 @@ def test_simulate_refuses_to_overwrite_without_force(dataset, work, capsys):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: cmd_simulate records sys.argv, not the argv given to cli.main(argv), in meta['command'] "
-    "(called from Python, the dataset names the caller's command line)"))
 def test_simulate_records_its_own_command(work, capsys):
     path = work / "cmd.npz"
     argv = ["simulate", "--knob", "stirrer", "--success", 1, "--failure", 1, "--seed", 4, "--quiet", "--out", path]
@@ -237,9 +234,6 @@ def test_bad_arguments_exit_2_without_traceback(case, work, capsys):
     assert out == ""
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: argparse errors (negative counts, unknown knob or model) print the multi-line usage block before "
-    "the error; DESIGN §13 asks for one-line CLI errors"))
 @pytest.mark.parametrize("case", ["negative_success", "unknown_knob"])
 def test_parser_errors_are_one_line(case, work, capsys):
     rc, _, err = in_process(_argv(PARSER_ERRORS[case], work), capsys)
@@ -362,9 +356,7 @@ def test_run_with_a_corrupted_model_is_a_one_line_error(run_dir, tmp_path, capsy
 
 @pytest.mark.parametrize("damage", [
     "truncated",
-    pytest.param("garbage", marks=pytest.mark.xfail(strict=True, reason=(
-        "BUG: load_q's error carries torch's multi-line weights_only message, so a corrupted q.pt gives a "
-        "5-line CLI error that advises weights_only=False"))),
+    "garbage",
 ])
 def test_run_with_a_corrupted_q_is_a_one_line_error(q_run, tmp_path, capsys, damage):
     run = _copy_run(q_run[0], tmp_path / "badq", with_q=True)
@@ -375,9 +367,6 @@ def test_run_with_a_corrupted_q_is_a_one_line_error(q_run, tmp_path, capsys, dam
     assert "q.pt" in err
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: `train` stores --data as given in run.json; with a relative path, evaluate/qlearn from another "
-    "working directory fail ('d.npz: no such dataset file')"))
 def test_run_trained_with_a_relative_data_path_works_from_elsewhere(dataset, tmp_path, monkeypatch, capsys):
     shutil.copy(dataset[0], tmp_path / "d.npz")
     monkeypatch.chdir(tmp_path)

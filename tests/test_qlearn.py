@@ -372,7 +372,6 @@ def test_qconfig_validate_rejects_bad_values(field, value):
 
 
 @pytest.mark.parametrize("value", [0.0, -1e-3, float("nan")])
-@pytest.mark.xfail(strict=True, reason="BUG: QConfig.validate never checks lr (0, negative or NaN pass)")
 def test_qconfig_validate_rejects_a_bad_learning_rate(value):
     with pytest.raises(ValueError, match="lr"):
         QConfig(lr=value).validate()
@@ -456,12 +455,8 @@ def _write_bad(path, kind):
 
 @pytest.mark.parametrize("kind", [
     "truncated", "foreign_dict",
-    pytest.param("garbage", marks=pytest.mark.xfail(strict=True, reason=(
-        "BUG: load_q pastes torch's 5-line weights_only error (which advises weights_only=False) into its "
-        "message, so the CLI's error is not one line"))),
-    pytest.param("text", marks=pytest.mark.xfail(strict=True, reason=(
-        "BUG: load_q pastes torch's 5-line weights_only error (which advises weights_only=False) into its "
-        "message, so the CLI's error is not one line"))),
+    "garbage",
+    "text",
 ])
 def test_load_q_error_is_one_line_without_unsafe_advice(tmp_path, kind):
     path = tmp_path / "q.pt"
@@ -478,9 +473,6 @@ def test_load_q_missing_file(tmp_path):
         load_q(tmp_path / "nope.pt")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: a dataset whose sequences all have length 1 (no transition) fails deep in torch.randint with "
-    "'random_ expects from < to' instead of a clear ValueError"))
 def test_train_q_without_any_transition_gives_a_clear_error():
     ds = HapticDataset.from_arrays([np.zeros((1, D), np.float32)] * 3, [np.zeros(1, np.int64)] * 3,
                                    success=np.array([True, True, False]), n_actions=A)
