@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from haptic_click.fileio import atomic_write_text
 from haptic_click.sim import KNOBS, BatchSim, KnobEnv, collect
 
 
@@ -122,10 +123,7 @@ def main(argv: list[str] | None = None) -> dict:
         "platform": platform.platform(),
     }
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    os.replace(tmp, out)
+    atomic_write_text(out, json.dumps(report, indent=2) + "\n")
     print(f"wrote {out}")
     return report
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from haptic_click.fileio import atomic_write_text
 from haptic_click.models import HapticPOMDP, LSTMPredictor, NonRecurrent
 from haptic_click.train import ELBOConfig, train_elbo
 
@@ -116,10 +117,7 @@ def main(argv: list[str] | None = None) -> dict:
     }
     print(f"peak RSS {peak_rss:.0f} MiB (whole process, ru_maxrss)")
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    os.replace(tmp, out)
+    atomic_write_text(out, json.dumps(report, indent=2) + "\n")
     print(f"wrote {out}")
     return report
 

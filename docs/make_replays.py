@@ -177,8 +177,9 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"error: {run}: not a folder")
     knobs = run_knobs(run, args.knobs)
     seed = args.seed
-    if seed is None:
-        seed = json.loads((run / "results.json").read_text())["config"]["seed"] if (run / "results.json").exists() else 0
+    if seed is None:  # the run's own evaluation seed
+        results = run / "results.json"
+        seed = json.loads(results.read_text())["config"]["seed"] if results.exists() else 0
     out = args.out
     tags = ("success", "no_success_best", "failure")
     targets = [out / INDEX] + [out / f"ours_{k}_{t}.viser" for k in knobs for t in tags]
@@ -210,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
                             "best_available": tag == "no_success_best", "policy": "ours",
                             "success_rate": rate, "episodes_run": len(eps), "click_step": ep["click_step"],
                             "stop_step": ep["stop_step"]})
-            print(f"{knob}: {tag:16s} episode {ep['episode']:3d} ({entries[-1]['outcome']}) -> {path}")
+            print(f"{knob:8s} {tag:16s} episode {ep['episode']:3d} ({entries[-1]['outcome']}) -> {path}")
     index = {"run": str(run), "policy": "ours: LatentQPolicy(model, q, hold_steps=None)", "seed": seed,
              "seed_stream": "evaluate", "recordings": entries}
     previous = out / INDEX

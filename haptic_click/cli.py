@@ -11,6 +11,8 @@ import json
 import sys
 from pathlib import Path
 
+from .fileio import atomic_write_text
+
 KNOB_NAMES = ("stirrer", "speaker", "fan")
 
 
@@ -65,15 +67,6 @@ def cmd_simulate(args) -> None:
     print(json.dumps(summary, indent=2, default=str))
 
 
-def _write_text(path: Path, text: str) -> None:
-    """Atomic text write (temp file + os.replace)."""
-    import os
-
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (no usage block), exit status 2."""
 
@@ -111,8 +104,8 @@ def cmd_train(args) -> None:
     data_path = str(Path(args.data).resolve()) if args.data else None
     run = {"model": args.model, "knob": args.knob, "data": data_path, "seed": args.seed,
            "elbo": dataclasses.asdict(cfg), "val_fraction": 0.2}
-    _write_text(out / "run.json", json.dumps(run, indent=2))
-    _write_text(out / "history.json", json.dumps(hist, indent=1, default=float))
+    atomic_write_text(out / "run.json", json.dumps(run, indent=2))
+    atomic_write_text(out / "history.json", json.dumps(hist, indent=1, default=float))
     print(f"trained {args.model} on {len(train)} sequences; checkpoint {out / 'model.pt'}")
 
 

@@ -273,24 +273,13 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
 
 def save_q(q: QNetwork, path, overwrite: bool = False):
     """Write a Q-network (config + weights) atomically; refuses to overwrite unless asked."""
-    import os
     from pathlib import Path
 
-    import tempfile
+    from .fileio import atomic_path
 
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists; pass overwrite=True")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path, overwrite) as tmp:
         torch.save({"kind": "QNetwork", "config": q.config, "state_dict": q.state_dict()}, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return path
+    return Path(path)
 
 
 def load_q(path) -> QNetwork:

@@ -25,6 +25,7 @@ import numpy as np
 from .closed_loop import closed_loop
 from .data import HapticDataset
 from .evaluate import prediction_error
+from .fileio import atomic_write_text
 from .models import ChancePredictor, HapticPOMDP, LSTMPredictor, NonRecurrent
 from .policy import LatentQPolicy, ThresholdPolicy
 from .qlearn import QConfig, save_q, train_q
@@ -182,15 +183,9 @@ def reproduce(cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False,
     results["config"] = dataclasses.asdict(cfg)
     results["versions"] = _versions()
     results["wall_time_s"] = time.time() - t0
-    _write(out / "results.json", json.dumps(results, indent=1, default=float))
-    _write(out / "tables.md", tables_markdown(results))
+    atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=float))
+    atomic_write_text(out / "tables.md", tables_markdown(results))
     return results
-
-
-def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _fmt(x, pct=False):

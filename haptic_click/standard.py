@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 
 from .data import DatasetError, HapticDataset
+from .fileio import atomic_write_text
 
 STANDARD = {
     "knobs-v1": {"knobs": ("stirrer", "speaker", "fan"), "n_success": 100, "n_failure": 100,
@@ -58,14 +59,10 @@ def build_standard(name: str, out: Path, overwrite: bool = False, progress: bool
         datasets[knob] = ds
     manifest = {"name": name, "recipe": {k: list(v) if isinstance(v, tuple) else v
                                          for k, v in recipe.items()}, "files": files}
-    tmp = out / "manifest.json.tmp"
-    tmp.write_text(json.dumps(manifest, indent=2) + "\n")
-    os.replace(tmp, out / "manifest.json")
+    atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
     from .sim.datasheet import datasheet
 
-    tmp = out / "README.md.tmp"
-    tmp.write_text(datasheet(name, recipe, datasets, files))
-    os.replace(tmp, out / "README.md")
+    atomic_write_text(out / "README.md", datasheet(name, recipe, datasets, files))
     return manifest
 
 

@@ -231,43 +231,63 @@ for knob in runs:
 # %% [markdown]
 # ### Reading the failures
 #
-# The numbers above are this run's; we describe here what we saw in the
-# `--quick` run and the full `haptic-click reproduce` we made while writing
-# the notebook (seed 0), and the mechanisms behind them.
+# The numbers above are this page's run. While writing the notebook we ran
+# the full `haptic-click reproduce` (seed 0, 200 episodes per cell) and the
+# `--quick` one; this is what they showed, and what we make of it.
 #
-# * **The threshold detector was the best policy**, well above chance on the
-#   stirrer (65 % of 100 episodes in the quick run), ahead of every learned
-#   policy. The click is a sharp event: the snap-through rings the
-#   fingertips and flips the left/right column asymmetry for one to three
-#   frames (notebook 01), so a large frame-to-frame change during rotation
-#   *is* the click most of the time. The threshold is also tuned directly
-#   on the decision that matters (where stopping lands on a +1 label). Its
-#   failures are the two ways a detector can be wrong: a noise or grasp
-#   transient above the threshold before the click (`insufficient_rotation`),
-#   or a click too soft to pass it (it rotates on into the wall).
-# * **Chance** fails both ways at random (its rotation amount is drawn
-#   blindly): too early (`insufficient_rotation`) and too late
-#   (`near_breaking`), in the proportions of the data it collected.
-# * **Ours and the other learned policies did not reach the paper's
-#   numbers** (80 / 73 / 87 %). In the quick run, ours failed every episode
-#   by `timeout`: during the hold its Q ranked "hold" above "rotate", so the
-#   greedy policy never started turning. Without exploration it stopped
-#   before the click in every episode. Notebook 04 shows why: the learned
-#   $Q(\text{stop}) - Q(\text{rotate})$ rises smoothly with the time spent
-#   rotating and crosses zero a few steps *before* the click, so the learned
-#   rule is closer to "stop after about this long" than to "stop after the
-#   click". The LSTM and non-recurrent policies show the same failure modes
-#   (too early, or never starting).
+# | success, % | chance | threshold | non-recurrent | LSTM | ours, no exploration | ours | paper: ours |
+# |---|---|---|---|---|---|---|---|
+# | stirrer | 28.0 | 63.0 | 65.0 | **76.5** | 16.5 | 68.5 | 80 |
+# | speaker | 30.0 | 26.0 | 20.0 | 0.0 | 20.0 | **59.5** | 73.3 |
+# | fan | 37.5 | 62.5 | 0.5 | **77.5** | 0.0 | 24.0 | 86.7 |
+# | stirrer, `--quick` (100 episodes) | 33 | **65** | 25 | 19 | 23 | 21 | |
 #
-# Why the gap to the paper? Q-learning here sees 160 recorded sequences
-# with sparse labels, and the states are trained to explain the frames,
-# not the decision; a one- to three-frame click is a small part of that
-# loss. The deviation penalty of `D_explore` punishes *any* departure from
-# a successful demonstration, including good ones. And the greedy policy is
-# free to choose the start of the rotation too, a decision the
-# demonstrations never vary on purpose. Each is a lever to try: more
-# data, `QConfig` (ε, γ, iterations), `hold_steps` (below), or a
-# representation trained with a multi-step loss (`ELBOConfig.overshooting`).
+# * **Exploration is what makes ours work.** Without `D_explore` the
+#   policy stops before any click in 82 %, 72 % and 100 % of the episodes
+#   (stirrer, speaker, fan): notebook 04 shows its $Q(\text{stop}) -
+#   Q(\text{rotate})$ already positive early in the rotation, because
+#   nothing in the recorded transitions penalises stopping there.
+# * **Ours stays below the paper on every knob, and far below on the fan**
+#   (24 % against 87 %), where 62 % of its episodes stop before the click.
+#   It also predicts the fan's frames worst of the learned models (Table I,
+#   left: 1.9 at 5 steps, against 0.93 for the LSTM). Our reading, not
+#   tested: its state holds the fan's long two-stage detent less well than
+#   the stirrer's short click.
+# * **The LSTM is the best policy on the stirrer and the fan, and fails
+#   every speaker episode**, stopping before the click each time. The
+#   speaker is the knob whose contact changes most from grasp to grasp (a
+#   tapered knob the flat pads touch only at its thick end, notebook 01).
+# * **On the speaker, only ours does clearly better than chance** (59.5 %
+#   against 30 %; every other policy is at 26 % or below).
+# * **The threshold detector**, with no learned state at all, is level
+#   with ours on the stirrer (63.0 % [56.1, 69.4] against 68.5 %
+#   [61.8, 74.5]: the intervals overlap), beats it on the fan (62.5 %
+#   against 24 %), and with the `--quick` budget beats every learned
+#   policy by some 40 points. The click is a sharp event (the snap-through
+#   rings the fingertips for one to three frames), so "the first large
+#   frame-to-frame change while rotating" is often the click; and the
+#   threshold is tuned directly on the decision that matters. It stops
+#   soonest after the click (median 0.05–0.10 s) because it reacts to the
+#   transient itself. It fails where something else makes a transient as
+#   large: on the speaker 73 % of its episodes stopped before any click.
+# * **The non-recurrent policy** (five frames of memory) does well on the
+#   stirrer (65 %) and stops before the click in 199 of 200 fan episodes.
+# * **Chance** is close to the paper's chance (28 / 30 / 37.5 % against
+#   32 / 38 / 29 %), as the simulator was calibrated to be.
+# * **Timing (Table II).** On its successes ours stops 0.10, 0.14 and
+#   0.26 s after the click on average, with far less spread than the
+#   paper's robot (0.18 ± 0.62, 0.54 ± 1.47, −0.41 ± 0.34 s): simulated
+#   clicks are cleaner than real ones.
+# * **The learned policies need their full training.** With the
+#   `--quick` budget (40 epochs instead of up to 150, 100 Q iterations
+#   instead of 150) they fall below chance on the stirrer; the threshold
+#   needs no training and does not change.
+#
+# No single representation wins on every knob here, and ours reaches the
+# paper's success rate on none. What the reproduction does support is the
+# point of Algorithm 1: with the same representation, exploration through
+# the learned model turns a policy that stops too early into one that
+# waits for the click.
 #
 # One diagnostic (not a row of the paper's table): let the nominal plan
 # decide when to start rotating (`hold_steps` = the median hold of the
@@ -277,9 +297,15 @@ for knob in runs:
 for knob, train in trains.items():
     hold = plan_hold_steps(train)
     for row in ("ours_no_explore", "ours"):
-        r = closed_loop(make_policy(knob, row, train, hold_steps=hold), knob, runs[knob][row]["episodes"], seed=cfg.seed)
+        r = closed_loop(make_policy(knob, row, train, hold_steps=hold), knob, runs[knob][row]["episodes"],
+                        seed=cfg.seed)
         print(f"{knob:8s} {row:16s} with the plan's hold ({hold} steps): {r['rate']:6.1%} "
               f"(greedy hold: {runs[knob][row]['rate']:6.1%}), failures {r['failures']}")
+
+# %% [markdown]
+# In the full run this moved ours a little (73.0, 62.0 and 31.0 % against
+# 68.5, 59.5 and 24.0 %): what limits it is when to stop, not when to
+# start.
 
 # %% [markdown]
 # ## 5. One episode, step by step

@@ -27,7 +27,7 @@
 # **What it needs.** Notebook 01 (episodes and the fingertip layout) and
 # notebook 05 (the learned policy in closed loop). The policy comes from
 # `runs/reproduce/stirrer/` if `haptic-click reproduce` wrote it, else is
-# trained here as in notebook 04 (under a minute). With the environment
+# trained here as in notebook 04 (about a minute). With the environment
 # variable `CI` set (the tests) the training is a couple of epochs; the
 # server still starts and stops.
 #
@@ -37,6 +37,7 @@
 # plays recordings made with this viewer.
 
 # %%
+import dataclasses
 import os
 import tempfile
 import time
@@ -48,8 +49,9 @@ import torch
 import haptic_click as hc
 from haptic_click.models import HapticPOMDP
 from haptic_click.policy import LatentQPolicy
-from haptic_click.qlearn import QConfig, load_q, train_q
-from haptic_click.train import ELBOConfig, load_checkpoint, train_elbo
+from haptic_click.qlearn import load_q, train_q
+from haptic_click.reproduce import ReproduceConfig
+from haptic_click.train import load_checkpoint, train_elbo
 from haptic_click.widgets import episodes, figures
 from haptic_click.widgets.viewer import KnobViewer, record
 
@@ -97,12 +99,13 @@ else:
     train, val = stirrer.split(0.2, seed=0)
     if SMOKE:
         train, val = train[:32], val[:8]
-    model = HapticPOMDP(44, 3, latent_dim=16, hidden_dim=32 if SMOKE else 128, identity_init_transition=True,
-                        seed=0)
-    train_elbo(model, train, val, ELBOConfig(epochs=2 if SMOKE else 40, patience=8, free_nats=3.0, seed=0),
-               progress=False)
-    q, _ = train_q(model, train, explore=True, config=QConfig(iterations=4 if SMOKE else 150, seed=0),
-                   progress=False)
+    rcfg = ReproduceConfig.preset(quick=False)  # as `haptic-click reproduce` and notebook 04
+    model = HapticPOMDP(44, 3, latent_dim=rcfg.latent_dim, hidden_dim=32 if SMOKE else rcfg.hidden_dim,
+                        identity_init_transition=rcfg.ours_identity_init, seed=rcfg.seed)
+    train_elbo(model, train, val, dataclasses.replace(rcfg.elbo, free_nats=rcfg.ours_free_nats,
+                                                      epochs=2 if SMOKE else rcfg.elbo.epochs), progress=False)
+    q, _ = train_q(model, train, explore=True,
+                   config=dataclasses.replace(rcfg.q, iterations=4 if SMOKE else rcfg.q.iterations), progress=False)
     print("policy trained here (as in notebook 04)")
 policy = LatentQPolicy(model, q, name="ours")
 for seed in range(10):

@@ -31,14 +31,6 @@ PRED_MODELS = ("chance", "non_recurrent", "lstm", "ours")
 HORIZONS = ("1", "5", "10")
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 def run_cli(*args, cwd=None, timeout=600) -> subprocess.CompletedProcess:
     """Run the installed console script."""
     exe = shutil.which("haptic-click")

@@ -22,14 +22,6 @@ from haptic_click.stats import wilson_interval
 D, A = 44, 3
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 @pytest.fixture(scope="module")
 def stirrer() -> HapticDataset:
     return hc.load_standard("knobs-v1", "stirrer")

@@ -36,14 +36,6 @@ from haptic_click.train import save_checkpoint
 D, A = 4, 3
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 # -- fixtures: a hand-made dataset and a stub representation ----------------------
 
 LENGTHS = [5, 3, 1, 4]
