@@ -27,6 +27,7 @@ exclude_docs: |
   hooks/
   overrides/
   results/tables.md
+  make_replays.py
 
 hooks:
   - docs/hooks/tutorials.py
