@@ -9,6 +9,8 @@ heavy: the names below load their submodule on first use.
   (``TactileScrubber``, ``LatentExplorer``, ``PolicyStepper``, ``KnobLab``);
 - ``haptic_click.widgets.episodes``: episode dicts from datasets, simulator
   runs and closed-loop policy runs (numpy only);
+- ``haptic_click.widgets.control_figures``: figures of Algorithm 1 and the
+  closed-loop results;
 - ``haptic_click.widgets.viewer``: the viser 3D scene of the gripper turning a
   knob (``KnobViewer``, ``serve``, ``record``).
 """
@@ -27,6 +29,9 @@ _EXPORTS = {
     **{name: "apps" for name in ("TactileScrubber", "LatentExplorer", "PolicyStepper", "KnobLab")},
     **{name: "episodes" for name in ("episode_from_dataset", "simulate_episode", "policy_episode",
                                      "summary_signals")},
+    **{name: "control_figures" for name in (
+        "transition_mix_figure", "q_history_figure", "bellman_figure", "q_margin_figure",
+        "failure_reasons_figure", "stop_timing_figure", "paper_success_figure")},
 }
 
 
@@ -35,7 +40,8 @@ def __getattr__(name: str):
         value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
         globals()[name] = value
         return value
-    if name in ("figures", "apps", "episodes", "style", "sim_figures", "model_figures", "viewer"):
+    if name in ("figures", "apps", "episodes", "style", "sim_figures", "model_figures", "control_figures",
+                "viewer", "viewer_scene"):
         return importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
