@@ -8,6 +8,7 @@ as a plain action sequence through `KnobEnv` and through `collect.rollout`.
 import numpy as np
 import pytest
 
+from haptic_click.sim.controller import NominalPlan
 from haptic_click.sim.batch import BatchSim
 from haptic_click.sim.collect import rollout
 from haptic_click.sim.controller import ChanceController
@@ -25,18 +26,7 @@ HOLD = 5
 GRID_SEEDS = 20
 
 
-class Plan:
-    """Scripted nominal plan per episode: hold `hold`, rotate `rotate` steps, then stop."""
-
-    def __init__(self, hold, rotate):
-        self.hold, self.rotate = np.asarray(hold), np.asarray(rotate)
-
-    def reset(self, n):
-        self.t = np.zeros(n, dtype=np.int64)
-
-    def act(self, obs):
-        self.t += 1
-        return np.where(self.t <= self.hold, 0, np.where(self.t <= self.hold + self.rotate, 1, 2))
+Plan = NominalPlan  # the scripted nominal plan (fixed hold and rotation per episode)
 
 
 def actions_of(hold, rotate, n=200):

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
+from haptic_click.sim.controller import NominalPlan
 from haptic_click.sim import physics
 from haptic_click.sim.batch import TRUTH_STEP_KEYS, BatchSim
 from haptic_click.sim.collect import rollout
@@ -25,18 +26,7 @@ seeds = st.integers(0, 2**31 - 1)
 SETTINGS = settings(max_examples=30, deadline=None)
 
 
-class Plan:
-    """Scripted nominal plan per episode: hold `hold`, rotate `rotate` steps, then stop."""
-
-    def __init__(self, hold, rotate):
-        self.hold, self.rotate = np.asarray(hold), np.asarray(rotate)
-
-    def reset(self, n):
-        self.t = np.zeros(n, dtype=np.int64)
-
-    def act(self, obs):
-        self.t += 1
-        return np.where(self.t <= self.hold, 0, np.where(self.t <= self.hold + self.rotate, 1, 2))
+Plan = NominalPlan  # the scripted nominal plan (fixed hold and rotation per episode)
 
 
 def rotate_steps(knob, frac):

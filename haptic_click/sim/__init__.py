@@ -9,7 +9,7 @@ import gymnasium as _gym
 
 from .batch import TRUTH_STEP_KEYS, BatchSim
 from .collect import collect, rollout
-from .controller import ChanceController
+from .controller import ChanceController, NominalPlan
 from .env import KnobEnv
 from .fingertip import LAYOUT, N_TAXELS, FingertipLayout
 from .knobs import KNOBS, KnobSpec, get_knob, switch_torque, wells_torque
@@ -23,6 +23,6 @@ for _name, _id in ENV_IDS.items():
     if _id not in _gym.registry:
         _gym.register(id=_id, entry_point="haptic_click.sim.env:KnobEnv", kwargs={"knob": _name})
 
-__all__ = ["BatchSim", "ChanceController", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOBS",
+__all__ = ["BatchSim", "ChanceController", "NominalPlan", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOBS",
            "KnobEnv", "KnobSpec", "LAYOUT", "N_TAXELS", "TRUTH_STEP_KEYS", "collect",
            "episode_seeds", "get_knob", "rollout", "switch_torque", "wells_torque"]

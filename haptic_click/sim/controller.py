@@ -12,7 +12,45 @@ import numpy as np
 from .knobs import KnobSpec, get_knob
 
 
-class ChanceController:
+class NominalPlan:
+    """The nominal plan with fixed durations: hold `hold` steps, rotate `rotate` steps, stop.
+
+    Args:
+        hold: [n] (or scalar) control steps held before rotating.
+        rotate: [n] (or scalar) control steps of rotation.
+    """
+
+    def __init__(self, hold, rotate):
+        self.hold, self.rotate = np.asarray(hold), np.asarray(rotate)
+        self.n = int(np.broadcast(self.hold, self.rotate).size)
+        self.t = np.zeros(self.n, dtype=np.int64)
+
+    def reset(self, n: int = 1) -> None:
+        """Start `n` episodes (the durations broadcast to them)."""
+        if n < 1:
+            raise ValueError(f"n must be >= 1, got {n}")
+        self.n = n
+        self.t = np.zeros(n, dtype=np.int64)
+
+    def act(self, obs):
+        """Next phase for each episode: 0 hold, 1 rotate, 2 stop.
+
+        Args:
+            obs: [44] or [n, 44] current frames (only their count is used).
+
+        Returns:
+            int for a single frame, else [n] int64.
+        """
+        obs = np.asarray(obs)
+        single = obs.ndim == 1
+        if (1 if single else obs.shape[0]) != self.n:
+            raise ValueError(f"expected {self.n} observation(s), got shape {obs.shape}")
+        self.t += 1
+        a = np.where(self.t <= self.hold, 0, np.where(self.t <= self.hold + self.rotate, 1, 2))
+        return int(a[0]) if single else a
+
+
+class ChanceController(NominalPlan):
     """Hold, rotate for a random amount, stop.
 
     Every policy in the project shares this interface: `reset(n)` starts n
@@ -36,10 +74,7 @@ class ChanceController:
 
     def reset(self, n: int = 1) -> None:
         """Draw the plan of `n` new episodes."""
-        if n < 1:
-            raise ValueError(f"n must be >= 1, got {n}")
-        self.n = n
-        self.t = np.zeros(n, dtype=np.int64)
+        super().reset(n)
         lo, hi = self.spec.chance_rotation_deg
         if self.per_episode:
             if n != len(self.seeds):
@@ -51,20 +86,3 @@ class ChanceController:
             self.hold = self.rng.integers(self.hold_steps[0], self.hold_steps[1] + 1, n)
             amount = self.rng.uniform(lo, hi, n)
         self.rotate = np.maximum(np.rint(amount / self.spec.rotation_speed_dps / 0.05), 1).astype(np.int64)
-
-    def act(self, obs):
-        """Next phase for each episode: 0 hold, 1 rotate, 2 stop.
-
-        Args:
-            obs: [44] or [n, 44] current frames (only their count is used).
-
-        Returns:
-            int for a single frame, else [n] int64.
-        """
-        obs = np.asarray(obs)
-        single = obs.ndim == 1
-        if (1 if single else obs.shape[0]) != self.n:
-            raise ValueError(f"expected {self.n} observation(s), got shape {obs.shape}")
-        self.t += 1
-        a = np.where(self.t <= self.hold, 0, np.where(self.t <= self.hold + self.rotate, 1, 2))
-        return int(a[0]) if single else a
