@@ -3,10 +3,10 @@
 Row ``t`` of an episode follows DESIGN §4: phase ``a_t`` was executed for 50 ms, then ``o_t``
 was read and ``r_t`` is the expert label; row 0 is the reset frame with ``a_0 = 0``. Episodes
 are padded to a common length ``T`` and only the first ``lengths[i]`` rows of episode ``i`` are
-data: use :attr:`HapticDataset.mask` (or a batch's ``"mask"``), never the padding. Padding is
+data: use `mask` (or a batch's ``"mask"``), never the padding. Padding is
 never "fixed" (nothing is zeroed, truncated or clipped behind your back), but it must still hold
 *valid* values (finite observations, actions in range, rewards in {-1, 0, 1}) so that a model
-that embeds padded actions cannot crash; :meth:`HapticDataset.from_arrays` pads with zeros.
+that embeds padded actions cannot crash; `from_arrays` pads with zeros.
 
 File format: ``.npz`` without pickle, schema version :data:`SCHEMA_VERSION`, keys
 ``schema_version`` (int64 []), ``n_actions`` (int64 []), ``meta`` (unicode [], JSON text),
@@ -298,7 +298,7 @@ class HapticDataset:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> HapticDataset:
-        """Read and validate a dataset written by :meth:`save` (``allow_pickle=False``).
+        """Read and validate a dataset written by `save` (``allow_pickle=False``).
 
         Raises:
             FileNotFoundError: no such file.
@@ -451,7 +451,7 @@ class HapticDataset:
     def batches(self, batch_size: int, shuffle: bool = True,
                 seed: int | np.random.Generator | None = None,
                 drop_last: bool = False) -> Iterator[dict[str, torch.Tensor]]:
-        """One pass of minibatches (dicts as in :meth:`to_batch`) over all episodes.
+        """One pass of minibatches (dicts as in `to_batch`) over all episodes.
 
         Args:
             batch_size: episodes per batch (the last may be smaller unless ``drop_last``).

@@ -2,8 +2,8 @@
 
 Sections:
 
-* prediction error (Table I, left): :func:`prediction_error`,
-  :func:`prediction_errors` — works for any ``Representation``;
+* prediction error (Table I, left): `prediction_error`,
+  `prediction_errors` — works for any ``Representation``;
 * closed loop (Table I, right) and timing (Table II): added by the control
   module's developer below the marked line.
 """
@@ -40,7 +40,7 @@ def prediction_errors(
     ``||o_hat_{t+h} - o_{t+h}||_2`` over the observation dims.
 
     Args:
-        model: any :class:`~haptic_click.models.Representation`.
+        model: any `Representation`.
         dataset: a ``HapticDataset`` or a batch dict.
         horizons: steps ahead.
         batch_size: sequences per forward pass.
@@ -82,7 +82,7 @@ def prediction_error(
     """Mean and std of the ``h``-step prediction error (DESIGN §10, Table I left).
 
     Args:
-        model: any :class:`~haptic_click.models.Representation`.
+        model: any `Representation`.
         dataset: held-out ``HapticDataset`` (or a batch dict).
         horizons: steps ahead.
         batch_size: sequences per forward pass.

@@ -1,14 +1,14 @@
 """Latent paths of a learned representation, their 2-D projection, probes and predictive bands.
 
-* :func:`latent_paths`: the inferred state of every step of every episode
+* `latent_paths`: the inferred state of every step of every episode
   (``features``: the filtered posterior mean ``E q(s_t | o_<=t, a_<=t)`` for
   the deep POMDP), one ``[T_i, F]`` array per episode;
-* :func:`project`: a t-SNE of all those states together (the paper's Fig. 5),
+* `project`: a t-SNE of all those states together (the paper's Fig. 5),
   split back into paths;
-* :func:`step_table`, :func:`fit_probe` and :func:`probe_score`: linear probes from states (or
+* `step_table`, `fit_probe` and `probe_score`: linear probes from states (or
   raw observations) to the simulator's ground truth, fit on some episodes and
   scored on others;
-* :func:`predict_with_uncertainty`: ``h``-step predictive mean and std of the
+* `predict_with_uncertainty`: ``h``-step predictive mean and std of the
   observations, by sampling the learned transition and observation noise.
 
 No plotting here (the figures are in ``haptic_click.widgets``).
@@ -63,7 +63,7 @@ def project(paths: Sequence[np.ndarray], seed: int = 0, perplexity: float = 30.0
     """t-SNE of every state of every path together, split back into 2-D paths.
 
     Args:
-        paths: ``N`` arrays ``[T_i, F]`` (e.g. from :func:`latent_paths`).
+        paths: ``N`` arrays ``[T_i, F]`` (e.g. from `latent_paths`).
         seed: the embedding's random state.
         perplexity: t-SNE perplexity (lowered automatically for few points).
         max_iter: optimisation iterations.
@@ -163,7 +163,7 @@ def fit_probe(x: np.ndarray, y: np.ndarray, kind: str = "regression", alpha: flo
 
 def probe_score(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test: np.ndarray,
                 kind: str = "regression", alpha: float = 1.0, seed: int = 0) -> float:
-    """Fit a linear probe (:func:`fit_probe`) on some rows and score it on others.
+    """Fit a linear probe (`fit_probe`) on some rows and score it on others.
 
     Returns:
         R² (regression) or accuracy (classification) on the test rows; NaN if there are none.

@@ -1,6 +1,6 @@
-"""Training of any :class:`~haptic_click.models.Representation` on its loss, and checkpoints.
+"""Training of any `Representation` on its loss, and checkpoints.
 
-For :class:`~haptic_click.models.HapticPOMDP` the loss is the negative ELBO
+For `HapticPOMDP` the loss is the negative ELBO
 (paper §III-C); the baselines bring their own losses through the same
 ``model.loss(batch, generator, options)``. Training is deterministic on CPU
 for a seed: the shuffling and every reparameterised sample come from
@@ -42,7 +42,7 @@ class CheckpointError(ValueError):
 
 @dataclasses.dataclass
 class ELBOConfig:
-    """Settings of :func:`train_elbo`. Every later-work helper is off by default.
+    """Settings of `train_elbo`. Every later-work helper is off by default.
 
     The helpers that shape the model itself live in the model's constructor,
     not here: ``HapticPOMDP(std_floor=..., identity_init_transition=...)``.
@@ -174,9 +174,9 @@ def train_elbo(
     """Fit a representation by minimising ``model.loss`` (the negative ELBO for ours).
 
     Args:
-        model: any :class:`Representation`; one without trainable parameters
+        model: any `Representation`; one without trainable parameters
             (the chance predictor) is ``fit(train)`` instead.
-        train: a ``HapticDataset`` or a batch dict (see :func:`iterate_batches`).
+        train: a ``HapticDataset`` or a batch dict (see `iterate_batches`).
         val: held-out data for early stopping (evaluated with the plain loss,
             no annealing or helpers, and the same noise every epoch).
         config: settings; ``None`` = ``ELBOConfig()``.
@@ -356,7 +356,7 @@ def load_checkpoint(
     expect_class: type | str | None = None,
     expect_config: Mapping[str, Any] | None = None,
 ) -> Representation:
-    """Rebuild a model from :func:`save_checkpoint` (``torch.load(weights_only=True)``).
+    """Rebuild a model from `save_checkpoint` (``torch.load(weights_only=True)``).
 
     Args:
         path: checkpoint file.

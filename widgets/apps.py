@@ -1,12 +1,12 @@
 """Interactive apps on ``plotly.graph_objects.FigureWidget`` and ipywidgets.
 
-* :class:`TactileScrubber`: both fingertip arrays in their layout, coloured by
+* `TactileScrubber`: both fingertip arrays in their layout, coloured by
   pressure, with a time slider over an episode's signals;
-* :class:`LatentExplorer`: t-SNE paths; picking one shows its signals (and a
+* `LatentExplorer`: t-SNE paths; picking one shows its signals (and a
   model's 1-step predictions);
-* :class:`PolicyStepper`: one closed-loop episode of a policy, step by step:
+* `PolicyStepper`: one closed-loop episode of a policy, step by step:
   Q-values, chosen phase, knob angle and click;
-* :class:`KnobLab`: change a knob's mechanism and grasp with sliders and see
+* `KnobLab`: change a knob's mechanism and grasp with sliders and see
   the episode of a fixed plan change.
 
 Every app exposes its controls and figures as attributes and the whole layout
@@ -54,15 +54,15 @@ class TactileScrubber(_App):
     """Scrub through an episode: the 44 cells in their layout, and the signals with a time cursor.
 
     Args:
-        dataset: a ``HapticDataset`` or a list of episode dicts (:mod:`.episodes`).
+        dataset: a ``HapticDataset`` or a list of episode dicts (`episodes`).
         episode: the episode shown first.
 
     Attributes:
         episode: ``IntSlider`` choosing the episode.
         slider: ``IntSlider`` choosing the step ``t``.
         play: ``Play`` driving ``slider``.
-        fig_fingertips: ``FigureWidget`` of :func:`~.figures.fingertip_figure` at step ``t``.
-        fig_signals: ``FigureWidget`` of :func:`~.figures.tactile_figure` with the ``"cursor"`` at ``t``.
+        fig_fingertips: ``FigureWidget`` of `fingertip_figure` at step ``t``.
+        fig_signals: ``FigureWidget`` of `tactile_figure` with the ``"cursor"`` at ``t``.
         info: ``HTML`` line: time, phase, reward, click.
         widget: the whole app (``VBox``).
     """
@@ -136,9 +136,9 @@ class LatentExplorer(_App):
 
     Attributes:
         episode: ``Dropdown`` of episode indices (labelled success / failure reason).
-        fig_tsne: ``FigureWidget`` of :func:`~.model_figures.tsne_figure`; its
+        fig_tsne: ``FigureWidget`` of `tsne_figure`; its
             ``"selected"`` trace is the picked path.
-        fig_signals: ``FigureWidget`` of :func:`~.figures.tactile_figure` of the picked episode.
+        fig_signals: ``FigureWidget`` of `tactile_figure` of the picked episode.
         info: ``HTML`` summary.
         widget: the whole app.
     """
@@ -219,7 +219,7 @@ class PolicyStepper(_App):
         slider: ``IntSlider`` over the steps; ``prev`` / ``next``: ``Button``;
         play: ``Play`` driving ``slider``; seed: ``IntText``; run: ``Button``
             re-running the episode with ``seed``.
-        fig: ``FigureWidget`` of :func:`~.model_figures.q_values_figure` with the knob angle.
+        fig: ``FigureWidget`` of `q_values_figure` with the knob angle.
         info: ``HTML``: step, executed and chosen phase, Q-values, knob angle, click.
         episode: the recorded episode dict.
         widget: the whole app.
@@ -300,7 +300,7 @@ class KnobLab(_App):
         grasp: ``FloatSlider``, grasp normal force per finger (N).
         rotation: ``FloatSlider``, the plan's wrist rotation (deg).
         seed: ``IntText``.
-        fig: ``FigureWidget`` of :func:`~.figures.tactile_figure` of the episode.
+        fig: ``FigureWidget`` of `tactile_figure` of the episode.
         fig_detent: ``FigureWidget`` of the modified knob's detent torque.
         info: ``HTML`` outcome; spec: the current ``KnobSpec``; episode: the last episode dict.
         widget: the whole app.

@@ -2,15 +2,15 @@
 
 Pure functions (data in, ``go.Figure`` out), used by notebooks 04 and 05:
 
-* :func:`transition_mix_figure`: what a set of transitions holds (action mix
+* `transition_mix_figure`: what a set of transitions holds (action mix
   by phase, reward histogram), e.g. ``D_gt`` against ``D_explore``;
-* :func:`q_history_figure`: ``train_q`` histories side by side;
-* :func:`bellman_figure`: rewards, Bellman targets and Q along one sequence;
-* :func:`q_margin_figure`: ``Q(stop) - Q(rotate)`` along many sequences,
+* `q_history_figure`: ``train_q`` histories side by side;
+* `bellman_figure`: rewards, Bellman targets and Q along one sequence;
+* `q_margin_figure`: ``Q(stop) - Q(rotate)`` along many sequences,
   aligned at an event (e.g. the click);
-* :func:`failure_reasons_figure`: closed-loop outcomes per policy;
-* :func:`stop_timing_figure`: stop time minus click time per policy;
-* :func:`paper_success_figure`: success rates beside the paper's.
+* `failure_reasons_figure`: closed-loop outcomes per policy;
+* `stop_timing_figure`: stop time minus click time per policy;
+* `paper_success_figure`: success rates beside the paper's.
 
 Traces are named as each docstring says, so tests can find them.
 """

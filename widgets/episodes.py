@@ -1,6 +1,6 @@
 """Episode dicts: one episode's arrays, from a dataset, a simulator run or a policy run.
 
-The figures and apps of :mod:`haptic_click.widgets` draw *episode dicts*. The
+The figures and apps of `widgets` draw *episode dicts*. The
 keys include the 3D viewer's (``widgets/viewer.py``), so an episode made here
 also plays there (after ``np.nan_to_num`` of ``q_values``, whose NaN rows
 mark steps without a decision: the viewer wants finite values). ``T`` steps of ``dt`` seconds; row ``t``

@@ -1,14 +1,14 @@
 """Plotly figures of every plot the notebooks and docs use (data in, ``go.Figure`` out).
 
 The figures of episodes live here (tactile signals, failure gallery,
-normalisation); the knobs and fingertips are in :mod:`.sim_figures`, the
+normalisation); the knobs and fingertips are in `sim_figures`, the
 models and results (ELBO terms, predictions, prediction errors, t-SNE paths,
-Q-values, success rates) in :mod:`.model_figures`; both are re-exported, so
+Q-values, success rates) in `model_figures`; both are re-exported, so
 ``haptic_click.widgets.figures`` holds them all. Every function is pure: it
 reads its arguments and returns a new figure whose traces are named as its
 docstring says (tests and apps find them by name).
 
-Call :func:`setup_notebook_plotly` once at the top of a notebook, so the
+Call `setup_notebook_plotly` once at the top of a notebook, so the
 figures render offline and in the built docs.
 """
 from __future__ import annotations
@@ -61,7 +61,7 @@ def setup_notebook_plotly(renderer: str = "notebook", template: str = TEMPLATE) 
     it: pages render without internet (``"notebook_connected"`` would fetch
     plotly.js from a CDN) and the executed notebook carries everything a
     static page needs. The ``"notebook"`` entry of plotly's registry is
-    replaced by :class:`OfflineNotebookRenderer`, which also drops the
+    replaced by `OfflineNotebookRenderer`, which also drops the
     MathJax CDN tag plotly adds to each figure. Keep the output of this cell
     in the built page: without it the figures are blank.
 
@@ -99,7 +99,7 @@ def tactile_figure(data, episode: int | None = None, prediction=None, show_truth
                    title: str | None = None) -> go.Figure:
     """The tactile signals of one episode, with its phases, rewards and click.
 
-    Rows: (1) summary signals (:func:`~.episodes.summary_signals`); (2) if
+    Rows: (1) summary signals (`summary_signals`); (2) if
     ``show_cells``, a heatmap of all 44 cells over time; (3) if
     ``show_truth`` and the episode has ground truth, the knob and wrist
     angles (never seen by any model). Phase bands shade every row.
@@ -114,7 +114,7 @@ def tactile_figure(data, episode: int | None = None, prediction=None, show_truth
     ``cursor`` (hidden when None).
 
     Args:
-        data: an episode dict (:mod:`.episodes`) or a ``HapticDataset``.
+        data: an episode dict (`episodes`) or a ``HapticDataset``.
         episode: index into the dataset (ignored for an episode dict).
         prediction: optional ``[T, 44]`` predicted frames, row ``t``
             predicting ``o_t`` (NaN where there is none).
@@ -218,7 +218,7 @@ def failure_gallery_figure(datasets, cols: int = 2) -> go.Figure:
     trace is the panel's outcome. Subplot titles: ``"<outcome>: <knob> #<i>"``.
 
     Args:
-        datasets: as :func:`failure_examples`.
+        datasets: as `failure_examples`.
         cols: panels per row.
     """
     if not isinstance(datasets, Mapping):
@@ -267,7 +267,7 @@ def normalisation_figure(episode: Mapping[str, Any], cells: Sequence[int] | None
     and ``"normalised cell <k>"``; shapes: the ±0.05 band.
 
     Args:
-        episode: an episode dict with ``raw`` (from :func:`~.episodes.simulate_episode`).
+        episode: an episode dict with ``raw`` (from `simulate_episode`).
         cells: cells to show (default: the 4 that move most).
     """
     if episode.get("raw") is None:

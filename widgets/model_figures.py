@@ -1,6 +1,6 @@
 """Plotly figures of models and results: ELBO terms, predictions, errors, t-SNE, Q-values, success.
 
-Pure functions (data in, ``go.Figure`` out); re-exported by :mod:`.figures`.
+Pure functions (data in, ``go.Figure`` out); re-exported by `figures`.
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from .style import (ACTION_COLORS, FAILURE_COLOR, MODEL_COLORS, PHASES, REWARD_C
 
 ELBO_TERMS = {"loss": "loss (negative ELBO objective)", "obs_loglik": "observation log-likelihood",
               "reward_loglik": "reward log-likelihood", "kl": "KL (initial + transition)"}
-"""Default panels of :func:`elbo_figure`: history key -> title (nats per step)."""
+"""Default panels of `elbo_figure`: history key -> title (nats per step)."""
 
 
 def elbo_figure(history: Mapping[str, Any], terms: Sequence[str] | None = None) -> go.Figure:
@@ -216,13 +216,13 @@ def tsne_figure(paths: Sequence[np.ndarray], success, rewards=None, highlight: i
 
 
 def tsne_panels(panels: Mapping[str, Mapping[str, Any]], cols: int = 3) -> go.Figure:
-    """Several :func:`tsne_figure` panels side by side (e.g. one per knob).
+    """Several `tsne_figure` panels side by side (e.g. one per knob).
 
     Args:
         panels: title -> ``{"paths": ..., "success": ..., "rewards": ...}``.
         cols: panels per row.
 
-    Traces: those of :func:`tsne_figure` per panel, with ``meta`` = the panel title.
+    Traces: those of `tsne_figure` per panel, with ``meta`` = the panel title.
     """
     rows = -(-len(panels) // cols)
     fig = make_subplots(rows=rows, cols=min(cols, len(panels)), subplot_titles=list(panels),

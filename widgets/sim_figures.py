@@ -1,6 +1,6 @@
 """Plotly figures of the simulator: the knobs' detent torque and the fingertip layout.
 
-Pure functions (data in, ``go.Figure`` out); re-exported by :mod:`.figures`.
+Pure functions (data in, ``go.Figure`` out); re-exported by `figures`.
 """
 from __future__ import annotations
 
@@ -103,7 +103,7 @@ def detent_torque_figure(knobs: Sequence[str | KnobSpec] = ("stirrer", "speaker"
 
 # ------------------------------------------------------------------------ fingertips
 def fingertip_geometry() -> dict[str, np.ndarray]:
-    """Where the 44 cells are drawn by :func:`fingertip_figure`, in mm.
+    """Where the 44 cells are drawn by `fingertip_figure`, in mm.
 
     Each finger is drawn in its own frame (the second is the first mirrored
     in y and z, so one table describes both): ``u`` across the pad (the
@@ -140,7 +140,7 @@ def _region_color(region: str) -> str:
 
 
 def fingertip_figure(frame=None, title: str | None = None, show_ids: bool = True) -> go.Figure:
-    """Both fingertips' 22 cells each, drawn at their positions (see :func:`fingertip_geometry`).
+    """Both fingertips' 22 cells each, drawn at their positions (see `fingertip_geometry`).
 
     Traces: ``"finger 1"`` and ``"finger 2"``, one marker per cell at its
     centre, ``marker.color`` = the frame's values (cells 0-21 and 22-43)
@@ -201,7 +201,7 @@ def fingertip_figure(frame=None, title: str | None = None, show_ids: bool = True
 
 
 def update_fingertip_figure(fig: go.Figure, frame) -> None:
-    """Recolour a :func:`fingertip_figure` (or its ``FigureWidget``) with a new ``[44]`` frame, in place."""
+    """Recolour a `fingertip_figure` (or its ``FigureWidget``) with a new ``[44]`` frame, in place."""
     values = np.asarray(frame, float).reshape(44)
     fills = pressure_colors(values)
     cpn = np.tile(LAYOUT.counts_per_n, 2)

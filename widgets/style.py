@@ -1,6 +1,6 @@
 """Shared look of every figure: colours, phase bands, cursors, colour scales.
 
-Small helpers used by :mod:`.figures`, :mod:`.model_figures` and :mod:`.apps`.
+Small helpers used by `figures`, `model_figures` and `apps`.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """State-space models of haptic sequences: the paper's deep POMDP and its baselines.
 
-Every model is a :class:`Representation` (``loss``, ``features``, ``step``,
+Every model is a `Representation` (``loss``, ``features``, ``step``,
 ``predict``, ``filter``), so training, evaluation and Q-learning take any of them.
 """
 

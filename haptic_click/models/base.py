@@ -1,6 +1,6 @@
 """The one interface shared by the deep POMDP and every baseline.
 
-Evaluation and Q-learning take any :class:`Representation`. Time convention
+Evaluation and Q-learning take any `Representation`. Time convention
 (DESIGN §4): row ``t`` of an episode holds the action ``a_t`` executed
 during the step, then the observation ``o_t`` read after it (row 0: the reset
 frame, ``a_0 = 0``).
@@ -107,9 +107,9 @@ def check_horizons(horizons: Sequence[int]) -> tuple[int, ...]:
 
 
 class OnlineFilter:
-    """Online version of :meth:`Representation.features` for a batch of episodes.
+    """Online version of `features` for a batch of episodes.
 
-    Call :meth:`step` once per control step with the observation just read and
+    Call `step` once per control step with the observation just read and
     the action executed before it; it returns the same features that
     ``features()`` gives on the same history, without re-encoding it.
     """

@@ -1,11 +1,11 @@
-"""The paper's learned baselines (§IV-B), behind the same :class:`~.base.Representation`.
+"""The paper's learned baselines (§IV-B), behind the same `Representation`.
 
-* :class:`NonRecurrent`: ``q(z_t | o_{t-4..t}, a_{t-4..t})`` from a sliding
+* `NonRecurrent`: ``q(z_t | o_{t-4..t}, a_{t-4..t})`` from a sliding
   window of 5 frames (Embed-to-Control style), with a one-step latent
   transition and a decoder;
-* :class:`LSTMPredictor`: ``o_{t+1} ~ g(h_t, a_{t+1})`` with ``h_t`` an LSTM
+* `LSTMPredictor`: ``o_{t+1} ~ g(h_t, a_{t+1})`` with ``h_t`` an LSTM
   over ``(o_t, a_t)`` (DeepMPC style);
-* :class:`ChancePredictor` (in :mod:`.chance`) predicts a random training frame.
+* `ChancePredictor` (in `chance`) predicts a random training frame.
 """
 
 from __future__ import annotations
@@ -187,7 +187,7 @@ class LSTMPredictor(Representation):
 
     The DeepMPC-style recurrent baseline, trained on the squared error of the
     one-step prediction. Its features are the full LSTM state ``[h_t, c_t]``
-    (``F = 2 * hidden_dim``): ``h_t`` alone would not let :meth:`step`
+    (``F = 2 * hidden_dim``): ``h_t`` alone would not let `step`
     advance the recurrence, and Q-learning's exploration needs that. Multi-step
     prediction feeds its own predictions back as the next observation.
 
@@ -282,7 +282,7 @@ class LSTMPredictor(Representation):
 
 
 class _LSTMFilter(OnlineFilter):
-    """Carries ``(h, c)`` of :class:`LSTMPredictor`."""
+    """Carries ``(h, c)`` of `LSTMPredictor`."""
 
     def __init__(self, model: LSTMPredictor, batch_size: int):
         super().__init__(batch_size)

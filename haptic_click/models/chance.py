@@ -14,15 +14,15 @@ from .base import OnlineFilter, Representation, as_obs, batch_mask, check_horizo
 class ChancePredictor(Representation):
     """``p(o_{t+h}) = Uniform(training frames)``: predicts a frame drawn at random.
 
-    It has no parameters and no state: :meth:`fit` stores every valid frame
-    of the training set, and :meth:`predict` draws from them (seeded). Its
+    It has no parameters and no state: `fit` stores every valid frame
+    of the training set, and `predict` draws from them (seeded). Its
     features are empty (``F = 0``); Q-learning has no use for it (the chance
-    *controller* is ``sim.ChanceController``). ``train_elbo`` calls :meth:`fit`.
+    *controller* is ``sim.ChanceController``). ``train_elbo`` calls `fit`.
 
     Args:
         obs_dim: ``D``.
         n_actions: ``A`` (kept for the interface).
-        n_frames: size of the frame bank (set by :meth:`fit`; given when a
+        n_frames: size of the frame bank (set by `fit`; given when a
             checkpoint rebuilds the model).
         seed: seed of the draws when ``predict`` gets no generator.
     """
@@ -62,7 +62,7 @@ class ChancePredictor(Representation):
         return self
 
     def loss(self, batch, generator=None, options=None):
-        """Not trainable: use :meth:`fit`."""
+        """Not trainable: use `fit`."""
         raise NotImplementedError("ChancePredictor has nothing to train; call fit(dataset)")
 
     def features(self, obs, actions, sample=False, generator=None):

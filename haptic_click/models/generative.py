@@ -2,9 +2,9 @@
 
 ``p(s_1) = N(0, I)``, then for every step
 
-* :class:`TransitionModel`  ``p(s_t | s_{t-1}, a_t)``,
-* :class:`ObservationModel` ``p(o_t | s_t)``,
-* :class:`RewardModel`      ``p(r_t | s_t)``,
+* `TransitionModel`  ``p(s_t | s_{t-1}, a_t)``,
+* `ObservationModel` ``p(o_t | s_t)``,
+* `RewardModel`      ``p(r_t | s_t)``,
 
 each a two-layer MLP with a Gaussian head (the reward head is categorical by
 default; the paper's Gaussian is an option).

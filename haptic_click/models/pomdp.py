@@ -1,8 +1,8 @@
 """The deep variational POMDP of the paper (§III): generative model + recognition net.
 
 ``p(o, r, s | a) = p(s_1) prod_t p(s_t | s_{t-1}, a_t) p(o_t | s_t) p(r_t | s_t)``
-with ``q(s_t | o_<=t, a_<=t)`` from :class:`~.recognition.RecognitionNet`,
-trained on the ELBO of :func:`sequence_elbo`.
+with ``q(s_t | o_<=t, a_<=t)`` from `RecognitionNet`,
+trained on the ELBO of `sequence_elbo`.
 """
 
 from __future__ import annotations
@@ -137,7 +137,7 @@ def _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob
 class HapticPOMDP(Representation):
     """``p(o, r, s | a)`` with ``q(s_t | o_<=t, a_<=t)``: the paper's deep POMDP.
 
-    Features are the filtered posterior (mean by default); :meth:`step` is
+    Features are the filtered posterior (mean by default); `step` is
     the learned transition ``f_mu``. Time convention: row 0 (the reset frame)
     is the paper's step 1, whose posterior is compared to the prior
     ``N(0, I)``; ``features[:, t]`` summarises ``o_<=t, a_<=t`` and
@@ -215,7 +215,7 @@ class HapticPOMDP(Representation):
         options: LossOptions | None = None,
         noise: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
-        """Every term of the ELBO per sequence (see :func:`sequence_elbo`).
+        """Every term of the ELBO per sequence (see `sequence_elbo`).
 
         Args:
             batch: ``obs [B,T,D]``, ``actions [B,T]``, ``rewards [B,T]``, ``mask [B,T]``.
@@ -291,14 +291,14 @@ class HapticPOMDP(Representation):
         return {h: out[h] for h in hs}
 
     def filter(self, batch_size: int) -> POMDPFilter:
-        """Online recognition filter (see :class:`POMDPFilter`)."""
+        """Online recognition filter (see `POMDPFilter`)."""
         return POMDPFilter(self, batch_size)
 
 
 class POMDPFilter(OnlineFilter):
     """Online ``q(s_t | o_<=t, a_<=t)``: carries both LSTM states; returns the mean.
 
-    After each :meth:`step`, ``self.std`` holds the posterior std ``[B, S]``.
+    After each `step`, ``self.std`` holds the posterior std ``[B, S]``.
     """
 
     def __init__(self, model: HapticPOMDP, batch_size: int):

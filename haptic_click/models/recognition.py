@@ -4,7 +4,7 @@ Two LSTMs, one over the observations and one over the one-hot actions,
 whose outputs an MLP merges into the mean and std of a diagonal Gaussian. It
 is a causal filter: step ``t`` never sees ``o_{t+1}`` or later, so all steps
 are computed in one pass and the same network runs online, one step at a
-time (:class:`RecognitionState`).
+time (`RecognitionState`).
 """
 
 from __future__ import annotations
