@@ -101,7 +101,7 @@ class BatchSim:
         self.truth = self._truth(np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
         return self.obs.copy()
 
-    def _read(self, forces: np.ndarray, first: bool = False, idx_time=None) -> np.ndarray:
+    def _read(self, forces: np.ndarray, first: bool = False) -> np.ndarray:
         """Read the arrays at the latest 35 Hz sample of the current control period."""
         end = (self.step_index + 1) * CONTROL_DT
         k = np.floor((end - self.phase_t0) * SENSOR_HZ)
@@ -167,10 +167,11 @@ class BatchSim:
         stopped = self.phase == 2
         self.stop_step = np.where(live & stopped & (self.stop_step < 0), self.t, self.stop_step)
         self.stop_count += live & stopped
-        in_window = self.clicked & ~wall & (self.dyn.th > kp["window_lo"] - 1e-9) & (
-            self.dyn.th < kp["window_hi"])
-        if self.spec.mechanism == "switch":
+        if self.spec.mechanism == "switch":  # clicked and not pushing on the far wall
             in_window = self.clicked & (out["wall_max"] <= TOUCH_NM)
+        else:  # clicked and inside the target well's capture
+            in_window = self.clicked & ~wall & (self.dyn.th > kp["window_lo"] - 1e-9) & (
+                self.dyn.th < kp["window_hi"])
         failed = self.code > 0
         terminal = live & ((self.code == _CODE["slip"]) | (self.code == _CODE["near_breaking"])
                            | (self.stop_count >= self.settle_steps))
