@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-import uuid
-import zipfile
 from collections.abc import Iterator, Mapping, Sequence
 from functools import reduce
 from pathlib import Path
@@ -28,10 +26,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from .npzfile import read_npz, save_npz
+
 SCHEMA_VERSION = 1
 _ARRAYS = ("obs", "actions", "rewards", "lengths", "success")
 _TRUTH = "truth/"
-_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 class DatasetError(ValueError):
@@ -104,16 +103,6 @@ def _pad_time(x: np.ndarray, T: int) -> np.ndarray:
 def _kind(x: np.ndarray) -> str:
     """Dtype family for concat: numbers mix; bools and strings only with themselves."""
     return "number" if x.dtype.kind in "iuf" else x.dtype.kind
-
-
-def _write_npz(fh, arrays: Mapping[str, np.ndarray]) -> None:
-    """Write an ``.npz`` like ``np.savez_compressed``, with fixed timestamps (reproducible)."""
-    with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for key, value in arrays.items():
-            info = zipfile.ZipInfo(key + ".npy", date_time=_ZIP_TIME)
-            info.compress_type, info.external_attr = zipfile.ZIP_DEFLATED, 0o644 << 16
-            with zf.open(info, "w", force_zip64=True) as member:
-                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
 
 class HapticDataset:
@@ -282,18 +271,7 @@ class HapticDataset:
                   "meta": np.array(json.dumps(self.meta, sort_keys=True)),
                   **{name: getattr(self, name) for name in _ARRAYS},
                   **{_TRUTH + k: self.truth[k] for k in sorted(self.truth)}}
-        tmp = path.parent / f".{path.name}.{uuid.uuid4().hex[:12]}.tmp"
-        try:  # O_EXCL with mode 0o666: a fresh file with the usual (umask) permissions
-            with os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), "wb") as fh:
-                _write_npz(fh, arrays)
-                fh.flush()
-                os.fsync(fh.fileno())
-            if path.exists() and not overwrite:
-                raise FileExistsError(f"{path}: appeared while writing; pass overwrite=True")
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        save_npz(path, arrays, overwrite)
         return path
 
     @classmethod
@@ -304,23 +282,10 @@ class HapticDataset:
             FileNotFoundError: no such file.
             DatasetError: not an ``.npz``, corrupted, unknown schema version, or bad content.
         """
-        src, key = str(path), None
+        src = str(path)
         if not Path(path).is_file():
             raise FileNotFoundError(f"{src}: no such dataset file")
-        with open(path, "rb") as fh:  # our handle: np.load leaks its own on a broken zip
-            if fh.read(4) not in (b"PK\x03\x04", b"PK\x05\x06"):
-                raise DatasetError(f"{src}: not a .npz dataset (no zip signature)")
-            fh.seek(0)
-            try:  # damage fails in many ways (zip, zlib, .npy header parsing): all mean corrupt
-                with np.load(fh, allow_pickle=False) as npz:
-                    data = {}
-                    for key in npz.files:
-                        data[key] = npz[key]
-            except MemoryError:
-                raise
-            except Exception as e:
-                what = "not a readable .npz" if key is None else f"field '{key}': unreadable"
-                raise DatasetError(f"{src}: {what} ({type(e).__name__}: {e})") from e
+        data = read_npz(path, DatasetError)
         if "schema_version" not in data:
             raise _err(src, "schema_version", "missing (not a haptic_click dataset?)")
         version = _scalar_int(src, "schema_version", data.pop("schema_version"))

@@ -10,7 +10,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from haptic_click import data as data_mod
+from haptic_click import npzfile
 from haptic_click.data import SCHEMA_VERSION, DatasetError, HapticDataset
 
 
@@ -94,7 +94,7 @@ def test_failing_write_keeps_old_file_and_leaves_no_temp(tmp_path, monkeypatch):
         fh.write(b"PK half a zip")
         raise OSError("disk full")
 
-    monkeypatch.setattr(data_mod, "_write_npz", broken)
+    monkeypatch.setattr(npzfile, "write_npz", broken)
     with pytest.raises(OSError, match="disk full"):
         make_dataset(seed=2).save(path, overwrite=True)
     with pytest.raises(OSError, match="disk full"):
