@@ -47,22 +47,6 @@ KNOBS = ("stirrer", "speaker", "fan")
 INDEX = "index.json"
 
 
-class _RecordQ:
-    """Wraps a batched policy with ``last_q`` and keeps its ``[n, 3]`` Q-values of every step."""
-
-    def __init__(self, policy: Any) -> None:
-        self.policy, self.q = policy, []
-
-    def reset(self, n: int = 1) -> None:
-        self.policy.reset(n)
-        self.q = []
-
-    def act(self, obs: np.ndarray) -> Any:
-        a = self.policy.act(obs)
-        self.q.append(np.array(self.policy.last_q, dtype=float))
-        return a
-
-
 def run_knobs(run: Path, requested: list[str] | None) -> list[str]:
     """The knobs to record: requested, else those of ``results.json``, else the folders found."""
     if requested:
@@ -83,12 +67,12 @@ def run_knobs(run: Path, requested: list[str] | None) -> list[str]:
 def policy_episodes(run: Path, knob: str, n: int, seed: int) -> list[dict[str, Any]]:
     """``n`` closed-loop episodes of ``knob`` under the learned policy, as viewer episode dicts."""
     from haptic_click.closed_loop import closed_loop
-    from haptic_click.policy import LatentQPolicy
+    from haptic_click.policy import LatentQPolicy, QRecorder
     from haptic_click.qlearn import load_q
     from haptic_click.train import load_checkpoint
     from haptic_click.widgets.viewer import episode_from_dataset
 
-    policy = _RecordQ(LatentQPolicy(load_checkpoint(run / knob / "ours.pt"), load_q(run / knob / "q_ours.pt"),
+    policy = QRecorder(LatentQPolicy(load_checkpoint(run / knob / "ours.pt"), load_q(run / knob / "q_ours.pt"),
                                     hold_steps=None))
     res = closed_loop(policy, knob, n, seed=seed, batch_size=n, keep_rollout=True)  # one batch: q rows align
     out = res["rollouts"][0]

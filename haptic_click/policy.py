@@ -162,3 +162,28 @@ class ThresholdPolicy:
         self.prev = x
         self.phase = np.where((self.phase == 0) & (self.t > self.hold), 1, self.phase)
         return int(self.phase[0]) if single else self.phase.copy()
+
+
+class QRecorder:
+    """Wraps a policy that exposes `last_q` and keeps its Q-values of every step.
+
+    Args:
+        policy: e.g. a `LatentQPolicy`.
+
+    Attributes:
+        q: list of [n, A] arrays, one per `act` call since the last `reset`.
+    """
+
+    def __init__(self, policy):
+        self.policy, self.q = policy, []
+
+    def reset(self, n: int = 1) -> None:
+        """Start `n` episodes and forget the recorded values."""
+        self.policy.reset(n)
+        self.q = []
+
+    def act(self, obs):
+        """The wrapped policy's action; records its `last_q`."""
+        a = self.policy.act(obs)
+        self.q.append(np.array(self.policy.last_q, dtype=float))
+        return a

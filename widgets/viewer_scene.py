@@ -142,22 +142,6 @@ def as_episodes(episodes: Any) -> list[dict[str, Any]]:
     return out
 
 
-class _KeepQ:
-    """Wraps a policy with ``last_q`` and keeps its Q-values of every step."""
-
-    def __init__(self, policy: Any) -> None:
-        self.policy, self.q = policy, []
-
-    def reset(self, n: int = 1) -> None:
-        self.policy.reset(n)
-        self.q = []
-
-    def act(self, obs: np.ndarray) -> Any:
-        a = self.policy.act(obs)
-        self.q.append(np.array(self.policy.last_q, dtype=float))
-        return a
-
-
 def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: int = 0,
                      seed: int = 0, n: int = 6) -> list[dict[str, Any]]:
     """Episodes for ``haptic-click view``: ``n`` consecutive ones, episode ``episode`` first.
@@ -184,12 +168,12 @@ def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: i
                 for i in range(episode, min(episode + n, len(ds)))]
     from types import SimpleNamespace
 
-    from haptic_click.policy import LatentQPolicy
+    from haptic_click.policy import LatentQPolicy, QRecorder
     from haptic_click.qlearn import load_q
     from haptic_click.train import load_checkpoint
 
     folder = Path(run) / knob
-    policy = _KeepQ(LatentQPolicy(load_checkpoint(folder / "ours.pt"), load_q(folder / "q_ours.pt")))
+    policy = QRecorder(LatentQPolicy(load_checkpoint(folder / "ours.pt"), load_q(folder / "q_ours.pt")))
     sim = hc.sim.BatchSim(knob, hc.sim.episode_seeds(seed, "evaluate", episode, episode + n))
     out = hc.sim.rollout(sim, policy)
     q = np.stack(policy.q + policy.q[-1:], axis=1)  # Q(s_t, .) of row t; the last row repeats
