@@ -48,7 +48,7 @@ _MIRROR = np.diag([1.0, -1.0, -1.0])  # finger 2: flip y and z (a 180 deg turn a
 def check_episode(episode: Mapping[str, Any]) -> dict[str, Any]:
     """Validate an episode dict and return a copy with numpy arrays.
 
-    Keys (``T`` steps of ``dt`` seconds; row t follows CONTRACT.md's time convention):
+    Keys (``T`` steps of ``dt`` seconds; row t: phase a_t was executed, then o_t was read):
         ``knob`` "stirrer" | "speaker" | "fan" (required); ``obs`` float [T, 44] in [-1, 1]
         (required; values outside are drawn saturated); ``phase`` int [T] in {0 hold,
         1 rotate, 2 stop}; ``knob_angle``, ``gripper_angle`` float [T] rad; ``click`` bool [T];
