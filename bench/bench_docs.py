@@ -21,6 +21,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from haptic_click.fileio import atomic_write_text
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "bench" / "results" / "docs.json"
@@ -80,19 +81,6 @@ def versions() -> dict:
     return out
 
 
-def write_atomic(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=2)
-            fh.write("\n")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def main() -> int:
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="hc_bench_docs_") as tmp:
@@ -124,7 +112,7 @@ def main() -> int:
         print(f"{key:>20}: {result[key]}")
     for name, s in result["notebooks"].items():
         print(f"{name:>28}: {s['execute_s']} s")
-    write_atomic(OUT, result)
+    atomic_write_text(OUT, json.dumps(result, indent=2) + "\n")
     print(f"wrote {OUT.relative_to(REPO)}")
     return 0
 

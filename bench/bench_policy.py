@@ -44,6 +44,7 @@ from haptic_click.models import HapticPOMDP, LSTMPredictor, NonRecurrent
 from haptic_click.policy import LatentQPolicy
 from haptic_click.qlearn import QConfig, QNetwork
 from haptic_click.reproduce import ReproduceConfig
+from haptic_click.fileio import atomic_write_text
 
 TARGET_STEP_MS = 1.0
 TARGET_QUICK_S = 180.0
@@ -192,20 +193,6 @@ def bench_reproduce(quick: bool, timeout: float) -> dict:
         return result
 
 
-def write_atomic(path: Path, report: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(json.dumps(report, indent=2) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--full", action="store_true", help="also time the full `reproduce` (~20 min)")
@@ -234,7 +221,7 @@ def main(argv: list[str] | None = None) -> dict:
         "haptic_click": hc.__version__, "bench_wall_s": time.perf_counter() - t0,
     })
     out = Path(args.out)
-    write_atomic(out, report)
+    atomic_write_text(out, json.dumps(report, indent=2) + "\n")
     print(f"load average {report['load_average']}; wrote {out}")
     return report
 

@@ -406,10 +406,8 @@ def _corrupt(path):
     path.write_bytes(blob[: len(blob) // 2])
 
 
-@pytest.mark.parametrize("kind", ["truncated", "garbage", "text", "foreign_dict", "list", "model_checkpoint",
-                                  "wrong_shapes"])
-def test_load_q_gives_a_clear_error_on_a_bad_file(tmp_path, kind):
-    path = tmp_path / "q.pt"
+def _write_bad(path, kind):
+    """Write one kind of file that is not a usable Q-network checkpoint."""
     if kind == "truncated":
         save_q(tiny_q(), path)
         _corrupt(path)
@@ -427,22 +425,19 @@ def test_load_q_gives_a_clear_error_on_a_bad_file(tmp_path, kind):
         q = tiny_q(hidden=5)
         torch.save({"kind": "QNetwork", "config": {"feature_dim": 2, "n_actions": 3, "hidden": 9},
                     "state_dict": q.state_dict()}, path)
+    else:
+        raise ValueError(kind)
+
+
+@pytest.mark.parametrize("kind", ["truncated", "garbage", "text", "foreign_dict", "list", "model_checkpoint",
+                                  "wrong_shapes"])
+def test_load_q_gives_a_clear_error_on_a_bad_file(tmp_path, kind):
+    path = tmp_path / "q.pt"
+    _write_bad(path, kind)
     with pytest.raises(ValueError) as err:
         load_q(path)
     msg = str(err.value)
     assert str(path) in msg and "Q-network" in msg
-
-
-def _write_bad(path, kind):
-    if kind == "truncated":
-        save_q(tiny_q(), path)
-        _corrupt(path)
-    elif kind == "garbage":
-        path.write_bytes(bytes(range(256)) * 8)
-    elif kind == "text":
-        path.write_text("not a checkpoint\n")
-    else:
-        torch.save({"weights": torch.zeros(3)}, path)
 
 
 @pytest.mark.parametrize("kind", [
