@@ -101,7 +101,7 @@ nav:
   - Home: index.md
   - Getting started:
       - getting-started.md
-      - The dataset knobs-v1: dataset.md
+      - The dataset knobs-v2: dataset.md
   - Concepts:
       - The POMDP: concepts/pomdp.md
       - The ELBO: concepts/elbo.md

@@ -1,6 +1,6 @@
 """Ablation of the later-work helpers of the ELBO (DESIGN §7), one at a time.
 
-Trains `HapticPOMDP` on the training split of one knob of knobs-v1 with each
+Trains `HapticPOMDP` on the training split of one knob of knobs-v2 with each
 option switched on alone, and prints the held-out prediction error at 1, 5
 and 10 steps, the validation ELBO and the training time. Writes
 `bench/results/ablation.json`. Not a test: it asserts nothing.
@@ -45,7 +45,7 @@ def main() -> None:
     args = ap.parse_args()
     variants = SIZES if args.sizes else VARIANTS
     torch.set_num_threads(1)
-    data = load_standard("knobs-v1", args.knob)
+    data = load_standard("knobs-v2", args.knob)
     train, val = data.split(0.2, seed=0)
     rows = {}
     print(f"{'variant':40s}  h=1     h=5     h=10    val ELBO  time")

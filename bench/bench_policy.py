@@ -103,7 +103,7 @@ def bench_policy_step(episodes: int, batch: int, repeats: int) -> dict:
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        data = hc.load_standard("knobs-v1", "stirrer")
+        data = hc.load_standard("knobs-v2", "stirrer")
         hidden = QConfig().hidden
         out = {}
         for name, model in reproduce_models(data.obs_dim, data.n_actions).items():

@@ -80,7 +80,7 @@ def _load_data(args):
 
     if getattr(args, "data", None):
         return HapticDataset.load(args.data)
-    return load_standard("knobs-v1", args.knob)
+    return load_standard("knobs-v2", args.knob)
 
 
 def cmd_train(args) -> None:
@@ -126,7 +126,7 @@ def cmd_evaluate(args) -> None:
     from .standard import load_standard
 
     info, model = _load_run(args.run)
-    data = HapticDataset.load(info["data"]) if info.get("data") else load_standard("knobs-v1", info["knob"])
+    data = HapticDataset.load(info["data"]) if info.get("data") else load_standard("knobs-v2", info["knob"])
     train, val = data.split(info["val_fraction"], seed=info["seed"])
     if args.what == "prediction":
         err = prediction_error(model, val)
@@ -152,7 +152,7 @@ def cmd_qlearn(args) -> None:
     qpath = Path(args.run) / "q.pt"
     if qpath.exists() and not args.force:
         raise CLIError(f"{qpath} exists; pass --force to overwrite")
-    data = HapticDataset.load(info["data"]) if info.get("data") else load_standard("knobs-v1", info["knob"])
+    data = HapticDataset.load(info["data"]) if info.get("data") else load_standard("knobs-v2", info["knob"])
     train, _ = data.split(info["val_fraction"], seed=info["seed"])
     q, hist = train_q(model, train, explore=not args.no_explore,
                       config=QConfig(iterations=args.iterations, seed=info["seed"]), progress=not args.quiet)
@@ -206,12 +206,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--failure", type=_nonneg_int, default=100, help="failed episodes to keep")
     s.add_argument("--seed", type=_nonneg_int, default=0)
     s.add_argument("--out", required=True, help="output .npz (or folder with --standard)")
-    s.add_argument("--standard", help="build a whole standard dataset (e.g. knobs-v1) into --out")
+    s.add_argument("--standard", help="build a whole standard dataset (e.g. knobs-v2) into --out")
     s.add_argument("--force", action="store_true", help="overwrite existing output")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     t = sub.add_parser("train", help="train a representation (ours, lstm, non_recurrent)")
     t.add_argument("--knob", choices=KNOB_NAMES, default="stirrer")
-    t.add_argument("--data", help="a HapticDataset .npz (default: knobs-v1 for --knob)")
+    t.add_argument("--data", help="a HapticDataset .npz (default: knobs-v2 for --knob)")
     t.add_argument("--model", choices=("ours", "lstm", "non_recurrent"), default="ours")
     t.add_argument("--epochs", type=_pos_int, default=40)
     t.add_argument("--optimizer", choices=("adam", "adadelta"), default="adam")

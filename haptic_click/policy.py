@@ -13,6 +13,7 @@ import torch
 from .data import HapticDataset
 from .models.base import Representation
 from .qlearn import QNetwork
+from .sim.controller import NominalPlan
 
 
 def _as_frames(obs, n: int, obs_dim: int) -> tuple[np.ndarray, bool]:
@@ -30,6 +31,35 @@ def plan_hold_steps(data: HapticDataset) -> int:
     """The nominal plan's hold: the median number of hold steps in recorded sequences."""
     rot_start = np.array([np.argmax(a >= 1) for a in data.actions])
     return max(int(np.median(rot_start)) - 1, 0)
+
+
+def fit_timer(data: HapticDataset, smooth: int = 2) -> NominalPlan:
+    """The best blind timer for `data`'s knob, tuned on recorded sequences only.
+
+    The stopwatch a user would try first: hold for the recorded plans' median
+    hold, rotate a fixed number of steps, stop. The number of rotation steps
+    maximises the success rate of recorded sequences that rotated within
+    `smooth` steps of it (outcomes from the `success` flags; no ground truth
+    is read). Collections that keep as many failures as successes shift every
+    rate by the same odds factor, so the argmax is unaffected.
+
+    Args:
+        data: training sequences recorded with the nominal plan (the chance controller).
+        smooth: half-width of the window of rotation counts pooled per candidate.
+
+    Returns:
+        a `NominalPlan(hold, rotate)` with `name = "timer"`.
+    """
+    rot = (np.asarray(data.actions) == 1).sum(axis=1)
+    if not (rot > 0).any():
+        raise ValueError("fit_timer needs sequences that rotate (phase 1)")
+    ok = np.asarray(data.success, dtype=float)
+    cands = np.arange(max(int(rot[rot > 0].min()), 1), int(rot.max()) + 1)
+    rates = np.array([ok[np.abs(rot - r) <= smooth].mean() if (np.abs(rot - r) <= smooth).any() else 0.0
+                      for r in cands])
+    plan = NominalPlan(plan_hold_steps(data), int(cands[int(np.argmax(rates))]))
+    plan.name = "timer"
+    return plan
 
 
 class LatentQPolicy:

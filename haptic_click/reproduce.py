@@ -4,8 +4,10 @@ For each knob: train the representations (ours, LSTM, non-recurrent, and the
 chance predictor) on the training split of the data, measure multi-step
 prediction on the held-out split, learn Q-functions offline (Algorithm 1;
 ours also without exploration), tune the threshold detector on the training
-split, then run every policy closed loop on fresh evaluation episodes.
-Writes `results.json` (DESIGN §10), `tables.md` and the checkpoints.
+split, fit the blind timer (the best fixed plan) on the training split, then
+run every policy closed loop on fresh evaluation episodes, beside the click
+oracle (reads the simulator's click: an upper bound, not a policy).
+Writes `results.json`, `tables.md` and the checkpoints.
 """
 from __future__ import annotations
 
@@ -26,21 +28,21 @@ from .closed_loop import closed_loop
 from .data import HapticDataset
 from .evaluate import prediction_error
 from .fileio import atomic_write_text
-from .models import ChancePredictor, HapticPOMDP, LSTMPredictor, NonRecurrent
-from .policy import LatentQPolicy, ThresholdPolicy
+from .models import ChancePredictor, HapticPOMDP, LastFramePredictor, LSTMPredictor, NonRecurrent
+from .policy import LatentQPolicy, ThresholdPolicy, fit_timer
 from .qlearn import QConfig, save_q, train_q
-from .sim import ChanceController, collect
+from .sim import ChanceController, ClickOracle, collect
 from .sim.seeding import episode_seeds
 from .standard import load_standard
 from .train import ELBOConfig, save_checkpoint, train_elbo
 
 KNOBS = ("stirrer", "speaker", "fan")
-ROWS = ("chance", "non_recurrent", "lstm", "ours_no_explore", "ours", "threshold")
+ROWS = ("chance", "timer", "threshold", "non_recurrent", "lstm", "ours_no_explore", "ours", "oracle")
+"""Closed-loop rows: blind baselines first, the learned rows, then the oracle (an upper bound)."""
 PAPER = {
     "prediction": {"ours": (0.72, 0.79, 0.78), "lstm": (0.33, 1.01, 1.76),
                    "non_recurrent": (1.39, 5.0e5, 3.2e7), "chance": (6.68, 6.68, 6.68)},
-    "success": {"chance": (32.0, 38.0, 29.0), "non_recurrent": (None, None, None), "lstm": (None, None, None),
-                "ours_no_explore": (None, None, None), "ours": (80.0, 73.3, 86.7), "threshold": (None, None, None)},
+    "success": {"chance": (32.0, 38.0, 29.0), "ours": (80.0, 73.3, 86.7)},
     "timing": {"stirrer": (0.18, 0.62), "speaker": (0.54, 1.47), "fan": (-0.41, 0.34)},
 }
 """The paper's numbers (Table I left in its own units; success in %; Table II in s)."""
@@ -51,7 +53,7 @@ class ReproduceConfig:
     """Settings of `reproduce`."""
 
     seed: int = 0
-    """The one seed: data (0 = the standard knobs-v1), splits, training, evaluation."""
+    """The one seed: data (0 = the standard knobs-v2), splits, training, evaluation."""
     quick: bool = False
     """Small budgets (<= 3 min on 2 cores), still >= 100 evaluation episodes per cell."""
     knobs: tuple[str, ...] = KNOBS
@@ -89,7 +91,7 @@ class ReproduceConfig:
 
 def _data(knob: str, seed: int) -> HapticDataset:
     if seed == 0:
-        return load_standard("knobs-v1", knob)
+        return load_standard(knob=knob)
     return collect(knob, 100, 100, seed=seed, progress=False)
 
 
@@ -114,6 +116,7 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, progress: bool = True) 
         "lstm": LSTMPredictor(d, a, hidden_dim=cfg.hidden_dim, seed=cfg.seed),
         "non_recurrent": NonRecurrent(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=cfg.seed),
         "chance": ChancePredictor(d, a, seed=cfg.seed),
+        "last_frame": LastFramePredictor(d, a),
     }
     res: dict[str, Any] = {"prediction": {}, "success": {}, "timing": {}, "history": {}}
     ours_cfg = dataclasses.replace(cfg.elbo, free_nats=cfg.ours_free_nats)
@@ -122,23 +125,37 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, progress: bool = True) 
         res["history"][name] = {"train_loss": hist["train"].get("loss", []), "val_loss": hist["val"].get("loss", [])}
         err = prediction_error(model, val)
         res["prediction"][name] = {str(h): [float(m), float(s)] for h, (m, s) in err.items()}
-        if name != "chance":
+        if name not in ("chance", "last_frame"):
             save_checkpoint(model, out / knob / f"{name}.pt", overwrite=True)
     policies: dict[str, Any] = {
         "chance": ChanceController(knob, episode_seeds(cfg.seed, "controller", 0, 1)[0]),
         "threshold": ThresholdPolicy.fit(train),
+        "timer": fit_timer(train),
     }
     for row, (name, explore) in {"non_recurrent": ("non_recurrent", True), "lstm": ("lstm", True),
                                  "ours_no_explore": ("ours", False), "ours": ("ours", True)}.items():
         q, _ = train_q(models[name], train, explore=explore, config=cfg.q, progress=progress)
         save_q(q, out / knob / f"q_{row}.pt", overwrite=True)
         policies[row] = LatentQPolicy(models[name], q, name=row)
+    runs = {row: closed_loop(policies[row], knob, cfg.episodes, seed=cfg.seed) for row in ROWS if row != "oracle"}
+    runs["oracle"] = best_oracle(knob, cfg.episodes, cfg.seed, hold=policies["timer"].hold)
     for row in ROWS:
-        r = closed_loop(policies[row], knob, cfg.episodes, seed=cfg.seed)
+        r = runs[row]
         res["success"][row] = {"rate": r["rate"], "ci95": r["ci95"], "episodes": r["episodes"],
-                               "failures": r["failures"]}
+                               "failures": r["failures"], **({"k": r["k"]} if "k" in r else {})}
         res["timing"][row] = r["timing"]
+    res["timer_plan"] = [int(policies["timer"].hold), int(policies["timer"].rotate)]
     return res
+
+
+def best_oracle(knob: str, episodes: int, seed: int, hold: int, delays=(0, 1, 2, 3)) -> dict[str, Any]:
+    """The click oracle with the best delay k in `delays` on the evaluation episodes (an upper bound)."""
+    best = None
+    for k in delays:
+        r = closed_loop(ClickOracle(k, hold=int(hold)), knob, episodes, seed=seed)
+        if best is None or r["rate"] > best["rate"]:
+            best = {**r, "k": k}
+    return best
 
 
 def _run_knob_worker(job) -> dict[str, Any]:
@@ -217,7 +234,7 @@ def tables_markdown(results: dict[str, Any]) -> str:
             s = results["success"][knob][row]
             cells.append(f"{_fmt(s['rate'], True)} [{_fmt(s['ci95'][0], True)}, {_fmt(s['ci95'][1], True)}] "
                          f"(n={s['episodes']})")
-        paper = " / ".join(_fmt(x) for x in PAPER["success"][row])
+        paper = " / ".join(_fmt(x) for x in PAPER["success"].get(row, (None,) * 3))
         lines.append(f"| {row} | " + " | ".join(cells) + f" | {paper} |")
     lines += ["", "## Table II: stop time minus click time on successes, s (mean ± std)", "",
               "| row | " + " | ".join(knobs) + " |", "|---|" + "---|" * len(knobs)]

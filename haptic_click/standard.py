@@ -1,6 +1,6 @@
-"""The standard dataset `knobs-v1`: where it lives, how it was made, how to load it.
+"""The standard dataset `knobs-v2`: where it lives, how it was made, how to load it.
 
-`load_standard` reads `datasets/knobs-v1/<knob>.npz` from the repository when
+`load_standard` reads `datasets/knobs-v2/<knob>.npz` from the repository when
 it is there (checking the manifest's checksums); otherwise it regenerates the
 files with the recorded recipe into a cache folder
 (`$HAPTIC_CLICK_CACHE`, default `~/.cache/haptic_click`) and loads them.
@@ -15,11 +15,17 @@ from pathlib import Path
 from .data import DatasetError, HapticDataset
 from .fileio import atomic_write_text
 
+DEFAULT = "knobs-v2"
+"""The standard dataset of `load_standard`, `reproduce` and the notebooks."""
+
 STANDARD = {
-    "knobs-v1": {"knobs": ("stirrer", "speaker", "fan"), "n_success": 100, "n_failure": 100,
+    "knobs-v2": {"knobs": ("stirrer", "speaker", "fan"), "n_success": 100, "n_failure": 100,
                  "seed": 0, "batch_size": 256},
 }
 """Recipes of the standard datasets: `collect(knob, n_success, n_failure, seed, batch_size)`."""
+
+CALIBRATION_EPISODES = 400
+"""Fresh evaluation episodes per knob of the datasheet's calibration table."""
 
 REPO_DATASETS = Path(__file__).resolve().parent.parent / "datasets"
 
@@ -38,8 +44,18 @@ def cache_dir() -> Path:
     return Path(os.environ.get("HAPTIC_CLICK_CACHE", Path.home() / ".cache" / "haptic_click"))
 
 
-def build_standard(name: str, out: Path, overwrite: bool = False, progress: bool = True) -> dict:
-    """Generate every file of a standard dataset into `out`, plus `manifest.json`.
+def build_standard(name: str, out: Path, overwrite: bool = False, progress: bool = True,
+                   calibrate: bool = True) -> dict:
+    """Generate every file of a standard dataset into `out`, plus `manifest.json` and `README.md`.
+
+    Args:
+        name: a key of `STANDARD`.
+        out: folder to write into.
+        overwrite: replace existing files.
+        progress: show progress bars.
+        calibrate: put the calibration table (blind timer, click oracle, chance and the
+            threshold detector on 400 fresh episodes per knob, a few minutes) into the
+            datasheet; without it the datasheet says where to find it.
 
     Returns:
         the manifest (file name -> sha256, and the recipe).
@@ -62,8 +78,33 @@ def build_standard(name: str, out: Path, overwrite: bool = False, progress: bool
     atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
     from .sim.datasheet import datasheet
 
-    atomic_write_text(out / "README.md", datasheet(name, recipe, datasets, files))
+    calibration = calibrate_standard(datasets) if calibrate else None
+    atomic_write_text(out / "README.md", datasheet(name, recipe, datasets, files, calibration))
     return manifest
+
+
+def calibrate_standard(datasets: dict[str, HapticDataset], n_episodes: int = CALIBRATION_EPISODES,
+                       seed: int = 0) -> dict[str, dict]:
+    """The datasheet's calibration: blind timer, click oracle, chance and the threshold detector.
+
+    Args:
+        datasets: knob -> the standard dataset of that knob (the threshold detector is tuned on it).
+        n_episodes: fresh evaluation-stream episodes per knob.
+        seed: seed of the evaluation stream.
+
+    Returns:
+        knob -> `sim.calibration_table` result with a `threshold` row added.
+    """
+    from .closed_loop import closed_loop
+    from .policy import ThresholdPolicy
+    from .sim.calibration import calibration_table
+
+    calibration = {}
+    for knob, ds in datasets.items():
+        calibration[knob] = calibration_table(knob, n_episodes=n_episodes, seed=seed)
+        r = closed_loop(ThresholdPolicy.fit(ds), knob, n_episodes, seed=seed)
+        calibration[knob]["threshold"] = {k: r[k] for k in ("rate", "ci95", "episodes", "failures")}
+    return calibration
 
 
 def _recipe(name: str) -> dict:
@@ -72,11 +113,11 @@ def _recipe(name: str) -> dict:
     return STANDARD[name]
 
 
-def load_standard(name: str = "knobs-v1", knob: str = "stirrer", progress: bool = False) -> HapticDataset:
+def load_standard(name: str = DEFAULT, knob: str = "stirrer", progress: bool = False) -> HapticDataset:
     """Load one knob of a standard dataset, regenerating it if the repository copy is absent.
 
     Args:
-        name: dataset name (`knobs-v1`).
+        name: dataset name (`knobs-v2`).
         knob: "stirrer", "speaker" or "fan".
         progress: show progress bars when regenerating.
 
@@ -96,5 +137,5 @@ def load_standard(name: str = "knobs-v1", knob: str = "stirrer", progress: bool 
                                    f"`haptic-click simulate --standard {name} --out {folder} --force`")
             return HapticDataset.load(path)
     folder = cache_dir() / name
-    build_standard(name, folder, overwrite=True, progress=progress)
+    build_standard(name, folder, overwrite=True, progress=progress, calibrate=False)
     return HapticDataset.load(folder / f"{knob}.npz")

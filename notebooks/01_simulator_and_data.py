@@ -28,7 +28,7 @@
 # 7. two apps: a tactile scrubber and a knob lab.
 #
 # **What it needs.** Only the package with its notebook extras
-# (`pip install -e ".[notebooks]"`) and the standard dataset `knobs-v1`
+# (`pip install -e ".[notebooks]"`) and the standard dataset `knobs-v2`
 # (shipped in `datasets/`, regenerated automatically if absent). No training:
 # it runs in well under a minute. With the environment variable `CI` set it
 # shrinks its budgets further (that is how the tests run it).
@@ -93,7 +93,7 @@ figures.fingertip_figure().show()
 # after the click (red: more pressure than at grasp, blue: less).
 
 # %%
-data = {knob: hc.load_standard("knobs-v1", knob=knob) for knob in hc.sim.KNOBS}
+data = {knob: hc.load_standard("knobs-v2", knob=knob) for knob in hc.sim.KNOBS}
 stirrer = data["stirrer"]
 i_ok = int(np.flatnonzero(stirrer.success & (stirrer.truth["click_step"] >= 0))[0])
 click = int(stirrer.truth["click_step"][i_ok])

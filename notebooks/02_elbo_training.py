@@ -22,7 +22,7 @@
 # (Table I, left).
 #
 # **What it needs.** Notebook 01 (the data format and the time convention)
-# and the standard dataset `knobs-v1` (stirrer). It trains four models on the
+# and the standard dataset `knobs-v2` (stirrer). It trains four models on the
 # CPU: about 3 minutes in total with the full budget; with the environment
 # variable `CI` set (the tests) two epochs on a few sequences.
 
@@ -84,12 +84,12 @@ for name, part in [("transition", model.transition), ("observation", model.obser
 # %% [markdown]
 # ## 2. Data
 #
-# The stirrer of `knobs-v1`: 100 successful and 100 failed episodes of the
+# The stirrer of `knobs-v2`: 100 successful and 100 failed episodes of the
 # chance controller. We hold out 20 % of the episodes (with the same share of
 # successes) for validation and every evaluation below.
 
 # %%
-data = hc.load_standard("knobs-v1", knob="stirrer")
+data = hc.load_standard("knobs-v2", knob="stirrer")
 train, val = data.split(0.2, seed=0)
 if SMOKE:
     train, val = train[:24], val[:8]

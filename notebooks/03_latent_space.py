@@ -54,7 +54,7 @@ KNOBS = list(hc.sim.KNOBS)
 # %%
 models, splits = {}, {}
 for knob in KNOBS:
-    data = hc.load_standard("knobs-v1", knob=knob)
+    data = hc.load_standard("knobs-v2", knob=knob)
     train, val = data.split(0.2, seed=0)
     if SMOKE:
         train, val = train[:24], val[:12]

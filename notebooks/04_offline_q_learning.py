@@ -71,7 +71,7 @@ PHASES = ("hold", "rotate", "stop")
 # see them.
 
 # %%
-data = hc.load_standard("knobs-v1", knob="stirrer")
+data = hc.load_standard("knobs-v2", knob="stirrer")
 train, val = data.split(0.2, seed=0)
 if SMOKE:
     train, val = train[:32], val[:12]

@@ -155,7 +155,7 @@ for knob in results["prediction"]:
 
 # %%
 def training_split(knob):
-    data = hc.load_standard("knobs-v1", knob) if cfg.seed == 0 else hc.sim.collect(knob, 100, 100, seed=cfg.seed,
+    data = hc.load_standard("knobs-v2", knob) if cfg.seed == 0 else hc.sim.collect(knob, 100, 100, seed=cfg.seed,
                                                                                    progress=False)
     return data.split(cfg.val_fraction, seed=cfg.seed)[0]
 

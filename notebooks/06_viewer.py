@@ -71,8 +71,8 @@ RUN = Path(os.environ.get("HC_REPRODUCE_RUN", REPO / "runs" / "reproduce"))  # `
 # successful fan episode.
 
 # %%
-stirrer = hc.load_standard("knobs-v1", knob="stirrer")
-fan = hc.load_standard("knobs-v1", knob="fan")
+stirrer = hc.load_standard("knobs-v2", knob="stirrer")
+fan = hc.load_standard("knobs-v2", knob="fan")
 i_ok = int(np.flatnonzero(stirrer.success & (stirrer.truth["click_step"] >= 0))[0])
 i_bad = int(np.flatnonzero(stirrer.truth["failure"] == "near_breaking")[0])
 i_fan = int(np.flatnonzero(fan.success)[0])

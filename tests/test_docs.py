@@ -97,8 +97,8 @@ def test_benchmark_json_renders_as_tables(tmp_path):
 
 def test_include_marker_takes_repository_files_only():
     pages = _hook("pages")
-    md = pages.on_page_markdown("<!-- hc:include datasets/knobs-v1/README.md -->", None, None, None)
-    assert md.startswith("# knobs-v1")
+    md = pages.on_page_markdown("<!-- hc:include datasets/knobs-v2/README.md -->", None, None, None)
+    assert md.startswith("# knobs-v2")
     for bad in ("../etc/passwd", "datasets/missing.md"):
         with pytest.raises(pages.PluginError):
             pages.on_page_markdown(f"<!-- hc:include {bad} -->", None, None, None)

@@ -24,7 +24,7 @@ D, A = 44, 3
 
 @pytest.fixture(scope="module")
 def stirrer() -> HapticDataset:
-    return hc.load_standard("knobs-v1", "stirrer")
+    return hc.load_standard("knobs-v2", "stirrer")
 
 
 MODELS = {

@@ -188,8 +188,8 @@ def test_detent_tables(knob, seed):
         rise = _GRID[i_peak] - start
         assert rise > 0.45 * p["click_width"]
     else:
-        sp, cap = p["spacing"], p["capture"]
-        assert np.all(table[_GRID < 0] == 0.0)  # nothing before the first well
+        sp, cap, free = p["spacing"], p["capture"], p["free_travel"]
+        assert np.all(table[_GRID < free] == 0.0)  # nothing in the OFF dwell before the first well
         for k in range(spec.n_wells):
             at = lambda u: float(wells_torque(u, sp, cap, p["detent_peak"], p["snap"],  # noqa: E731
                                               spec.n_wells))
@@ -197,7 +197,7 @@ def test_detent_tables(knob, seed):
             assert at(k * sp + 0.5 * cap) > 0.0  # pushes back on the forward side
             if k > 0:
                 assert at(k * sp - 0.5 * cap) < 0.0  # pulls forward into the well
-        between = (_GRID > cap + 1e-9) & (_GRID < sp - cap - 1e-9)
+        between = (_GRID > free + cap + 1e-9) & (_GRID < free + sp - cap - 1e-9)
         assert np.all(table[between] == 0.0)  # stuck in between: no torque
 
 

@@ -222,7 +222,7 @@ def test_episodes_for_cli_from_the_standard_dataset():
 
     eps = hv.episodes_for_cli("fan", episode=2, n=3)
     assert [e["name"] for e in eps] == ["fan #2", "fan #3", "fan #4"]
-    ref = hv.episode_from_dataset(hc.load_standard("knobs-v1", "fan"), 2)
+    ref = hv.episode_from_dataset(hc.load_standard("knobs-v2", "fan"), 2)
     np.testing.assert_array_equal(eps[0]["obs"], ref["obs"])
     with pytest.raises(ValueError, match="episode"):
         hv.episodes_for_cli("fan", episode=10_000)

@@ -151,7 +151,7 @@ def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: i
         run: a ``haptic-click reproduce`` folder: fresh closed-loop episodes (the "evaluate"
             seed stream, as ``closed_loop``) under its learned policy ``ours``
             (``run/<knob>/ours.pt`` and ``q_ours.pt``), with its Q-values. None: chance-controller
-            data, the standard dataset knobs-v1 for seed 0, freshly collected otherwise.
+            data, the standard dataset knobs-v2 for seed 0, freshly collected otherwise.
         episode: index of the first episode (in the dataset, or in the evaluation stream).
         seed: dataset / evaluation seed.
         n: how many episodes to offer in the menu.
@@ -159,7 +159,7 @@ def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: i
     import haptic_click as hc
 
     if run is None:
-        ds = (hc.load_standard("knobs-v1", knob) if seed == 0
+        ds = (hc.load_standard("knobs-v2", knob) if seed == 0
               else hc.sim.collect(knob, (episode + n + 1) // 2, (episode + n + 1) // 2, seed=seed,
                                    progress=False))
         if not 0 <= episode < len(ds):

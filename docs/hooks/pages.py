@@ -55,7 +55,7 @@ def _examples(ds) -> tuple[int, int]:
 
 
 def episodes_figure():
-    """Taxels and knob angle of one successful and one failed stirrer episode (knobs-v1)."""
+    """Taxels and knob angle of one successful and one failed stirrer episode (knobs-v2)."""
     import numpy as np
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
@@ -195,7 +195,7 @@ def benchmarks_markdown() -> str:
 
 
 def _record_defaults(out: Path) -> list[Path]:
-    """One success and one failure (past the click if any) per knob of knobs-v1, as .viser."""
+    """One success and one failure (past the click if any) per knob of knobs-v2, as .viser."""
     import haptic_click as hc
     from haptic_click.widgets.viewer import episode_from_dataset, record
 

@@ -6,23 +6,25 @@ Every model is a `Representation` (``loss``, ``features``, ``step``,
 
 from .base import LossOptions, OnlineFilter, Representation
 from .baselines import LSTMPredictor, NonRecurrent
-from .chance import ChancePredictor
+from .chance import ChancePredictor, LastFramePredictor
 from .generative import ObservationModel, RewardModel, TransitionModel
 from .pomdp import HapticPOMDP, POMDPFilter, sequence_elbo
 from .recognition import RecognitionNet
 
-#: CLI / results-key names of the model classes (DESIGN §10 keys).
+#: CLI / results-key names of the model classes.
 MODELS = {
     "ours": HapticPOMDP,
     "lstm": LSTMPredictor,
     "non_recurrent": NonRecurrent,
     "chance": ChancePredictor,
+    "last_frame": LastFramePredictor,
 }
 
 __all__ = [
     "MODELS",
     "ChancePredictor",
     "HapticPOMDP",
+    "LastFramePredictor",
     "LSTMPredictor",
     "LossOptions",
     "NonRecurrent",

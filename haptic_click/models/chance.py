@@ -109,3 +109,56 @@ class _EmptyFilter(OnlineFilter):
     def step(self, obs, prev_action):
         self.t += 1
         return torch.zeros(self.batch_size, 0)
+
+
+class LastFramePredictor(Representation):
+    """Persistence: ``o_hat_{t+h} = o_t`` for every horizon (the forecast to beat).
+
+    No parameters. Its features are the current frame itself (``F = D``),
+    so the raw frame can stand beside the learned states wherever a
+    representation is asked for (a probe, a Q-network).
+
+    Args:
+        obs_dim: ``D``.
+        n_actions: ``A`` (kept for the interface).
+    """
+
+    def __init__(self, obs_dim: int, n_actions: int = 3):
+        super().__init__()
+        self.obs_dim, self.n_actions, self.feature_dim = int(obs_dim), int(n_actions), int(obs_dim)
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """Constructor arguments."""
+        return dict(obs_dim=self.obs_dim, n_actions=self.n_actions)
+
+    def fit(self, data: Any) -> LastFramePredictor:
+        """Nothing to learn; returns ``self`` (``train_elbo`` calls it)."""
+        return self
+
+    def loss(self, batch, generator=None, options=None):
+        """Not trainable."""
+        raise NotImplementedError("LastFramePredictor has nothing to train")
+
+    def features(self, obs, actions, sample=False, generator=None):
+        """The frames themselves, ``[B, T, D]``."""
+        return as_obs(obs)
+
+    def step(self, feat, action, sample=False, generator=None):
+        """Persistence: the next frame is the current one."""
+        return feat
+
+    def predict(self, obs, actions, horizons=(1, 5, 10), generator=None):
+        """``{h: o_t}`` for every step and horizon, ``[B, T, D]`` each."""
+        obs = as_obs(obs)
+        return {h: obs for h in check_horizons(horizons)}
+
+    def filter(self, batch_size: int) -> OnlineFilter:
+        """Filter returning the current frame ``[B, D]``."""
+        return _FrameFilter(batch_size)
+
+
+class _FrameFilter(OnlineFilter):
+    def step(self, obs, prev_action):
+        self.t += 1
+        return torch.as_tensor(obs, dtype=torch.float32)

@@ -3,13 +3,16 @@
 `KNOBS` holds the paper's three knobs; `BatchSim` steps many episodes at once;
 `KnobEnv` is the Gymnasium view of one episode; `ChanceController` is the
 paper's chance baseline and data-collection controller; `collect` records a
-`HapticDataset` with it.
+`HapticDataset` with it. `NominalPlan` (a blind timer) and `ClickOracle` (reads
+the simulator's click) bound the task from below and above;
+`calibration_table` measures both beside chance.
 """
 import gymnasium as _gym
 
 from .batch import TRUTH_STEP_KEYS, BatchSim
 from .collect import collect, rollout
-from .controller import ChanceController, NominalPlan
+from .calibration import calibration_table, timer_sweep
+from .controller import ChanceController, ClickOracle, NominalPlan
 from .env import KnobEnv
 from .fingertip import LAYOUT, N_TAXELS, FingertipLayout
 from .knobs import KNOBS, KnobSpec, get_knob, switch_torque, wells_torque
@@ -23,6 +26,6 @@ for _name, _id in ENV_IDS.items():
     if _id not in _gym.registry:
         _gym.register(id=_id, entry_point="haptic_click.sim.env:KnobEnv", kwargs={"knob": _name})
 
-__all__ = ["BatchSim", "ChanceController", "NominalPlan", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOBS",
+__all__ = ["BatchSim", "ChanceController", "ClickOracle", "NominalPlan", "calibration_table", "timer_sweep", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOBS",
            "KnobEnv", "KnobSpec", "LAYOUT", "N_TAXELS", "TRUTH_STEP_KEYS", "collect",
            "episode_seeds", "get_knob", "rollout", "switch_torque", "wells_torque"]

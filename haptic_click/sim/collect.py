@@ -11,6 +11,17 @@ from .knobs import KnobSpec, get_knob
 from .seeding import episode_seeds
 
 
+EPISODE_TRUTH_KEYS = ("free_travel_deg", "speed_dps", "k_s")
+"""Per-episode ground truth of the variation that moves the click in wrist time."""
+
+
+def episode_truth(sim: BatchSim) -> dict[str, np.ndarray]:
+    """[B] float32 arrays: rest position before the mechanism (deg), wrist speed (deg/s), pad coupling (N·m/rad)."""
+    kp = sim.kp
+    return {"free_travel_deg": np.degrees(kp["free_travel"]).astype(np.float32),
+            "speed_dps": np.degrees(kp["speed"]).astype(np.float32), "k_s": kp["k_s"].astype(np.float32)}
+
+
 def rollout(sim: BatchSim, policy, progress: bool = False) -> dict[str, np.ndarray]:
     """Run every episode of `sim` to its end under `policy` (batched).
 
@@ -24,6 +35,8 @@ def rollout(sim: BatchSim, policy, progress: bool = False) -> dict[str, np.ndarr
     """
     obs = sim.reset()
     policy.reset(sim.n)
+    if getattr(policy, "reads_truth", False):  # the click oracle: an upper bound, not a policy
+        policy.attach(sim)
     frames, acts, rews = [obs], [np.zeros(sim.n, np.int64)], [np.zeros(sim.n, np.int8)]
     truth = {k: [sim.truth[k]] for k in TRUTH_STEP_KEYS}
     lengths = np.ones(sim.n, dtype=np.int64)
@@ -41,7 +54,7 @@ def rollout(sim: BatchSim, policy, progress: bool = False) -> dict[str, np.ndarr
            "rewards": (np.stack(rews, 1) * pad).astype(np.int8), "lengths": lengths,
            "success": sim.success.copy(), "failure": np.array([f or "" for f in sim.failure]),
            "click_step": sim.click_step.copy(), "stop_step": sim.stop_step.copy(),
-           "direction": sim.kp["direction"].astype(np.int64)}
+           "direction": sim.kp["direction"].astype(np.int64), **episode_truth(sim)}
     for k in TRUTH_STEP_KEYS:
         out[k] = np.stack(truth[k], 1) * pad
     return out
@@ -105,7 +118,7 @@ def _to_dataset(spec: KnobSpec, keep, seed: int, n_run: int) -> HapticDataset:
         return np.stack(rows)
 
     truth = {k: gather(k) for k in TRUTH_STEP_KEYS}
-    for k in ("failure", "click_step", "stop_step", "direction"):
+    for k in ("failure", "click_step", "stop_step", "direction") + EPISODE_TRUTH_KEYS:
         truth[k] = np.array([out[k][b] for _, out, b in keep])
     truth["episode"] = np.array([i for i, _, _ in keep], dtype=np.int64)
     meta = {"knob": spec.name, "seed": seed, "episodes_run": n_run, "controller": "chance",

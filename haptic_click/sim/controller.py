@@ -86,3 +86,50 @@ class ChanceController(NominalPlan):
             self.hold = self.rng.integers(self.hold_steps[0], self.hold_steps[1] + 1, n)
             amount = self.rng.uniform(lo, hi, n)
         self.rotate = np.maximum(np.rint(amount / self.spec.rotation_speed_dps / 0.05), 1).astype(np.int64)
+
+
+class ClickOracle:
+    """Stop `k` control steps after the simulator's click: an upper bound, not a policy.
+
+    It reads the ground truth (`BatchSim.click_step`) and is the only
+    controller that does; `rollout` hands it the simulator through `attach`.
+    Hold `hold` steps, rotate until the click, rotate `k` steps more, stop.
+
+    Args:
+        k: steps between the click and the stop phase (0: stop in the step after the click).
+        hold: steps held before rotating.
+    """
+
+    reads_truth = True
+    name = "oracle"
+
+    def __init__(self, k: int = 1, hold: int = 5):
+        if k < 0 or hold < 0:
+            raise ValueError(f"k and hold must be >= 0, got k={k}, hold={hold}")
+        self.k, self.hold = int(k), int(hold)
+        self.sim = None
+        self.reset()
+
+    def attach(self, sim) -> None:
+        """Read the click of `sim` (a `BatchSim` just reset, with as many episodes as `reset(n)`)."""
+        if sim.n != self.n:
+            raise ValueError(f"the oracle was reset for {self.n} episodes, the simulator has {sim.n}")
+        self.sim = sim
+
+    def reset(self, n: int = 1) -> None:
+        """Start `n` episodes (call `attach` before the first `act`)."""
+        if n < 1:
+            raise ValueError(f"n must be >= 1, got {n}")
+        self.n, self.t = n, 0
+        self.sim = None
+
+    def act(self, obs):
+        """The next phase from the simulator's click (obs gives only the episode count)."""
+        if self.sim is None:
+            raise RuntimeError("ClickOracle reads the simulator: call attach(sim) after reset(n)")
+        single = np.ndim(obs) == 1
+        self.t += 1
+        c = self.sim.click_step
+        stop = (c >= 0) & (self.sim.t >= c + self.k)
+        a = np.where(self.t <= self.hold, 0, np.where(stop, 2, 1))
+        return int(a[0]) if single else a

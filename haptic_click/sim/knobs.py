@@ -1,9 +1,8 @@
 """The three knobs of the paper as data: geometry, mechanism and grasp ranges.
 
 Every number is a nominal value with a per-episode spread; the sources are the
-paper's measurements (diameters, click angles) and the datasheet ranges of
-DESIGN §6 (switch clicks <= ~50 mN·m, rotary selectors 0.1-0.6 N·m, walls
-10-50 N·m/rad). `detent_torque` is the mechanism's torque against the travel
+paper's measurements (diameters, click angles) and datasheet ranges (switch
+clicks <= ~50 mN·m, rotary selectors 0.1-0.6 N·m, walls 10-50 N·m/rad). `detent_torque` is the mechanism's torque against the travel
 angle, shared by the physics and the plots.
 """
 from __future__ import annotations
@@ -67,6 +66,17 @@ class KnobSpec:
     """The chance controller's random rotation amount, uniform in this range (degrees of wrist)."""
     variation: float = 0.15
     """Relative per-episode spread of the mechanism's angles and torques."""
+    free_travel_deg: tuple[float, float] = (0.0, 40.0)
+    """Range of the knob's unknown rest position: the free travel left before the mechanism
+    (the click's rise, or the first well's capture) starts, uniform per episode. A knob is left
+    wherever the last turn released it inside its free play; the robot does not know where."""
+    speed_spread: float = 0.25
+    """Relative per-episode spread of the wrist's delivered rotation speed around the plan's
+    nominal speed (the arm's velocity loop under the knob's load; the policy sees only phases)."""
+    stiffness_per_n: tuple[float, float] = (0.15, 0.35)
+    """Range of the pads' torsional stiffness per newton of grasp force, N·m/rad/N: a firmer
+    grasp loads the silicone cover stiffer, so the knob lags the wrist by tau / k_s, more for a
+    stiff click and a light grasp."""
 
     def replace(self, **changes) -> "KnobSpec":
         """A copy with some fields changed (as `dataclasses.replace`)."""
@@ -87,23 +97,23 @@ KNOBS: dict[str, KnobSpec] = {
         mechanism="switch", click_start_deg=8.0, click_width_deg=30.0,
         peak_fraction=0.8, wall_deg=50.0, detent_peak_nm=0.045,
         friction_nm=0.004, grasp_force_n=(6.0, 14.0), break_torque_nm=0.16,
-        rotation_speed_dps=40.0, chance_rotation_deg=(10.0, 68.0),
+        rotation_speed_dps=40.0, chance_rotation_deg=(34.0, 88.0),
     ),
     "speaker": KnobSpec(
         name="speaker", shape="tapered", diameter_mm=13.1, depth_mm=12.8,
         mechanism="switch", click_start_deg=6.0, click_width_deg=30.0,
         peak_fraction=0.75, wall_deg=46.0, detent_peak_nm=0.025,
         friction_nm=0.003, grasp_force_n=(5.0, 12.0), break_torque_nm=0.09,
-        rotation_speed_dps=40.0, chance_rotation_deg=(10.0, 64.0), variation=0.25,
+        rotation_speed_dps=40.0, chance_rotation_deg=(28.0, 82.0), variation=0.25,
     ),
     "fan": KnobSpec(
         name="fan", shape="bar", diameter_mm=25.1, depth_mm=14.0,
         mechanism="wells", click_start_deg=0.0, click_width_deg=45.0,
         peak_fraction=0.85, wall_deg=105.0, detent_peak_nm=0.10,
-        capture_deg=20.0, n_wells=3, target_well=1,
+        capture_deg=20.0, n_wells=3, target_well=1, free_travel_deg=(0.0, 100.0),
         friction_nm=0.01, inertia=4.0e-5, grasp_force_n=(20.0, 30.0),
         break_torque_nm=0.35, rotation_speed_dps=45.0,
-        chance_rotation_deg=(15.0, 160.0),
+        chance_rotation_deg=(38.0, 153.0),
     ),
 }
 

@@ -25,7 +25,7 @@ CONTROL_DT = 0.05   # control period (s), 20 Hz
 SUBSTEPS = 50
 GRID_DEG = 0.05     # resolution of the tabulated detent profile
 GRID_LO_DEG = -20.0
-GRID_HI_DEG = 200.0
+GRID_HI_DEG = 260.0
 SLIP_FAIL_DEG = 3.0
 TOUCH_NM = 0.004    # wall torque that counts as having reached the wall
 
@@ -45,11 +45,15 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
     v = spec.variation
     jit = lambda x, s=v: x * rng.uniform(1.0 - s, 1.0 + s)  # noqa: E731
     p: dict[str, float] = {}
-    p["k_s"] = rng.uniform(1.0, 5.0)                      # finger-knob coupling, N·m/rad
+    p["normal"] = rng.uniform(*spec.grasp_force_n)
+    # pad compliance: the finger-knob coupling stiffens with the grasp force, N·m/rad
+    p["k_s"] = rng.uniform(*spec.stiffness_per_n) * p["normal"]
+    # the knob's unknown rest position: free travel before the mechanism starts
+    p["free_travel"] = rng.uniform(*spec.free_travel_deg) * DEG
     if spec.mechanism == "switch":
         on_side = rng.random() < 0.5  # starts at the "on" end and turns back
         p["direction"] = -1.0 if on_side else 1.0
-        p["click_start"] = jit(spec.click_start_deg, 0.3) * DEG
+        p["click_start"] = jit(spec.click_start_deg, 0.3) * DEG + p["free_travel"]
         p["click_width"] = jit(spec.click_width_deg, 0.5 * v) * DEG
         frac = spec.peak_fraction - (0.12 if on_side else 0.0)
         p["peak_fraction"] = float(np.clip(jit(frac, 0.5 * v), 0.5, 0.9))
@@ -66,11 +70,11 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
         p["capture"] = jit(spec.capture_deg, 0.5 * v) * DEG
         p["detent_peak"] = jit(spec.detent_peak_nm)
         p["snap"] = min(rng.uniform(0.5, 1.5) * DEG, 0.7 * p["detent_peak"] / p["k_s"])
-        p["wall"] = spec.wall_deg * DEG
+        p["wall"] = spec.wall_deg * DEG + p["free_travel"]
         k = spec.target_well
-        p["click_angle"] = (k - 1) * p["spacing"] + p["capture"]
-        p["window_lo"] = k * p["spacing"] - p["capture"]
-        p["window_hi"] = k * p["spacing"] + p["capture"]
+        p["click_angle"] = (k - 1) * p["spacing"] + p["capture"] + p["free_travel"]
+        p["window_lo"] = k * p["spacing"] - p["capture"] + p["free_travel"]
+        p["window_hi"] = k * p["spacing"] + p["capture"] + p["free_travel"]
     p["wall_lo"] = -rng.uniform(0.5, 2.0) * DEG
     p["inertia"] = jit(spec.inertia)
     p["friction"] = jit(spec.friction_nm)
@@ -78,7 +82,6 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
     p["k_w"] = rng.uniform(10.0, 50.0)                    # wall stiffness, N·m/rad
     p["b_w"] = 2 * 0.5 * np.sqrt(p["k_w"] * p["inertia"])
     p["break"] = jit(spec.break_torque_nm)
-    p["normal"] = rng.uniform(*spec.grasp_force_n)
     mu = rng.uniform(*spec.mu_s)
     if spec.shape == "bar":
         # torque carried by the pads' moment: an edge lifts at N W / 3 (both fingers); the
@@ -89,7 +92,7 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
     p["slip_kinetic"] = 0.8 * p["slip_limit"]
     p["ring_w"] = 2 * np.pi * rng.uniform(8.0, 20.0)
     p["ring_zeta"] = rng.uniform(0.1, 0.3)
-    p["speed"] = jit(spec.rotation_speed_dps, 0.1) * DEG
+    p["speed"] = jit(spec.rotation_speed_dps, spec.speed_spread) * DEG
     return p
 
 
@@ -98,7 +101,8 @@ def detent_table(spec: KnobSpec, p: dict[str, float]) -> np.ndarray:
     if spec.mechanism == "switch":
         return switch_torque(_GRID, p["click_start"], p["click_width"], p["peak_fraction"],
                              p["detent_peak"], p["snap"])
-    return wells_torque(_GRID, p["spacing"], p["capture"], p["detent_peak"], p["snap"], spec.n_wells)
+    return wells_torque(_GRID - p["free_travel"], p["spacing"], p["capture"], p["detent_peak"], p["snap"],
+                        spec.n_wells)
 
 
 class KnobDynamics:
