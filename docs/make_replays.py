@@ -5,8 +5,8 @@ Usage::
     python docs/make_replays.py --run runs/reproduce [--out docs/replays] [--force]
         [--knobs stirrer fan] [--episodes 50] [--seed S] [--fps 20]
 
-For every knob of a `haptic-click reproduce` output folder (``RUN/<knob>/ours.pt``
-and ``RUN/<knob>/q_ours.pt``), run ``--episodes`` fresh episodes of the evaluation
+For every knob of a `haptic-click reproduce` output folder (the first seed's ``ours``
+policy, ``haptic_click.reproduce.load_policy``), run ``--episodes`` fresh episodes of the evaluation
 seed stream (the same episodes as the closed-loop table for that seed) under
 ``LatentQPolicy(model, q, hold_steps=None)``, with its Q-values of every step; pick
 one success and one failure, and write them with
@@ -54,26 +54,29 @@ def run_knobs(run: Path, requested: list[str] | None) -> list[str]:
     elif (run / "results.json").exists():
         knobs = list(json.loads((run / "results.json").read_text())["config"]["knobs"])
     else:
-        knobs = [k for k in KNOBS if (run / k).is_dir()]
+        knobs = [k for k in KNOBS if any(run.glob(f"seed_*/{k}"))]
     if not knobs:
-        raise SystemExit(f"error: {run}: no knob folders (expected {run}/<knob>/ours.pt)")
+        raise SystemExit(f"error: {run}: no knob folders (expected {run}/seed_<s>/<knob>/policies.json)")
+    from haptic_click.reproduce import checkpoint_dir
+
     for k in knobs:
-        for name in ("ours.pt", "q_ours.pt"):
-            if not (run / k / name).exists():
-                raise SystemExit(f"error: {run / k / name} not found (a `haptic-click reproduce` output folder?)")
+        try:
+            folder = checkpoint_dir(run, k)
+        except FileNotFoundError as e:
+            raise SystemExit(f"error: {e}") from None
+        if not (folder / "policies.json").exists():
+            raise SystemExit(f"error: {folder / 'policies.json'} not found (a `haptic-click reproduce` output folder?)")
     return knobs
 
 
 def policy_episodes(run: Path, knob: str, n: int, seed: int) -> list[dict[str, Any]]:
     """``n`` closed-loop episodes of ``knob`` under the learned policy, as viewer episode dicts."""
     from haptic_click.closed_loop import closed_loop
-    from haptic_click.policy import LatentQPolicy, QRecorder
-    from haptic_click.qlearn import load_q
-    from haptic_click.train import load_checkpoint
+    from haptic_click.policy import QRecorder
+    from haptic_click.reproduce import load_policy
     from haptic_click.widgets.viewer import episode_from_dataset
 
-    policy = QRecorder(LatentQPolicy(load_checkpoint(run / knob / "ours.pt"), load_q(run / knob / "q_ours.pt"),
-                                    hold_steps=None))
+    policy = QRecorder(load_policy(run, knob))
     res = closed_loop(policy, knob, n, seed=seed, batch_size=n, keep_rollout=True)  # one batch: q rows align
     out = res["rollouts"][0]
     T = out["obs"].shape[1]

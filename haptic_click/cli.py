@@ -160,13 +160,27 @@ def cmd_qlearn(args) -> None:
     print(f"Q-network written to {qpath} (final loss {hist['loss'][-1]:.4f})")
 
 
+def _seed_list(text: str) -> tuple[int, ...]:
+    """argparse type: "0,1,2" -> (0, 1, 2), distinct non-negative integers."""
+    try:
+        seeds = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"seeds must be distinct non-negative integers, got {text!r}")
+    return seeds
+
+
 def cmd_reproduce(args) -> None:
     """Every row of Tables I and II on the three knobs."""
     import dataclasses
 
     from .reproduce import ReproduceConfig, reproduce
 
-    cfg = ReproduceConfig.preset(args.quick, seed=args.seed)
+    if args.seed is not None and args.seeds is not None:
+        raise CLIError("give --seed or --seeds, not both")
+    seeds = args.seeds if args.seeds is not None else ((args.seed,) if args.seed is not None else None)
+    cfg = ReproduceConfig.preset(args.quick, seeds=seeds)
     if args.knobs:
         cfg = dataclasses.replace(cfg, knobs=tuple(args.knobs))
     if args.episodes:
@@ -174,7 +188,8 @@ def cmd_reproduce(args) -> None:
     if args.epochs:
         cfg = dataclasses.replace(cfg, elbo=dataclasses.replace(cfg.elbo, epochs=args.epochs))
     if args.q_iterations:
-        cfg = dataclasses.replace(cfg, q=dataclasses.replace(cfg.q, iterations=args.q_iterations))
+        cfg = dataclasses.replace(cfg, q=dataclasses.replace(cfg.q, iterations=args.q_iterations),
+                                  q_paper=dataclasses.replace(cfg.q_paper, iterations=args.q_iterations))
     res = reproduce(cfg, args.out, force=args.force, progress=not args.quiet)
     print((Path(args.out) / "tables.md").read_text())
     print(f"wrote {Path(args.out) / 'results.json'} in {res['wall_time_s']:.0f} s")
@@ -231,8 +246,10 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--force", action="store_true")
     q.add_argument("--quiet", action="store_true")
     r = sub.add_parser("reproduce", help="train and evaluate every row of Tables I and II")
-    r.add_argument("--quick", action="store_true", help="small budgets (<= 3 min)")
-    r.add_argument("--seed", type=_nonneg_int, default=0)
+    r.add_argument("--quick", action="store_true", help="small budgets (<= 3 min; seed 0 unless given)")
+    r.add_argument("--seed", type=_nonneg_int, default=None, help="one seed (data, models, evaluation)")
+    r.add_argument("--seeds", type=_seed_list, default=None,
+                   help="comma-separated seeds, one full run each (default: 0,1,2; --quick: 0)")
     r.add_argument("--out", default="runs/reproduce")
     r.add_argument("--knobs", nargs="+", choices=KNOB_NAMES)
     r.add_argument("--episodes", type=_pos_int, help="evaluation episodes per cell (override)")

@@ -211,3 +211,36 @@ def predict_with_uncertainty(model: Any, obs, actions, horizon: int = 1, n_sampl
         draws = o_mean + o_std * torch.randn(o_mean.shape, generator=g)
         draws = draws.reshape(n_samples, b, t, -1)
     return draws.mean(0).numpy(), draws.std(0).numpy()
+
+
+def clicked_probe(model: Any, train: HapticDataset, test: HapticDataset, seed: int = 0) -> float:
+    """Accuracy of a linear probe of "clicked yet" on rotating frames, from a representation's state.
+
+    The probe (standardised logistic regression) is fitted on the rotating
+    frames of `train` and scored on those of `test`; the labels come from the
+    simulator's `truth["click_step"]`, used here to evaluate only. A state
+    that keeps the click scores near 1; the base rate is the share of
+    rotating frames after the click.
+
+    Args:
+        model: any `Representation` (its posterior-mean `features`); a
+            `LastFramePredictor` probes the raw frame.
+        train: episodes to fit the probe on.
+        test: held-out episodes to score it on.
+        seed: random state of the solver.
+
+    Returns:
+        accuracy in [0, 1] (NaN without rotating test frames).
+    """
+    rows = []
+    for data in (train, test):
+        with torch.no_grad():
+            feats = model.features(torch.as_tensor(data.obs), torch.as_tensor(data.actions)).numpy()
+        x, ys, _ = step_table(feats, data, {"clicked": clicked_state(data),
+                                            "rotating": np.asarray(data.actions) == 1})
+        keep = ys["rotating"].astype(bool)
+        rows.append((x[keep], ys["clicked"][keep].astype(int)))
+    (x_tr, y_tr), (x_te, y_te) = rows
+    if len(np.unique(y_tr)) < 2:
+        raise ValueError("clicked_probe: the training frames are all on one side of the click")
+    return probe_score(x_tr, y_tr, x_te, y_te, kind="classification", seed=seed)

@@ -61,7 +61,16 @@ class QConfig:
     forward_only: bool = True
     """Restrict exploration and the Bellman max to phases at or after the current one."""
     sample_states: bool = True
-    """D_gt states are reparameterised samples (the paper); False uses the posterior means."""
+    """D_gt states are reparameterised samples (the paper); False uses the posterior means,
+    which is what the closed-loop policy acts on."""
+    explore_from: str = "success"
+    """Sequences D_explore starts from: "success" (the paper) or "all"."""
+    imagined_reward: str = "penalty"
+    """Reward of an explored action that differs from the recorded one: "penalty" (the paper's
+    -1) or "model" (the representation's own reward head at the imagined next state,
+    `model.expected_reward(model.step(s, a))`; needs a model with a reward head)."""
+    deviation_done: bool = False
+    """End an imagined deviation there (no bootstrap from Q at a state no label ever reached)."""
     seed: int = 0
     """Seed of every random choice (samples, actions, minibatches, init)."""
 
@@ -77,6 +86,10 @@ class QConfig:
             raise ValueError(f"QConfig.epsilon must be in [0, 1], got {self.epsilon}")
         if not (self.lr > 0.0 and math.isfinite(self.lr)):
             raise ValueError(f"QConfig.lr must be a positive finite number, got {self.lr}")
+        if self.explore_from not in ("success", "all"):
+            raise ValueError(f"QConfig.explore_from must be 'success' or 'all', got {self.explore_from!r}")
+        if self.imagined_reward not in ("penalty", "model"):
+            raise ValueError(f"QConfig.imagined_reward must be 'penalty' or 'model', got {self.imagined_reward!r}")
 
 
 class QNetwork(nn.Module):
@@ -156,22 +169,26 @@ def allowed_actions(phase: torch.Tensor, n_actions: int, forward_only: bool = Tr
 
 
 def explore_transitions(model: Representation, q: QNetwork, d_gt: Transitions, from_success: torch.Tensor,
-                        epsilon: float, generator: torch.Generator, forward_only: bool = True) -> Transitions:
-    """`D_explore`: epsilon-greedy actions from the states of successful sequences.
+                        epsilon: float, generator: torch.Generator, forward_only: bool = True,
+                        imagined_reward: str = "penalty", deviation_done: bool = False) -> Transitions:
+    """`D_explore`: epsilon-greedy actions from the states of the chosen recorded sequences.
 
-    The reward is -1 where the action differs from the recorded one and the
-    recorded reward where it does not; the next state comes from the learned
-    transition `model.step` for the chosen action (the recorded next state
-    when the action is the recorded one).
+    The reward is -1 where the action differs from the recorded one (or, with
+    `imagined_reward="model"`, the model's expected reward at the imagined
+    next state) and the recorded reward where it does not; the next state
+    comes from the learned transition `model.step` for the chosen action (the
+    recorded next state when the action is the recorded one).
 
     Args:
         model: the representation (its `step` is the learned transition).
         q: current Q-network (for the greedy part).
         d_gt: recorded transitions.
-        from_success: [M] bool, which of them belong to successful sequences.
+        from_success: [M] bool, which of them to explore from (the paper: successful sequences).
         epsilon: probability of a uniformly random (allowed) action.
         generator: randomness of the action choice.
         forward_only: choose only among the phases at or after the current one.
+        imagined_reward: "penalty" (-1, the paper) or "model" (`model.expected_reward`).
+        deviation_done: a deviation ends the transition (no bootstrap from the imagined state).
     """
     idx = torch.nonzero(from_success).squeeze(1)
     s, a_rec, phase = d_gt.s[idx], d_gt.a[idx], d_gt.phase[idx]
@@ -186,8 +203,13 @@ def explore_transitions(model: Representation, q: QNetwork, d_gt: Transitions, f
     with torch.no_grad():
         imagined = model.step(s, a)
     s2 = torch.where(same[:, None], d_gt.s2[idx], imagined)
-    r = torch.where(same, d_gt.r[idx], torch.full_like(d_gt.r[idx], -1.0))
-    done = torch.where(same, d_gt.done[idx], torch.zeros_like(d_gt.done[idx]))
+    if imagined_reward == "model":
+        with torch.no_grad():
+            r_dev = model.expected_reward(imagined).to(d_gt.r.dtype)
+    else:
+        r_dev = torch.full_like(d_gt.r[idx], -1.0)
+    r = torch.where(same, d_gt.r[idx], r_dev)
+    done = torch.where(same, d_gt.done[idx], torch.full_like(d_gt.done[idx], float(deviation_done)))
     return Transitions(s=s, a=a, r=r, s2=s2, done=done, phase=phase)
 
 
@@ -220,6 +242,9 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
     cfg.validate()
     if len(dataset) == 0 or not dataset.success.any() and cfg.explore:
         raise ValueError("train_q needs a dataset with at least one successful sequence to explore from")
+    if cfg.explore and cfg.imagined_reward == "model" and not hasattr(model, "expected_reward"):
+        raise ValueError(f"imagined_reward='model' needs a representation with a reward head; "
+                         f"{type(model).__name__} has none")
     if not (dataset.lengths > 1).any():
         raise ValueError("train_q needs sequences of at least 2 steps (every sequence has length 1: no transitions)")
     gen = torch.Generator().manual_seed(cfg.seed)
@@ -240,9 +265,12 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
             with torch.no_grad():
                 states = model.features(obs, acts, sample=cfg.sample_states, generator=gen)
             d_gt, from_success = recorded_transitions(states, dataset)
+            if cfg.explore_from == "all":
+                from_success = torch.ones_like(from_success)
         parts = [d_gt]
         if cfg.explore:
-            parts.append(explore_transitions(model, q, d_gt, from_success, cfg.epsilon, gen, cfg.forward_only))
+            parts.append(explore_transitions(model, q, d_gt, from_success, cfg.epsilon, gen, cfg.forward_only,
+                                             cfg.imagined_reward, cfg.deviation_done))
         data = Transitions.cat(parts)
         losses = []
         for _ in range(cfg.updates_per_iteration):

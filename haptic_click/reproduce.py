@@ -29,16 +29,20 @@ from .data import HapticDataset
 from .evaluate import prediction_error
 from .fileio import atomic_write_text
 from .models import ChancePredictor, HapticPOMDP, LastFramePredictor, LSTMPredictor, NonRecurrent
-from .policy import LatentQPolicy, ThresholdPolicy, fit_timer
-from .qlearn import QConfig, save_q, train_q
+from .latent import clicked_probe
+from .policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
+from .qlearn import QConfig, load_q, save_q, train_q
 from .sim import ChanceController, ClickOracle, collect
 from .sim.seeding import episode_seeds
 from .standard import load_standard
-from .train import ELBOConfig, save_checkpoint, train_elbo
+from .stats import wilson_interval
+from .train import ELBOConfig, load_checkpoint, save_checkpoint, train_elbo
 
 KNOBS = ("stirrer", "speaker", "fan")
-ROWS = ("chance", "timer", "threshold", "non_recurrent", "lstm", "ours_no_explore", "ours", "oracle")
+ROWS = ("chance", "timer", "threshold", "non_recurrent", "lstm", "ours_paper", "ours_no_explore", "ours", "oracle")
 """Closed-loop rows: blind baselines first, the learned rows, then the oracle (an upper bound)."""
+PROBED = ("ours", "ours_paper", "lstm", "non_recurrent", "last_frame")
+"""Representations whose "clicked yet" probe is reported (`last_frame`: the raw frame)."""
 PAPER = {
     "prediction": {"ours": (0.72, 0.79, 0.78), "lstm": (0.33, 1.01, 1.76),
                    "non_recurrent": (1.39, 5.0e5, 3.2e7), "chance": (6.68, 6.68, 6.68)},
@@ -52,40 +56,49 @@ PAPER = {
 class ReproduceConfig:
     """Settings of `reproduce`."""
 
-    seed: int = 0
-    """The one seed: data (0 = the standard knobs-v2), splits, training, evaluation."""
+    seeds: tuple[int, ...] = (0, 1, 2)
+    """One run per seed: new data (0 = the standard knobs-v2, others freshly collected), splits,
+    models and evaluation episodes. Tables report the mean, std and minimum across seeds."""
     quick: bool = False
     """Small budgets (<= 3 min on 2 cores), still >= 100 evaluation episodes per cell."""
     knobs: tuple[str, ...] = KNOBS
     """Knobs to run."""
     episodes: int = 200
-    """Closed-loop evaluation episodes per cell."""
+    """Closed-loop evaluation episodes per cell and seed."""
     elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=150, patience=20))
-    """Training of the baselines (LSTM, non-recurrent)."""
+    """Training of the representations (ours adds the `ours_*` helpers; `ours_paper` uses it as is)."""
     ours_free_nats: float = 3.0
     """Free nats of ours' KL terms (a later-work helper, chosen by the ablation; 0 = the paper's ELBO)."""
     ours_identity_init: bool = True
     """Identity-initialised (residual) transition of ours (a later-work helper, chosen by the ablation)."""
+    ours_reward_weight: float = 1.0
+    """Weight of ours' reward log-likelihood (1 = the ELBO)."""
     q: QConfig = field(default_factory=QConfig)
-    """Algorithm 1."""
+    """Q-learning of ours and of the learned baselines (`ours_no_explore`: the same, without exploration)."""
+    q_paper: QConfig = field(default_factory=QConfig)
+    """Q-learning of `ours_paper`: the paper's Algorithm 1 as written."""
+    fixed_hold: bool = True
+    """Learned policies (not `ours_paper`) hold for the recorded plans' median hold, then Q
+    decides only when to stop (the decision the paper learns); False lets Q pick every phase."""
     latent_dim: int = 16
     """State size of ours and of the non-recurrent encoder."""
     hidden_dim: int = 128
     """Hidden width of the networks (LSTMs included)."""
     val_fraction: float = 0.2
-    """Held-out share of the sequences (prediction error, early stopping)."""
+    """Held-out share of the sequences (prediction error, early stopping, the probe)."""
     workers: int = 2
-    """Knobs run in parallel processes (one torch thread each); results do not depend on it."""
+    """(knob, seed) jobs run in parallel processes (one torch thread each); results do not depend on it."""
 
     @classmethod
-    def preset(cls, quick: bool, seed: int = 0, **overrides) -> "ReproduceConfig":
-        """The full or the `--quick` budget."""
+    def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":
+        """The full (3 seeds) or the `--quick` (seed 0) budget."""
         if quick:
-            base = cls(seed=seed, quick=True, episodes=100,
-                       elbo=ELBOConfig(epochs=40, patience=None, seed=seed),
-                       q=QConfig(iterations=100, seed=seed))
+            base = cls(seeds=(0,), quick=True, episodes=100, elbo=ELBOConfig(epochs=40, patience=None),
+                       q=QConfig(iterations=100), q_paper=QConfig(iterations=100))
         else:
-            base = cls(seed=seed, elbo=ELBOConfig(epochs=150, patience=20, seed=seed), q=QConfig(seed=seed))
+            base = cls()
+        if seeds is not None:
+            base = dataclasses.replace(base, seeds=tuple(seeds))
         return dataclasses.replace(base, **overrides)
 
 
@@ -105,40 +118,51 @@ def _versions() -> dict[str, str]:
             "torch": torch.__version__, "gymnasium": gymnasium.__version__, "scikit-learn": sklearn.__version__}
 
 
-def run_knob(knob: str, cfg: ReproduceConfig, out: Path, progress: bool = True) -> dict[str, Any]:
-    """Every row for one knob; checkpoints go to `out/<knob>/`."""
-    data = _data(knob, cfg.seed)
-    train, val = data.split(cfg.val_fraction, seed=cfg.seed)
+def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+    """Every row for one knob and one seed; checkpoints go to `out/<knob>/`."""
+    data = _data(knob, seed)
+    train, val = data.split(cfg.val_fraction, seed=seed)
     d, a = data.obs_dim, data.n_actions
     models = {
         "ours": HapticPOMDP(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim,
-                            identity_init_transition=cfg.ours_identity_init, seed=cfg.seed),
-        "lstm": LSTMPredictor(d, a, hidden_dim=cfg.hidden_dim, seed=cfg.seed),
-        "non_recurrent": NonRecurrent(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=cfg.seed),
-        "chance": ChancePredictor(d, a, seed=cfg.seed),
+                            identity_init_transition=cfg.ours_identity_init, seed=seed),
+        "ours_paper": HapticPOMDP(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=seed),
+        "lstm": LSTMPredictor(d, a, hidden_dim=cfg.hidden_dim, seed=seed),
+        "non_recurrent": NonRecurrent(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=seed),
+        "chance": ChancePredictor(d, a, seed=seed),
         "last_frame": LastFramePredictor(d, a),
     }
-    res: dict[str, Any] = {"prediction": {}, "success": {}, "timing": {}, "history": {}}
-    ours_cfg = dataclasses.replace(cfg.elbo, free_nats=cfg.ours_free_nats)
+    res: dict[str, Any] = {"prediction": {}, "success": {}, "timing": {}, "history": {}, "probe": {}}
+    base = dataclasses.replace(cfg.elbo, seed=seed)
+    ours_cfg = dataclasses.replace(base, free_nats=cfg.ours_free_nats, reward_weight=cfg.ours_reward_weight)
     for name, model in models.items():
-        hist = train_elbo(model, train, val, ours_cfg if name == "ours" else cfg.elbo, progress=progress)
+        hist = train_elbo(model, train, val, ours_cfg if name == "ours" else base, progress=progress)
         res["history"][name] = {"train_loss": hist["train"].get("loss", []), "val_loss": hist["val"].get("loss", [])}
         err = prediction_error(model, val)
         res["prediction"][name] = {str(h): [float(m), float(s)] for h, (m, s) in err.items()}
         if name not in ("chance", "last_frame"):
             save_checkpoint(model, out / knob / f"{name}.pt", overwrite=True)
+    for name in PROBED:
+        res["probe"][name] = clicked_probe(models[name], train, val, seed=seed)
+    hold = plan_hold_steps(train) if cfg.fixed_hold else None
     policies: dict[str, Any] = {
-        "chance": ChanceController(knob, episode_seeds(cfg.seed, "controller", 0, 1)[0]),
+        "chance": ChanceController(knob, episode_seeds(seed, "controller", 0, 1)[0]),
         "threshold": ThresholdPolicy.fit(train),
         "timer": fit_timer(train),
     }
-    for row, (name, explore) in {"non_recurrent": ("non_recurrent", True), "lstm": ("lstm", True),
-                                 "ours_no_explore": ("ours", False), "ours": ("ours", True)}.items():
-        q, _ = train_q(models[name], train, explore=explore, config=cfg.q, progress=progress)
+    q_ours = dataclasses.replace(cfg.q, seed=seed)
+    learned = {"non_recurrent": ("non_recurrent", q_ours, True, hold), "lstm": ("lstm", q_ours, True, hold),
+               "ours_no_explore": ("ours", q_ours, False, hold), "ours": ("ours", q_ours, True, hold),
+               "ours_paper": ("ours_paper", dataclasses.replace(cfg.q_paper, seed=seed), True, None)}
+    for row, (name, qcfg, explore, row_hold) in learned.items():
+        q, _ = train_q(models[name], train, explore=explore, config=qcfg, progress=progress)
         save_q(q, out / knob / f"q_{row}.pt", overwrite=True)
-        policies[row] = LatentQPolicy(models[name], q, name=row)
-    runs = {row: closed_loop(policies[row], knob, cfg.episodes, seed=cfg.seed) for row in ROWS if row != "oracle"}
-    runs["oracle"] = best_oracle(knob, cfg.episodes, cfg.seed, hold=policies["timer"].hold)
+        policies[row] = LatentQPolicy(models[name], q, name=row, hold_steps=row_hold)
+    atomic_write_text(out / knob / "policies.json", json.dumps(
+        {row: {"model": f"{name}.pt", "q": f"q_{row}.pt", "hold_steps": h}
+         for row, (name, _, _, h) in learned.items()}, indent=1))
+    runs = {row: closed_loop(policies[row], knob, cfg.episodes, seed=seed) for row in ROWS if row != "oracle"}
+    runs["oracle"] = best_oracle(knob, cfg.episodes, seed, hold=policies["timer"].hold)
     for row in ROWS:
         r = runs[row]
         res["success"][row] = {"rate": r["rate"], "ci95": r["ci95"], "episodes": r["episodes"],
@@ -158,22 +182,123 @@ def best_oracle(knob: str, episodes: int, seed: int, hold: int, delays=(0, 1, 2,
     return best
 
 
-def _run_knob_worker(job) -> dict[str, Any]:
-    """One knob in a worker process: one torch thread (small models; 2 cores)."""
+def checkpoint_dir(run: str | os.PathLike, knob: str, seed: int | None = None) -> Path:
+    """Folder of one knob's checkpoints in a `reproduce` output (`ours.pt`, `q_ours.pt`, ...).
+
+    Args:
+        run: the `reproduce` output folder.
+        knob: knob name.
+        seed: which seed's models; None = the first seed of the run's `results.json`
+            (or the only `seed_*` folder).
+
+    Raises:
+        FileNotFoundError: the folder is not there.
+    """
+    run = Path(run)
+    if seed is None:
+        res = run / "results.json"
+        if res.exists():
+            seed = int(json.loads(res.read_text())["config"]["seeds"][0])
+        else:
+            found = sorted(run.glob("seed_*"))
+            if len(found) != 1:
+                raise FileNotFoundError(f"{run}: no results.json and {len(found)} seed_* folders; give the seed")
+            seed = int(found[0].name.split("_", 1)[1])
+    folder = run / f"seed_{seed}" / knob
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: no checkpoints of {knob} for seed {seed} in this run")
+    return folder
+
+
+def load_policy(run: str | os.PathLike, knob: str, row: str = "ours", seed: int | None = None) -> LatentQPolicy:
+    """A learned closed-loop policy of a `reproduce` output, as it was evaluated.
+
+    Args:
+        run: the `reproduce` output folder.
+        knob: knob name.
+        row: a learned row (`ours`, `ours_paper`, `ours_no_explore`, `lstm`, `non_recurrent`).
+        seed: which seed's models (None: the run's first seed).
+    """
+    folder = checkpoint_dir(run, knob, seed)
+    spec = json.loads((folder / "policies.json").read_text())
+    if row not in spec:
+        raise ValueError(f"{folder}: no learned row {row!r}; rows: {sorted(spec)}")
+    entry = spec[row]
+    return LatentQPolicy(load_checkpoint(folder / entry["model"]), load_q(folder / entry["q"]), name=row,
+                         hold_steps=entry["hold_steps"])
+
+
+def _run_job(job) -> dict[str, Any]:
+    """One (knob, seed) in a worker process: one torch thread (small models; 2 cores)."""
     import torch
 
-    knob, cfg, out, *rest = job
+    knob, seed, cfg, out, progress = job
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return run_knob(knob, cfg, out, progress=bool(rest and rest[0]))
+        return run_knob(knob, cfg, out, seed=seed, progress=progress)
     finally:
         torch.set_num_threads(threads)
+
+
+def _pooled_timing(parts: list[dict]) -> dict[str, Any]:
+    """Mean and std of the stop delay over the successes of all seeds (exact pooling)."""
+    parts = [p for p in parts if p["n"]]
+    n = sum(p["n"] for p in parts)
+    if not n:
+        return {"mean_s": None, "std_s": None, "n": 0}
+    mean = sum(p["n"] * p["mean_s"] for p in parts) / n
+    var = sum(p["n"] * (p["std_s"] ** 2 + (p["mean_s"] - mean) ** 2) for p in parts) / n
+    return {"mean_s": mean, "std_s": float(np.sqrt(var)), "n": n}
+
+
+def aggregate(per_seed: dict[int, dict[str, dict[str, Any]]]) -> dict[str, Any]:
+    """Across seeds: success mean / std / min with a pooled Wilson interval, pooled timing,
+    mean prediction errors (and their std across seeds), mean probes.
+
+    Args:
+        per_seed: seed -> knob -> the result of `run_knob`.
+    """
+    seeds = sorted(per_seed)
+    knobs = list(per_seed[seeds[0]])
+    out: dict[str, Any] = {"prediction": {}, "prediction_seed_std": {}, "success": {}, "timing": {},
+                           "timing_by_row": {}, "probe": {}}
+    for knob in knobs:
+        runs = [per_seed[s][knob] for s in seeds]
+        out["prediction"][knob], out["prediction_seed_std"][knob] = {}, {}
+        for m in runs[0]["prediction"]:
+            hs = runs[0]["prediction"][m]
+            out["prediction"][knob][m] = {h: [float(np.mean([r["prediction"][m][h][i] for r in runs])) for i in (0, 1)]
+                                          for h in hs}
+            out["prediction_seed_std"][knob][m] = {h: float(np.std([r["prediction"][m][h][0] for r in runs]))
+                                                   for h in hs}
+        out["success"][knob], out["timing_by_row"][knob] = {}, {}
+        for row in ROWS:
+            cells = [r["success"][row] for r in runs]
+            rates = [c["rate"] for c in cells]
+            k = sum(round(c["rate"] * c["episodes"]) for c in cells)
+            n = sum(c["episodes"] for c in cells)
+            fails: dict[str, int] = {}
+            for c in cells:
+                for reason, v in c["failures"].items():
+                    fails[reason] = fails.get(reason, 0) + v
+            out["success"][knob][row] = {"rate": float(np.mean(rates)), "rate_std": float(np.std(rates)),
+                                         "rate_min": float(np.min(rates)), "rates": rates,
+                                         "ci95": list(wilson_interval(k, n)), "episodes": n,
+                                         "failures": dict(sorted(fails.items(), key=lambda kv: -kv[1]))}
+            if "k" in cells[0]:  # the oracle's delay, per seed
+                out["success"][knob][row]["k"] = [c["k"] for c in cells]
+            out["timing_by_row"][knob][row] = _pooled_timing([r["timing"][row] for r in runs])
+        out["timing"][knob] = out["timing_by_row"][knob]["ours"]
+        out["probe"][knob] = {m: float(np.mean([r["probe"][m] for r in runs])) for m in runs[0]["probe"]}
+    return out
 
 
 def reproduce(cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False,
               progress: bool = True) -> dict[str, Any]:
     """Run everything and write `results.json` and `tables.md` into `out`.
+
+    Seed `s` writes its checkpoints under `out/seed_<s>/<knob>/`.
 
     Raises:
         FileExistsError: `out/results.json` exists and `force` is False.
@@ -181,22 +306,24 @@ def reproduce(cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False,
     out = Path(out)
     if (out / "results.json").exists() and not force:
         raise FileExistsError(f"{out / 'results.json'} exists; pass --force to overwrite")
+    if not cfg.seeds:
+        raise ValueError("ReproduceConfig.seeds is empty")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
-    results: dict[str, Any] = {"prediction": {}, "success": {}, "timing": {}, "timing_by_row": {},
-                               "histories": {}}
-    if cfg.workers > 1 and len(cfg.knobs) > 1:
+    jobs = [(k, s, cfg, out / f"seed_{s}", False) for s in cfg.seeds for k in cfg.knobs]
+    if cfg.workers > 1 and len(jobs) > 1:
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(cfg.workers, len(cfg.knobs)), mp_context=ctx) as pool:
-            done = list(pool.map(_run_knob_worker, [(k, cfg, out) for k in cfg.knobs]))
+        with ProcessPoolExecutor(max_workers=min(cfg.workers, len(jobs)), mp_context=ctx) as pool:
+            done = list(pool.map(_run_job, jobs))
     else:
-        done = [_run_knob_worker((k, cfg, out, progress)) for k in cfg.knobs]
-    for knob, r in zip(cfg.knobs, done):
-        results["prediction"][knob] = r["prediction"]
-        results["success"][knob] = r["success"]
-        results["timing"][knob] = r["timing"]["ours"]
-        results["timing_by_row"][knob] = r["timing"]
-        results["histories"][knob] = r["history"]
+        done = [_run_job(j[:4] + (progress,)) for j in jobs]
+    per_seed: dict[int, dict[str, Any]] = {}
+    for (knob, seed, *_), r in zip(jobs, done):
+        per_seed.setdefault(seed, {})[knob] = r
+    results: dict[str, Any] = aggregate(per_seed)
+    results["seeds"] = {str(s): {knob: {k: v for k, v in r.items() if k != "history"} for knob, r in runs.items()}
+                        for s, runs in per_seed.items()}
+    results["histories"] = {str(s): {knob: r["history"] for knob, r in runs.items()} for s, runs in per_seed.items()}
     results["config"] = dataclasses.asdict(cfg)
     results["versions"] = _versions()
     results["wall_time_s"] = time.time() - t0
@@ -212,31 +339,51 @@ def _fmt(x, pct=False):
 
 
 def tables_markdown(results: dict[str, Any]) -> str:
-    """Tables I and II beside the paper's numbers, the configuration and versions."""
+    """Tables I and II (mean across seeds, with the spread) beside the paper's numbers, the probe,
+    failure reasons, the configuration and versions."""
     knobs = list(results["prediction"])
+    seeds = list(results["config"]["seeds"])
+    multi = len(seeds) > 1
     lines = ["# Reproduction of Tables I and II", "",
-             f"Wall time: {results['wall_time_s']:.0f} s. Seed {results['config']['seed']}, "
-             f"quick={results['config']['quick']}.", "",
+             f"Wall time: {results['wall_time_s']:.0f} s. Seeds {', '.join(map(str, seeds))} (each: new data, "
+             f"models and evaluation episodes), quick={results['config']['quick']}.", "",
              "## Table I (left): multi-step haptic prediction error (L2 over 44 values, held-out sequences)", "",
+             "Mean ± std over held-out steps" + (" (averaged over seeds; ± across seeds in brackets)" if multi else "")
+             + ". `last_frame` repeats o_t (persistence); `chance` draws a random training frame.", "",
              "| knob | model | 1 step | 5 steps | 10 steps | paper 1 / 5 / 10 |", "|---|---|---|---|---|---|"]
     for knob in knobs:
         for m, v in results["prediction"][knob].items():
             p = PAPER["prediction"].get(m, (None,) * 3)
-            lines.append(f"| {knob} | {m} | " + " | ".join(f"{_fmt(v[h][0])} ± {_fmt(v[h][1])}" for h in ("1", "5", "10"))
-                         + " | " + " / ".join(_fmt(x) for x in p) + " |")
+            spread = results.get("prediction_seed_std", {}).get(knob, {}).get(m, {})
+            cells = [f"{_fmt(v[h][0])} ± {_fmt(v[h][1])}" + (f" [{_fmt(spread[h])}]" if multi and h in spread else "")
+                     for h in ("1", "5", "10")]
+            lines.append(f"| {knob} | {m} | " + " | ".join(cells) + " | " + " / ".join(_fmt(x) for x in p) + " |")
     lines += ["", "The paper's units differ (its own normalisation); compare the shapes across horizons.", "",
-              "## Table I (right): closed-loop success rate, % (95 % Wilson interval)", "",
+              "## Table I (right): closed-loop success rate, %", "",
+              ("Mean ± std across seeds, (minimum seed), [95 % Wilson interval of all episodes pooled]. "
+               if multi else "[95 % Wilson interval]. ")
+              + "Blind rows first (`chance`, `timer`: the best fixed plan tuned on the training split); "
+              "`oracle` stops k steps after the simulator's click: an upper bound, not a policy.", "",
               "| row | " + " | ".join(knobs) + " | paper (" + " / ".join(KNOBS) + ") |",
               "|---|" + "---|" * len(knobs) + "---|"]
     for row in ROWS:
         cells = []
         for knob in knobs:
             s = results["success"][knob][row]
-            cells.append(f"{_fmt(s['rate'], True)} [{_fmt(s['ci95'][0], True)}, {_fmt(s['ci95'][1], True)}] "
-                         f"(n={s['episodes']})")
+            lo, hi = s["ci95"]
+            if multi:
+                cells.append(f"{_fmt(s['rate'], True)} ± {_fmt(s['rate_std'], True)} ({_fmt(s['rate_min'], True)}) "
+                             f"[{_fmt(lo, True)}, {_fmt(hi, True)}]")
+            else:
+                cells.append(f"{_fmt(s['rate'], True)} [{_fmt(lo, True)}, {_fmt(hi, True)}] (n={s['episodes']})")
         paper = " / ".join(_fmt(x) for x in PAPER["success"].get(row, (None,) * 3))
         lines.append(f"| {row} | " + " | ".join(cells) + f" | {paper} |")
-    lines += ["", "## Table II: stop time minus click time on successes, s (mean ± std)", "",
+    if multi:
+        lines += ["", "Per seed (%):", "", "| row | " + " | ".join(knobs) + " |", "|---|" + "---|" * len(knobs)]
+        for row in ROWS:
+            lines.append(f"| {row} | " + " | ".join(" / ".join(_fmt(r, True) for r in results["success"][k][row]["rates"])
+                                                     for k in knobs) + " |")
+    lines += ["", "## Table II: stop time minus click time on successes, s (mean ± std, all seeds pooled)", "",
               "| row | " + " | ".join(knobs) + " |", "|---|" + "---|" * len(knobs)]
     for row in ROWS:
         cells = []
@@ -246,7 +393,13 @@ def tables_markdown(results: dict[str, Any]) -> str:
         lines.append(f"| {row} | " + " | ".join(cells) + " |")
     lines.append("| paper (ours) | " + " | ".join(f"{m:.2f} ± {s:.2f}" for m, s in
                                                 (PAPER["timing"][k] for k in knobs)) + " |")
-    lines += ["", "## Failure reasons (closed loop)", "", "| knob | row | failures |", "|---|---|---|"]
+    lines += ["", "## Does the state keep the click? (linear probe, held-out rotating frames)", "",
+              "Accuracy of a logistic-regression probe of \"clicked yet\" (labels from the simulator, for "
+              "evaluation only) from each representation's state; `last_frame` probes the raw frame.", "",
+              "| knob | " + " | ".join(PROBED) + " |", "|---|" + "---|" * len(PROBED)]
+    for knob in knobs:
+        lines.append(f"| {knob} | " + " | ".join(f"{results['probe'][knob][m]:.3f}" for m in PROBED) + " |")
+    lines += ["", "## Failure reasons (closed loop, all seeds)", "", "| knob | row | failures |", "|---|---|---|"]
     for knob in knobs:
         for row in ROWS:
             f = results["success"][knob][row]["failures"]

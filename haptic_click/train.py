@@ -76,6 +76,10 @@ class ELBOConfig:
     """Weight of the multi-step loss."""
     grad_clip: float | None = None
     """Clip the global gradient norm to this value (``None`` = off)."""
+    reward_weight: float = 1.0
+    """Multiplier of the reward log-likelihood ``log p(r_t | s_t)`` (1 = the ELBO). The labels
+    are the only signal that says whether the click has happened; the 44 observation terms
+    outweigh one reward term, so a weight > 1 makes the state keep the click."""
 
     def validate(self) -> None:
         """Raise ``ValueError`` on an impossible setting."""
@@ -87,13 +91,16 @@ class ELBOConfig:
             raise ValueError("patience must be >= 1 or None")
         if self.kl_anneal_epochs < 0 or self.free_nats < 0 or self.overshooting < 0:
             raise ValueError("kl_anneal_epochs, free_nats and overshooting must be >= 0")
+        if not (self.reward_weight >= 0 and math.isfinite(self.reward_weight)):
+            raise ValueError(f"reward_weight must be a finite number >= 0, got {self.reward_weight}")
 
     def loss_options(self, epoch: int) -> LossOptions:
         """Loss switches for a 0-based epoch (KL weight after annealing)."""
         kl_weight = 1.0
         if self.kl_anneal_epochs > 0:
             kl_weight = min(1.0, (epoch + 1) / self.kl_anneal_epochs)
-        return LossOptions(kl_weight, self.free_nats, self.overshooting, self.overshooting_weight)
+        return LossOptions(kl_weight, self.free_nats, self.overshooting, self.overshooting_weight,
+                           self.reward_weight)
 
 
 def iterate_batches(

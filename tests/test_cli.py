@@ -26,8 +26,8 @@ from haptic_click.data import HapticDataset
 from haptic_click.stats import wilson_interval
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
-ROWS = ("chance", "non_recurrent", "lstm", "ours_no_explore", "ours", "threshold")
-PRED_MODELS = ("chance", "non_recurrent", "lstm", "ours")
+ROWS = ("chance", "timer", "threshold", "non_recurrent", "lstm", "ours_paper", "ours_no_explore", "ours", "oracle")
+PRED_MODELS = ("chance", "last_frame", "non_recurrent", "lstm", "ours", "ours_paper")
 HORIZONS = ("1", "5", "10")
 
 
@@ -376,7 +376,7 @@ def test_run_trained_with_a_relative_data_path_works_from_elsewhere(dataset, tmp
 
 
 def check_results_schema(res: dict, knobs) -> None:
-    """DESIGN §10: prediction, success, timing, config, versions, wall_time_s."""
+    """The results.json schema: prediction, success, timing, config, versions, wall_time_s."""
     for key in ("prediction", "success", "timing", "config", "versions", "wall_time_s"):
         assert key in res, f"results.json lacks {key!r}"
     for key in ("prediction", "success", "timing"):
@@ -423,7 +423,7 @@ def test_schema_check_rejects_broken_results():
     good = {"prediction": {"fan": {m: {h: [1.0, 0.1] for h in HORIZONS} for m in PRED_MODELS}},
             "success": {"fan": {r: {"rate": 0.5, "ci95": list(wilson_interval(1, 2)), "episodes": 2} for r in ROWS}},
             "timing": {"fan": {"mean_s": 0.1, "std_s": 0.0, "n": 1}},
-            "config": {"seed": 0}, "versions": {"haptic_click": "0", "python": "3", "numpy": "1", "torch": "2"},
+            "config": {"seeds": [0]}, "versions": {"haptic_click": "0", "python": "3", "numpy": "1", "torch": "2"},
             "wall_time_s": 1.0}
     check_results_schema(good, ["fan"])
     for breakage in (lambda r: r.pop("versions"), lambda r: r["prediction"]["fan"]["lstm"].pop("5"),
@@ -444,16 +444,23 @@ def test_reproduce_quick_writes_results_and_tables_and_refuses_to_overwrite(repr
     check_results_schema(res, ["stirrer"])
     cfg = res["config"]
     assert cfg["quick"] is True and cfg["knobs"] == ["stirrer"] and cfg["episodes"] == 5
-    assert cfg["elbo"]["epochs"] == 1 and cfg["q"]["iterations"] == 2 and cfg["seed"] == 0
+    assert cfg["elbo"]["epochs"] == 1 and cfg["q"]["iterations"] == 2 and cfg["seeds"] == [0]
     assert all(res["success"]["stirrer"][row]["episodes"] == 5 for row in ROWS)
+    assert res["success"]["stirrer"]["oracle"]["k"][0] in (0, 1, 2, 3)
+    assert set(res["probe"]["stirrer"]) == {"ours", "ours_paper", "lstm", "non_recurrent", "last_frame"}
+    assert all(0.0 <= v <= 1.0 for v in res["probe"]["stirrer"].values())
+    assert set(res["seeds"]) == {"0"} and res["seeds"]["0"]["stirrer"]["success"]["ours"]["episodes"] == 5
     tables = (out / "tables.md").read_text()
-    assert "Table I" in tables and "Table II" in tables
+    assert "Table I" in tables and "Table II" in tables and "probe" in tables
     assert all(f"| {row} |" in tables for row in ROWS)
     assert tables.strip() in stdout
-    for name in ("ours", "lstm", "non_recurrent"):
-        assert (out / "stirrer" / f"{name}.pt").is_file()
-    for row in ("ours", "ours_no_explore", "lstm", "non_recurrent"):
-        assert (out / "stirrer" / f"q_{row}.pt").is_file()
+    folder = out / "seed_0" / "stirrer"
+    for name in ("ours", "ours_paper", "lstm", "non_recurrent"):
+        assert (folder / f"{name}.pt").is_file()
+    for row in ("ours", "ours_paper", "ours_no_explore", "lstm", "non_recurrent"):
+        assert (folder / f"q_{row}.pt").is_file()
+    policies = json.loads((folder / "policies.json").read_text())
+    assert policies["ours_paper"]["hold_steps"] is None and isinstance(policies["ours"]["hold_steps"], int)
     assert not list(out.rglob("*.tmp"))
     # a second run refuses to overwrite results.json without --force (one test: one reproduce per xdist worker)
     before = (out / "results.json").read_bytes()
@@ -464,7 +471,7 @@ def test_reproduce_quick_writes_results_and_tables_and_refuses_to_overwrite(repr
 
 
 def test_view_serves_a_reproduce_folder(tmp_path, monkeypatch, capsys):
-    """`view --run DIR` reads DIR/<knob>/ours.pt and q_ours.pt (as `reproduce` writes them)."""
+    """`view --run DIR` reads DIR/seed_<s>/<knob>/policies.json and its checkpoints (as `reproduce` writes them)."""
     pytest.importorskip("viser")
     from haptic_click.models import HapticPOMDP
     from haptic_click.qlearn import QNetwork, save_q
@@ -472,8 +479,11 @@ def test_view_serves_a_reproduce_folder(tmp_path, monkeypatch, capsys):
     from haptic_click.widgets import viewer
 
     model = HapticPOMDP(44, 3, latent_dim=4, hidden_dim=16, action_hidden_dim=4)
-    save_checkpoint(model, tmp_path / "stirrer" / "ours.pt")
-    save_q(QNetwork(model.feature_dim, 3, 8), tmp_path / "stirrer" / "q_ours.pt")
+    folder = tmp_path / "seed_0" / "stirrer"
+    save_checkpoint(model, folder / "ours.pt")
+    save_q(QNetwork(model.feature_dim, 3, 8), folder / "q_ours.pt")
+    (folder / "policies.json").write_text(json.dumps({"ours": {"model": "ours.pt", "q": "q_ours.pt",
+                                                               "hold_steps": 5}}))
     calls = []
     monkeypatch.setattr(viewer, "serve", lambda episodes, port=None, block=True, **kw: calls.append(
         (episodes, port, block)))

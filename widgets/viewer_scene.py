@@ -150,7 +150,7 @@ def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: i
         knob: "stirrer", "speaker" or "fan".
         run: a ``haptic-click reproduce`` folder: fresh closed-loop episodes (the "evaluate"
             seed stream, as ``closed_loop``) under its learned policy ``ours``
-            (``run/<knob>/ours.pt`` and ``q_ours.pt``), with its Q-values. None: chance-controller
+            (`haptic_click.reproduce.load_policy`: its first seed), with its Q-values. None: chance-controller
             data, the standard dataset knobs-v2 for seed 0, freshly collected otherwise.
         episode: index of the first episode (in the dataset, or in the evaluation stream).
         seed: dataset / evaluation seed.
@@ -168,12 +168,11 @@ def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: i
                 for i in range(episode, min(episode + n, len(ds)))]
     from types import SimpleNamespace
 
-    from haptic_click.policy import LatentQPolicy, QRecorder
-    from haptic_click.qlearn import load_q
-    from haptic_click.train import load_checkpoint
+    from haptic_click.policy import QRecorder
 
-    folder = Path(run) / knob
-    policy = QRecorder(LatentQPolicy(load_checkpoint(folder / "ours.pt"), load_q(folder / "q_ours.pt")))
+    from haptic_click.reproduce import load_policy
+
+    policy = QRecorder(load_policy(run, knob))
     sim = hc.sim.BatchSim(knob, hc.sim.episode_seeds(seed, "evaluate", episode, episode + n))
     out = hc.sim.rollout(sim, policy)
     q = np.stack(policy.q + policy.q[-1:], axis=1)  # Q(s_t, .) of row t; the last row repeats

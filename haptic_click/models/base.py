@@ -42,6 +42,8 @@ class LossOptions:
     """Extra observation loss of the transition rolled k = 1..K steps ahead (0 = off)."""
     overshoot_weight: float = 1.0
     """Weight of the multi-step loss relative to the one-step terms."""
+    reward_weight: float = 1.0
+    """Multiplier of the reward log-likelihood (1 = the ELBO)."""
 
 
 @contextlib.contextmanager

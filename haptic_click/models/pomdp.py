@@ -103,7 +103,7 @@ def sequence_elbo(
         ).sum(1)
     else:
         kl_pen = kl_init + kl_trans
-    objective = obs_ll + rew_ll - opts.kl_weight * kl_pen + opts.overshoot_weight * overshoot
+    objective = obs_ll + opts.reward_weight * rew_ll - opts.kl_weight * kl_pen + opts.overshoot_weight * overshoot
     return {
         "elbo": elbo,
         "obs_loglik": obs_ll,

@@ -1,0 +1,57 @@
+"""`reproduce` across seeds: aggregation of per-seed results, the tables, the seed list of the CLI."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from haptic_click import cli
+from haptic_click.reproduce import PROBED, ROWS, ReproduceConfig, aggregate, tables_markdown
+from haptic_click.stats import wilson_interval
+
+
+def fake_run(rate: float, n: int, delay: float, pred: float) -> dict:
+    k = round(rate * n)
+    return {"prediction": {m: {h: [pred * int(h), 0.1] for h in ("1", "5", "10")} for m in ("ours", "last_frame")},
+            "success": {row: {"rate": k / n, "ci95": list(wilson_interval(k, n)), "episodes": n,
+                              "failures": {"slip": n - k} if k < n else {}} for row in ROWS},
+            "timing": {row: {"mean_s": delay if k else None, "std_s": 0.0 if k else None, "n": k} for row in ROWS},
+            "probe": {m: rate for m in PROBED}}
+
+
+def test_aggregate_pools_seeds_exactly():
+    per_seed = {0: {"fan": fake_run(0.5, 100, 0.1, 1.0)}, 1: {"fan": fake_run(0.9, 100, 0.3, 2.0)}}
+    agg = aggregate(per_seed)
+    s = agg["success"]["fan"]["ours"]
+    assert s["rate"] == pytest.approx(0.7) and s["rate_min"] == pytest.approx(0.5)
+    assert s["rate_std"] == pytest.approx(0.2) and s["rates"] == [0.5, 0.9] and s["episodes"] == 200
+    assert s["ci95"] == pytest.approx(list(wilson_interval(140, 200)))
+    assert s["failures"] == {"slip": 60}
+    t = agg["timing"]["fan"]  # 50 successes at 0.1 s and 90 at 0.3 s, no spread within a seed
+    mean = (50 * 0.1 + 90 * 0.3) / 140
+    assert t["n"] == 140 and t["mean_s"] == pytest.approx(mean)
+    assert t["std_s"] == pytest.approx(math.sqrt((50 * (0.1 - mean) ** 2 + 90 * (0.3 - mean) ** 2) / 140))
+    assert agg["prediction"]["fan"]["ours"]["5"] == pytest.approx([7.5, 0.1])
+    assert agg["prediction_seed_std"]["fan"]["ours"]["1"] == pytest.approx(0.5)
+    assert agg["probe"]["fan"]["lstm"] == pytest.approx(0.7)
+
+
+def test_tables_show_the_spread_and_every_seed():
+    per_seed = {0: {"fan": fake_run(0.5, 100, 0.1, 1.0)}, 1: {"fan": fake_run(0.9, 100, 0.3, 2.0)}}
+    res = {**aggregate(per_seed), "config": {"seeds": [0, 1], "quick": False}, "versions": {}, "wall_time_s": 1.0}
+    md = tables_markdown(res)
+    assert "70.0 ± 20.0 (50.0)" in md and "50.0 / 90.0" in md and "probe" in md
+    assert all(f"| {row} |" in md for row in ROWS)
+
+
+def test_cli_seed_lists():
+    assert cli._seed_list("0,1,2") == (0, 1, 2)
+    for bad in ("", "1,1", "-1", "a"):
+        with pytest.raises(Exception):
+            cli._seed_list(bad)
+
+
+def test_presets():
+    assert ReproduceConfig.preset(quick=True).seeds == (0,)
+    assert ReproduceConfig.preset(quick=False).seeds == (0, 1, 2)
+    assert ReproduceConfig.preset(quick=True, seeds=(4, 5)).seeds == (4, 5)
