@@ -37,12 +37,18 @@ Q_ROWS = {
                                      "imagined_reward": "model", "explore_from": "all"}, True),
 }
 """Q-learning rows: (QConfig overrides, fixed hold)."""
-REPRESENTATIONS = {"reproduce ELBO": {}, "reward weight 50": {"reward_weight": 50.0}}
-"""Representation variants of ours: overrides of the ELBO settings of `reproduce`."""
+REPRESENTATIONS = {
+    "reproduce ELBO": ({}, {}),
+    "reward weight 50": ({}, {"reward_weight": 50.0}),
+    "reward weight 50 + frame change": ({"recognition_change": True}, {"reward_weight": 50.0}),
+    "reward weight 50 + frame change + delta": ({"recognition_change": True, "observation_mode": "delta"},
+                                                {"reward_weight": 50.0}),
+}
+"""Representation variants of ours: (HapticPOMDP keyword overrides, ELBO overrides) of `reproduce`'s."""
 
 
 def job(args) -> dict:
-    knob, seed, rep, epochs, episodes = args
+    knob, seed, rep, epochs, episodes, rows = args
     import torch
 
     torch.set_num_threads(1)
@@ -57,15 +63,18 @@ def job(args) -> dict:
     data = hc.load_standard(knob=knob) if seed == 0 else hc.sim.collect(knob, 100, 100, seed=seed, progress=False)
     train, val = data.split(cfg.val_fraction, seed=seed)
     t0 = time.time()
-    model = hc.HapticPOMDP(data.obs_dim, data.n_actions, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim,
-                           identity_init_transition=cfg.ours_identity_init, seed=seed)
+    model_kw, elbo_kw = REPRESENTATIONS[rep]
+    model = hc.HapticPOMDP(data.obs_dim, data.n_actions, **{
+        "latent_dim": cfg.latent_dim, "hidden_dim": cfg.hidden_dim,
+        "identity_init_transition": cfg.ours_identity_init, "seed": seed, **model_kw})
     elbo = hc.ELBOConfig(**{**vars(cfg.elbo), "epochs": epochs, "seed": seed, "free_nats": cfg.ours_free_nats,
-                            **REPRESENTATIONS[rep]})
+                            **elbo_kw})
     train_elbo(model, train, val, elbo, progress=False)
     out = {"knob": knob, "seed": seed, "representation": rep, "probe": clicked_probe(model, train, val, seed=seed),
            "train_s": time.time() - t0, "rows": {}}
     hold = plan_hold_steps(train)
-    for row, (over, fixed) in Q_ROWS.items():
+    for row in rows:
+        over, fixed = Q_ROWS[row]
         q, _ = train_q(model, train, explore=True, config=QConfig(seed=seed, **over), progress=False)
         r = hc.evaluate.closed_loop(LatentQPolicy(model, q, hold_steps=hold if fixed else None), knob, episodes,
                                     seed=seed)
@@ -80,18 +89,20 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=150, help="ELBO epochs (early stopping as in reproduce)")
     ap.add_argument("--episodes", type=int, default=200, help="evaluation episodes per cell")
     ap.add_argument("--reps", nargs="+", default=list(REPRESENTATIONS), help="representation variants")
+    ap.add_argument("--rows", nargs="+", default=list(Q_ROWS), help="Q-learning rows")
     ap.add_argument("--workers", type=int, default=2, help="parallel processes")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "ablation_control.json"))
     args = ap.parse_args()
     from haptic_click.fileio import atomic_write_text
 
-    jobs = [(k, s, r, args.epochs, args.episodes) for r in args.reps for k in args.knobs for s in args.seeds]
+    jobs = [(k, s, r, args.epochs, args.episodes, args.rows) for r in args.reps for k in args.knobs
+            for s in args.seeds]
     t0 = time.time()
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         done = list(pool.map(job, jobs))
-    print(f"{'representation':18s} {'row':30s} " + " ".join(f"{k:>22s}" for k in args.knobs))
+    print(f"{'representation':40s} {'row':30s} " + " ".join(f"{k:>22s}" for k in args.knobs))
     for rep in args.reps:
-        for row in ["probe"] + list(Q_ROWS):
+        for row in ["probe"] + list(args.rows):
             cells = []
             for k in args.knobs:
                 vals = [d["probe"] if row == "probe" else d["rows"][row]["rate"] for d in done
@@ -99,7 +110,7 @@ def main() -> None:
                 mean = sum(vals) / len(vals)
                 cells.append(f"{100 * mean:5.1f} (min {100 * min(vals):5.1f})" if row != "probe"
                              else f"{mean:.3f} (min {min(vals):.3f})")
-            print(f"{rep:18s} {row:30s} " + " ".join(f"{c:>22s}" for c in cells))
+            print(f"{rep:40s} {row:30s} " + " ".join(f"{c:>22s}" for c in cells))
     print(f"wall time {time.time() - t0:.0f} s")
     atomic_write_text(Path(args.out), json.dumps({"args": vars(args), "runs": done,
                                                   "wall_time_s": time.time() - t0}, indent=1, default=float))

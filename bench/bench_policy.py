@@ -1,6 +1,6 @@
 """Benchmark: the closed-loop policy step and the wall time / memory of `haptic-click reproduce`.
 
-DESIGN §12 targets (2 CPU cores): policy step (filter update + Q) <= 1 ms
+Targets (2 CPU cores): policy step (filter update + Q) <= 1 ms
 median; `reproduce --quick` <= 3 min, full `reproduce` <= 20 min; peak
 memory <= 2 GB.
 

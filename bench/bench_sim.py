@@ -1,6 +1,6 @@
 """Benchmark: the simulator's step time, batched collection rate and the standard dataset.
 
-DESIGN §12 targets on 2 CPU cores: ``env.step`` <= 100 µs median; the standard dataset
+Targets on 2 CPU cores: ``env.step`` <= 100 µs median; the standard dataset
 (3 knobs x (100 successes + 100 failures)) generated in <= 10 s. Figures:
 
 - the median ``KnobEnv.step`` time (µs) over many steps of full episodes (one episode);

@@ -1,6 +1,6 @@
 """Benchmark: one training epoch of each model over 400 sequences (~60 steps, D=44).
 
-DESIGN §12 target: one ELBO epoch over 400 sequences in <= 2 s on 2 CPU cores.
+Target: one ELBO epoch over 400 sequences in <= 2 s on 2 CPU cores.
 Also times one online filter step (batch of 1 and of 200 episodes), the
 representation half of a policy step. Prints the figures and writes them to
 ``bench/results/train.json`` (atomic). Asserts nothing; the machine may be

@@ -1,6 +1,6 @@
 """HapticDataset: padded tactile episodes, phases, expert labels and ground truth.
 
-Row ``t`` of an episode follows DESIGN §4: phase ``a_t`` was executed for 50 ms, then ``o_t``
+Row ``t`` of an episode follows the package's time convention: phase ``a_t`` was executed for 50 ms, then ``o_t``
 was read and ``r_t`` is the expert label; row 0 is the reset frame with ``a_0 = 0``. Episodes
 are padded to a common length ``T`` and only the first ``lengths[i]`` rows of episode ``i`` are
 data: use `mask` (or a batch's ``"mask"``), never the padding. Padding is

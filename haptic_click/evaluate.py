@@ -79,7 +79,7 @@ def prediction_error(
     batch_size: int = 64,
     seed: int = 0,
 ) -> dict[int, tuple[float, float]]:
-    """Mean and std of the ``h``-step prediction error (DESIGN §10, Table I left).
+    """Mean and std of the ``h``-step prediction error (Table I, left).
 
     Args:
         model: any `Representation`.
@@ -104,5 +104,5 @@ def prediction_error(
 # =============================================================================
 
 
-# Closed-loop evaluation lives in its own module; re-exported here (DESIGN §5).
+# Closed-loop evaluation lives in its own module; re-exported here.
 from .closed_loop import closed_loop  # noqa: E402

@@ -205,10 +205,18 @@ def predict_with_uncertainty(model: Any, obs, actions, horizon: int = 1, n_sampl
         b, t, s = mean.shape
         ahead = future_actions(actions, h).reshape(b * t, h).repeat(n_samples, 1)
         z = (mean + std * torch.randn(n_samples, b, t, s, generator=g)).reshape(-1, s)
+        delta = getattr(model, "observation_mode", "absolute") == "delta"
+        frame = obs.reshape(1, b * t, -1).expand(n_samples, -1, -1).reshape(n_samples * b * t, -1)
         for k in range(h):
             z = model.step(z, ahead[:, k], sample=True, generator=g)
-        o_mean, o_std = model.observation(z)
-        draws = o_mean + o_std * torch.randn(o_mean.shape, generator=g)
+            if delta:  # the decoder gives the change of the frame: accumulate sampled changes
+                o_mean, o_std = model.observation(z)
+                frame = frame + o_mean + o_std * torch.randn(o_mean.shape, generator=g)
+        if delta:
+            draws = frame
+        else:
+            o_mean, o_std = model.observation(z)
+            draws = o_mean + o_std * torch.randn(o_mean.shape, generator=g)
         draws = draws.reshape(n_samples, b, t, -1)
     return draws.mean(0).numpy(), draws.std(0).numpy()
 

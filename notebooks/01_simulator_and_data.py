@@ -23,21 +23,28 @@
 # 2. the fingertip layout;
 # 3. what successful and failed episodes feel like, for each knob;
 # 4. every failure mode in the standard dataset;
-# 5. what the paper's normalisation does to the raw counts;
-# 6. the dataset format, and how to build one from your own recordings;
-# 7. two apps: a tactile scrubber and a knob lab.
+# 5. why the task needs touch: what varies from episode to episode, and what
+#    a blind timer and a click oracle achieve beside chance;
+# 6. what the paper's normalisation does to the raw counts;
+# 7. the dataset format, and how to build one from your own recordings;
+# 8. two apps: a tactile scrubber and a knob lab.
 #
 # **What it needs.** Only the package with its notebook extras
 # (`pip install -e ".[notebooks]"`) and the standard dataset `knobs-v2`
-# (shipped in `datasets/`, regenerated automatically if absent). No training:
-# it runs in well under a minute. With the environment variable `CI` set it
-# shrinks its budgets further (that is how the tests run it).
+# (shipped in `datasets/`, regenerated automatically if absent). No training.
+# With the full budget it takes a few minutes on a CPU, almost all of it the
+# blind-timer sweep of section 5 (tens of thousands of simulated episodes per
+# knob); with the environment variable `CI` set it shrinks its budgets
+# further (that is how the tests run it).
 
 # %%
 import os
 import tempfile
 
 import numpy as np
+import plotly.graph_objects as go
+from IPython.display import Markdown, display
+from plotly.subplots import make_subplots
 
 import haptic_click as hc
 from haptic_click.widgets import episodes, figures
@@ -64,7 +71,10 @@ figures.setup_notebook_plotly()  # plotly.js embedded once here: figures render 
 # at 0°, 45° and 90°, and the task is to settle in the 45° well.
 #
 # Every episode draws its own variation of the mechanism (grey lines), so no
-# two clicks are alike.
+# two clicks are alike. The angle is counted from where the mechanism starts:
+# in every episode the knob also rests somewhere in its free travel before
+# that point (section 5), a stretch the figure leaves out so that the curves
+# line up with the nominal one (blue).
 
 # %%
 for name, spec in hc.sim.KNOBS.items():
@@ -103,7 +113,8 @@ figures.fingertip_figure(stirrer.obs[i_ok, click], title=f"stirrer episode {i_ok
 # ## 3. What success and failure feel like
 #
 # An episode is a sequence of 50 ms control steps: the gripper **holds**,
-# **rotates** at a fixed speed, then **stops** (the shaded phases). The top
+# **rotates** at the plan's nominal speed (what the wrist delivers varies from
+# episode to episode, section 5), then **stops** (the shaded phases). The top
 # row summarises the 44 cells (mean pressure of each pad and the left/right
 # column asymmetry, which the carried torque tilts and the click flips for a
 # frame or two); the middle row shows every cell; the bottom row is the
@@ -137,7 +148,146 @@ for knob, ds in data.items():
 figures.failure_gallery_figure(data).show()
 
 # %% [markdown]
-# ## 5. What normalisation does
+# ## 5. Why touch is needed
+#
+# Three things the robot cannot see change from episode to episode
+# (`truth["free_travel_deg"]`, `truth["speed_dps"]`, `truth["k_s"]`, one value
+# per episode, for plots only):
+#
+# * the knob's **rest position**: how much free travel is left before the
+#   mechanism starts, uniform in 0–40° for the stirrer and the speaker and in
+#   0–100° (the fan's OFF dwell) for the fan;
+# * the wrist's **delivered speed**: the plan's nominal speed ±25 %;
+# * the **pad compliance**: the finger-knob coupling $k_s$ is 0.15–0.35
+#   N·m/rad per newton of grasp force, so the knob lags the wrist more under
+#   a light grasp.
+#
+# The rest position and the wrist speed, on top of the click's own angle
+# (which varies by ±15 %, the speaker's by ±25 %), decide how long the wrist
+# must turn before the click, so the click comes at a different wrist time in
+# every episode. Below, for the episodes of the dataset that clicked: the
+# rotation time before the click (the chance controller's random hold is left
+# out: the time counts rotating steps only), and that time against the rest
+# position, coloured by the wrist speed.
+
+# %%
+fig = make_subplots(rows=2, cols=3, subplot_titles=list(data), vertical_spacing=0.16, horizontal_spacing=0.06)
+speeds = np.concatenate([ds.truth["speed_dps"] for ds in data.values()])
+for col, (knob, ds) in enumerate(data.items(), 1):
+    clicked = np.flatnonzero(ds.truth["click_step"] >= 0)
+    rot_s = np.array([(ds.actions[i, : ds.truth["click_step"][i] + 1] == 1).sum() for i in clicked]) * 0.05
+    rest, speed = ds.truth["free_travel_deg"][clicked], ds.truth["speed_dps"][clicked]
+    fig.add_trace(go.Histogram(x=rot_s, xbins=dict(size=0.1), marker_color="#1f77b4", name=knob,
+                               showlegend=False), row=1, col=col)
+    fig.add_trace(go.Scatter(x=rest, y=rot_s, mode="markers", name=knob, showlegend=False,
+                             marker=dict(size=6, color=speed, colorscale="Viridis", cmin=speeds.min(),
+                                         cmax=speeds.max(), showscale=col == 3,
+                                         colorbar=dict(title="wrist deg/s", len=0.45, y=0.22)),
+                             hovertemplate="rest %{x:.0f} deg, click after %{y:.2f} s of rotation, "
+                                           "wrist %{marker.color:.0f} deg/s<extra></extra>"), row=2, col=col)
+    fig.update_xaxes(title_text="rotation before the click (s)", row=1, col=col)
+    fig.update_xaxes(title_text="rest position: free travel (deg)", row=2, col=col)
+    print(f"{knob:8s} {len(clicked):3d} episodes clicked; rotation before the click "
+          f"{rot_s.min():.2f}-{rot_s.max():.2f} s (median {np.median(rot_s):.2f} s); "
+          f"rest position {ds.truth['free_travel_deg'].min():.0f}-{ds.truth['free_travel_deg'].max():.0f} deg, "
+          f"wrist {ds.truth['speed_dps'].min():.0f}-{ds.truth['speed_dps'].max():.0f} deg/s, "
+          f"k_s {ds.truth['k_s'].min():.2f}-{ds.truth['k_s'].max():.2f} N·m/rad")
+fig.update_yaxes(title_text="episodes", row=1, col=1)
+fig.update_yaxes(title_text="rotation before the click (s)", row=2, col=1)
+fig.update_layout(height=640, title="When the click comes: spread over episodes (top) and what moves it "
+                  "(bottom; colour: delivered wrist speed)")
+fig.show()
+
+# %% [markdown]
+# These are the chance controller's episodes, which stop after a random
+# rotation: an episode whose click would have come late is more often one that
+# stopped before it, so the spread of all clicks is wider than what this
+# dataset shows.
+#
+# How much does this hurt a robot that does not feel? Three references, on
+# fresh simulator episodes (`hc.sim.calibration_table`):
+#
+# * **chance**: the paper's data-collection controller (a random rotation);
+# * the **best blind timer**: hold $h$ steps, rotate $r$ steps, stop, with
+#   the plan $(h, r)$ that succeeds most often on these very episodes
+#   (`hc.sim.NominalPlan`; chosen on the episodes it is scored on, so
+#   optimistic): the best a stopwatch can do;
+# * the **click oracle**: stop $k$ steps after the simulator's click
+#   (`hc.sim.ClickOracle`, with the best $k$ of 0–3). It reads the ground
+#   truth, so it is not a policy: it is what a perfect sense of the click can
+#   reach.
+#
+# The dataset's datasheet (`datasets/knobs-v2/README.md`, 400 episodes per
+# knob) measured the best blind timer at 42.8 / 43.8 / 41.5 %
+# (stirrer / speaker / fan), the oracle at 100 / 100 / 99.5 % and chance at
+# 29.2 / 28.2 / 34.2 %. Here the same table on fewer episodes (and in smoke
+# mode on a coarser grid of plans), so its numbers differ somewhat from the
+# datasheet's.
+
+# %%
+N_CAL = 40 if SMOKE else 200  # fresh episodes per knob
+SWEEP = dict(holds=(5,), rotates=range(4, 81, 4)) if SMOKE else {}  # {}: the default sweep
+ROTATES = list(SWEEP.get("rotates", hc.sim.calibration.TIMER_ROTATES))
+calibration = {knob: hc.sim.calibration_table(knob, n_episodes=N_CAL, seed=0, **SWEEP) for knob in data}
+
+
+def pct(row):
+    return f"{row['rate']:.1%} [{row['ci95'][0]:.1%}, {row['ci95'][1]:.1%}]"
+
+
+lines = ["| knob | chance | best blind timer (plan) | click oracle (best k) | oracle at k = 0 / 1 / 2 / 3 |",
+         "|---|---|---|---|---|"]
+for knob, c in calibration.items():
+    h, r = c["timer"]["plan"]
+    by_k = " / ".join(f"{v:.0%}" for v in c["oracle"]["by_k"].values())
+    lines.append(f"| {knob} | {pct(c['chance'])} | {pct(c['timer'])} (hold {h}, rotate {r}) | "
+                 f"{pct(c['oracle'])} (k = {c['oracle']['k']}) | {by_k} |")
+display(Markdown(f"Success rate on {N_CAL} fresh episodes per knob (95 % Wilson intervals):\n\n"
+                 + "\n".join(lines)))
+
+# %% [markdown]
+# The success rate of every blind timer, against how long it rotates (with
+# the hold of the best plan), on the same episodes: the curve's peak is the
+# table's timer. Dashed: the click oracle; dotted: chance.
+
+# %%
+seeds = hc.sim.episode_seeds(0, "evaluate", 0, N_CAL)  # the episodes calibration_table ran
+fig = make_subplots(rows=1, cols=3, shared_yaxes=True, horizontal_spacing=0.04,
+                    subplot_titles=[f"{knob} (hold {c['timer']['plan'][0]} steps)"
+                                    for knob, c in calibration.items()])
+for col, (knob, c) in enumerate(calibration.items(), 1):
+    hold = c["timer"]["plan"][0]
+    rates = hc.sim.timer_sweep(knob, seeds, holds=(hold,), rotates=ROTATES)[0]
+    fig.add_trace(go.Scatter(x=ROTATES, y=rates, mode="lines+markers", name="blind timer", marker=dict(size=4),
+                             line=dict(color="#1f77b4"), showlegend=col == 1,
+                             hovertemplate="rotate %{x} steps: %{y:.1%}<extra>blind timer</extra>"),
+                  row=1, col=col)
+    for name, rate, dash, color in (("click oracle", c["oracle"]["rate"], "dash", "#2ca02c"),
+                                    ("chance", c["chance"]["rate"], "dot", "#7f7f7f")):
+        fig.add_trace(go.Scatter(x=[ROTATES[0], ROTATES[-1]], y=[rate, rate], mode="lines", name=name,
+                                 line=dict(color=color, dash=dash), showlegend=col == 1,
+                                 hovertemplate=f"{name}: {rate:.1%}<extra></extra>"), row=1, col=col)
+    fig.update_xaxes(title_text="rotation steps of the timer (50 ms each)", row=1, col=col)
+fig.update_yaxes(title_text="success rate", tickformat=".0%", range=[0, 1.05], row=1, col=1)
+fig.update_layout(height=420, title=f"Blind timers against the click oracle and chance ({N_CAL} episodes per knob)",
+                  legend=dict(orientation="h", y=-0.25))
+fig.show()
+
+# %% [markdown]
+# No fixed duration works for most episodes: the rotation that reaches one
+# episode's click stops short of the next one's, or pushes it into the wall
+# (or, on the fan, into its second click). The oracle shows that the
+# information is there, in the click itself: stopping just after it succeeds
+# almost always. On the fan it must keep turning a few steps after the click
+# (the datasheet's oracle succeeds in 19.2 % of the episodes at $k = 0$, in
+# 99.5 % at $k = 3$): the click is the knob leaving the OFF well's capture,
+# and the knob still has to reach the 45° well. Between the two lies what a
+# policy can gain from touch; the datasheet's simple threshold detector
+# (stop at the first large frame-to-frame change) reaches 78.5 / 52.2 /
+# 60.0 %. Notebook 05 puts the learned policies on the same scale.
+
+# %% [markdown]
+# ## 6. What normalisation does
 #
 # The arrays report raw integer counts: every cell has its own offset (here
 # 400–3000 counts) and gain, plus noise, drift, creep and hysteresis. The
@@ -154,7 +304,7 @@ print("normalised, first 6 cells:", np.round(obs0[0, :6], 3))
 figures.normalisation_figure(episodes.simulate_episode("stirrer", seed=3)).show()
 
 # %% [markdown]
-# ## 6. The dataset format
+# ## 7. The dataset format
 #
 # A `HapticDataset` holds padded arrays; row `t` of an episode follows one
 # convention everywhere: phase `a_t` was executed for 50 ms, then `o_t` was
@@ -206,7 +356,7 @@ except hc.DatasetError as err:  # bad data is refused with a message naming the 
 # The models take any width: `HapticPOMDP(obs_dim=mine.obs_dim, n_actions=mine.n_actions)`
 # trains on this dataset exactly as on the knobs (notebook 02).
 #
-# ## 7. Apps
+# ## 8. Apps
 #
 # **Tactile scrubber.** Both fingertips in their layout, coloured by pressure,
 # with a time slider (and a play button) over the episode's signals. Pick an

@@ -18,8 +18,8 @@
 # (§III): its parts and the probability factor each computes, the evidence
 # lower bound (ELBO) it is trained on, what the ELBO's terms do during
 # training, how well the model predicts the next frames (with uncertainty),
-# and how it compares with the paper's baselines on multi-step prediction
-# (Table I, left).
+# and how it compares with the paper's baselines (and a persistence forecast)
+# on multi-step prediction (Table I, left).
 #
 # **What it needs.** Notebook 01 (the data format and the time convention)
 # and the standard dataset `knobs-v2` (stirrer). It trains four models on the
@@ -36,7 +36,7 @@ import torch
 import haptic_click as hc
 from haptic_click import latent
 from haptic_click.evaluate import prediction_error
-from haptic_click.models import ChancePredictor, HapticPOMDP, LSTMPredictor, NonRecurrent
+from haptic_click.models import ChancePredictor, HapticPOMDP, LastFramePredictor, LSTMPredictor, NonRecurrent
 from haptic_click.train import ELBOConfig, load_checkpoint, save_checkpoint, train_elbo
 from haptic_click.widgets import figures
 
@@ -146,6 +146,10 @@ for h in (1, 5):
 # * **LSTM**: a DeepMPC-style recurrent network over $(o_t, a_t)$ that
 #   predicts $o_{t+1}$ and feeds its own predictions back for longer horizons.
 #
+# and one of ours, not the paper's: **last frame**, the persistence forecast
+# $\hat o_{t+h} = o_t$ (`LastFramePredictor`, nothing to train). A model
+# that does not beat it has learned nothing about how the frames change.
+#
 # The error is the L2 norm over the 44 values of the mean prediction of
 # $o_{t+h}$, over every step $t$ of every validation episode.
 
@@ -154,12 +158,14 @@ baselines = {
     "chance": (ChancePredictor(44, 3, seed=0), 1),
     "non_recurrent": (NonRecurrent(44, 3, hidden_dim=32 if SMOKE else 128, seed=0), 2 if SMOKE else 60),
     "lstm": (LSTMPredictor(44, 3, hidden_dim=16 if SMOKE else 64, seed=0), 2 if SMOKE else 100),
+    "last_frame": (LastFramePredictor(44, 3), 1),
 }
 results = {"ours": prediction_error(model, val, horizons=(1, 5, 10))}
 for name, (m, epochs) in baselines.items():
     h = train_elbo(m, train, val, ELBOConfig(epochs=epochs, patience=10, seed=0), progress=False)
     results[name] = prediction_error(m, val, horizons=(1, 5, 10))
-    trained = f"trained {len(h['epoch'])} epochs in {sum(h['time_s']):.0f} s" if h["epoch"] else "stores the training frames"
+    trained = (f"trained {len(h['epoch'])} epochs in {sum(h['time_s']):.0f} s" if h["epoch"] else
+               "stores the training frames" if name == "chance" else "nothing to train")
     print(f"{name:14s} {trained}")
 figures.prediction_error_table(results).show()
 figures.prediction_error_bars(results).show()
@@ -172,8 +178,8 @@ for h in (1, 5, 10):
 # %% [markdown]
 # The numbers above come from this run (a few minutes of CPU, one seed):
 # treat small differences with care, the std columns show how much the error
-# varies from step to step. The full comparison over three knobs and several
-# seeds is `haptic-click reproduce` (notebook 05).
+# varies from step to step. The full comparison over the three knobs, with
+# full training budgets, is `haptic-click reproduce` (notebook 05).
 #
 # ## 6. Saving and loading
 #

@@ -114,10 +114,14 @@ figures.tsne_figure(p["paths"], p["success"], p["rewards"], title="stirrer: t-SN
 # Feature sets: the latent state $s_t$; the raw observation $o_t$ (one frame:
 # what a memoryless controller has); the *phase counts*, the number of steps
 # spent so far in each phase, which know the plan and nothing the fingers
-# feel; and the phase counts joined with $s_t$. The wrist turns at a fixed
-# speed, so the phase counts are a strong baseline for the angle, and they
-# know roughly when a click is due; what they cannot know is when *this*
-# episode's click happened (its angle varies from grasp to grasp). Whether the
+# feel; and the phase counts joined with $s_t$. The knob angle is measured
+# from where the knob rested at the grasp, so the rotating steps times the
+# wrist's speed give it, up to the spread of the delivered speed (±25 % from
+# episode to episode) and the pads' lag: the phase counts are a fair baseline
+# for the angle. What they cannot know is when *this* episode's click
+# happened: it depends on how much free travel the knob had before its
+# mechanism (0–40°, the fan 0–100°), on the wrist speed and on the click's own
+# angle (notebook 01, section 5), none of which the plan knows. Whether the
 # state adds that is what the last panel compares.
 
 # %%
@@ -170,8 +174,9 @@ figures.probe_figure(scores, targets={"angle": "knob angle (R², held out)",
 # seed, and a linear probe only sees what the state holds *linearly*, so they
 # are a lower bound on what the state knows. A single raw frame cannot know
 # how far the knob has turned; the state, which integrates frames and
-# actions, can. Counting phases is hard to beat on the angle; the question for
-# control is the last panel, near the click, where the plan alone must guess.
+# actions, can. Counting phases gives the angle up to the spread of the wrist
+# speed; the question for control is the last panel, near the click, where the
+# plan alone must guess when the click came.
 # Notebook 04 puts a Q-function on the state, and notebook 05 measures the stop
 # timing against the click (Table II).
 #

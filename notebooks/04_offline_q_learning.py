@@ -66,9 +66,9 @@ PHASES = ("hold", "rotate", "stop")
 # prior too early) and an **identity-initialised transition** (the
 # transition starts as $s_t \approx s_{t-1}$ and learns a residual). Every
 # setting is read from `ReproduceConfig.preset(quick=False)`, the budget of
-# `haptic-click reproduce`, so this is the stirrer model of its table. As
-# before, 20 % of the episodes are held out; the Q-functions below never
-# see them.
+# `haptic-click reproduce`, with its first seed (0: the standard dataset), so
+# this is the stirrer model of that seed's run. As before, 20 % of the
+# episodes are held out; the Q-functions below never see them.
 
 # %%
 data = hc.load_standard("knobs-v2", knob="stirrer")
@@ -76,9 +76,11 @@ train, val = data.split(0.2, seed=0)
 if SMOKE:
     train, val = train[:32], val[:12]
 rcfg = ReproduceConfig.preset(quick=False)  # what `haptic-click reproduce` does for "ours"
-elbo_cfg = dataclasses.replace(rcfg.elbo, free_nats=rcfg.ours_free_nats, epochs=2 if SMOKE else rcfg.elbo.epochs)
+SEED = rcfg.seeds[0]  # its first seed: the standard dataset, split with seed 0 as above
+elbo_cfg = dataclasses.replace(rcfg.elbo, seed=SEED, free_nats=rcfg.ours_free_nats,
+                               reward_weight=rcfg.ours_reward_weight, epochs=2 if SMOKE else rcfg.elbo.epochs)
 model = HapticPOMDP(44, 3, latent_dim=rcfg.latent_dim, hidden_dim=32 if SMOKE else rcfg.hidden_dim,
-                    identity_init_transition=rcfg.ours_identity_init, seed=rcfg.seed)
+                    identity_init_transition=rcfg.ours_identity_init, seed=SEED)
 history = train_elbo(model, train, val, elbo_cfg, progress=False)
 model.eval()
 print(f"{len(train)} training episodes ({int(train.success.sum())} successful), {len(val)} held out; "
@@ -176,10 +178,10 @@ print(f"||f(s_t, a_t+1) - s_t+1||: {err_model:.3f} from the learned transition, 
 # This is a harsh test: $s_{t+1}$ is the *filtered* state, which already
 # includes what the fingers felt at $t+1$, and no transition model can
 # foresee the sensor noise. When the learned transition does no better
-# than "nothing changes" (it happened in the full-budget run we made while
-# writing this notebook: 0.26 against 0.24), the imagined next states of
-# `D_explore` are close to copies of $s_t$, so what exploration mainly adds
-# is the −1 on the deviating actions, not new places in the state space.
+# than "nothing changes" (the line above says which it is in this run), the
+# imagined next states of `D_explore` are close to copies of $s_t$, so what
+# exploration mainly adds is the −1 on the deviating actions, not new places
+# in the state space.
 #
 # ## 4. The Bellman target
 #
@@ -221,7 +223,7 @@ print(f"with the initial network the targets are the rewards plus noise: "
 # ablation) trains on `D_gt` alone. Same seed, same everything else.
 
 # %%
-qcfg = dataclasses.replace(rcfg.q, iterations=4 if SMOKE else rcfg.q.iterations)  # reproduce's QConfig
+qcfg = dataclasses.replace(rcfg.q, seed=SEED, iterations=4 if SMOKE else rcfg.q.iterations)  # reproduce's QConfig
 q_nets, q_hist = {}, {}
 for name, explore in (("ours_no_explore", False), ("ours", True)):
     q_nets[name], q_hist[name] = train_q(model, train, explore=explore, config=qcfg, progress=False)
@@ -327,31 +329,36 @@ for j in ([i] + ([int(bad_val[0])] if len(bad_val) else [])):
 # How to read these figures. A good stopping rule has the margin cross zero
 # just *after* the click on the successful sequences, and before the far
 # wall on the failed ones; the printed summary says where this run's
-# Q-functions cross it. In the full-budget run we made while writing this
-# notebook:
+# Q-functions cross it. Three patterns to look for, and where each comes
+# from:
 #
-# * **with exploration** the margin stayed negative through the rotation
-#   and jumped above zero at the click: it first crossed zero a median of
-#   one step *after* the click, and before it on only 2 of 24 held-out
-#   sequences. The state carries the click, and Q reads it;
-# * **without exploration** the margin was already positive early in the
-#   rotation on three sequences in four (a median of 14 steps before the
-#   click): a greedy policy stops almost at once. Nothing in `D_gt` says
-#   that stopping mid-rotation is bad: the recorded rotate → stop
-#   transitions are mostly rewarded (the table of section 2: 77 × +1, 6 × −1),
-#   and the −1 of a stop that came too early arrives only at the later,
-#   stopped frames (stop → stop), which Q must carry back through its own
-#   estimates. `D_explore` puts a −1 directly on stopping mid-rotation, on
-#   the states of successful sequences.
+# * the margin stays negative through the rotation and jumps above zero at
+#   the click: the state carries the click, and Q reads it;
+# * the margin is already positive early in the rotation, before any click:
+#   a greedy policy stops almost at once. This is the risk without
+#   exploration. Nothing in `D_gt` says that stopping mid-rotation is bad:
+#   the recorded rotate → stop transitions are more often rewarded than
+#   penalised (of the 131 in the full stirrer training split, 78 are labelled
+#   +1, 48 are 0 and 5 are −1; the table of section 2 counts this run's), and
+#   the −1 of a stop that came too early arrives only at the later, stopped
+#   frames (stop → stop), which Q must carry back through its own estimates.
+#   `D_explore` puts a −1 directly on stopping mid-rotation, on the states
+#   of successful sequences;
+# * the margin rises smoothly with the time spent rotating and crosses zero
+#   at about the same rotation time in every sequence, whether the click came
+#   early or late: a rule closer to "stop after about this long" than to
+#   "stop after the click". A rule that reads only the time spent rotating
+#   is a blind timer, and in this simulator the click comes at a different
+#   time in every episode (the knob's rest position and the wrist's speed
+#   vary): the best blind timer succeeds on 41.5–43.8 % of fresh episodes
+#   (the dataset's datasheet, `datasets/knobs-v2/README.md`; notebook 01,
+#   section 5).
 #
-# With a shorter training of the representation (e.g. 40 epochs) we saw both
-# Q-functions cross zero a few steps before the click: the margins then rose
-# smoothly with the time spent rotating, a rule closer to "stop after about
-# this long" than to "stop after the click". How much the state knows
-# about the click decides what Q can learn (notebook 03's probes).
+# How much the state knows about the click decides what Q can learn
+# (notebook 03's probes).
 #
 # On recorded sequences the filter sees the recorded actions; on the robot it
 # sees its own, which is a different distribution. Notebook 05 runs these
-# policies in the simulator and measures what they actually do, against a
-# simple threshold detector, the other baselines and the paper's Tables I
-# and II.
+# policies in the simulator and measures what they actually do, against the
+# blind timer, a simple threshold detector, the other baselines, the click
+# oracle and the paper's Tables I and II.

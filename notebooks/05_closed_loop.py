@@ -23,18 +23,26 @@
 # through one episode of the learned policy.
 #
 # The policies: **chance** (the data-collection controller: the nominal
-# plan with a random rotation), **threshold** (stop at the first large
-# change of the tactile frame during rotation, tuned on the training data:
-# a baseline of ours, not the paper's), **non-recurrent** (Embed-to-Control
-# style encoder of the last 5 frames + Q-learning), **LSTM** (DeepMPC-style
-# recurrent predictor + Q-learning), **ours without exploration** and
-# **ours** (the deep POMDP + Algorithm 1, notebook 04).
+# plan with a random rotation), **timer** (the blind timer: the nominal plan
+# with the one rotation duration that succeeded most often in the training
+# sequences, `policy.fit_timer`; it reads no frame), **threshold** (stop at
+# the first large change of the tactile frame during rotation, tuned on the
+# training data), **non-recurrent** (Embed-to-Control style encoder of the
+# last 5 frames + Q-learning), **LSTM** (DeepMPC-style recurrent predictor +
+# Q-learning), **ours without exploration** and **ours** (the deep POMDP
+# with the later-work helpers of notebook 04 + Algorithm 1), and
+# **ours_paper** (the paper's model and Algorithm 1 as written: the plain
+# ELBO, no helpers). Last, the **oracle** (`sim.ClickOracle`: stop
+# k steps after the simulator's click, with the best k of 0–3): it reads the
+# ground truth, so it is an upper bound, not a policy. The timer, the
+# threshold and the oracle are rows of ours, not the paper's; the timer and
+# the oracle bracket what touch can add (notebook 01, section 5).
 #
 # **What it needs.** Notebooks 02 and 04. The numbers come from
 # `haptic-click reproduce` (all three knobs): if `runs/reproduce/results.json`
 # exists (written by `haptic-click reproduce --out runs/reproduce`), it is
 # loaded with its checkpoints; otherwise the `--quick` preset runs here for
-# one knob (about a minute on a CPU). With the environment variable `CI` set
+# one knob and one seed (a couple of minutes on a CPU). With the environment variable `CI` set
 # (the tests) a tiny budget of one epoch and a few episodes, whose numbers
 # mean nothing.
 
@@ -53,11 +61,11 @@ from IPython.display import Markdown, display
 
 import haptic_click as hc
 from haptic_click.closed_loop import closed_loop
-from haptic_click.policy import LatentQPolicy, ThresholdPolicy, plan_hold_steps
-from haptic_click.qlearn import QConfig, load_q
-from haptic_click.reproduce import KNOBS, PAPER, ROWS, ReproduceConfig, run_knob, tables_markdown
-from haptic_click.sim import ChanceController, episode_seeds
-from haptic_click.train import ELBOConfig, load_checkpoint
+from haptic_click.policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
+from haptic_click.qlearn import QConfig
+from haptic_click.reproduce import KNOBS, PAPER, ROWS, ReproduceConfig, aggregate, load_policy, run_knob, tables_markdown
+from haptic_click.sim import ChanceController, ClickOracle, episode_seeds
+from haptic_click.train import ELBOConfig
 from haptic_click.widgets import control_figures, episodes, figures
 from haptic_click.widgets.apps import PolicyStepper
 
@@ -75,15 +83,16 @@ RUN = Path(os.environ.get("HC_REPRODUCE_RUN", REPO / "runs" / "reproduce"))  # `
 # held-out split, learn the Q-functions offline, tune the threshold, and run
 # every policy closed loop on fresh episodes (the simulator's "evaluate"
 # seed stream, which never overlaps the data). `haptic-click reproduce` runs
-# it for each knob and writes `results.json` (and `tables.md`).
+# it for each knob and each seed (the full run: seeds 0, 1 and 2, each with
+# its own data, models and evaluation episodes; seed 0's data is `knobs-v2`)
+# and writes `results.json` (every row's mean, spread and minimum across
+# seeds, `reproduce.aggregate`) and `tables.md`.
 
 # %%
-def as_results(per_knob, cfg, wall_time_s):
-    """run_knob outputs -> the results.json layout that `tables_markdown` reads."""
-    res = {"prediction": {}, "success": {}, "timing": {}, "timing_by_row": {}}
-    for knob, r in per_knob.items():
-        res["prediction"][knob], res["success"][knob] = r["prediction"], r["success"]
-        res["timing"][knob], res["timing_by_row"][knob] = r["timing"]["ours"], r["timing"]
+def as_results(per_knob, cfg, seed, wall_time_s):
+    """run_knob outputs of one seed -> the results.json layout that `tables_markdown` reads."""
+    res = aggregate({seed: per_knob})
+    res["seeds"] = {str(seed): {knob: {k: v for k, v in r.items() if k != "history"} for knob, r in per_knob.items()}}
     res["config"] = json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
     res["versions"] = {"haptic_click": hc.__version__, "python": platform.python_version(),
                        "torch": torch.__version__, "numpy": np.__version__}
@@ -91,30 +100,42 @@ def as_results(per_knob, cfg, wall_time_s):
     return res
 
 
+def complete(path):
+    """A results.json of this version: its seeds, and every closed-loop row (`ROWS`) for every knob."""
+    if not path.exists():
+        return False
+    res = json.loads(path.read_text())
+    return "seeds" in res["config"] and all(row in res["success"][knob] for knob in res["success"] for row in ROWS)
+
+
 scratch = tempfile.TemporaryDirectory(prefix="hc_nb05_")  # checkpoints of a run made here (removed at the end)
 if SMOKE:
     source = "a tiny smoke-test budget (the numbers mean nothing)"
     cfg = ReproduceConfig.preset(quick=True, knobs=("stirrer",), episodes=12, hidden_dim=32,
-                                 elbo=ELBOConfig(epochs=1, patience=None), q=QConfig(iterations=2))
-elif (RUN / "results.json").exists():
+                                 elbo=ELBOConfig(epochs=1, patience=None), q=QConfig(iterations=2),
+                                 q_paper=QConfig(iterations=2))
+elif complete(RUN / "results.json"):
     source = f"{RUN / 'results.json'} (haptic-click reproduce)"
     results = json.loads((RUN / "results.json").read_text())
-    cfg = ReproduceConfig.preset(quick=results["config"]["quick"], seed=results["config"]["seed"],
+    cfg = ReproduceConfig.preset(quick=results["config"]["quick"], seeds=tuple(results["config"]["seeds"]),
                                  knobs=tuple(results["config"]["knobs"]), episodes=results["config"]["episodes"],
                                  val_fraction=results["config"]["val_fraction"])
     run_dir = RUN
 else:
     source = "the --quick preset, run here for the stirrer"
+    if (RUN / "results.json").exists():
+        source += f" ({RUN / 'results.json'} is from an older version, without all of {ROWS} or its seeds)"
     cfg = ReproduceConfig.preset(quick=True, knobs=("stirrer",))
-if SMOKE or not (RUN / "results.json").exists():
+if SMOKE or not complete(RUN / "results.json"):
     start = time.perf_counter()
     run_dir = Path(scratch.name)
-    per_knob = {k: run_knob(k, cfg, run_dir, progress=False) for k in cfg.knobs}
-    results = as_results(per_knob, cfg, time.perf_counter() - start)
+    per_knob = {k: run_knob(k, cfg, run_dir / f"seed_{cfg.seeds[0]}", seed=cfg.seeds[0], progress=False)
+                for k in cfg.knobs}
+    results = as_results(per_knob, cfg, cfg.seeds[0], time.perf_counter() - start)
 KNOB = cfg.knobs[0]  # the knob of the policy stepper (section 5)
-print(f"results from {source}: knobs {list(results['success'])}, "
-      f"{results['success'][KNOB]['ours']['episodes']} evaluation episodes per cell, "
-      f"{results['wall_time_s']:.0f} s")
+SEED = cfg.seeds[0]  # the seed whose policies sections 3-5 rebuild
+print(f"results from {source}: knobs {list(results['success'])}, seeds {list(cfg.seeds)}, "
+      f"{cfg.episodes} evaluation episodes per cell and seed, {results['wall_time_s']:.0f} s")
 
 # %% [markdown]
 # ## 2. Tables I and II, beside the paper
@@ -123,8 +144,8 @@ print(f"results from {source}: knobs {list(results['success'])}, "
 # comparing with the paper. The prediction errors are in this simulator's
 # normalised units, not the paper's (compare how they grow with the
 # horizon, not their size). The paper ran at least 15 real episodes per
-# knob; here each cell has 100 or more simulated ones, hence the Wilson
-# intervals.
+# knob; here each cell has 100 or more simulated ones per seed, hence the
+# Wilson intervals (with several seeds, of all their episodes pooled).
 
 # %%
 tables = tables_markdown(results)
@@ -140,49 +161,59 @@ for knob in results["prediction"]:
 # %% [markdown]
 # ## 3. Every policy in the simulator
 #
-# The table's closed-loop rows, run again here so that we can look inside
-# them. For each knob of the results the policies are rebuilt from the
-# run's checkpoints (`<knob>/ours.pt`, `<knob>/q_ours.pt`, ...), the
-# threshold is tuned again on the same training split, and `closed_loop`
-# runs each one on the same evaluation episodes, as a batch (one batched
+# The table's closed-loop rows of the first seed, run again here so that we
+# can look inside them. For each knob of the results the learned policies
+# are rebuilt from that seed's checkpoints (`seed_<s>/<knob>/`, through
+# `reproduce.load_policy`, which restores each one as it was evaluated), the
+# threshold and the timer are fitted again on the same training split (the
+# oracle keeps the seed's k and the timer's hold), and `closed_loop` runs
+# each one on the same evaluation episodes, as a batch (one batched
 # simulator, one batched policy step for all running episodes).
-# Everything is seeded, so the rates must be the table's.
+# Everything is seeded, so the rates must be that seed's rates in the table.
 # `keep_rollout=True` keeps the episodes, with the simulator's ground truth,
 # to see where each policy stops.
 #
-# Every `LatentQPolicy` here chooses every phase greedily on its Q,
-# including when to start rotating (`hold_steps=None`, as in `reproduce`).
+# As in `reproduce`, every learned row but `ours_paper` holds for the
+# recorded plans' median hold (`plan_hold_steps`) and its Q decides only when
+# to stop; `ours_paper` chooses every phase greedily on its Q, including when
+# to start rotating (`hold_steps=None`).
 
 # %%
 def training_split(knob):
-    data = hc.load_standard("knobs-v2", knob) if cfg.seed == 0 else hc.sim.collect(knob, 100, 100, seed=cfg.seed,
-                                                                                   progress=False)
-    return data.split(cfg.val_fraction, seed=cfg.seed)[0]
+    data = hc.load_standard("knobs-v2", knob) if SEED == 0 else hc.sim.collect(knob, 100, 100, seed=SEED,
+                                                                               progress=False)
+    return data.split(cfg.val_fraction, seed=SEED)[0]
 
 
-def make_policy(knob, row, train, hold_steps=None):
+def seed_result(knob):
+    """The `run_knob` result of seed `SEED` (its own rates, the oracle's k)."""
+    return results["seeds"][str(SEED)][knob]
+
+
+def make_policy(knob, row, train):
     """A fresh policy of a table row (the chance controller's random plans restart from its seed)."""
     if row == "chance":
-        return ChanceController(knob, episode_seeds(cfg.seed, "controller", 0, 1)[0])
+        return ChanceController(knob, episode_seeds(SEED, "controller", 0, 1)[0])
     if row == "threshold":
         return ThresholdPolicy.fit(train)
-    name = "ours" if row.startswith("ours") else row
-    return LatentQPolicy(load_checkpoint(run_dir / knob / f"{name}.pt"), load_q(run_dir / knob / f"q_{row}.pt"),
-                         name=row, hold_steps=hold_steps)
+    if row == "timer":
+        return fit_timer(train)
+    if row == "oracle":  # reads the simulator's click: an upper bound, not a policy
+        return ClickOracle(seed_result(knob)["success"]["oracle"]["k"], hold=int(fit_timer(train).hold))
+    return load_policy(run_dir, knob, row, seed=SEED)  # the learned rows, as evaluated
 
 
 trains = {knob: training_split(knob) for knob in results["success"]}
 runs = {}  # knob -> row -> closed_loop result
 for knob, train in trains.items():
     runs[knob] = {}
-    n_episodes = results["success"][knob]["ours"]["episodes"]
     for row in ROWS:
         start = time.perf_counter()
-        r = runs[knob][row] = closed_loop(make_policy(knob, row, train), knob, n_episodes, seed=cfg.seed,
+        r = runs[knob][row] = closed_loop(make_policy(knob, row, train), knob, cfg.episodes, seed=SEED,
                                           keep_rollout=True)
-        table = results["success"][knob][row]
+        table = seed_result(knob)["success"][row]
         print(f"{knob:8s} {row:16s} {r['rate']:6.1%} [{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}] of {r['episodes']}"
-              f"  (table: {table['rate']:.1%}, same: {np.isclose(r['rate'], table['rate'])})"
+              f"  (seed {SEED} in the table: {table['rate']:.1%}, same: {np.isclose(r['rate'], table['rate'])})"
               f"  {time.perf_counter() - start:4.1f} s")
 
 # %% [markdown]
@@ -231,81 +262,71 @@ for knob in runs:
 # %% [markdown]
 # ### Reading the failures
 #
-# The numbers above are this page's run. While writing the notebook we ran
-# the full `haptic-click reproduce` (seed 0, 200 episodes per cell) and the
-# `--quick` one; this is what they showed, and what we make of it.
+# The numbers above are this page's run (in smoke mode they mean nothing);
+# the full `haptic-click reproduce` on `knobs-v2` is on the docs' Results
+# page. What to read them against:
 #
-# | success, % | chance | threshold | non-recurrent | LSTM | ours, no exploration | ours | paper: ours |
-# |---|---|---|---|---|---|---|---|
-# | stirrer | 28.0 | 63.0 | 65.0 | **76.5** | 16.5 | 68.5 | 80 |
-# | speaker | 30.0 | 26.0 | 20.0 | 0.0 | 20.0 | **59.5** | 73.3 |
-# | fan | 37.5 | 62.5 | 0.5 | **77.5** | 0.0 | 24.0 | 86.7 |
-# | stirrer, `--quick` (100 episodes) | 33 | **65** | 25 | 19 | 23 | 21 | |
+# * **The timer and the oracle bracket the task.** The timer is what a
+#   stopwatch achieves, the oracle what a perfect sense of the click
+#   achieves. In this simulator the click comes at a different wrist time in
+#   every episode (the knob's rest position and the wrist's speed vary,
+#   notebook 01, section 5), so no stopwatch does well: the dataset's
+#   datasheet (`datasets/knobs-v2/README.md`, 400 fresh episodes per knob)
+#   measured the best blind timer at 42.8 / 43.8 / 41.5 % (stirrer /
+#   speaker / fan; its plan chosen on those very episodes, so optimistic: the
+#   timer here is fitted on the training sequences only), and the oracle at
+#   100 / 100 / 99.5 %. A learned policy at or below the timer has learned
+#   nothing a stopwatch does not know; the gap to the oracle is what is left.
+# * **Chance** is the paper's chance controller (datasheet: 29.2 / 28.2 /
+#   34.2 %; the paper's robot: 32 / 38 / 29 %).
+# * **The threshold detector** is the simplest use of touch, with no learned
+#   state: "the first large frame-to-frame change while rotating". The click
+#   is a sharp event (the snap-through rings the fingertips, notebook 01), so
+#   that change is often the click. It fails where something else makes as
+#   large a transient first (it then stops before the click:
+#   `insufficient_rotation`), and on the fan, where stopping right at the
+#   click leaves the knob short of its 45° well (`stuck`). The datasheet
+#   measured it at 78.5 / 52.2 / 60.0 % (tuned on the whole dataset; here on
+#   the training split).
+# * **Exploration.** Compare `ours_no_explore` with `ours` in the column
+#   "stopped before any click": without `D_explore` nothing in the recorded
+#   transitions penalises stopping mid-rotation (notebook 04, section 6).
+# * **The paper's recipe against ours.** `ours_paper` is the paper's model
+#   and Algorithm 1 as written; `ours` adds the later-work helpers of
+#   notebook 04 and the plan's hold. The gap between the two rows is what
+#   those changes buy on this simulator.
+# * **Seeds.** With several seeds the table gives each row's mean, spread and
+#   worst seed: a difference between two rows smaller than their spread
+#   across seeds is not one to read much into.
+# * **Stop timing (Table II).** The paper's robot stopped 0.18 ± 0.62,
+#   0.54 ± 1.47 and −0.41 ± 0.34 s after the click (stirrer, speaker, fan).
+#   The oracle's row is the timing of a stop a fixed k steps after the click.
+# * **Training budget.** The `--quick` preset trains for 40 epochs instead of
+#   up to 150 and runs 100 Q iterations instead of 150: learned rows from a
+#   quick run say less than those of the full one; the timer, the threshold
+#   and the oracle need no learned state and do not depend on the budget.
 #
-# * **Exploration is what makes ours work.** Without `D_explore` the
-#   policy stops before any click in 82 %, 72 % and 100 % of the episodes
-#   (stirrer, speaker, fan): notebook 04 shows its $Q(\text{stop}) -
-#   Q(\text{rotate})$ already positive early in the rotation, because
-#   nothing in the recorded transitions penalises stopping there.
-# * **Ours stays below the paper on every knob, and far below on the fan**
-#   (24 % against 87 %), where 62 % of its episodes stop before the click.
-#   It also predicts the fan's frames worst of the learned models (Table I,
-#   left: 1.9 at 5 steps, against 0.93 for the LSTM). Our reading, not
-#   tested: its state holds the fan's long two-stage detent less well than
-#   the stirrer's short click.
-# * **The LSTM is the best policy on the stirrer and the fan, and fails
-#   every speaker episode**, stopping before the click each time. The
-#   speaker is the knob whose contact changes most from grasp to grasp (a
-#   tapered knob the flat pads touch only at its thick end, notebook 01).
-# * **On the speaker, only ours does clearly better than chance** (59.5 %
-#   against 30 %; every other policy is at 26 % or below).
-# * **The threshold detector**, with no learned state at all, is level
-#   with ours on the stirrer (63.0 % [56.1, 69.4] against 68.5 %
-#   [61.8, 74.5]: the intervals overlap), beats it on the fan (62.5 %
-#   against 24 %), and with the `--quick` budget beats every learned
-#   policy by some 40 points. The click is a sharp event (the snap-through
-#   rings the fingertips for one to three frames), so "the first large
-#   frame-to-frame change while rotating" is often the click; and the
-#   threshold is tuned directly on the decision that matters. It stops
-#   soonest after the click (median 0.05–0.10 s) because it reacts to the
-#   transient itself. It fails where something else makes a transient as
-#   large: on the speaker 73 % of its episodes stopped before any click.
-# * **The non-recurrent policy** (five frames of memory) does well on the
-#   stirrer (65 %) and stops before the click in 199 of 200 fan episodes.
-# * **Chance** is close to the paper's chance (28 / 30 / 37.5 % against
-#   32 / 38 / 29 %), as the simulator was calibrated to be.
-# * **Timing (Table II).** On its successes ours stops 0.10, 0.14 and
-#   0.26 s after the click on average, with far less spread than the
-#   paper's robot (0.18 ± 0.62, 0.54 ± 1.47, −0.41 ± 0.34 s): simulated
-#   clicks are cleaner than real ones.
-# * **The learned policies need their full training.** With the
-#   `--quick` budget (40 epochs instead of up to 150, 100 Q iterations
-#   instead of 150) they fall below chance on the stirrer; the threshold
-#   needs no training and does not change.
-#
-# No single representation wins on every knob here, and ours reaches the
-# paper's success rate on none. What the reproduction does support is the
-# point of Algorithm 1: with the same representation, exploration through
-# the learned model turns a policy that stops too early into one that
-# waits for the click.
-#
-# One diagnostic (not a row of the paper's table): let the nominal plan
-# decide when to start rotating (`hold_steps` = the median hold of the
-# training data), so that the Q-functions decide only when to stop.
+# One diagnostic (not a row of the table): the same Q-functions with the
+# other choice of when to start rotating. A policy evaluated with the plan's
+# hold (`hold_steps` = the median hold of the training data) lets its Q
+# choose every phase here (`hold_steps=None`), and the other way round.
 
 # %%
+def hold_label(h):
+    return "greedy hold" if h is None else f"the plan's hold ({h} steps)"
+
+
 for knob, train in trains.items():
-    hold = plan_hold_steps(train)
-    for row in ("ours_no_explore", "ours"):
-        r = closed_loop(make_policy(knob, row, train, hold_steps=hold), knob, runs[knob][row]["episodes"],
-                        seed=cfg.seed)
-        print(f"{knob:8s} {row:16s} with the plan's hold ({hold} steps): {r['rate']:6.1%} "
-              f"(greedy hold: {runs[knob][row]['rate']:6.1%}), failures {r['failures']}")
+    for row in ("ours_no_explore", "ours", "ours_paper"):
+        p = make_policy(knob, row, train)
+        other = plan_hold_steps(train) if p.hold_steps is None else None
+        r = closed_loop(LatentQPolicy(p.model, p.q, name=row, hold_steps=other), knob, cfg.episodes, seed=SEED)
+        print(f"{knob:8s} {row:16s} with {hold_label(other)}: {r['rate']:6.1%} "
+              f"(with {hold_label(p.hold_steps)}: {runs[knob][row]['rate']:6.1%}), failures {r['failures']}")
 
 # %% [markdown]
-# In the full run this moved ours a little (73.0, 62.0 and 31.0 % against
-# 68.5, 59.5 and 24.0 %): what limits it is when to stop, not when to
-# start.
+# If the two rates are close, what limits the learned policy is when to
+# stop, not when to start.
 
 # %% [markdown]
 # ## 5. One episode, step by step

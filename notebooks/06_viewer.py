@@ -25,11 +25,11 @@
 # plays without Python, and stop it.
 #
 # **What it needs.** Notebook 01 (episodes and the fingertip layout) and
-# notebook 05 (the learned policy in closed loop). The policy comes from
-# `runs/reproduce/stirrer/` if `haptic-click reproduce` wrote it, else is
-# trained here as in notebook 04 (about a minute). With the environment
-# variable `CI` set (the tests) the training is a couple of epochs; the
-# server still starts and stops.
+# notebook 05 (the learned policy in closed loop). The policy is the stirrer
+# "ours" of `runs/reproduce` (its first seed, `reproduce.load_policy`) if
+# `haptic-click reproduce` wrote it, else is trained here as in notebook 04
+# (about a minute). With the environment variable `CI` set (the tests) the
+# training is a couple of epochs; the server still starts and stops.
 #
 # The 3D view needs a browser connected to this kernel's machine, so it
 # does not appear on the static docs page: there, the figures after each
@@ -48,10 +48,10 @@ import torch
 
 import haptic_click as hc
 from haptic_click.models import HapticPOMDP
-from haptic_click.policy import LatentQPolicy
-from haptic_click.qlearn import load_q, train_q
-from haptic_click.reproduce import ReproduceConfig
-from haptic_click.train import load_checkpoint, train_elbo
+from haptic_click.policy import LatentQPolicy, plan_hold_steps
+from haptic_click.qlearn import train_q
+from haptic_click.reproduce import ReproduceConfig, checkpoint_dir, load_policy
+from haptic_click.train import train_elbo
 from haptic_click.widgets import episodes, figures
 from haptic_click.widgets.viewer import KnobViewer, record
 
@@ -92,22 +92,29 @@ for ds, i in ((stirrer, i_ok), (stirrer, i_bad), (fan, i_fan)):
 # business).
 
 # %%
-if (RUN / "stirrer" / "ours.pt").exists() and (RUN / "stirrer" / "q_ours.pt").exists() and not SMOKE:
-    model, q = load_checkpoint(RUN / "stirrer" / "ours.pt"), load_q(RUN / "stirrer" / "q_ours.pt")
-    print(f"policy loaded from {RUN / 'stirrer'}")
-else:
+policy = None
+if not SMOKE:
+    try:
+        policy = load_policy(RUN, "stirrer", "ours")  # the run's first seed, as it was evaluated
+        print(f"policy loaded from {checkpoint_dir(RUN, 'stirrer')}")
+    except (FileNotFoundError, KeyError, ValueError) as err:  # no run there, or one of an older layout
+        print(f"no policy to load from {RUN} ({err}): training one here")
+if policy is None:
     train, val = stirrer.split(0.2, seed=0)
     if SMOKE:
         train, val = train[:32], val[:8]
-    rcfg = ReproduceConfig.preset(quick=False)  # as `haptic-click reproduce` and notebook 04
+    rcfg = ReproduceConfig.preset(quick=False)  # as `haptic-click reproduce` (its first seed) and notebook 04
+    seed0 = rcfg.seeds[0]
     model = HapticPOMDP(44, 3, latent_dim=rcfg.latent_dim, hidden_dim=32 if SMOKE else rcfg.hidden_dim,
-                        identity_init_transition=rcfg.ours_identity_init, seed=rcfg.seed)
-    train_elbo(model, train, val, dataclasses.replace(rcfg.elbo, free_nats=rcfg.ours_free_nats,
+                        identity_init_transition=rcfg.ours_identity_init, seed=seed0)
+    train_elbo(model, train, val, dataclasses.replace(rcfg.elbo, seed=seed0, free_nats=rcfg.ours_free_nats,
+                                                      reward_weight=rcfg.ours_reward_weight,
                                                       epochs=2 if SMOKE else rcfg.elbo.epochs), progress=False)
-    q, _ = train_q(model, train, explore=True,
-                   config=dataclasses.replace(rcfg.q, iterations=4 if SMOKE else rcfg.q.iterations), progress=False)
+    q, _ = train_q(model, train, explore=True, progress=False,
+                   config=dataclasses.replace(rcfg.q, seed=seed0, iterations=4 if SMOKE else rcfg.q.iterations))
+    # as reproduce: hold for the recorded plans' median hold, then Q decides when to stop
+    policy = LatentQPolicy(model, q, name="ours", hold_steps=plan_hold_steps(train) if rcfg.fixed_hold else None)
     print("policy trained here (as in notebook 04)")
-policy = LatentQPolicy(model, q, name="ours")
 for seed in range(10):
     closed = episodes.policy_episode("stirrer", policy, seed=seed)
     if closed["success"]:

@@ -160,7 +160,7 @@ def test_timeout_is_reachable():
 @pytest.mark.parametrize("knob", sorted(KNOBS))
 def test_chance_controller_reaches_success_and_failures(knob):
     # the collection controller itself over a few hundred seeds: the common outcomes
-    # appear and the success rate is near the paper's (DESIGN §6: 25-40 %)
+    # appear and the success rate is near the paper's (25-40 %)
     n = 400
     sim = BatchSim(knob, episode_seeds(0, "collect", 0, n))
     out = rollout(sim, ChanceController(knob, episode_seeds(0, "controller", 0, 1)[0]))

@@ -45,7 +45,7 @@ def test_notebook_runs_in_smoke_mode(script, monkeypatch):
     shown = sum(1 for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
                 if "text/html" in o.get("data", {}) and "Plotly.newPlot" in o["data"]["text/html"])
     assert shown > 0, "figures are shown with fig.show() through the offline renderer"
-    # timing is reported, never asserted (DESIGN §12); the smoke budgets aim at < 60 s each
+    # timing is reported, never asserted; the smoke budgets aim at < 60 s each
     print(f"{script.name}: {elapsed:.1f} s in smoke mode, {shown} figures")
 
 

@@ -201,7 +201,7 @@ def test_detent_tables(knob, seed):
         assert np.all(table[between] == 0.0)  # stuck in between: no torque
 
 
-# Regression test (was a bug in physics.draw_knob_params): DESIGN §6 asks for a snap-through, i.e. the detent
+# Regression test (was a bug in physics.draw_knob_params): the design asks for a snap-through, i.e. the detent
 # torque falling faster than the finger coupling (dτ/dθ < -k_s). The snap width is drawn as
 # 0.3-0.8 deg (switch) / 0.5-1.5 deg (wells) independently of the peak torque and of k_s
 # (1-5 N·m/rad), so in many episodes the steepest slope is shallower than that episode's k_s:

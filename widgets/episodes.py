@@ -4,7 +4,7 @@ The figures and apps of `widgets` draw *episode dicts*. The
 keys include the 3D viewer's (``widgets/viewer.py``), so an episode made here
 also plays there (after ``np.nan_to_num`` of ``q_values``, whose NaN rows
 mark steps without a decision: the viewer wants finite values). ``T`` steps of ``dt`` seconds; row ``t``
-follows the time convention of DESIGN §4 (phase ``a_t`` executed, then
+follows the package's time convention (phase ``a_t`` executed, then
 ``o_t`` read, ``r_t`` the expert label):
 
 | key | value |

@@ -62,6 +62,16 @@ def detent_curve(spec: KnobSpec, params: Mapping[str, float] | None = None,
     return u_deg[corner], tau[corner]
 
 
+def without_free_travel(params: Mapping[str, float]) -> dict[str, float]:
+    """One episode's knob parameters with its free travel removed (the mechanism starts at 0)."""
+    p = dict(params)
+    free = p.pop("free_travel", 0.0)
+    p["free_travel"] = 0.0
+    if "click_start" in p:
+        p["click_start"] -= free
+    return p
+
+
 def detent_torque_figure(knobs: Sequence[str | KnobSpec] = ("stirrer", "speaker", "fan"),
                          n_episodes: int = 5, seed: int = 0) -> go.Figure:
     """Detent torque against knob travel, one row per knob.
@@ -70,7 +80,9 @@ def detent_torque_figure(knobs: Sequence[str | KnobSpec] = ("stirrer", "speaker"
     and ``"<knob> episode <k>"`` for ``n_episodes`` per-episode draws
     (``draw_knob_params``; a switch that starts on its "on" side clicks
     earlier and softer). Shapes: the far wall (dashed line) and the nominal
-    success window (green band).
+    success window (green band). The travel is counted from where the
+    mechanism starts: every episode adds its own unknown free travel
+    (`KnobSpec.free_travel_deg`) before it, left out here so the curves align.
 
     Args:
         knobs: knob names or specs.
@@ -83,7 +95,7 @@ def detent_torque_figure(knobs: Sequence[str | KnobSpec] = ("stirrer", "speaker"
     rng = np.random.default_rng(seed)
     for row, spec in enumerate(specs, 1):
         for k in range(n_episodes):
-            u, tau = detent_curve(spec, draw_knob_params(spec, rng))
+            u, tau = detent_curve(spec, without_free_travel(draw_knob_params(spec, rng)))
             fig.add_trace(go.Scatter(x=u, y=1e3 * tau, mode="lines", name=f"{spec.name} episode {k}",
                                      line=dict(color="#bbbbbb", width=1), legendgroup="episodes",
                                      showlegend=row == 1 and k == 0), row=row, col=1)
@@ -94,7 +106,8 @@ def detent_torque_figure(knobs: Sequence[str | KnobSpec] = ("stirrer", "speaker"
         fig.add_vrect(x0=lo, x1=hi, fillcolor="#2ca02c", opacity=0.12, line_width=0, row=row, col=1)
         fig.add_vline(x=spec.wall_deg, line_dash="dash", line_color="black", row=row, col=1)
         fig.update_yaxes(title_text="torque (mN·m)", row=row, col=1)
-    fig.update_xaxes(title_text="knob travel from the start wall (deg)", row=len(specs), col=1)
+    fig.update_xaxes(title_text="knob travel from where the mechanism starts (deg; each episode adds "
+                                "an unknown free travel before it)", row=len(specs), col=1)
     fig.update_layout(height=260 * len(specs) + 80, template=TEMPLATE, showlegend=False,
                       title="Detent torque against angle (grey: per-episode variation; green: "
                             "success window; dashed: far wall)")

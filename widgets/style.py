@@ -26,7 +26,7 @@ PRESSURE_SCALE = "RdBu_r"
 SIGNAL_COLORS = {"finger 1 pad": "#1f77b4", "finger 2 pad": "#ff7f0e", "column asymmetry": "#9467bd"}
 MODEL_COLORS = {"chance": "#9e9e9e", "non_recurrent": "#ff7f0e", "lstm": "#2ca02c",
                 "ours_no_explore": "#8fb8e8", "ours": "#1f5fbf"}
-"""Bars and lines of the models of DESIGN §10 (other names get plotly's defaults)."""
+"""Bars and lines of the models and rows of results.json (other names get plotly's defaults)."""
 TEMPLATE = "plotly_white"
 _SCALE = pcolors.get_colorscale(PRESSURE_SCALE)
 

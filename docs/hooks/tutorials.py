@@ -38,7 +38,7 @@ REPO = Path(__file__).resolve().parents[2]
 NOTEBOOKS = Path(os.environ.get("HC_DOCS_NOTEBOOKS") or REPO / "notebooks")
 PATTERN = re.compile(r"^(\d\d)_[a-z0-9_]+\.py$")
 DEST = "tutorials"
-#: The planned series (DESIGN §11); ones not written yet are listed as "coming".
+#: The planned series; ones not written yet are listed as "coming".
 PLANNED = {
     "01_simulator_and_data": "the simulator and the data",
     "02_elbo_training": "training the deep POMDP on the ELBO",

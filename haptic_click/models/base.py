@@ -1,7 +1,7 @@
 """The one interface shared by the deep POMDP and every baseline.
 
 Evaluation and Q-learning take any `Representation`. Time convention
-(DESIGN §4): row ``t`` of an episode holds the action ``a_t`` executed
+(the package's time convention): row ``t`` of an episode holds the action ``a_t`` executed
 during the step, then the observation ``o_t`` read after it (row 0: the reset
 frame, ``a_0 = 0``).
 

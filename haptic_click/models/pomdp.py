@@ -156,6 +156,13 @@ class HapticPOMDP(Representation):
             work suggests ~0.1 in normalised units.
         identity_init_transition: residual transition mean ``s + MLP``
             starting at the identity (later-work helper; off by default).
+        observation_mode: ``"absolute"`` (the paper: ``p(o_t | s_t) = N(g_mu(s_t), g_sigma^2)``)
+            or ``"delta"`` (``p(o_t | s_t, o_{t-1}) = N(o_{t-1} + g_mu(s_t), g_sigma^2)``: the
+            decoder explains the change of the frame, so persistence is its zero; ``o_{-1} = 0``,
+            the normalised reading at grasp). Predictions add the decoded changes to ``o_t``.
+        recognition_change: the observation LSTM of the recognition network also reads the
+            change of the frame ``o_t - o_{t-1}`` (a high-pass view that makes a transient such
+            as a click salient; off = the paper's ``o_t`` only).
         seed: seed of the parameter initialisation.
     """
 
@@ -170,14 +177,21 @@ class HapticPOMDP(Representation):
         n_reward_classes: int = 3,
         std_floor: float = 0.0,
         identity_init_transition: bool = False,
+        observation_mode: str = "absolute",
+        recognition_change: bool = False,
         seed: int = 0,
     ):
         super().__init__()
+        if observation_mode not in ("absolute", "delta"):
+            raise ValueError(f"observation_mode must be 'absolute' or 'delta', got {observation_mode!r}")
+        self.observation_mode = str(observation_mode)
+        self.recognition_change = bool(recognition_change)
         self._config = dict(
             obs_dim=int(obs_dim), n_actions=int(n_actions), latent_dim=int(latent_dim),
             hidden_dim=int(hidden_dim), action_hidden_dim=int(action_hidden_dim),
             reward_head=str(reward_head), n_reward_classes=int(n_reward_classes),
             std_floor=float(std_floor), identity_init_transition=bool(identity_init_transition),
+            observation_mode=str(observation_mode), recognition_change=bool(recognition_change),
             seed=int(seed),
         )  # fmt: skip
         self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
@@ -191,10 +205,20 @@ class HapticPOMDP(Representation):
                 latent_dim, hidden_dim, reward_head, n_reward_classes, std_floor
             )
             self.recognition = RecognitionNet(
-                obs_dim, n_actions, latent_dim, hidden_dim, action_hidden_dim, std_floor
+                obs_dim * (2 if recognition_change else 1), n_actions, latent_dim, hidden_dim,
+                action_hidden_dim, std_floor,
             )
 
     # -- inference ---------------------------------------------------------
+    def recognition_inputs(self, obs: torch.Tensor, prev: torch.Tensor) -> torch.Tensor:
+        """What the observation LSTM reads: ``o_t``, or ``[o_t, o_t - o_{t-1}]`` (`recognition_change`).
+
+        Args:
+            obs: ``[B, T, D]`` frames.
+            prev: ``[B, T, D]`` the frames one step earlier (zeros before the first).
+        """
+        return torch.cat([obs, obs - prev], dim=-1) if self.recognition_change else obs
+
     def encode(self, obs: Any, actions: Any) -> tuple[torch.Tensor, torch.Tensor]:
         """Filtered posterior ``q(s_t | o_<=t, a_<=t)`` of every step.
 
@@ -205,7 +229,9 @@ class HapticPOMDP(Representation):
         Returns:
             ``(mean, std)``, each ``[B, T, S]``.
         """
-        mean, std, _ = self.recognition(as_obs(obs), one_hot(as_actions(actions), self.n_actions))
+        obs = as_obs(obs)
+        mean, std, _ = self.recognition(self.recognition_inputs(obs, previous_frames(obs)),
+                                        one_hot(as_actions(actions), self.n_actions))
         return mean, std
 
     def elbo(
@@ -229,9 +255,15 @@ class HapticPOMDP(Representation):
         """
         obs, actions = as_obs(batch["obs"]), as_actions(batch["actions"])
         a1h = one_hot(actions, self.n_actions)
-        q_mean, q_std, _ = self.recognition(obs, a1h)
+        q_mean, q_std, _ = self.recognition(self.recognition_inputs(obs, previous_frames(obs)), a1h)
+        if self.observation_mode == "delta":
+            if options is not None and options.overshoot_horizon > 0:
+                raise ValueError("overshooting is not implemented for observation_mode='delta'")
+            target = obs - previous_frames(obs)
+        else:
+            target = obs
         return sequence_elbo(
-            q_mean, q_std, obs, a1h, batch_mask(batch),
+            q_mean, q_std, target, a1h, batch_mask(batch),
             self.transition, self.observation.log_prob,
             self.reward.log_prob, batch["rewards"], noise, generator, options,
         )  # fmt: skip
@@ -261,7 +293,7 @@ class HapticPOMDP(Representation):
         return mean
 
     def decode(self, state: torch.Tensor) -> torch.Tensor:
-        """Observation mean ``g_mu(s)``, ``[..., S] -> [..., D]``."""
+        """Decoder mean ``g_mu(s)``, ``[..., S] -> [..., D]``: the frame, or (``"delta"``) its change."""
         return self.observation(state)[0]
 
     def expected_reward(self, state: torch.Tensor) -> torch.Tensor:
@@ -277,22 +309,28 @@ class HapticPOMDP(Representation):
             ``{h: [B, T, D]}``, entry ``[:, t]`` predicting ``o_{t+h}``.
         """
         hs = check_horizons(horizons)
-        actions = as_actions(actions)
+        obs, actions = as_obs(obs), as_actions(actions)
         mean, _ = self.encode(obs, actions)
         b, t, s = mean.shape
         ahead = future_actions(actions, max(hs)).reshape(b * t, -1)
         z = mean.reshape(b * t, s)
+        frame = obs.reshape(b * t, -1)
         out = {}
-        for k in range(max(hs) + 1):
-            if k > 0:
-                z = self.step(z, ahead[:, k - 1])
+        for k in range(1, max(hs) + 1):
+            z = self.step(z, ahead[:, k - 1])
+            frame = frame + self.decode(z) if self.observation_mode == "delta" else self.decode(z)
             if k in hs:
-                out[k] = self.decode(z).reshape(b, t, -1)
+                out[k] = frame.reshape(b, t, -1)
         return {h: out[h] for h in hs}
 
     def filter(self, batch_size: int) -> POMDPFilter:
         """Online recognition filter (see `POMDPFilter`)."""
         return POMDPFilter(self, batch_size)
+
+
+def previous_frames(obs: torch.Tensor) -> torch.Tensor:
+    """``o_{t-1}`` for every step of ``[B, T, D]`` frames (zeros before the first)."""
+    return torch.cat([torch.zeros_like(obs[:, :1]), obs[:, :-1]], dim=1)
 
 
 class POMDPFilter(OnlineFilter):
@@ -306,18 +344,21 @@ class POMDPFilter(OnlineFilter):
         self.model = model
         self.state = RecognitionState()
         self.std: torch.Tensor | None = None
+        self.prev: torch.Tensor | None = None
 
     def reset(self) -> None:
         """Start every episode anew."""
         super().reset()
-        self.state, self.std = RecognitionState(), None
+        self.state, self.std, self.prev = RecognitionState(), None, None
 
     @torch.no_grad()
     def step(self, obs, prev_action):
         """``mu_t`` of ``q(s_t | o_<=t, a_<=t)``, ``[B, S]``."""
         o = as_obs(obs).reshape(self.batch_size, 1, -1)
+        prev = torch.zeros_like(o) if self.prev is None else self.prev
+        self.prev = o
         a = one_hot(as_actions(prev_action).reshape(self.batch_size, 1), self.model.n_actions)
-        mean, self.std, self.state = self.model.recognition(o, a, self.state)
+        mean, self.std, self.state = self.model.recognition(self.model.recognition_inputs(o, prev), a, self.state)
         self.std = self.std[:, 0]
         self.t += 1
         return mean[:, 0]
