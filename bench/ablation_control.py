@@ -43,6 +43,10 @@ REPRESENTATIONS = {
     "reward weight 50 + frame change": ({"recognition_change": True}, {"reward_weight": 50.0}),
     "reward weight 50 + frame change + delta": ({"recognition_change": True, "observation_mode": "delta"},
                                                 {"reward_weight": 50.0}),
+    "reward weight 200 + frame change + delta": ({"recognition_change": True, "observation_mode": "delta"},
+                                                 {"reward_weight": 200.0}),
+    "reward weight 50 + frame change + delta + latent 32": (
+        {"recognition_change": True, "observation_mode": "delta", "latent_dim": 32}, {"reward_weight": 50.0}),
 }
 """Representation variants of ours: (HapticPOMDP keyword overrides, ELBO overrides) of `reproduce`'s."""
 

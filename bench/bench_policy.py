@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 import haptic_click as hc
-from haptic_click.models import HapticPOMDP, LSTMPredictor, NonRecurrent
+from haptic_click.models import LSTMPredictor, NonRecurrent
 from haptic_click.policy import LatentQPolicy
 from haptic_click.qlearn import QConfig, QNetwork
 from haptic_click.reproduce import ReproduceConfig
@@ -56,8 +56,7 @@ def reproduce_models(obs_dim: int, n_actions: int) -> dict[str, torch.nn.Module]
     """The representations at the sizes `reproduce` trains (untrained: the cost does not depend on weights)."""
     cfg = ReproduceConfig()
     return {
-        "ours": HapticPOMDP(obs_dim, n_actions, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim,
-                            identity_init_transition=cfg.ours_identity_init, seed=0),
+        "ours": cfg.ours_model(obs_dim, n_actions, seed=0),
         "lstm": LSTMPredictor(obs_dim, n_actions, hidden_dim=cfg.hidden_dim, seed=0),
         "non_recurrent": NonRecurrent(obs_dim, n_actions, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim,
                                       seed=0),

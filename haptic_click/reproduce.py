@@ -71,8 +71,14 @@ class ReproduceConfig:
     """Free nats of ours' KL terms (a later-work helper, chosen by the ablation; 0 = the paper's ELBO)."""
     ours_identity_init: bool = True
     """Identity-initialised (residual) transition of ours (a later-work helper, chosen by the ablation)."""
-    ours_reward_weight: float = 1.0
-    """Weight of ours' reward log-likelihood (1 = the ELBO)."""
+    ours_reward_weight: float = 50.0
+    """Weight of ours' reward log-likelihood (1 = the ELBO): the labels are the only signal of
+    whether the click has happened, and 44 observation terms outweigh one reward term."""
+    ours_observation_mode: str = "delta"
+    """Ours' decoder: "delta" explains the change of the frame (persistence is its zero), "absolute"
+    the frame itself (the paper)."""
+    ours_recognition_change: bool = True
+    """Ours' recognition LSTM also reads the change of the frame o_t - o_{t-1} (the paper: o_t only)."""
     q: QConfig = field(default_factory=QConfig)
     """Q-learning of ours and of the learned baselines (`ours_no_explore`: the same, without exploration)."""
     q_paper: QConfig = field(default_factory=QConfig)
@@ -88,6 +94,18 @@ class ReproduceConfig:
     """Held-out share of the sequences (prediction error, early stopping, the probe)."""
     workers: int = 2
     """(knob, seed) jobs run in parallel processes (one torch thread each); results do not depend on it."""
+
+    def ours_model(self, obs_dim: int, n_actions: int, seed: int) -> HapticPOMDP:
+        """The `ours` representation of these settings, untrained."""
+        return HapticPOMDP(obs_dim, n_actions, latent_dim=self.latent_dim, hidden_dim=self.hidden_dim,
+                           identity_init_transition=self.ours_identity_init,
+                           observation_mode=self.ours_observation_mode,
+                           recognition_change=self.ours_recognition_change, seed=seed)
+
+    def ours_elbo(self, seed: int) -> ELBOConfig:
+        """The ELBO training of `ours`: `elbo` with ours' free nats and reward weight."""
+        return dataclasses.replace(self.elbo, seed=seed, free_nats=self.ours_free_nats,
+                                   reward_weight=self.ours_reward_weight)
 
     @classmethod
     def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":
@@ -124,8 +142,7 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress
     train, val = data.split(cfg.val_fraction, seed=seed)
     d, a = data.obs_dim, data.n_actions
     models = {
-        "ours": HapticPOMDP(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim,
-                            identity_init_transition=cfg.ours_identity_init, seed=seed),
+        "ours": cfg.ours_model(d, a, seed),
         "ours_paper": HapticPOMDP(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=seed),
         "lstm": LSTMPredictor(d, a, hidden_dim=cfg.hidden_dim, seed=seed),
         "non_recurrent": NonRecurrent(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=seed),
@@ -134,9 +151,8 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress
     }
     res: dict[str, Any] = {"prediction": {}, "success": {}, "timing": {}, "history": {}, "probe": {}}
     base = dataclasses.replace(cfg.elbo, seed=seed)
-    ours_cfg = dataclasses.replace(base, free_nats=cfg.ours_free_nats, reward_weight=cfg.ours_reward_weight)
     for name, model in models.items():
-        hist = train_elbo(model, train, val, ours_cfg if name == "ours" else base, progress=progress)
+        hist = train_elbo(model, train, val, cfg.ours_elbo(seed) if name == "ours" else base, progress=progress)
         res["history"][name] = {"train_loss": hist["train"].get("loss", []), "val_loss": hist["val"].get("loss", [])}
         err = prediction_error(model, val)
         res["prediction"][name] = {str(h): [float(m), float(s)] for h, (m, s) in err.items()}

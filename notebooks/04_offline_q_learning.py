@@ -42,7 +42,6 @@ import numpy as np
 import torch
 
 import haptic_click as hc
-from haptic_click.models import HapticPOMDP
 from haptic_click.models.base import seeded_init
 from haptic_click.qlearn import (QNetwork, allowed_actions, bellman_targets, explore_transitions,
                                  recorded_transitions, train_q)
@@ -77,10 +76,10 @@ if SMOKE:
     train, val = train[:32], val[:12]
 rcfg = ReproduceConfig.preset(quick=False)  # what `haptic-click reproduce` does for "ours"
 SEED = rcfg.seeds[0]  # its first seed: the standard dataset, split with seed 0 as above
-elbo_cfg = dataclasses.replace(rcfg.elbo, seed=SEED, free_nats=rcfg.ours_free_nats,
-                               reward_weight=rcfg.ours_reward_weight, epochs=2 if SMOKE else rcfg.elbo.epochs)
-model = HapticPOMDP(44, 3, latent_dim=rcfg.latent_dim, hidden_dim=32 if SMOKE else rcfg.hidden_dim,
-                    identity_init_transition=rcfg.ours_identity_init, seed=SEED)
+if SMOKE:
+    rcfg = dataclasses.replace(rcfg, hidden_dim=32, elbo=dataclasses.replace(rcfg.elbo, epochs=2))
+elbo_cfg = rcfg.ours_elbo(SEED)
+model = rcfg.ours_model(44, 3, SEED)
 history = train_elbo(model, train, val, elbo_cfg, progress=False)
 model.eval()
 print(f"{len(train)} training episodes ({int(train.success.sum())} successful), {len(val)} held out; "

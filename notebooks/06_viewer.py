@@ -47,7 +47,6 @@ import numpy as np
 import torch
 
 import haptic_click as hc
-from haptic_click.models import HapticPOMDP
 from haptic_click.policy import LatentQPolicy, plan_hold_steps
 from haptic_click.qlearn import train_q
 from haptic_click.reproduce import ReproduceConfig, checkpoint_dir, load_policy
@@ -105,11 +104,10 @@ if policy is None:
         train, val = train[:32], val[:8]
     rcfg = ReproduceConfig.preset(quick=False)  # as `haptic-click reproduce` (its first seed) and notebook 04
     seed0 = rcfg.seeds[0]
-    model = HapticPOMDP(44, 3, latent_dim=rcfg.latent_dim, hidden_dim=32 if SMOKE else rcfg.hidden_dim,
-                        identity_init_transition=rcfg.ours_identity_init, seed=seed0)
-    train_elbo(model, train, val, dataclasses.replace(rcfg.elbo, seed=seed0, free_nats=rcfg.ours_free_nats,
-                                                      reward_weight=rcfg.ours_reward_weight,
-                                                      epochs=2 if SMOKE else rcfg.elbo.epochs), progress=False)
+    if SMOKE:
+        rcfg = dataclasses.replace(rcfg, hidden_dim=32, elbo=dataclasses.replace(rcfg.elbo, epochs=2))
+    model = rcfg.ours_model(44, 3, seed0)
+    train_elbo(model, train, val, rcfg.ours_elbo(seed0), progress=False)
     q, _ = train_q(model, train, explore=True, progress=False,
                    config=dataclasses.replace(rcfg.q, seed=seed0, iterations=4 if SMOKE else rcfg.q.iterations))
     # as reproduce: hold for the recorded plans' median hold, then Q decides when to stop

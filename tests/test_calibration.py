@@ -88,3 +88,12 @@ def test_episode_truth_records_the_variation():
     for key, lo, hi in (("free_travel_deg", 0.0, 40.0), ("speed_dps", 30.0, 50.0), ("k_s", 0.5, 5.0)):
         v = ds.truth[key]
         assert v.shape == (6,) and v.dtype == np.float32 and np.all((v >= lo) & (v <= hi)), (key, v)
+
+
+def test_datasheet_calibration_table():
+    from haptic_click.sim.datasheet import calibration_lines
+
+    c = {"fan": calibration_table("fan", n_episodes=6, seed=1, holds=(5,), rotates=(20, 40))}
+    c["fan"]["threshold"] = {"rate": 0.5, "ci95": [0.2, 0.8], "episodes": 6, "failures": {"stuck": 3}}
+    md = "\n".join(calibration_lines(c))
+    assert "| fan |" in md and "(hold 5, rotate " in md and "threshold" in md and "fan, threshold: stuck 3" in md

@@ -335,3 +335,70 @@ def test_future_actions_and_seeded_randomness():
     x = standard_normal((2, 3, 4), torch.Generator().manual_seed(0), torch.zeros(()))
     y = standard_normal((2, 5, 4), torch.Generator().manual_seed(0), torch.zeros(()))
     assert torch.equal(x, y[:, :3])  # per-step noise: longer sequences extend, never reshuffle
+
+
+# -- options of ours: the change decoder, the frame-change input, the reward weight -------------------
+
+
+def test_delta_decoder_predicts_persistence_plus_decoded_changes():
+    batch = make_batch(min_len=12)
+    model = HapticPOMDP(D, A, latent_dim=4, hidden_dim=16, observation_mode="delta", seed=1).eval()
+    with torch.no_grad():
+        preds = model.predict(batch["obs"], batch["actions"], horizons=(0, 1, 2))
+        feats = model.features(batch["obs"], batch["actions"])
+        s1 = model.step(feats[:, 4], batch["actions"][:, 5])
+        s2 = model.step(s1, batch["actions"][:, 6])
+        torch.testing.assert_close(preds[0], batch["obs"])
+        torch.testing.assert_close(preds[1][:, 4], batch["obs"][:, 4] + model.decode(s1))
+        torch.testing.assert_close(preds[2][:, 4], batch["obs"][:, 4] + model.decode(s1) + model.decode(s2))
+        # a decoder that explains no change is the persistence forecast
+        last = model.observation.net[-1]
+        assert isinstance(last, torch.nn.Linear)
+        last.weight.zero_()
+        last.bias.zero_()
+        assert torch.count_nonzero(model.decode(feats[:, 0])) == 0
+        torch.testing.assert_close(model.predict(batch["obs"], batch["actions"], horizons=(3,))[3], batch["obs"])
+
+
+def test_delta_decoder_scores_the_change_of_the_frame():
+    batch = make_batch()
+    model = HapticPOMDP(D, A, latent_dim=4, hidden_dim=16, observation_mode="delta", seed=2)
+    noise = standard_normal((4, batch["obs"].shape[1], 4), torch.Generator().manual_seed(0), batch["obs"])
+    terms = model.elbo(batch, noise=noise)
+    q_mean, q_std = model.encode(batch["obs"], batch["actions"])
+    states = q_mean + q_std * noise
+    prev = torch.cat([torch.zeros_like(batch["obs"][:, :1]), batch["obs"][:, :-1]], 1)
+    ll = model.observation.log_prob(batch["obs"] - prev, states)
+    want = torch.where(batch["mask"], ll, torch.zeros(())).sum(1)
+    torch.testing.assert_close(terms["obs_loglik"], want)
+    with pytest.raises(ValueError, match="overshooting"):
+        model.elbo(batch, options=LossOptions(overshoot_horizon=2))
+    with pytest.raises(ValueError, match="observation_mode"):
+        HapticPOMDP(D, A, observation_mode="relative")
+
+
+def test_frame_change_input_is_causal_and_filters_online():
+    batch = make_batch(min_len=12)
+    model = HapticPOMDP(D, A, latent_dim=4, hidden_dim=16, recognition_change=True, seed=3).eval()
+    assert model.recognition.obs_lstm.input_size == 2 * D
+    with torch.no_grad():
+        feats = model.features(batch["obs"], batch["actions"])
+        filt = model.filter(4)
+        online = torch.stack([filt.step(batch["obs"][:, i], batch["actions"][:, i]) for i in range(12)], 1)
+        later = batch["obs"].clone()
+        later[:, 6:] += 0.5
+        f2 = model.features(later, batch["actions"])
+    torch.testing.assert_close(online, feats[:, :12], rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(f2[:, :6], feats[:, :6], rtol=0, atol=1e-6)
+    twin = HapticPOMDP(**model.config)
+    assert twin.recognition_change and twin.recognition.obs_lstm.input_size == 2 * D
+
+
+def test_reward_weight_scales_only_the_reward_term():
+    batch = make_batch()
+    model = HapticPOMDP(D, A, latent_dim=4, hidden_dim=16, seed=4)
+    noise = standard_normal((4, batch["obs"].shape[1], 4), torch.Generator().manual_seed(0), batch["obs"])
+    one = model.elbo(batch, options=LossOptions(), noise=noise)
+    ten = model.elbo(batch, options=LossOptions(reward_weight=10.0), noise=noise)
+    torch.testing.assert_close(ten["objective"] - one["objective"], 9.0 * one["reward_loglik"])
+    torch.testing.assert_close(ten["elbo"], one["elbo"])  # the ELBO itself is unchanged

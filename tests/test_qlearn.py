@@ -480,3 +480,45 @@ def test_train_q_draws_states_as_configured_every_resample_period(sample_states)
     train_q(Spy(), random_data(), config=cfg, progress=False)
     assert calls == [(sample_states, True)] * 3  # iterations 0, 2, 4
     assert QConfig().sample_states is True  # the paper's reparameterised states by default
+
+
+# -- the documented departures from Algorithm 1 ------------------------------------------------------
+
+
+class RewardStub(StubRep):
+    """StubRep with a reward head: E[r | s] = tanh(first feature - 100.5)."""
+
+    def expected_reward(self, state):
+        return torch.tanh(state[..., 0] - 100.5)
+
+
+def test_model_reward_and_terminal_deviations():
+    data = hand_data()
+    states = index_states(data)
+    d_gt, succ = recorded_transitions(states, data)
+    model = RewardStub()
+    n_diff = 0
+    for seed in range(8):
+        ex = explore_transitions(model, tiny_q(seed=seed), d_gt, succ, 1.0, torch.Generator().manual_seed(seed),
+                                 imagined_reward="model", deviation_done=True)
+        rec_a, rec_r, rec_done = d_gt.a[succ], d_gt.r[succ], d_gt.done[succ]
+        dev = ex.a != rec_a
+        n_diff += int(dev.sum())
+        want = torch.tanh(100.0 + ex.a.float() - 100.5)  # the reward head at model.step(s, a)
+        torch.testing.assert_close(ex.r[dev], want[dev])
+        assert (ex.done[dev] == 1.0).all()
+        assert torch.equal(ex.r[~dev], rec_r[~dev]) and torch.equal(ex.done[~dev], rec_done[~dev])
+    assert n_diff > 5
+
+
+def test_explore_from_all_sequences_and_the_checks_of_the_options():
+    data = hand_data()
+    hist = train_q(StubRep(), data, config=QConfig(iterations=2, explore_from="all"), progress=False)[1]
+    assert hist["n_explore"][0] == hist["n_gt"][0] == sum(n - 1 for n in LENGTHS)
+    with pytest.raises(ValueError, match="reward head"):
+        train_q(StubRep(), data, config=QConfig(iterations=1, imagined_reward="model"), progress=False)
+    q, _ = train_q(RewardStub(), data, config=QConfig(iterations=2, imagined_reward="model"), progress=False)
+    assert q.feature_dim == 2
+    for field, value in (("explore_from", "failures"), ("imagined_reward", "oracle")):
+        with pytest.raises(ValueError, match=field):
+            dataclasses.replace(QConfig(), **{field: value}).validate()

@@ -314,11 +314,15 @@ class HapticPOMDP(Representation):
         b, t, s = mean.shape
         ahead = future_actions(actions, max(hs)).reshape(b * t, -1)
         z = mean.reshape(b * t, s)
-        frame = obs.reshape(b * t, -1)
+        delta = self.observation_mode == "delta"
+        frame = obs.reshape(b * t, -1)  # delta: o_hat_{t+k} = o_t + sum of the decoded changes
         out = {}
-        for k in range(1, max(hs) + 1):
-            z = self.step(z, ahead[:, k - 1])
-            frame = frame + self.decode(z) if self.observation_mode == "delta" else self.decode(z)
+        for k in range(max(hs) + 1):
+            if k > 0:
+                z = self.step(z, ahead[:, k - 1])
+                frame = frame + self.decode(z) if delta else self.decode(z)
+            elif not delta:
+                frame = self.decode(z)
             if k in hs:
                 out[k] = frame.reshape(b, t, -1)
         return {h: out[h] for h in hs}
