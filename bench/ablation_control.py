@@ -1,6 +1,6 @@
 """Ablation of the control side: which changes make the learned policy win, over seeds.
 
-For every knob and seed (seed 0: knobs-v2; other seeds: freshly collected data), trains
+For every knob and seed (seed 0: knobs-v2; other seeds or sizes: freshly collected data), trains
 ours once per representation variant (the ELBO settings of `reproduce`, with or without
 a heavier reward term) and then one Q-network per Q-learning row, and runs each policy on
 200 fresh evaluation episodes. Rows change one thing at a time from the paper's
@@ -52,7 +52,7 @@ REPRESENTATIONS = {
 
 
 def job(args) -> dict:
-    knob, seed, rep, epochs, episodes, rows = args
+    knob, seed, rep, epochs, episodes, rows, size = args
     import torch
 
     torch.set_num_threads(1)
@@ -64,7 +64,10 @@ def job(args) -> dict:
     from haptic_click.train import train_elbo
 
     cfg = ReproduceConfig()
-    data = hc.load_standard(knob=knob) if seed == 0 else hc.sim.collect(knob, 100, 100, seed=seed, progress=False)
+    from haptic_click.standard import STANDARD, DEFAULT, dataset_for_seed
+
+    data = (dataset_for_seed(knob, seed) if size in (None, STANDARD[DEFAULT]["n_success"])
+            else hc.sim.collect(knob, size, size, seed=seed, progress=False))
     train, val = data.split(cfg.val_fraction, seed=seed)
     t0 = time.time()
     model_kw, elbo_kw = REPRESENTATIONS[rep]
@@ -94,12 +97,14 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=200, help="evaluation episodes per cell")
     ap.add_argument("--reps", nargs="+", default=list(REPRESENTATIONS), help="representation variants")
     ap.add_argument("--rows", nargs="+", default=list(Q_ROWS), help="Q-learning rows")
+    ap.add_argument("--size", type=int, default=None,
+                    help="successes (and as many failures) per dataset (default: the standard dataset's)")
     ap.add_argument("--workers", type=int, default=2, help="parallel processes")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "ablation_control.json"))
     args = ap.parse_args()
     from haptic_click.fileio import atomic_write_text
 
-    jobs = [(k, s, r, args.epochs, args.episodes, args.rows) for r in args.reps for k in args.knobs
+    jobs = [(k, s, r, args.epochs, args.episodes, args.rows, args.size) for r in args.reps for k in args.knobs
             for s in args.seeds]
     t0 = time.time()
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
@@ -116,8 +121,21 @@ def main() -> None:
                              else f"{mean:.3f} (min {min(vals):.3f})")
             print(f"{rep:40s} {row:30s} " + " ".join(f"{c:>22s}" for c in cells))
     print(f"wall time {time.time() - t0:.0f} s")
-    atomic_write_text(Path(args.out), json.dumps({"args": vars(args), "runs": done,
+    atomic_write_text(Path(args.out), json.dumps({"script": "bench/ablation_control.py", "args": vars(args),
+                                                  "summary": summary(done), "runs": done,
                                                   "wall_time_s": time.time() - t0}, indent=1, default=float))
+
+
+def summary(runs: list[dict]) -> dict[str, dict[str, str]]:
+    """"representation / row" -> knob -> "mean % (min %)" over seeds (and the probe)."""
+    out: dict[str, dict[str, str]] = {}
+    for r in runs:
+        cells = {"probe": r["probe"], **{row: v["rate"] for row, v in r["rows"].items()}}
+        for row, v in cells.items():
+            out.setdefault(f"{r['representation']} / {row}", {}).setdefault(r["knob"], []).append(v)
+    return {k: {knob: (f"{sum(v) / len(v):.3f} (min {min(v):.3f})" if k.endswith("/ probe")
+                       else f"{100 * sum(v) / len(v):.1f} (min {100 * min(v):.1f})") for knob, v in d.items()}
+            for k, d in out.items()}
 
 
 if __name__ == "__main__":

@@ -28,14 +28,18 @@ VARIANTS = {
     "identity-initialised transition": ({"identity_init_transition": True}, {}),
     "overshooting (5 steps)": ({}, {"overshooting": 5}),
     "gradient clipping (10)": ({}, {"grad_clip": 10.0}),
-    "free nats + identity init (reproduce)": ({"identity_init_transition": True}, {"free_nats": 3.0}),
+    "free nats + identity init": ({"identity_init_transition": True}, {"free_nats": 3.0}),
     "AdaDelta (the paper's optimiser)": ({}, {"optimizer": "adadelta"}),
     "delta decoder": ({"observation_mode": "delta"}, {}),
-    "reproduce + delta decoder": ({"identity_init_transition": True, "observation_mode": "delta"},
-                                  {"free_nats": 3.0}),
-    "reproduce + reward weight 50": ({"identity_init_transition": True}, {"free_nats": 3.0, "reward_weight": 50.0}),
-    "reproduce + delta + latent 32": ({"identity_init_transition": True, "observation_mode": "delta",
+    "free nats + identity init + delta decoder": ({"identity_init_transition": True, "observation_mode": "delta"},
+                                                  {"free_nats": 3.0}),
+    "free nats + identity init + reward weight 50": ({"identity_init_transition": True},
+                                                     {"free_nats": 3.0, "reward_weight": 50.0}),
+    "free nats + identity init + delta + latent 32": ({"identity_init_transition": True, "observation_mode": "delta",
                                        "latent_dim": 32}, {"free_nats": 3.0}),
+    "ours (reproduce: + delta, frame change, reward weight 50)": (
+        {"identity_init_transition": True, "observation_mode": "delta", "recognition_change": True},
+        {"free_nats": 3.0, "reward_weight": 50.0}),
 }
 """Variants: (HapticPOMDP keyword arguments, ELBOConfig overrides)."""
 SIZES = {f"latent {s}, hidden {h}": ({"latent_dim": s, "hidden_dim": h}, {})
@@ -54,7 +58,9 @@ def job(args) -> dict:
     from haptic_click.latent import clicked_probe
     from haptic_click.models import LastFramePredictor, LSTMPredictor
 
-    data = hc.load_standard(knob=knob) if seed == 0 else hc.sim.collect(knob, 100, 100, seed=seed, progress=False)
+    from haptic_click.standard import dataset_for_seed
+
+    data = dataset_for_seed(knob, seed)
     train, val = data.split(0.2, seed=seed)
     if name == "last_frame":
         model, hist = LastFramePredictor(data.obs_dim, data.n_actions), None
@@ -94,6 +100,7 @@ def main() -> None:
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         runs = list(pool.map(job, jobs))
     print(f"{'variant':40s} " + " ".join(f"{k + ' 1/5/10, probe':>32s}" for k in args.knobs) + "   time")
+    table_rows = {}
     for name in list(REFERENCES) + names:
         cells, times = [], []
         for k in args.knobs:
@@ -103,11 +110,13 @@ def main() -> None:
             cells.append(f"{e[0]:.3f} / {e[1]:.3f} / {e[2]:.3f}, {p:.3f}")
             times += [r["time_s"] for r in rs]
         print(f"{name:40s} " + " ".join(f"{c:>32s}" for c in cells) + f"  {sum(times) / len(times):5.1f}s")
+        table_rows[name] = cells
     print(f"wall time {time.time() - t0:.0f} s (means over seeds {args.seeds})")
     out = Path(__file__).parent / "results" / ("sizes.json" if args.sizes else "ablation.json")
+    summary = {name: {k: cells[i] for i, k in enumerate(args.knobs)} for name, cells in table_rows.items()}
     atomic_write_text(out, json.dumps({"benchmark": "elbo_sizes" if args.sizes else "elbo_ablation",
-                                       "args": vars(args), "runs": runs, "wall_time_s": time.time() - t0},
-                                      indent=1, default=float))
+                                       "script": "bench/ablation_elbo.py", "args": vars(args), "summary": summary,
+                                       "runs": runs, "wall_time_s": time.time() - t0}, indent=1, default=float))
 
 
 if __name__ == "__main__":

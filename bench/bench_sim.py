@@ -1,7 +1,7 @@
 """Benchmark: the simulator's step time, batched collection rate and the standard dataset.
 
 Targets on 2 CPU cores: ``env.step`` <= 100 µs median; the standard dataset
-(3 knobs x (100 successes + 100 failures)) generated in <= 10 s. Figures:
+(3 knobs x 200 episodes) generated in <= 10 s; the standard dataset's own recipe is timed. Figures:
 
 - the median ``KnobEnv.step`` time (µs) over many steps of full episodes (one episode);
 - the median ``BatchSim.step`` time for a batch of 256 and its cost per episode-step;
@@ -27,6 +27,7 @@ import numpy as np
 
 from haptic_click.fileio import atomic_write_text
 from haptic_click.sim import KNOBS, BatchSim, KnobEnv, collect
+from haptic_click.standard import DEFAULT, STANDARD
 
 
 def time_env_step(knob: str, steps: int) -> dict[str, float]:
@@ -91,20 +92,22 @@ def main(argv: list[str] | None = None) -> dict:
               f"BatchSim.step B={b['batch']} {b['median_ms']:.2f} ms "
               f"({b['us_per_episode_step']:.1f} µs per episode-step)")
 
-    # the standard dataset: 3 knobs x (100 successes + 100 failures), collect per knob
+    # the standard dataset: 3 knobs x (n successes + n failures) as its recipe says, collect per knob
+    recipe = STANDARD[DEFAULT]
+    ns, nf = recipe["n_success"], recipe["n_failure"]
     start = time.perf_counter()
-    per_knob = {k: time_collect(k, 100, 100) for k in knobs}
+    per_knob = {k: time_collect(k, ns, nf) for k in knobs}
     dataset_s = time.perf_counter() - start
     for k in knobs:
         c = per_knob[k]
-        print(f"{k:8s} collect(100, 100) {c['seconds']:.2f} s: {c['episodes_run']} episodes run "
+        print(f"{k:8s} collect({ns}, {nf}) {c['seconds']:.2f} s: {c['episodes_run']} episodes run "
               f"({c['simulated_episodes_per_s']:.0f}/s), {c['kept_episodes_per_s']:.0f} kept/s")
     run = sum(c["episodes_run"] for c in per_knob.values())
     kept = sum(c["episodes_kept"] for c in per_knob.values())
     env_median = float(np.median([env_step[k]["median_us"] for k in knobs]))
     print(f"KnobEnv.step median over knobs {env_median:.0f} µs (target <= 100 µs)")
     print(f"collect: {run / dataset_s:.0f} simulated episodes/s, {kept / dataset_s:.0f} kept/s")
-    print(f"standard dataset 3 x (100 + 100): {dataset_s:.2f} s (target <= 10 s)")
+    print(f"standard dataset {DEFAULT} 3 x ({ns} + {nf}): {dataset_s:.2f} s (target <= 10 s for 3 x 200 episodes)")
 
     report = {
         "benchmark": "simulator",

@@ -8,7 +8,7 @@ Usage::
 For every knob of a `haptic-click reproduce` output folder (the first seed's ``ours``
 policy, ``haptic_click.reproduce.load_policy``), run ``--episodes`` fresh episodes of the evaluation
 seed stream (the same episodes as the closed-loop table for that seed) under
-``LatentQPolicy(model, q, hold_steps=None)``, with its Q-values of every step; pick
+that policy, with its Q-values of every step; pick
 one success and one failure, and write them with
 ``haptic_click.widgets.viewer.record`` as
 
@@ -153,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="output folder (default: docs/replays)")
     parser.add_argument("--knobs", nargs="+", choices=KNOBS, help="default: the run's knobs")
     parser.add_argument("--episodes", type=int, default=50, help="closed-loop episodes to choose from, per knob")
-    parser.add_argument("--seed", type=int, help="evaluation seed (default: the run's seed, else 0)")
+    parser.add_argument("--seed", type=int, help="evaluation seed (default: the run's first seed, else 0)")
     parser.add_argument("--fps", type=float, default=20.0, help="frames per second of the recordings")
     parser.add_argument("--force", action="store_true", help="overwrite existing recordings and index.json")
     args = parser.parse_args(argv)
@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     seed = args.seed
     if seed is None:  # the run's own evaluation seed
         results = run / "results.json"
-        seed = json.loads(results.read_text())["config"]["seed"] if results.exists() else 0
+        seed = int(json.loads(results.read_text())["config"]["seeds"][0]) if results.exists() else 0
     out = args.out
     tags = ("success", "no_success_best", "failure")
     targets = [out / INDEX] + [out / f"ours_{k}_{t}.viser" for k in knobs for t in tags]
@@ -199,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
                             "success_rate": rate, "episodes_run": len(eps), "click_step": ep["click_step"],
                             "stop_step": ep["stop_step"]})
             print(f"{knob:8s} {tag:16s} episode {ep['episode']:3d} ({entries[-1]['outcome']}) -> {path}")
-    index = {"run": str(run), "policy": "ours: LatentQPolicy(model, q, hold_steps=None)", "seed": seed,
+    index = {"run": str(run), "policy": "ours of the run's first seed (reproduce.load_policy)", "seed": seed,
              "seed_stream": "evaluate", "recordings": entries}
     previous = out / INDEX
     if previous.exists():  # with --force: drop recordings of the previous index that were not rewritten

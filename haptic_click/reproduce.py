@@ -32,9 +32,9 @@ from .models import ChancePredictor, HapticPOMDP, LastFramePredictor, LSTMPredic
 from .latent import clicked_probe
 from .policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
 from .qlearn import QConfig, load_q, save_q, train_q
-from .sim import ChanceController, ClickOracle, collect
+from .sim import ChanceController, ClickOracle
 from .sim.seeding import episode_seeds
-from .standard import load_standard
+from .standard import dataset_for_seed
 from .stats import wilson_interval
 from .train import ELBOConfig, load_checkpoint, save_checkpoint, train_elbo
 
@@ -65,7 +65,7 @@ class ReproduceConfig:
     """Knobs to run."""
     episodes: int = 200
     """Closed-loop evaluation episodes per cell and seed."""
-    elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=150, patience=20))
+    elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=100, patience=15))
     """Training of the representations (ours adds the `ours_*` helpers; `ours_paper` uses it as is)."""
     ours_free_nats: float = 3.0
     """Free nats of ours' KL terms (a later-work helper, chosen by the ablation; 0 = the paper's ELBO)."""
@@ -79,8 +79,10 @@ class ReproduceConfig:
     the frame itself (the paper)."""
     ours_recognition_change: bool = True
     """Ours' recognition LSTM also reads the change of the frame o_t - o_{t-1} (the paper: o_t only)."""
-    q: QConfig = field(default_factory=QConfig)
-    """Q-learning of ours and of the learned baselines (`ours_no_explore`: the same, without exploration)."""
+    q: QConfig = field(default_factory=lambda: QConfig(gamma=0.98))
+    """Q-learning of ours and of the learned baselines (`ours_no_explore`: the same, without
+    exploration): Algorithm 1 with gamma 0.98 (chosen by `bench/ablation_control.py`: 0.9 makes
+    "stop now" and "stop one step later" nearly equal in value)."""
     q_paper: QConfig = field(default_factory=QConfig)
     """Q-learning of `ours_paper`: the paper's Algorithm 1 as written."""
     fixed_hold: bool = True
@@ -112,18 +114,12 @@ class ReproduceConfig:
         """The full (3 seeds) or the `--quick` (seed 0) budget."""
         if quick:
             base = cls(seeds=(0,), quick=True, episodes=100, elbo=ELBOConfig(epochs=40, patience=None),
-                       q=QConfig(iterations=100), q_paper=QConfig(iterations=100))
+                       q=QConfig(iterations=100, gamma=0.98), q_paper=QConfig(iterations=100))
         else:
             base = cls()
         if seeds is not None:
             base = dataclasses.replace(base, seeds=tuple(seeds))
         return dataclasses.replace(base, **overrides)
-
-
-def _data(knob: str, seed: int) -> HapticDataset:
-    if seed == 0:
-        return load_standard(knob=knob)
-    return collect(knob, 100, 100, seed=seed, progress=False)
 
 
 def _versions() -> dict[str, str]:
@@ -138,7 +134,7 @@ def _versions() -> dict[str, str]:
 
 def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress: bool = True) -> dict[str, Any]:
     """Every row for one knob and one seed; checkpoints go to `out/<knob>/`."""
-    data = _data(knob, seed)
+    data = dataset_for_seed(knob, seed)
     train, val = data.split(cfg.val_fraction, seed=seed)
     d, a = data.obs_dim, data.n_actions
     models = {

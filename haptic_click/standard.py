@@ -19,7 +19,7 @@ DEFAULT = "knobs-v2"
 """The standard dataset of `load_standard`, `reproduce` and the notebooks."""
 
 STANDARD = {
-    "knobs-v2": {"knobs": ("stirrer", "speaker", "fan"), "n_success": 100, "n_failure": 100,
+    "knobs-v2": {"knobs": ("stirrer", "speaker", "fan"), "n_success": 200, "n_failure": 200,
                  "seed": 0, "batch_size": 256},
 }
 """Recipes of the standard datasets: `collect(knob, n_success, n_failure, seed, batch_size)`."""
@@ -139,3 +139,22 @@ def load_standard(name: str = DEFAULT, knob: str = "stirrer", progress: bool = F
     folder = cache_dir() / name
     build_standard(name, folder, overwrite=True, progress=progress, calibrate=False)
     return HapticDataset.load(folder / f"{knob}.npz")
+
+
+def dataset_for_seed(knob: str, seed: int, name: str = DEFAULT, progress: bool = False) -> HapticDataset:
+    """The data of one seed of a multi-seed experiment: seed 0 is the standard dataset, any other
+    seed a fresh collection of the same size with that seed (`sim.collect`).
+
+    Args:
+        knob: knob name.
+        seed: the experiment's seed (>= 0).
+        name: the standard dataset whose recipe sets the size.
+        progress: show progress bars.
+    """
+    if seed == 0:
+        return load_standard(name, knob, progress=progress)
+    from .sim import collect
+
+    recipe = _recipe(name)
+    return collect(knob, recipe["n_success"], recipe["n_failure"], seed=seed, batch_size=recipe["batch_size"],
+                   progress=progress)

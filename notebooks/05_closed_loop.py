@@ -65,6 +65,7 @@ from haptic_click.policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_
 from haptic_click.qlearn import QConfig
 from haptic_click.reproduce import KNOBS, PAPER, ROWS, ReproduceConfig, aggregate, load_policy, run_knob, tables_markdown
 from haptic_click.sim import ChanceController, ClickOracle, episode_seeds
+from haptic_click.standard import dataset_for_seed
 from haptic_click.train import ELBOConfig
 from haptic_click.widgets import control_figures, episodes, figures
 from haptic_click.widgets.apps import PolicyStepper
@@ -180,8 +181,7 @@ for knob in results["prediction"]:
 
 # %%
 def training_split(knob):
-    data = hc.load_standard("knobs-v2", knob) if SEED == 0 else hc.sim.collect(knob, 100, 100, seed=SEED,
-                                                                               progress=False)
+    data = dataset_for_seed(knob, SEED)
     return data.split(cfg.val_fraction, seed=SEED)[0]
 
 

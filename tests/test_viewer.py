@@ -236,12 +236,14 @@ def test_episodes_for_cli_under_a_policy_of_a_run(tmp_path):
 
     torch.manual_seed(0)
     model = HapticPOMDP(44, 3, latent_dim=4, hidden_dim=16, seed=0)  # untrained is enough here
-    save_checkpoint(model, tmp_path / "fan" / "ours.pt")
+    folder = tmp_path / "seed_0" / "fan"  # the layout `reproduce` writes
+    save_checkpoint(model, folder / "ours.pt")
     q = QNetwork(model.feature_dim, 3, hidden=8)
-    with torch.no_grad():  # a policy that stops at once: short episodes
+    with torch.no_grad():  # a policy that stops as soon as it may: short episodes
         q.net[2].weight.zero_()
         q.net[2].bias.copy_(torch.tensor([0.0, 0.0, 1.0]))
-    save_q(q, tmp_path / "fan" / "q_ours.pt")
+    save_q(q, folder / "q_ours.pt")
+    (folder / "policies.json").write_text('{"ours": {"model": "ours.pt", "q": "q_ours.pt", "hold_steps": 2}}')
     eps = hv.episodes_for_cli("fan", run=tmp_path, episode=1, n=2)
     assert [e["name"] for e in eps] == ["fan #1 ours", "fan #2 ours"]
     for ep in eps:

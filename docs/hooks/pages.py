@@ -165,8 +165,10 @@ def benchmark_section(path: Path) -> str:
     summary = _script_summary(name)
     if summary:
         out += [summary, ""]
-    out += [f"From `bench/results/{path.name}`, written by `python bench/bench_{name}.py`.", ""]
-    scalars = [[f"`{k}`", v] for k, v in data.items() if not isinstance(v, dict)]
+    script = data.get("script", f"bench/bench_{name}.py")
+    out += [f"From `bench/results/{path.name}`, written by `python {script}`.", ""]
+    scalars = [[f"`{k}`", f"{len(v)} entries (in the file)" if isinstance(v, list) else v]
+               for k, v in data.items() if not isinstance(v, dict) and k != "script"]
     if scalars:
         out += [_table(["figure", "value"], scalars), ""]
     for key, value in data.items():
