@@ -94,8 +94,9 @@ class ReproduceConfig:
     """Hidden width of the networks (LSTMs included)."""
     val_fraction: float = 0.2
     """Held-out share of the sequences (prediction error, early stopping, the probe)."""
-    workers: int = 2
-    """(knob, seed) jobs run in parallel processes (one torch thread each); results do not depend on it."""
+    workers: int = 3
+    """(knob, seed) jobs run in parallel processes (one torch thread each); results do not depend on it.
+    Three on two cores finish the quick run's three knobs together (two would leave one knob for last)."""
 
     def ours_model(self, obs_dim: int, n_actions: int, seed: int) -> HapticPOMDP:
         """The `ours` representation of these settings, untrained."""
