@@ -105,4 +105,4 @@ def prediction_error(
 
 
 # Closed-loop evaluation lives in its own module; re-exported here.
-from .closed_loop import closed_loop  # noqa: E402
+from .closed_loop import closed_loop  # noqa: E402, F401  (re-exported: hc.evaluate.closed_loop)

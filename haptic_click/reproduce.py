@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 
 from .closed_loop import closed_loop
-from .data import HapticDataset
 from .evaluate import prediction_error
 from .fileio import atomic_write_text
 from .models import ChancePredictor, HapticPOMDP, LastFramePredictor, LSTMPredictor, NonRecurrent

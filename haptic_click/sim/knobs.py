@@ -2,7 +2,8 @@
 
 Every number is a nominal value with a per-episode spread; the sources are the
 paper's measurements (diameters, click angles) and datasheet ranges (switch
-clicks <= ~50 mN·m, rotary selectors 0.1-0.6 N·m, walls 10-50 N·m/rad). `detent_torque` is the mechanism's torque against the travel
+clicks <= ~50 mN·m, rotary selectors 0.1-0.6 N·m, walls 10-50 N·m/rad).
+`detent_torque` is the mechanism's torque against the travel
 angle, shared by the physics and the plots.
 """
 from __future__ import annotations
