@@ -1,6 +1,7 @@
 """`reproduce` across seeds: aggregation of per-seed results, the tables, the seed list of the CLI."""
 from __future__ import annotations
 
+import argparse
 import math
 
 import pytest
@@ -47,7 +48,7 @@ def test_tables_show_the_spread_and_every_seed():
 def test_cli_seed_lists():
     assert cli._seed_list("0,1,2") == (0, 1, 2)
     for bad in ("", "1,1", "-1", "a"):
-        with pytest.raises(Exception):
+        with pytest.raises(argparse.ArgumentTypeError):
             cli._seed_list(bad)
 
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..stats import wilson_interval
 from .batch import BatchSim
+from .collect import start
 from .controller import ChanceController, ClickOracle, NominalPlan
 from .knobs import KnobSpec, get_knob
 from .seeding import episode_seeds
@@ -42,10 +43,7 @@ def outcomes(sim: BatchSim, policy) -> dict[str, np.ndarray]:
     Returns:
         dict of [B] arrays: success, failure (str, "" for success), click_step, stop_step.
     """
-    obs = sim.reset()
-    policy.reset(sim.n)
-    if getattr(policy, "reads_truth", False):  # the click oracle: an upper bound, not a policy
-        policy.attach(sim)
+    obs = start(sim, policy)
     while not sim.done.all():
         a = np.where(~sim.done, policy.act(obs), 0)
         obs, _, _, _ = sim.step(a)

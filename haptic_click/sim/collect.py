@@ -22,6 +22,19 @@ def episode_truth(sim: BatchSim) -> dict[str, np.ndarray]:
             "speed_dps": np.degrees(kp["speed"]).astype(np.float32), "k_s": kp["k_s"].astype(np.float32)}
 
 
+def start(sim: BatchSim, policy) -> np.ndarray:
+    """Reset `sim` and `policy` for its episodes; hand the simulator to a policy that reads the truth.
+
+    Returns:
+        the first frames o_0 [B, 44].
+    """
+    obs = sim.reset()
+    policy.reset(sim.n)
+    if getattr(policy, "reads_truth", False):  # the click oracle: an upper bound, not a policy
+        policy.attach(sim)
+    return obs
+
+
 def rollout(sim: BatchSim, policy, progress: bool = False) -> dict[str, np.ndarray]:
     """Run every episode of `sim` to its end under `policy` (batched).
 
@@ -33,10 +46,7 @@ def rollout(sim: BatchSim, policy, progress: bool = False) -> dict[str, np.ndarr
         dict of padded arrays: obs [B, T, 44], actions [B, T], rewards [B, T],
         lengths [B], the per-step truth [B, T] and per-episode results.
     """
-    obs = sim.reset()
-    policy.reset(sim.n)
-    if getattr(policy, "reads_truth", False):  # the click oracle: an upper bound, not a policy
-        policy.attach(sim)
+    obs = start(sim, policy)
     frames, acts, rews = [obs], [np.zeros(sim.n, np.int64)], [np.zeros(sim.n, np.int8)]
     truth = {k: [sim.truth[k]] for k in TRUTH_STEP_KEYS}
     lengths = np.ones(sim.n, dtype=np.int64)
