@@ -378,3 +378,19 @@ def test_batches_deterministic_and_fresh_memory():
     assert ds.obs.any()  # batches never alias the dataset's arrays
     single = ds.to_batch([2])
     np.testing.assert_array_equal(single["obs"][0].numpy(), ds.obs[2, : ds.lengths[2]])
+
+
+def test_atomic_writes_get_the_mode_of_a_plain_open(tmp_path):
+    import os
+    import stat
+
+    from haptic_click.fileio import atomic_write_text
+
+    old = os.umask(0o022)
+    try:
+        path = atomic_write_text(tmp_path / "run.json", "{}")
+        plain = tmp_path / "plain.txt"
+        plain.write_text("x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == stat.S_IMODE(plain.stat().st_mode) == 0o644
