@@ -8,7 +8,6 @@ policy never sees it.
 """
 from __future__ import annotations
 
-from collections import Counter
 from typing import Any
 
 import numpy as np
@@ -18,7 +17,7 @@ from .sim.collect import rollout
 from .sim.knobs import KnobSpec, get_knob
 from .sim.physics import CONTROL_DT
 from .sim.seeding import episode_seeds
-from .stats import wilson_interval
+from .stats import success_summary
 
 
 def closed_loop(policy, knob: str | KnobSpec, n_episodes: int = 200, seed: int = 0,
@@ -54,8 +53,7 @@ def closed_loop(policy, knob: str | KnobSpec, n_episodes: int = 200, seed: int =
     k = int(success.sum())
     d = delay[success]
     result = {
-        "rate": k / n_episodes, "ci95": list(wilson_interval(k, n_episodes)), "episodes": int(n_episodes),
-        "successes": k, "failures": dict(Counter(str(f) for f in failure if f).most_common()),
+        **success_summary(success, failure),
         "timing": {"mean_s": float(d.mean()) if k else None, "std_s": float(d.std()) if k else None, "n": k},
         "success": success, "failure": failure, "stop_delay_s": delay,
     }

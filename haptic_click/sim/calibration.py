@@ -14,12 +14,11 @@ cannot be won by touch. `calibration_table` measures all three for a knob.
 """
 from __future__ import annotations
 
-from collections import Counter
 from typing import Sequence
 
 import numpy as np
 
-from ..stats import wilson_interval
+from ..stats import success_summary
 from .batch import BatchSim
 from .collect import start
 from .controller import ChanceController, ClickOracle, NominalPlan
@@ -49,12 +48,6 @@ def outcomes(sim: BatchSim, policy) -> dict[str, np.ndarray]:
         obs, _, _, _ = sim.step(a)
     return {"success": sim.success.copy(), "failure": np.array([f or "" for f in sim.failure]),
             "click_step": sim.click_step.copy(), "stop_step": sim.stop_step.copy()}
-
-
-def _summary(success: np.ndarray, failure: np.ndarray) -> dict:
-    k, n = int(success.sum()), len(success)
-    return {"rate": k / n, "ci95": list(wilson_interval(k, n)), "episodes": n,
-            "failures": dict(Counter(str(f) for f in failure if f).most_common())}
 
 
 def timer_sweep(knob: str | KnobSpec, seeds: Sequence, holds: Sequence[int] = TIMER_HOLDS,
@@ -113,7 +106,7 @@ def calibration_table(knob: str | KnobSpec, n_episodes: int = 400, seed: int = 0
     best_k = max(ORACLE_DELAYS, key=lambda k: by_k[k]["success"].mean())
     chance = outcomes(BatchSim(spec, seeds),
                       ChanceController(spec, episode_seeds(seed, "controller", 0, n_episodes)))
-    return {"timer": {**_summary(timer["success"], timer["failure"]), "plan": list(plan)},
-            "oracle": {**_summary(by_k[best_k]["success"], by_k[best_k]["failure"]), "k": best_k,
+    return {"timer": {**success_summary(timer["success"], timer["failure"]), "plan": list(plan)},
+            "oracle": {**success_summary(by_k[best_k]["success"], by_k[best_k]["failure"]), "k": best_k,
                        "by_k": {k: float(v["success"].mean()) for k, v in by_k.items()}},
-            "chance": _summary(chance["success"], chance["failure"])}
+            "chance": success_summary(chance["success"], chance["failure"])}

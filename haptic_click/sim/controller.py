@@ -107,7 +107,6 @@ class ClickOracle:
         if k < 0 or hold < 0:
             raise ValueError(f"k and hold must be >= 0, got k={k}, hold={hold}")
         self.k, self.hold = int(k), int(hold)
-        self.sim = None
         self.reset()
 
     def attach(self, sim) -> None:
