@@ -19,6 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from .fingertip import N_TAXELS
+from .kernel import resolve_kernel
 from .knobs import KnobSpec, get_knob
 from .physics import (CONTROL_DT, DEG, DT, FAILURES, SLIP_FAIL_DEG, SUBSTEPS, TOUCH_NM,
                       KnobDynamics, draw_knob_params)
@@ -52,11 +53,15 @@ class BatchSim:
         max_steps: truncation (control steps after reset).
         settle_steps: control steps between the stop and the end of the episode.
         calib_steps: frames of the stationary hold that fix the normalisation.
+        kernel: "numba" (the compiled core, `kernel.py`) or "numpy" (the
+            reference); None reads `$HAPTIC_CLICK_KERNEL` (default "numba").
+            Both give the same episodes.
     """
 
     def __init__(self, knob: str | KnobSpec, seeds: Sequence, max_steps: int = 160,
-                 settle_steps: int = 6, calib_steps: int = 10):
+                 settle_steps: int = 6, calib_steps: int = 10, kernel: str | None = None):
         self.spec = get_knob(knob)
+        self.kernel = resolve_kernel(kernel)
         if len(seeds) == 0:
             raise ValueError("BatchSim needs at least one seed")
         self.seeds = list(seeds)
@@ -72,12 +77,12 @@ class BatchSim:
         knob = [draw_knob_params(self.spec, r) for r in self.rngs]
         grasp = [draw_grasp_params(self.spec, r) for r in self.rngs]
         sens = [draw_sensor_params(r) for r in self.rngs]
-        self.dyn = KnobDynamics(self.spec, knob)
+        self.dyn = KnobDynamics(self.spec, knob, self.kernel)
         self.kp = self.dyn.p
-        self.tactile = Tactile(self.spec, grasp, self.kp)
+        self.tactile = Tactile(self.spec, grasp, self.kp, self.kernel)
         self.sp = {k: np.stack([s[k] for s in sens]) for k in sens[0]}
         f0 = self.tactile.forces(self.dyn.thg, self.dyn.ring)
-        self.sensor = SensorChain(self.sp, f0)
+        self.sensor = SensorChain(self.sp, f0, self.kernel)
         self.phase_t0 = self.sp["phase"][:, 0]
         self.last_sample = self.phase_t0.copy()
         self.step_index = 0

@@ -18,6 +18,8 @@ from importlib import resources
 
 import numpy as np
 
+from . import kernel
+
 N_CELLS = 22
 N_TAXELS = 2 * N_CELLS
 PAD_HALF_WIDTH_MM = 8.4  # the pad spans 3 x 5.6 mm across z
@@ -85,6 +87,8 @@ _SIDE_P = LAYOUT.region.index("side(+z)")
 _SIDE_N = LAYOUT.region.index("side(-z)")
 _TIP = np.array([i for i, r in enumerate(LAYOUT.region) if r.startswith("tip")])
 _BACK = LAYOUT.region.index("back")
+_XK = (_ROW_X[:, None] + np.array([-2.0, 0.0, 2.0])).ravel()  # [15] along x: 3 points per 6 mm row
+_TIP_W = np.array([0.2, 0.3, 0.3, 0.2])
 
 
 def _phi(x):
@@ -113,7 +117,7 @@ def contact_forces(shape, normal, z_c, x_a, x_b, tilt, torque, sigma_mm, axial):
     b = normal.shape[0]
     out = np.zeros((b, N_CELLS))
     # along x: line density of the contact sampled at 3 points per row (6 mm rows)
-    xk = (_ROW_X[:, None] + np.array([-2.0, 0.0, 2.0])).ravel()  # [15]
+    xk = _XK
     s = sigma_mm[:, None]
     dens = _phi((xk - x_a[:, None]) / s) - _phi((xk - x_b[:, None]) / s)
     dens = np.maximum(dens * (1.0 + tilt[:, None] * (xk - 0.5 * (x_a + x_b)[:, None])), 0.0)
@@ -138,6 +142,30 @@ def contact_forces(shape, normal, z_c, x_a, x_b, tilt, torque, sigma_mm, axial):
     else:
         out[:, _SIDE_P] = 0.2 * normal * _phi((z_c - 6.0) / 2.0) + shear * (torque > 0)
         out[:, _SIDE_N] = 0.2 * normal * _phi((-z_c - 6.0) / 2.0) + shear * (torque < 0)
-    out[:, _TIP] = axial[:, None] * np.array([0.2, 0.3, 0.3, 0.2])
+    out[:, _TIP] = axial[:, None] * _TIP_W
     out[:, _BACK] = 0.02 * normal
     return out
+
+
+def kernel_forces(G: np.ndarray, shape: str, radius_m: float, thg, ring, turning, time_s, vib: bool,
+                  buf: dict[str, np.ndarray]) -> np.ndarray:
+    """`Tactile.forces` through the numba kernels (`kernel.contact_args`, `kernel.cell_forces`).
+
+    The cover blur `_phi` is evaluated here by numpy, on all arguments at once,
+    so it is the reference's own function.
+
+    Args:
+        G: [B, 16] grasp matrix (`kernel.GRASP_KEYS`).
+        shape: the knob's contact shape; radius_m: its contact radius (m).
+        thg, ring, turning, time_s: [B] as `Tactile.forces` (turning, time_s read only when `vib`).
+        vib: add the wrist's gear-mesh vibration.
+        buf: scratch arrays "args" [B, 2, 38], "contact" [B, 2, 3], "out" [B, 44], reused.
+
+    Returns:
+        [B, 44] cell forces (`buf["out"]`, overwritten by the next call).
+    """
+    kernel.contact_args(G, radius_m, thg, ring, turning, time_s, vib, _XK, _COL_Z + 2.8, _COL_Z - 2.8,
+                        buf["args"], buf["contact"])
+    kernel.cell_forces(G, shape == "bar", buf["contact"], _phi(buf["args"]), _XK, _COL_Z, _PAD, _SIDE_P,
+                       _SIDE_N, _TIP, _TIP_W, _BACK, PAD_HALF_WIDTH_MM, buf["out"])
+    return buf["out"]

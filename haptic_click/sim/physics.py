@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernel
+from .kernel import STATE_KEYS, SUBSTEP_KEYS, resolve_kernel
 from .knobs import DEG, KnobSpec, switch_torque, wells_torque
 
 DT = 0.001          # physics step (s)
@@ -105,29 +107,55 @@ def detent_table(spec: KnobSpec, p: dict[str, float]) -> np.ndarray:
                         spec.n_wells)
 
 
+def substep_params(p: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The [B] parameters of the substep loop (both kernels), with the derived ones.
+
+    Args:
+        p: stacked knob parameters (`draw_knob_params`, [B] each).
+
+    Returns:
+        dict with the keys of `kernel.SUBSTEP_KEYS`: `p`'s own, plus the inverse
+        inertia `inv_j`, the ring's squared frequency `w2` and its damping `zw`.
+    """
+    out = {k: p[k] for k in SUBSTEP_KEYS if k in p}
+    out["inv_j"] = 1.0 / p["inertia"]
+    out["w2"], out["zw"] = p["ring_w"] ** 2, 2 * p["ring_zeta"] * p["ring_w"]
+    return out
+
+
+def _state_row(i: int, doc: str) -> property:
+    def get(self) -> np.ndarray:
+        return self.state[i]
+
+    def set(self, value: np.ndarray) -> None:
+        self.state[i] = value
+
+    return property(get, set, doc=doc)
+
+
 class KnobDynamics:
     """The mechanical state of B episodes and its 1 kHz integration.
 
     Args:
         spec: the knob.
         params: list of B dicts from `draw_knob_params`.
+        kernel: "numba" (compiled, `kernel.advance`) or "numpy" (the reference,
+            `advance_numpy`); None reads `$HAPTIC_CLICK_KERNEL` (default "numba").
     """
 
-    def __init__(self, spec: KnobSpec, params: list[dict[str, float]]):
+    def __init__(self, spec: KnobSpec, params: list[dict[str, float]], kernel: str | None = None):
         self.spec = spec
+        self.kernel = resolve_kernel(kernel)
         self.p = {k: np.array([q[k] for q in params]) for k in params[0]}
         self.table = np.stack([detent_table(spec, q) for q in params])  # [B, G]
         b = len(params)
         self.rows = np.arange(b)
-        self.th = np.zeros(b)       # knob travel angle
-        self.om = np.zeros(b)
-        self.thg = np.zeros(b)      # wrist angle (travel direction)
-        self.omg = np.zeros(b)
-        self.delta = np.zeros(b)    # slip offset between pads and knob
-        self.ring = np.zeros(b)     # torque felt at the fingertips (rings)
-        self.ring_v = np.zeros(b)
+        self.state = np.zeros((len(STATE_KEYS), b))  # th, om, thg, omg, delta, ring, ring_v, tc
         self.slipping = np.zeros(b, dtype=bool)
-        self.tc = np.zeros(b)
+        self.sub = substep_params(self.p)
+        self._P = np.stack([self.sub[k] for k in SUBSTEP_KEYS], axis=1)  # [B, 12] for the kernel
+        self._out = {"hist": np.empty((4, SUBSTEPS, b)), "wall_max": np.empty(b), "th_max": np.empty(b),
+                     "slipped": np.empty(b, dtype=bool)}
 
     def detent(self, th: np.ndarray) -> np.ndarray:
         """[B] detent torque at knob angles `th`, by linear interpolation of the table."""
@@ -137,8 +165,20 @@ class KnobDynamics:
         t0 = self.table[self.rows, i]
         return t0 + f * (self.table[self.rows, i + 1] - t0)
 
+    th = _state_row(0, "[B] knob travel angle (rad).")
+    om = _state_row(1, "[B] knob angular velocity (rad/s).")
+    thg = _state_row(2, "[B] wrist angle (rad of travel).")
+    omg = _state_row(3, "[B] wrist angular velocity (rad/s).")
+    delta = _state_row(4, "[B] slip offset between pads and knob (rad).")
+    ring = _state_row(5, "[B] torque felt at the fingertips (N·m; rings).")
+    ring_v = _state_row(6, "[B] its rate (N·m/s).")
+    tc = _state_row(7, "[B] contact torque at the last substep (N·m).")
+
     def advance(self, rotate: np.ndarray, active: np.ndarray):
-        """Run one control period (50 substeps).
+        """Run one control period (50 substeps) with the selected kernel.
+
+        The numba kernel writes its histories into buffers reused by the next
+        call; read them before advancing again.
 
         Args:
             rotate: [B] bool, the wrist turns during this period.
@@ -149,14 +189,24 @@ class KnobDynamics:
             dict of per-substep histories [50, B] (th, thg, ring, omg) and per-period
             summaries [B] (wall_max, th_max, slipped).
         """
-        p = self.p
-        cmd = np.where(rotate & active, p["speed"], 0.0)
+        cmd = np.where(rotate & active, self.p["speed"], 0.0)
+        if self.kernel == "numpy":
+            return self.advance_numpy(cmd)
+        o = self._out
+        kernel.advance(self._P, self.table, _GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, self.state,
+                       self.slipping, cmd, DT, DT / 0.03, o["hist"], o["wall_max"], o["th_max"], o["slipped"])
+        h = o["hist"]
+        return {"th": h[0], "thg": h[1], "ring": h[2], "omg": h[3], "wall_max": o["wall_max"],
+                "th_max": o["th_max"], "slipped": o["slipped"]}
+
+    def advance_numpy(self, cmd: np.ndarray):
+        """The numpy reference of `advance`, given the commanded wrist speeds cmd [B] (rad/s)."""
+        p = self.sub
         hist = np.empty((4, SUBSTEPS, len(cmd)))
         wall_max = np.zeros(len(cmd))
         th_max = self.th.copy()
         slipped = np.zeros(len(cmd), dtype=bool)
-        inv_j = 1.0 / p["inertia"]
-        w2, zw = p["ring_w"] ** 2, 2 * p["ring_zeta"] * p["ring_w"]
+        inv_j, w2, zw = p["inv_j"], p["w2"], p["zw"]
         for k in range(SUBSTEPS):
             self.omg += (cmd - self.omg) * (DT / 0.03)   # wrist velocity loop, 30 ms
             self.thg += self.omg * DT

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernel as kernel_mod
 from .fingertip import LAYOUT, N_TAXELS
 
 COUNTS_MAX = 65535
@@ -45,13 +46,18 @@ class SensorChain:
     Args:
         params: dict of stacked per-episode parameters ([B, 44] or [B, 1]).
         force0: [B, 44] cell forces at grasp (the chain starts settled on them).
+        kernel: "numba" (`kernel.sensor_read`) or "numpy" (the reference); None
+            reads `$HAPTIC_CLICK_KERNEL`.
     """
 
-    def __init__(self, params: dict[str, np.ndarray], force0: np.ndarray):
+    def __init__(self, params: dict[str, np.ndarray], force0: np.ndarray, kernel: str | None = None):
         self.p = params
+        self.kernel = kernel_mod.resolve_kernel(kernel)
         self.creep = np.zeros_like(force0)
         self.play = force0.copy()
         self.baseline = np.zeros_like(force0)
+        self._gain_cpn = params["gain"] * _CPN
+        self._scalars = {k: np.ascontiguousarray(params[k][:, 0]) for k in ("noise", "drift", "creep", "hysteresis")}
 
     def read(self, force: np.ndarray, dt: np.ndarray, noise: np.ndarray, walk: np.ndarray) -> np.ndarray:
         """Advance the chain by `dt` seconds and read raw counts.
@@ -66,6 +72,13 @@ class SensorChain:
             [B, 44] int32 raw counts.
         """
         p = self.p
+        if self.kernel == "numba":
+            decay = (1.0 - np.exp(-dt / p["creep_tau"]))[:, 0]  # numpy's exp: the reference's bits
+            q, raw = self._scalars, np.empty(force.shape, dtype=np.int32)
+            kernel_mod.sensor_read(self._gain_cpn, p["offset"], q["noise"], q["drift"], q["creep"], q["hysteresis"],
+                                   _FSAT, self.play, self.creep, self.baseline, force, decay, np.sqrt(dt)[:, 0],
+                                   noise, walk, COUNTS_MAX, raw)
+            return raw
         width = p["hysteresis"] * force
         self.play = np.clip(self.play, force - width, force + width)
         loaded = np.minimum(self.play, _FSAT)  # the cell saturates near 30 psi

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fingertip import N_CELLS, N_TAXELS, PAD_TIP_X_MM, contact_forces
+from .fingertip import N_CELLS, N_TAXELS, PAD_TIP_X_MM, contact_forces, kernel_forces
+from .kernel import GRASP_KEYS, N_ARGS, resolve_kernel
 from .knobs import KnobSpec
 
 
@@ -51,9 +52,11 @@ class Tactile:
         spec: the knob.
         grasp: list of B dicts from `draw_grasp_params`.
         knob: stacked knob parameters (for `normal` and `direction`).
+        kernel: "numba" or "numpy" (the reference); None reads `$HAPTIC_CLICK_KERNEL`.
     """
 
-    def __init__(self, spec: KnobSpec, grasp: list[dict[str, float]], knob: dict[str, np.ndarray]):
+    def __init__(self, spec: KnobSpec, grasp: list[dict[str, float]], knob: dict[str, np.ndarray],
+                 kernel: str | None = None):
         self.spec = spec
         self.g = {k: np.array([q[k] for q in grasp]) for k in grasp[0]}
         self.normal0 = knob["normal"]
@@ -65,6 +68,12 @@ class Tactile:
         if spec.shape == "tapered":
             self.x_b = self.x_a + g["patch"]
         self.radius_m = spec.diameter_mm / 2000.0
+        self.kernel = resolve_kernel(kernel)
+        cols = {**g, "direction": self.direction, "normal0": self.normal0, "x_a": self.x_a, "x_b": self.x_b}
+        self.G = np.stack([np.broadcast_to(cols[k], self.x_a.shape) for k in GRASP_KEYS], axis=1)  # [B, 16]
+        b = len(self.x_a)
+        self._buf = {"args": np.empty((b, 2, N_ARGS)), "contact": np.empty((b, 2, 3)),
+                     "out": np.empty((b, N_TAXELS))}
 
     def forces(self, thg: np.ndarray, ring: np.ndarray, turning: np.ndarray | None = None,
                time_s: np.ndarray | None = None) -> np.ndarray:
@@ -75,7 +84,13 @@ class Tactile:
             ring: [B] torque felt at the fingertips (N·m).
             turning: [B] wrist speed as a fraction of nominal (drives the gear vibration).
             time_s: [B] sample instants (s).
+
+        The numba kernel returns a buffer that the next call overwrites.
         """
+        if self.kernel == "numba":
+            vib = turning is not None
+            return kernel_forces(self.G, self.spec.shape, self.radius_m, thg, ring, turning if vib else thg,
+                                 time_s if vib else thg, vib, self._buf)
         g = self.g
         turn = self.direction * thg
         ey = g["offset"] * (np.cos(g["offset_angle"] - turn) - np.cos(g["offset_angle"]))
