@@ -92,8 +92,13 @@ _TIP_W = np.array([0.2, 0.3, 0.3, 0.2])
 
 
 def _phi(x):
-    """Standard normal CDF (tanh approximation, |error| < 2e-4)."""
-    return 0.5 * (1.0 + np.tanh(0.7978845608 * (x + 0.044715 * x**3)))
+    """Standard normal CDF (tanh approximation, |error| < 2e-4).
+
+    The cube is x * x * x (exact to the last bit in compiled code too; numpy's
+    `x**3` goes through its slow SIMD `pow`). `kernel.contact_args` computes the
+    tanh argument in this order, numpy the tanh, `kernel.cell_forces` the rest.
+    """
+    return 0.5 * (1.0 + np.tanh(0.7978845608 * (x + 0.044715 * (x * x * x))))
 
 
 def contact_forces(shape, normal, z_c, x_a, x_b, tilt, torque, sigma_mm, axial):
@@ -151,8 +156,8 @@ def kernel_forces(G: np.ndarray, shape: str, radius_m: float, thg, ring, turning
                   buf: dict[str, np.ndarray]) -> np.ndarray:
     """`Tactile.forces` through the numba kernels (`kernel.contact_args`, `kernel.cell_forces`).
 
-    The cover blur `_phi` is evaluated here by numpy, on all arguments at once,
-    so it is the reference's own function.
+    The tanh of the cover blur `_phi` is evaluated here by numpy, on all
+    arguments at once, so the forces are the reference's to the last bit.
 
     Args:
         G: [B, 16] grasp matrix (`kernel.GRASP_KEYS`).
@@ -166,6 +171,7 @@ def kernel_forces(G: np.ndarray, shape: str, radius_m: float, thg, ring, turning
     """
     kernel.contact_args(G, radius_m, thg, ring, turning, time_s, vib, _XK, _COL_Z + 2.8, _COL_Z - 2.8,
                         buf["args"], buf["contact"])
-    kernel.cell_forces(G, shape == "bar", buf["contact"], _phi(buf["args"]), _XK, _COL_Z, _PAD, _SIDE_P,
+    np.tanh(buf["args"], out=buf["args"])
+    kernel.cell_forces(G, shape == "bar", buf["contact"], buf["args"], _XK, _COL_Z, _PAD, _SIDE_P,
                        _SIDE_N, _TIP, _TIP_W, _BACK, PAD_HALF_WIDTH_MM, buf["out"])
     return buf["out"]

@@ -8,8 +8,9 @@ and substeps on plain float64 arrays that the callers allocate once, and they
 repeat the reference's floating-point operations in the reference's order, so
 the physics (angles, torques, labels) is bit for bit the numpy result. The
 two transcendental functions where numpy's SIMD loops and the C library
-differ in the last bit stay in numpy: the cover blur `_phi` (tanh, x**3) is
-evaluated by numpy between `contact_args` and `cell_forces`, and the creep
+differ in the last bit stay in numpy: the tanh of the cover blur
+`fingertip._phi` is evaluated by numpy between `contact_args` (which computes
+its argument) and `cell_forces` (which finishes it), and the creep
 decay `1 - exp(-dt / tau)` is passed to `sensor_read`. All random draws stay
 in numpy too (the kernels take the pre-drawn noise), so the seeds' streams do
 not depend on the kernel.
@@ -115,7 +116,7 @@ N_ARGS = 38  # per finger: 15 x 2 along x, 3 x 2 across z, 2 side cells
 
 @njit(cache=True)
 def contact_args(G, radius_m, thg, ring, turning, time_s, vib, xk, col_z_hi, col_z_lo, args, contact):
-    """The contact state of both fingers and the arguments of the cover blur `_phi`.
+    """The contact state of both fingers and the tanh arguments of the cover blur `_phi`.
 
     Args:
         G: [B, 16] grasp parameters, columns `GRASP_KEYS`.
@@ -123,10 +124,11 @@ def contact_args(G, radius_m, thg, ring, turning, time_s, vib, xk, col_z_hi, col
         thg, ring, turning, time_s: [B] wrist angle, fingertip torque, wrist speed fraction, sample time.
         vib: apply the gear-mesh vibration (`turning`, `time_s` are read only then).
         xk: [15] sample points along x (mm); col_z_hi, col_z_lo: [3] column edges (mm).
-        args: [B, 2, 38] out: `_phi` arguments per finger.
+        args: [B, 2, 38] out: per finger, the tanh argument of `_phi(x)` at its 38 inputs x.
         contact: [B, 2, 3] out: normal force, torque carried, contact line z_c per finger.
     """
     two_pi = 2 * np.pi
+    x = np.empty(N_ARGS)
     for b in range(G.shape[0]):
         direction, offset, oa = G[b, 0], G[b, 2], G[b, 3]
         turn = direction * thg[b]
@@ -143,24 +145,26 @@ def contact_args(G, radius_m, thg, ring, turning, time_s, vib, xk, col_z_hi, col
             z_c = G[b, 9 + f] + (1.0 - 2.0 * f) * ez + roll
             contact[b, f, 0], contact[b, f, 1], contact[b, f, 2] = normal, per_finger, z_c
             for j in range(15):
-                args[b, f, j] = (xk[j] - x_a) / s
-                args[b, f, 15 + j] = (xk[j] - x_b) / s
+                x[j] = (xk[j] - x_a) / s
+                x[15 + j] = (xk[j] - x_b) / s
             for c in range(3):
-                args[b, f, 30 + c] = (col_z_hi[c] - z_c) / s
-                args[b, f, 33 + c] = (col_z_lo[c] - z_c) / s
-            args[b, f, 36] = (z_c - 6.0) / 2.0
-            args[b, f, 37] = (-z_c - 6.0) / 2.0
+                x[30 + c] = (col_z_hi[c] - z_c) / s
+                x[33 + c] = (col_z_lo[c] - z_c) / s
+            x[36] = (z_c - 6.0) / 2.0
+            x[37] = (-z_c - 6.0) / 2.0
+            for j in range(N_ARGS):  # fingertip._phi up to its tanh
+                args[b, f, j] = 0.7978845608 * (x[j] + 0.044715 * (x[j] * x[j] * x[j]))
 
 
 @njit(cache=True)
-def cell_forces(G, bar, contact, phi, xk, col_z, pad, side_p, side_n, tip, tip_w, back, half_width, out):
+def cell_forces(G, bar, contact, tanh, xk, col_z, pad, side_p, side_n, tip, tip_w, back, half_width, out):
     """Force on each of the 44 cells from the contact state and the evaluated blur.
 
     Args:
         G: [B, 16] grasp parameters, columns `GRASP_KEYS`.
         bar: the knob is a bar (a full-width patch) rather than a line contact.
         contact: [B, 2, 3] from `contact_args`.
-        phi: [B, 2, 38] `_phi` of `contact_args`'s arguments.
+        tanh: [B, 2, 38] tanh of `contact_args`'s arguments.
         xk: [15] sample points along x; col_z: [3] column centres (mm).
         pad: [15] pad cell indices; side_p, side_n, back: cell indices; tip: [4] indices, tip_w: [4] weights.
         half_width: half the pad's width across z (mm).
@@ -170,15 +174,18 @@ def cell_forces(G, bar, contact, phi, xk, col_z, pad, side_p, side_n, tip, tip_w
     wx = np.empty(5)
     wz = np.empty(3)
     dens = np.empty(15)
+    phi = np.empty(N_ARGS)
     for b in range(G.shape[0]):
         x_a, x_b, tilt, axial = G[b, 11], G[b, 12], G[b, 13], G[b, 15]
         mid = 0.5 * (x_a + x_b)
         span = max(x_b - x_a, 0.5)
         for f in range(2):
             o = 22 * f
-            normal, torque, z_c = contact[b, f, 0], contact[b, f, 1], contact[b, f, 2]
+            normal, torque = contact[b, f, 0], contact[b, f, 1]
+            for j in range(N_ARGS):
+                phi[j] = 0.5 * (1.0 + tanh[b, f, j])
             for j in range(15):
-                dens[j] = max((phi[b, f, j] - phi[b, f, 15 + j]) * (1.0 + tilt * (xk[j] - mid)), 0.0)
+                dens[j] = max((phi[j] - phi[15 + j]) * (1.0 + tilt * (xk[j] - mid)), 0.0)
             for r in range(5):
                 wx[r] = (dens[3 * r] + dens[3 * r + 1] + dens[3 * r + 2]) / 3 * 6.0 / span
             if bar:
@@ -190,7 +197,7 @@ def cell_forces(G, bar, contact, phi, xk, col_z, pad, side_p, side_n, tip, tip_w
                     wz[c] = wz[c] / total
             else:
                 for c in range(3):
-                    wz[c] = max((phi[b, f, 30 + c] - phi[b, f, 33 + c])
+                    wz[c] = max((phi[30 + c] - phi[33 + c])
                                 * (1.0 + 8.0 * torque * col_z[c] / half_width), 0.0)
             for r in range(5):
                 for c in range(3):
@@ -200,8 +207,8 @@ def cell_forces(G, bar, contact, phi, xk, col_z, pad, side_p, side_n, tip, tip_w
                 out[b, o + side_p] = 0.05 * normal + 4.0 * max(torque, 0.0)
                 out[b, o + side_n] = 0.05 * normal + 4.0 * max(-torque, 0.0)
             else:
-                out[b, o + side_p] = 0.2 * normal * phi[b, f, 36] + shear * (1.0 if torque > 0 else 0.0)
-                out[b, o + side_n] = 0.2 * normal * phi[b, f, 37] + shear * (1.0 if torque < 0 else 0.0)
+                out[b, o + side_p] = 0.2 * normal * phi[36] + shear * (1.0 if torque > 0 else 0.0)
+                out[b, o + side_n] = 0.2 * normal * phi[37] + shear * (1.0 if torque < 0 else 0.0)
             for t in range(4):
                 out[b, o + tip[t]] = axial * tip_w[t]
             out[b, o + back] = 0.02 * normal
