@@ -74,90 +74,122 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _load_data(args):
+def _train_data(args):
+    """The training data, its record for the manifest, and its knob (from the data when it says)."""
     from .data import HapticDataset
+    from .runs import data_record
     from .standard import load_standard
 
-    if getattr(args, "data", None):
-        return HapticDataset.load(args.data)
-    return load_standard("knobs-v2", args.knob)
+    if not args.data:
+        knob = args.knob or "stirrer"
+        return load_standard("knobs-v2", knob), data_record(None, knob), knob
+    data = HapticDataset.load(args.data)
+    knob = data.meta.get("knob")
+    if args.knob and knob and args.knob != knob:
+        raise CLIError(f"--knob {args.knob}, but {args.data} holds {knob} episodes (its meta.knob)")
+    return data, data_record(args.data, knob or args.knob), knob or args.knob
 
 
 def cmd_train(args) -> None:
-    """Train one representation on a dataset; writes RUN/model.pt, history.json, config.json."""
+    """Train one representation on a dataset; writes RUN/model.pt, history.json and, last, run.json."""
     import dataclasses
 
+    from .checkpoint import save_checkpoint
+    from .fileio import output_folder
     from .models import MODELS
-    from .train import ELBOConfig, save_checkpoint, train_elbo
+    from .runs import FILES, RUN_FILE, invalidate, write_manifest
+    from .train import ELBOConfig, train_elbo
 
     out = Path(args.out)
-    if (out / "model.pt").exists() and not args.force:
-        raise CLIError(f"{out / 'model.pt'} exists; pass --force to overwrite")
-    data = _load_data(args)
-    train, val = data.split(0.2, seed=args.seed)
-    cls = MODELS[args.model]
-    model = cls(data.obs_dim, data.n_actions, seed=args.seed)
-    cfg = ELBOConfig(epochs=args.epochs, seed=args.seed, optimizer=args.optimizer)
-    hist = train_elbo(model, train, val, cfg, progress=not args.quiet)
-    out.mkdir(parents=True, exist_ok=True)
-    save_checkpoint(model, out / "model.pt", overwrite=True)
-    data_path = str(Path(args.data).resolve()) if args.data else None
-    run = {"model": args.model, "knob": args.knob, "data": data_path, "seed": args.seed,
-           "elbo": dataclasses.asdict(cfg), "val_fraction": 0.2}
-    atomic_write_text(out / "run.json", json.dumps(run, indent=2))
-    atomic_write_text(out / "history.json", json.dumps(hist, indent=1, default=float))
-    print(f"trained {args.model} on {len(train)} sequences; checkpoint {out / 'model.pt'}")
+    with output_folder(out):
+        if not args.force:
+            for name in (RUN_FILE, *FILES.values()):
+                if (out / name).exists():
+                    raise CLIError(f"{out / name} exists; pass --force to overwrite the run")
+        data, record, knob = _train_data(args)
+        train, val = data.split(0.2, seed=args.seed)
+        cls = MODELS[args.model]
+        model = cls(data.obs_dim, data.n_actions, seed=args.seed)
+        cfg = ELBOConfig(epochs=args.epochs, seed=args.seed, optimizer=args.optimizer)
+        hist = train_elbo(model, train, val, cfg, progress=not args.quiet)
+        invalidate(out)
+        save_checkpoint(model, out / FILES["model"], overwrite=True)
+        atomic_write_text(out / FILES["history"], json.dumps(hist, indent=1, default=float))
+        write_manifest(out, {"model": args.model, "class": type(model).__name__, "knob": knob, "data": record,
+                             "seed": args.seed, "elbo": dataclasses.asdict(cfg), "val_fraction": 0.2},
+                       roles=("model", "history"))
+    print(f"trained {args.model} on {len(train)} sequences; checkpoint {out / FILES['model']}")
 
 
-def _load_run(run_dir: str):
-    from .train import load_checkpoint
+def _load_run(run_dir: str, need=("model",), ignore=()):
+    """A verified run: its manifest, its model and its data."""
+    from .checkpoint import load_checkpoint
+    from .runs import FILES, load_data, read_manifest
 
-    run = Path(run_dir)
-    if not (run / "run.json").exists() or not (run / "model.pt").exists():
-        raise CLIError(f"{run} is not a training run (needs run.json and model.pt from `haptic-click train`)")
-    info = json.loads((run / "run.json").read_text())
-    return info, load_checkpoint(run / "model.pt")
+    info = read_manifest(run_dir, need=need, ignore=ignore)
+    model = load_checkpoint(Path(run_dir) / FILES["model"], expect_class=info["class"])
+    return info, model, load_data(info, run_dir)
 
 
 def cmd_evaluate(args) -> None:
     """Evaluate a training run: prediction error on its held-out split, or closed loop."""
-    from .data import HapticDataset
     from .evaluate import closed_loop, prediction_error
-    from .standard import load_standard
 
-    info, model = _load_run(args.run)
-    data = HapticDataset.load(info["data"]) if info.get("data") else load_standard("knobs-v2", info["knob"])
-    train, val = data.split(info["val_fraction"], seed=info["seed"])
     if args.what == "prediction":
+        info, model, data = _load_run(args.run)
+        _, val = data.split(info["val_fraction"], seed=info["seed"])
         err = prediction_error(model, val)
         print(json.dumps({str(h): list(v) for h, v in err.items()}))
         return
+    from .checkpoint import load_q
     from .policy import LatentQPolicy
-    from .qlearn import load_q
+    from .runs import FILES
 
-    qpath = Path(args.run) / "q.pt"
-    if not qpath.exists():
-        raise CLIError(f"{qpath} is missing; run `haptic-click qlearn --run {args.run}` first")
-    r = closed_loop(LatentQPolicy(model, load_q(qpath)), info["knob"], args.episodes, seed=args.seed)
+    info, model, _ = _load_run(args.run, need=("model", "q"))
+    if info["knob"] not in KNOB_NAMES:
+        raise CLIError(f"{Path(args.run) / 'run.json'}: knob {info['knob']!r} is not a simulator knob "
+                       f"({', '.join(KNOB_NAMES)}); closed-loop evaluation needs one")
+    q = load_q(Path(args.run) / FILES["q"])
+    r = closed_loop(LatentQPolicy(model, q), info["knob"], args.episodes, seed=args.seed)
     print(json.dumps({k: r[k] for k in ("rate", "ci95", "episodes", "failures", "timing")}))
 
 
 def cmd_qlearn(args) -> None:
-    """Algorithm 1 on a training run's representation; writes RUN/q.pt."""
-    from .data import HapticDataset
-    from .qlearn import QConfig, save_q, train_q
-    from .standard import load_standard
+    """Algorithm 1 on a training run's representation; writes RUN/q.pt, then updates run.json."""
+    import dataclasses
 
-    info, model = _load_run(args.run)
-    qpath = Path(args.run) / "q.pt"
+    from .checkpoint import save_q
+    from .fileio import output_folder
+    from .qlearn import QConfig, train_q
+    from .runs import FILES, write_manifest
+
+    run = Path(args.run)
+    qpath = run / FILES["q"]
     if qpath.exists() and not args.force:
         raise CLIError(f"{qpath} exists; pass --force to overwrite")
-    data = HapticDataset.load(info["data"]) if info.get("data") else load_standard("knobs-v2", info["knob"])
-    train, _ = data.split(info["val_fraction"], seed=info["seed"])
-    q, hist = train_q(model, train, explore=not args.no_explore,
-                      config=QConfig(iterations=args.iterations, seed=info["seed"]), progress=not args.quiet)
-    save_q(q, qpath, overwrite=True)
+    if not run.is_dir():
+        raise CLIError(f"{run} is not a training run (no such folder; `haptic-click train --out {run}` makes one)")
+    with output_folder(run):
+        info, model, data = _load_run(args.run, ignore=("q",))  # whatever q.pt is, it is replaced
+        train, _ = data.split(info["val_fraction"], seed=info["seed"])
+        cfg = QConfig(iterations=args.iterations, seed=info["seed"])
+        q, hist = train_q(model, train, explore=not args.no_explore, config=cfg, progress=not args.quiet)
+        save_q(q, qpath, overwrite=True)
+        fields = {k: v for k, v in info.items() if k not in ("format", "schema_version", "files", "versions")}
+        fields["q"] = {**dataclasses.asdict(cfg), "explore": not args.no_explore}
+        write_manifest(run, fields, roles=(*(r for r in info["files"] if r != "q"), "q"))
     print(f"Q-network written to {qpath} (final loss {hist['loss'][-1]:.4f})")
+
+
+def _port(text: str) -> int:
+    """argparse type: a TCP port, 1..65535."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number 1..65535, got {text!r}") from None
+    if not 1 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number 1..65535, got {v}")
+    return v
 
 
 def _seed_list(text: str) -> tuple[int, ...]:
@@ -225,7 +257,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--force", action="store_true", help="overwrite existing output")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     t = sub.add_parser("train", help="train a representation (ours, lstm, non_recurrent)")
-    t.add_argument("--knob", choices=KNOB_NAMES, default="stirrer")
+    t.add_argument("--knob", choices=KNOB_NAMES, default=None,
+                   help="the knob (default: the data's own, or stirrer for knobs-v2); must match --data")
     t.add_argument("--data", help="a HapticDataset .npz (default: knobs-v2 for --knob)")
     t.add_argument("--model", choices=("ours", "lstm", "non_recurrent"), default="ours")
     t.add_argument("--epochs", type=_pos_int, default=40)
@@ -262,27 +295,57 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--run", help="a reproduce output folder: episodes under the learned policy")
     v.add_argument("--episode", type=_nonneg_int, default=0)
     v.add_argument("--seed", type=_nonneg_int, default=0)
-    v.add_argument("--port", type=_nonneg_int, default=None)
+    v.add_argument("--port", type=_port, default=None,
+                   help="serve on this port (an error if busy); default: any free port")
     return p
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised like KeyboardInterrupt so that every ``finally`` (temp files, locks) runs."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _message(err: BaseException) -> str:
+    """One line for an error: an OSError we built carries its text without the ``[Errno N]`` prefix."""
+    if isinstance(err, OSError) and err.strerror and err.filename is None and len(err.args) == 2:
+        return err.strerror
+    return str(err).splitlines()[0] if str(err) else type(err).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the `haptic-click` console script."""
-    parser = build_parser()
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
-    args.argv = argv
+    """Entry point of the `haptic-click` console script.
+
+    Exit status: 0 done, 2 bad input or a failed check (one line on stderr),
+    130 interrupted (Ctrl-C), 143 terminated (SIGTERM); temp files are removed
+    and output folders unlocked on every path.
+    """
+    import signal
+    import threading
+
+    in_main = threading.current_thread() is threading.main_thread()  # signals can only be set there
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
+    command = "?"
     try:
+        parser = build_parser()
+        argv = list(sys.argv[1:] if argv is None else argv)
+        args = parser.parse_args(argv)
+        args.argv, command = argv, args.command
         COMMANDS[args.command](args)
-    except CLIError as e:
-        print(f"haptic-click {args.command}: error: {e}", file=sys.stderr)
-        return 2
-    except (ValueError, OSError, RuntimeError) as e:
-        print(f"haptic-click {args.command}: error: {e}", file=sys.stderr)
+    except (CLIError, ValueError, OSError, RuntimeError) as e:
+        print(f"haptic-click {command}: error: {_message(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print(f"haptic-click {command}: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"haptic-click {command}: terminated", file=sys.stderr)
+        return 143
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
     return 0
 
 

@@ -21,12 +21,14 @@ import os
 from collections.abc import Iterator, Mapping, Sequence
 from functools import reduce
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
 from .npzfile import read_npz, save_npz
+
+if TYPE_CHECKING:  # torch loads only when batches are asked for: the simulator needs numpy alone
+    import torch
 
 SCHEMA_VERSION = 1
 _ARRAYS = ("obs", "actions", "rewards", "lengths", "success")
@@ -407,6 +409,8 @@ class HapticDataset:
         sel = self._index(idx)
         lengths = self.lengths[sel]
         L = int(lengths.max())
+        import torch
+
         return {"obs": torch.from_numpy(self.obs[sel, :L]),
                 "actions": torch.from_numpy(self.actions[sel, :L]),
                 "rewards": torch.from_numpy(self.rewards[sel, :L].astype(np.int64)),

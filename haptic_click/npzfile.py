@@ -2,18 +2,19 @@
 
 `save_npz` writes like `np.savez_compressed` but with fixed zip timestamps,
 so saving the same arrays twice gives the same bytes, through an exclusive
-temp file that replaces the target only once it is complete. `read_npz`
+temp file that replaces the target only once it is complete (`fileio`). `read_npz`
 reads with `allow_pickle=False` and turns every kind of damage into one error.
 """
 from __future__ import annotations
 
 import os
-import uuid
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
+
+from .fileio import atomic_path
 
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
@@ -29,23 +30,14 @@ def write_npz(fh, arrays: Mapping[str, np.ndarray]) -> None:
 
 
 def save_npz(path: Path, arrays: Mapping[str, np.ndarray], overwrite: bool) -> None:
-    """Write ``arrays`` to ``path`` atomically (exclusive temp file, fsync, ``os.replace``).
+    """Write ``arrays`` to ``path`` atomically (`fileio.atomic_path`: temp file, fsync, ``os.replace``).
 
     Raises:
         FileExistsError: ``path`` exists (or appeared meanwhile) and ``overwrite`` is False.
+        DiskFullError: the device filled up (``path`` untouched).
     """
-    tmp = path.parent / f".{path.name}.{uuid.uuid4().hex[:12]}.tmp"
-    try:  # O_EXCL with mode 0o666: a fresh file with the usual (umask) permissions
-        with os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), "wb") as fh:
-            write_npz(fh, arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        if path.exists() and not overwrite:
-            raise FileExistsError(f"{path}: appeared while writing; pass overwrite=True")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_path(path, overwrite) as tmp, open(tmp, "wb") as fh:
+        write_npz(fh, arrays)
 
 
 def read_npz(path: str | os.PathLike, error: Callable[[str], Exception]) -> dict[str, np.ndarray]:

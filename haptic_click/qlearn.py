@@ -30,6 +30,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
+from .checkpoint import load_q, save_q  # noqa: F401  (re-exported)
 from .data import HapticDataset
 from .models.base import Representation, seeded_init
 
@@ -297,29 +298,3 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
     model.train(was_training)
     q.eval()
     return q, history
-
-
-def save_q(q: QNetwork, path, overwrite: bool = False):
-    """Write a Q-network (config + weights) atomically; refuses to overwrite unless asked."""
-    from pathlib import Path
-
-    from .fileio import atomic_path
-
-    with atomic_path(path, overwrite) as tmp:
-        torch.save({"kind": "QNetwork", "config": q.config, "state_dict": q.state_dict()}, tmp)
-    return Path(path)
-
-
-def load_q(path) -> QNetwork:
-    """Read a Q-network written by `save_q` (weights_only)."""
-    try:
-        blob = torch.load(path, weights_only=True)
-        if blob.get("kind") != "QNetwork":
-            raise ValueError("not a Q-network checkpoint")
-        q = QNetwork(**blob["config"])
-        q.load_state_dict(blob["state_dict"])
-    except FileNotFoundError:
-        raise
-    except Exception as e:  # corrupted or foreign file: one line, the error's type
-        raise ValueError(f"{path}: not a readable Q-network checkpoint ({type(e).__name__})") from None
-    return q.eval()

@@ -15,9 +15,8 @@ import dataclasses
 import json
 import multiprocessing
 import os
-import platform
+import signal
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,22 +25,26 @@ import numpy as np
 
 from .closed_loop import closed_loop
 from .evaluate import prediction_error
-from .fileio import atomic_write_text
+from .checkpoint import load_checkpoint, load_q, save_checkpoint, save_q
+from .fileio import atomic_write_text, output_folder, sha256_file
 from .models import ChancePredictor, HapticPOMDP, LastFramePredictor, LSTMPredictor, NonRecurrent
 from .latent import clicked_probe
 from .policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
-from .qlearn import QConfig, load_q, save_q, train_q
+from .qlearn import QConfig, train_q
 from .sim import ChanceController, ClickOracle
 from .sim.seeding import episode_seeds
 from .standard import dataset_for_seed
 from .stats import wilson_interval
-from .train import ELBOConfig, load_checkpoint, save_checkpoint, train_elbo
+from .runs import RunError, versions
+from .train import ELBOConfig, train_elbo
 
 KNOBS = ("stirrer", "speaker", "fan")
 ROWS = ("chance", "timer", "threshold", "non_recurrent", "lstm", "ours_paper", "ours_no_explore", "ours", "oracle")
 """Closed-loop rows: blind baselines first, the learned rows, then the oracle (an upper bound)."""
 PROBED = ("ours", "ours_paper", "lstm", "non_recurrent", "last_frame")
 """Representations whose "clicked yet" probe is reported (`last_frame`: the raw frame)."""
+POLICIES = "policies.json"
+"""Per knob and seed: the learned rows' files with their digests (written last)."""
 PAPER = {
     "prediction": {"ours": (0.72, 0.79, 0.78), "lstm": (0.33, 1.01, 1.76),
                    "non_recurrent": (1.39, 5.0e5, 3.2e7), "chance": (6.68, 6.68, 6.68)},
@@ -122,16 +125,6 @@ class ReproduceConfig:
         return dataclasses.replace(base, **overrides)
 
 
-def _versions() -> dict[str, str]:
-    import gymnasium
-    import sklearn
-    import torch
-
-    from . import __version__
-    return {"haptic_click": __version__, "python": platform.python_version(), "numpy": np.__version__,
-            "torch": torch.__version__, "gymnasium": gymnasium.__version__, "scikit-learn": sklearn.__version__}
-
-
 def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress: bool = True) -> dict[str, Any]:
     """Every row for one knob and one seed; checkpoints go to `out/<knob>/`."""
     data = dataset_for_seed(knob, seed)
@@ -170,8 +163,10 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress
         q, _ = train_q(models[name], train, explore=explore, config=qcfg, progress=progress)
         save_q(q, out / knob / f"q_{row}.pt", overwrite=True)
         policies[row] = LatentQPolicy(models[name], q, name=row, hold_steps=row_hold)
-    atomic_write_text(out / knob / "policies.json", json.dumps(
-        {row: {"model": f"{name}.pt", "q": f"q_{row}.pt", "hold_steps": h}
+    folder = out / knob
+    atomic_write_text(folder / POLICIES, json.dumps(  # written last: it vouches for the files it names
+        {row: {"model": f"{name}.pt", "q": f"q_{row}.pt", "hold_steps": h,
+               "sha256": {f: sha256_file(folder / f) for f in (f"{name}.pt", f"q_{row}.pt")}}
          for row, (name, _, _, h) in learned.items()}, indent=1))
     runs = {row: closed_loop(policies[row], knob, cfg.episodes, seed=seed) for row in ROWS if row != "oracle"}
     runs["oracle"] = best_oracle(knob, cfg.episodes, seed, hold=policies["timer"].hold)
@@ -232,12 +227,53 @@ def load_policy(run: str | os.PathLike, knob: str, row: str = "ours", seed: int 
         seed: which seed's models (None: the run's first seed).
     """
     folder = checkpoint_dir(run, knob, seed)
-    spec = json.loads((folder / "policies.json").read_text())
-    if row not in spec:
-        raise ValueError(f"{folder}: no learned row {row!r}; rows: {sorted(spec)}")
-    entry = spec[row]
+    path = folder / POLICIES
+    try:
+        spec = json.loads(path.read_text())
+        entry = spec[row] if isinstance(spec, dict) else None
+    except FileNotFoundError:
+        raise RunError(f"{path} is missing: an incomplete run (interrupted?); run reproduce again") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise RunError(f"{path}: not valid JSON ({err})") from None
+    except KeyError:
+        raise RunError(f"{path}: no learned row {row!r}; rows: {sorted(spec)}") from None
+    if not isinstance(entry, dict) or not {"model", "q", "hold_steps"} <= set(entry):
+        raise RunError(f"{path}: damaged entry for {row!r}")
+    for name, digest in entry.get("sha256", {}).items():
+        if not (folder / name).is_file() or sha256_file(folder / name) != digest:
+            raise RunError(f"{folder / name} is missing or does not match {path} (changed after the run)")
     return LatentQPolicy(load_checkpoint(folder / entry["model"]), load_q(folder / entry["q"]), name=row,
                          hold_steps=entry["hold_steps"])
+
+
+def _worker_init() -> None:
+    """Pool workers: Ctrl-C is the parent's to handle; SIGTERM (from `Pool.terminate`)
+    exits through ``finally`` blocks, so a worker never leaves a temp file."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _exit_143)
+
+
+def _exit_143(signum, frame) -> None:
+    raise SystemExit(143)
+
+
+def _run_parallel(jobs: list, workers: int) -> list:
+    """`_run_job` over `jobs` in spawned worker processes; Ctrl-C / SIGTERM stop them all quietly."""
+    ctx = multiprocessing.get_context("spawn")
+    sigint = signal.signal(signal.SIGINT, signal.SIG_IGN)  # workers are born ignoring Ctrl-C
+    try:
+        pool = ctx.Pool(processes=workers, initializer=_worker_init)
+    finally:
+        signal.signal(signal.SIGINT, sigint)
+    try:
+        done = pool.map(_run_job, jobs, chunksize=1)
+        pool.close()
+        return done
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
 
 
 def _run_job(job) -> dict[str, Any]:
@@ -320,13 +356,20 @@ def reproduce(cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False,
         raise FileExistsError(f"{out / 'results.json'} exists; pass --force to overwrite")
     if not cfg.seeds:
         raise ValueError("ReproduceConfig.seeds is empty")
-    out.mkdir(parents=True, exist_ok=True)
+    with output_folder(out):
+        return _reproduce(cfg, out, progress)
+
+
+def _reproduce(cfg: ReproduceConfig, out: Path, progress: bool) -> dict[str, Any]:
+    for name in ("results.json", "tables.md"):  # the old results go first: never beside new checkpoints
+        (out / name).unlink(missing_ok=True)
+    for s in cfg.seeds:
+        for k in cfg.knobs:
+            (out / f"seed_{s}" / k / POLICIES).unlink(missing_ok=True)
     t0 = time.time()
     jobs = [(k, s, cfg, out / f"seed_{s}", False) for s in cfg.seeds for k in cfg.knobs]
     if cfg.workers > 1 and len(jobs) > 1:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(cfg.workers, len(jobs)), mp_context=ctx) as pool:
-            done = list(pool.map(_run_job, jobs))
+        done = _run_parallel(jobs, min(cfg.workers, len(jobs)))
     else:
         done = [_run_job(j[:4] + (progress,)) for j in jobs]
     per_seed: dict[int, dict[str, Any]] = {}
@@ -337,7 +380,7 @@ def reproduce(cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False,
                         for s, runs in per_seed.items()}
     results["histories"] = {str(s): {knob: r["history"] for knob, r in runs.items()} for s, runs in per_seed.items()}
     results["config"] = dataclasses.asdict(cfg)
-    results["versions"] = _versions()
+    results["versions"] = versions()
     results["wall_time_s"] = time.time() - t0
     atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=float))
     atomic_write_text(out / "tables.md", tables_markdown(results))

@@ -1,4 +1,4 @@
-"""Training of any `Representation` on its loss, and checkpoints.
+"""Training of any `Representation` on its loss (checkpoints: `haptic_click.checkpoint`).
 
 For `HapticPOMDP` the loss is the negative ELBO
 (paper §III-C); the baselines bring their own losses through the same
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import json
 import math
 import os
 import time
@@ -23,21 +22,22 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from .checkpoint import (  # noqa: F401  (re-exported: the checkpoint API's former home)
+    SCHEMA_VERSION,
+    CheckpointError,
+    load_checkpoint,
+    read_checkpoint,
+    save_checkpoint,
+)
 from .models import LossOptions, Representation
 from .models.base import batch_mask
 
-SCHEMA_VERSION = 1
-_FORMAT = "haptic_click.checkpoint"
 OPTIMIZERS = ("adam", "adadelta")
 _DEFAULT_LR = {"adam": 1e-3, "adadelta": 1.0}
 
 
 class TrainingError(RuntimeError):
     """Training cannot go on (a non-finite loss or gradient)."""
-
-
-class CheckpointError(ValueError):
-    """A checkpoint is unreadable, of another schema, class or configuration."""
 
 
 @dataclasses.dataclass
@@ -269,137 +269,3 @@ def train_elbo(
         model.load_state_dict(best_state)
     model.eval()
     return history
-
-
-# -- checkpoints -----------------------------------------------------------------
-
-
-def save_checkpoint(
-    model: Representation,
-    path: str | os.PathLike,
-    extra: Mapping[str, Any] | None = None,
-    overwrite: bool = False,
-) -> Path:
-    """Write weights, class name, constructor config, dims and schema version, atomically.
-
-    Args:
-        model: the model.
-        path: target file (parents are created).
-        extra: JSON-serialisable metadata (history, data description, ...).
-        overwrite: replace an existing file.
-
-    Returns:
-        The path written.
-
-    Raises:
-        FileExistsError: ``path`` exists and ``overwrite`` is False.
-        CheckpointError: ``extra`` is not JSON-serialisable.
-    """
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists (pass overwrite=True to replace it)")
-    try:
-        extra = json.loads(json.dumps(dict(extra or {})))
-    except (TypeError, ValueError) as err:
-        raise CheckpointError(f"checkpoint extra must be JSON-serialisable: {err}") from None
-    payload = {
-        "format": _FORMAT,
-        "schema_version": SCHEMA_VERSION,
-        "class": type(model).__name__,
-        "config": model.config,
-        "dims": {"obs_dim": model.obs_dim, "n_actions": model.n_actions, "feature_dim": model.feature_dim},
-        "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
-        "extra": extra,
-    }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        torch.save(payload, tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
-
-
-def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
-    """Load and validate a checkpoint's payload without building the model.
-
-    Returns:
-        Dict with ``class``, ``config``, ``dims``, ``state_dict``, ``extra``, ``schema_version``.
-
-    Raises:
-        FileNotFoundError: no such file.
-        CheckpointError: unreadable, not a checkpoint, or another schema version.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises many types on a corrupted file
-        raise CheckpointError(f"{path} is not a readable checkpoint ({type(err).__name__})") from None
-    if not isinstance(payload, dict) or payload.get("format") != _FORMAT:
-        raise CheckpointError(f"{path} is not a haptic_click checkpoint")
-    if payload.get("schema_version") != SCHEMA_VERSION:
-        raise CheckpointError(
-            f"{path} has checkpoint schema {payload.get('schema_version')!r}, "
-            f"this version reads {SCHEMA_VERSION}"
-        )
-    return payload
-
-
-def _representation_classes() -> dict[str, type]:
-    found, todo = {}, [Representation]
-    while todo:
-        cls = todo.pop()
-        for sub in cls.__subclasses__():
-            found.setdefault(sub.__name__, sub)
-            todo.append(sub)
-    return found
-
-
-def load_checkpoint(
-    path: str | os.PathLike,
-    expect_class: type | str | None = None,
-    expect_config: Mapping[str, Any] | None = None,
-) -> Representation:
-    """Rebuild a model from `save_checkpoint` (``torch.load(weights_only=True)``).
-
-    Args:
-        path: checkpoint file.
-        expect_class: class (or class name) the checkpoint must hold.
-        expect_config: constructor settings the checkpoint must match (a subset).
-
-    Returns:
-        The model, in eval mode.
-
-    Raises:
-        FileNotFoundError: no such file.
-        CheckpointError: corrupted, another schema, class or configuration, or
-            weights that do not fit the configuration.
-    """
-    payload = read_checkpoint(path)
-    name, config = payload["class"], dict(payload["config"])
-    if expect_class is not None:
-        want = expect_class if isinstance(expect_class, str) else expect_class.__name__
-        if name != want:
-            raise CheckpointError(f"{path} holds a {name}, expected a {want}")
-    if expect_config is not None:
-        diff = {k: (config.get(k), v) for k, v in expect_config.items() if config.get(k) != v}
-        if diff:
-            text = ", ".join(f"{k}={a!r} (expected {b!r})" for k, (a, b) in diff.items())
-            raise CheckpointError(f"{path} has another configuration: {text}")
-    classes = _representation_classes()
-    if name not in classes:
-        raise CheckpointError(f"{path} holds an unknown model class {name!r}")
-    try:
-        model = classes[name](**config)
-        model.load_state_dict(payload["state_dict"], strict=True)
-    except (TypeError, RuntimeError, ValueError) as err:
-        first = str(err).splitlines()[0]
-        raise CheckpointError(f"{path}: weights/config do not fit {name}: {first}") from None
-    dims = {"obs_dim": model.obs_dim, "n_actions": model.n_actions, "feature_dim": model.feature_dim}
-    if dims != payload.get("dims"):
-        raise CheckpointError(f"{path}: dims {payload.get('dims')} do not match the rebuilt {dims}")
-    model.eval()
-    return model

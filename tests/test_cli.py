@@ -306,7 +306,7 @@ def test_evaluate_closed_loop(q_run):
 
 def _copy_run(src, dst, with_q=False):
     dst.mkdir()
-    for name in ("model.pt", "run.json") + (("q.pt",) if with_q else ()):
+    for name in ("model.pt", "history.json", "run.json") + (("q.pt",) if with_q else ()):
         shutil.copy(src / name, dst / name)
     return dst
 
@@ -487,10 +487,10 @@ def test_view_serves_a_reproduce_folder(tmp_path, monkeypatch, capsys):
     calls = []
     monkeypatch.setattr(viewer, "serve", lambda episodes, port=None, block=True, **kw: calls.append(
         (episodes, port, block)))
-    rc, _, err = in_process(["view", "--knob", "stirrer", "--run", tmp_path, "--episode", 2, "--port", 0], capsys)
+    rc, _, err = in_process(["view", "--knob", "stirrer", "--run", tmp_path, "--episode", 2], capsys)
     assert rc == 0, err
     (episodes, port, block), = calls
-    assert port == 0 and block is True and len(episodes) >= 1
+    assert port is None and block is True and len(episodes) >= 1
     assert all(ep.get("q_values") is not None for ep in episodes)
     rc, _, err = in_process(["view", "--knob", "stirrer", "--run", tmp_path / "missing"], capsys)
     assert_clean_error(rc, err)

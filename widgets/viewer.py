@@ -47,7 +47,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-import tempfile
+import socket
 import threading
 from pathlib import Path
 from typing import Any, Mapping
@@ -56,11 +56,13 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
+from haptic_click.fileio import atomic_write_bytes
+
 from .viewer_scene import (MM, PHASES, add_gripper, add_knob, as_episodes, box_mm,
                            check_episode, diverging_rgb, episode_from_dataset, episodes_for_cli,
                            load_fingertip_layout, rest_episode)
 
-__all__ = ["KnobViewer", "serve", "record", "episodes_for_cli", "check_episode",
+__all__ = ["KnobViewer", "check_port", "serve", "record", "episodes_for_cli", "check_episode",
            "episode_from_dataset", "rest_episode", "diverging_rgb", "load_fingertip_layout"]
 
 
@@ -75,7 +77,7 @@ class KnobViewer:
             them, or a HapticDataset (every row, via ``episode_from_dataset``).
         host: address to bind; 127.0.0.1 by default. Wildcards (0.0.0.0, ::) are refused:
             to view from another machine use ``ssh -L PORT:127.0.0.1:PORT``.
-        port: 0 or None picks a free port.
+        port: 0 or None picks a free port; a port given must be free (1..65535).
         start: index of the episode shown first.
         verbose: let viser print its banner.
 
@@ -92,6 +94,7 @@ class KnobViewer:
         if host in ("0.0.0.0", "::", ""):
             raise ValueError(f"host={host!r}: bind one address (127.0.0.1); "
                              "use ssh -L to view from another machine")
+        port = check_port(port, host)
         self.episodes = as_episodes(episodes)
         if not 0 <= int(start) < len(self.episodes):
             raise IndexError(f"start={start}: have {len(self.episodes)} episodes")
@@ -300,6 +303,32 @@ class KnobViewer:
                 self.show_frame(t)
 
 
+def check_port(port: int | None, host: str = "127.0.0.1") -> int:
+    """Validate a TCP port for the viewer; 0 or None = any free port.
+
+    viser moves on to the next free port when the one asked for is busy; asking
+    for a port means that port, so a busy one is an error here instead.
+
+    Raises:
+        ValueError: not an integer in 0..65535.
+        OSError: the port is busy on ``host``.
+    """
+    if port is None:
+        return 0
+    if isinstance(port, bool) or not isinstance(port, (int, np.integer)) or not 0 <= int(port) <= 65535:
+        raise ValueError(f"port must be an integer in 1..65535 (0 or None: any free port), got {port!r}")
+    port = int(port)
+    if port:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # TIME_WAIT is free; a listener is not
+            try:
+                probe.bind((host, port))
+            except OSError as err:
+                raise OSError(err.errno, f"port {port} on {host} is busy ({os.strerror(err.errno or 0)}); "
+                                         "choose another, or omit --port for any free port") from None
+    return port
+
+
 def serve(episodes: Any, port: int | None = None, block: bool = True, *, episode: int = 0,
           host: str = "127.0.0.1") -> KnobViewer:
     """Start a ``KnobViewer`` for the CLI (``haptic-click view``) and print its URL.
@@ -323,31 +352,6 @@ def serve(episodes: Any, port: int | None = None, block: bool = True, *, episode
         finally:
             viewer.stop()
     return viewer
-
-
-def _write_new(path: Path, data: bytes, overwrite: bool) -> None:
-    """Write ``data`` to ``path`` atomically (temp file + rename); never clobber unless asked."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        if overwrite:
-            os.replace(tmp, path)
-            return
-        try:
-            os.link(tmp, path)  # atomic and fails if the path appeared meanwhile
-        except FileExistsError:
-            raise FileExistsError(f"{path} exists; pass overwrite=True to replace it") from None
-        except OSError:  # no hard links on this filesystem
-            if path.exists():
-                raise FileExistsError(f"{path} exists; pass overwrite=True to replace it") from None
-            os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def record(episode: Mapping[str, Any], path: str | os.PathLike, fps: float = 20.0,
@@ -386,5 +390,5 @@ def record(episode: Mapping[str, Any], path: str | os.PathLike, fps: float = 20.
             serializer.insert_sleep(1.0 / fps)
         html = path.suffix.lower() in (".html", ".htm")
         data = serializer.as_html().encode() if html else serializer.serialize()
-    _write_new(path, data, overwrite)
+    atomic_write_bytes(path, data, overwrite)
     return path
