@@ -1,7 +1,11 @@
-"""The procedural detent-knob tactile simulator (numpy only).
+"""The procedural detent-knob tactile simulator (numpy, with a compiled numba core).
 
-`KNOBS` holds the paper's three knobs; `BatchSim` steps many episodes at once;
-`KnobEnv` is the Gymnasium view of one episode; `ChanceController` is the
+`KNOBS` holds the paper's three knobs; `BatchSim` steps many episodes at once
+(the numba kernel of `kernel.py` by default, the numpy reference with
+`kernel="numpy"` or `HAPTIC_CLICK_KERNEL=numpy`); `KnobEnv` is the Gymnasium
+view of one episode, `KnobVectorEnv` of N episodes (a `BatchSim` with
+next-step autoreset, `gymnasium.make_vec(id, num_envs=N,
+vectorization_mode="vector_entry_point")`); `ChanceController` is the
 paper's chance baseline and data-collection controller; `collect` records a
 `HapticDataset` with it. `NominalPlan` (a blind timer) and `ClickOracle` (reads
 the simulator's click) bound the task from below and above;
@@ -18,14 +22,16 @@ from .fingertip import LAYOUT, N_TAXELS, FingertipLayout
 from .knobs import KNOBS, KnobSpec, get_knob, switch_torque, wells_torque
 from .physics import FAILURES
 from .seeding import episode_seeds
+from .vector import KnobVectorEnv
 
 ENV_IDS = {name: f"haptic_click/{name.capitalize()}-v0" for name in KNOBS}
 """Registered Gymnasium ids, e.g. `haptic_click/Stirrer-v0`."""
 
 for _name, _id in ENV_IDS.items():
     if _id not in _gym.registry:
-        _gym.register(id=_id, entry_point="haptic_click.sim.env:KnobEnv", kwargs={"knob": _name})
+        _gym.register(id=_id, entry_point="haptic_click.sim.env:KnobEnv",
+                      vector_entry_point="haptic_click.sim.vector:KnobVectorEnv", kwargs={"knob": _name})
 
 __all__ = ["BatchSim", "ChanceController", "ClickOracle", "NominalPlan", "calibration_table", "timer_sweep", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOBS",
-           "KnobEnv", "KnobSpec", "LAYOUT", "N_TAXELS", "TRUTH_STEP_KEYS", "collect",
+           "KnobEnv", "KnobSpec", "KnobVectorEnv", "LAYOUT", "N_TAXELS", "TRUTH_STEP_KEYS", "collect",
            "episode_seeds", "get_knob", "rollout", "switch_torque", "wells_torque"]

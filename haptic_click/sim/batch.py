@@ -27,6 +27,7 @@ from .sensor import Normaliser, SensorChain, draw_sensor_params
 from .tactile import Tactile, draw_grasp_params
 
 SENSOR_HZ = 35.0
+NOISE_AHEAD = 16  # reads of noise drawn at once from an episode's own generator
 _CODE = {name: i + 1 for i, name in enumerate(FAILURES)}
 TRUTH_STEP_KEYS = ("knob_angle", "gripper_angle", "contact_torque", "click", "slip", "wall")
 
@@ -68,12 +69,22 @@ class BatchSim:
         self.n = len(self.seeds)
         self.max_steps, self.settle_steps, self.calib_steps = max_steps, settle_steps, calib_steps
         self.rows = np.arange(self.n)
-        self.t = -1
+        self.t = np.full(self.n, -1, dtype=np.int64)
 
     # ------------------------------------------------------------------ reset
+    ROW_STATE = ("phase_t0", "last_sample", "step_index", "t", "obs", "raw", "phase", "done", "terminated",
+                 "truncated", "clicked", "click_step", "stop_step", "stop_count", "code", "success", "truth",
+                 "_shared", "_noise", "_noise_at")
+    """Attributes holding per-episode arrays (episodes on axis 0), for `reset_rows`."""
+
     def reset(self) -> np.ndarray:
         """Grasp, hold for the calibration window, and return o_0 [B, 44] float32."""
         self.rngs = [np.random.default_rng(s) for s in self.seeds]
+        # a generator handed in is shared with the caller: draw its noise read by read (only
+        # for running episodes); one made here from a seed draws NOISE_AHEAD reads at once
+        self._shared = np.array([isinstance(s, np.random.Generator) for s in self.seeds])
+        self._noise = np.zeros((self.n, NOISE_AHEAD, 2, N_TAXELS))
+        self._noise_at = np.full(self.n, NOISE_AHEAD)
         knob = [draw_knob_params(self.spec, r) for r in self.rngs]
         grasp = [draw_grasp_params(self.spec, r) for r in self.rngs]
         sens = [draw_sensor_params(r) for r in self.rngs]
@@ -85,16 +96,16 @@ class BatchSim:
         self.sensor = SensorChain(self.sp, f0, self.kernel)
         self.phase_t0 = self.sp["phase"][:, 0]
         self.last_sample = self.phase_t0.copy()
-        self.step_index = 0
+        self.step_index = np.zeros(self.n, dtype=np.int64)
+        self.done = np.zeros(self.n, dtype=bool)
         grasp_raw = self._read(f0, first=True)
         hold = [self._read(f0) for _ in range(self.calib_steps)]
         self.normalise = Normaliser(grasp_raw, np.stack(hold, axis=1))
         self.obs = self.normalise(hold[-1])
         self.raw = hold[-1]
         n = self.n
-        self.t = 0
+        self.t = np.zeros(n, dtype=np.int64)
         self.phase = np.zeros(n, dtype=np.int64)
-        self.done = np.zeros(n, dtype=bool)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
         self.clicked = np.zeros(n, dtype=bool)
@@ -114,8 +125,56 @@ class BatchSim:
         dt = np.maximum(sample - self.last_sample, 0.0) if not first else np.zeros(self.n)
         self.last_sample = sample
         self.step_index += 0 if first else 1
-        draws = np.stack([r.standard_normal((2, N_TAXELS)) for r in self.rngs])
+        draws = self._draw_noise()
         return self.sensor.read(forces, dt[:, None], draws[:, 0], draws[:, 1])
+
+    def _draw_noise(self) -> np.ndarray:
+        """[B, 2, 44] standard normal draws of this read (white noise, random walk).
+
+        An episode's draws follow one another in its stream whether they are
+        drawn one read at a time or `NOISE_AHEAD` reads at once.
+        """
+        empty = np.flatnonzero((self._noise_at == NOISE_AHEAD) & ~self._shared)
+        for b in empty:
+            self.rngs[b].standard_normal((NOISE_AHEAD, 2, N_TAXELS), out=self._noise[b])
+        self._noise_at[empty] = 0
+        draws = self._noise[self.rows, np.minimum(self._noise_at, NOISE_AHEAD - 1)]
+        self._noise_at += 1
+        for b in np.flatnonzero(self._shared & ~self.done):
+            self.rngs[b].standard_normal((2, N_TAXELS), out=draws[b])
+        return draws
+
+    def reset_rows(self, rows, seeds: Sequence) -> np.ndarray:
+        """Start new episodes in `rows` from `seeds`; the other episodes carry on.
+
+        Each new episode is exactly the one a fresh `BatchSim` of its seed runs.
+
+        Args:
+            rows: [R] distinct episode indices.
+            seeds: R seeds (as in the constructor).
+
+        Returns:
+            o_0 [R, 44] float32 of the new episodes.
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        if self.t[0] < 0:
+            raise RuntimeError("call reset() before reset_rows()")
+        if rows.ndim != 1 or len(rows) != len(seeds) or len(np.unique(rows)) != len(rows) or (
+                len(rows) and (rows.min() < 0 or rows.max() >= self.n)):
+            raise ValueError(f"rows must be distinct indices in [0, {self.n}), one per seed; got {rows!r}")
+        if len(rows) == 0:
+            return np.zeros((0, N_TAXELS), np.float32)
+        sub = BatchSim(self.spec, seeds, self.max_steps, self.settle_steps, self.calib_steps, self.kernel)
+        obs = sub.reset()
+        for mine, theirs in ((self, sub), (self.dyn, sub.dyn), (self.tactile, sub.tactile),
+                             (self.sensor, sub.sensor), (self.normalise, sub.normalise)):
+            for name in type(mine).ROW_STATE:
+                a, b = getattr(mine, name), getattr(theirs, name)
+                for key in (a if isinstance(a, dict) else [None]):
+                    (a if key is None else a[key])[rows] = b if key is None else b[key]
+        for i, b in enumerate(rows):
+            self.seeds[b], self.rngs[b] = seeds[i], sub.rngs[i]
+        return obs
 
     def _sample_substep(self) -> np.ndarray:
         """[B] index of the substep of the latest sensor sample in this period."""
@@ -141,7 +200,7 @@ class BatchSim:
             obs [B, 44] float32, reward [B] int8, terminated [B] bool, truncated [B] bool.
             Finished episodes repeat their last frame with reward 0.
         """
-        if self.t < 0:
+        if self.t[0] < 0:
             raise RuntimeError("call reset() before step()")
         a = _validate_actions(actions, self.n)
         live = ~self.done

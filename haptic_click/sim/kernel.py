@@ -47,7 +47,7 @@ def resolve_kernel(kernel: str | None = None) -> str:
 # columns of the substep parameter matrix (`physics.substep_params`)
 SUBSTEP_KEYS = ("k_s", "slip_kinetic", "slip_limit", "wall", "wall_lo", "k_w", "b_w", "friction",
                 "damping", "inv_j", "w2", "zw")
-# rows of the mechanical state matrix (`KnobDynamics.state`)
+# columns of the mechanical state matrix (`KnobDynamics.state`)
 STATE_KEYS = ("th", "om", "thg", "omg", "delta", "ring", "ring_v", "tc")
 
 
@@ -60,52 +60,51 @@ def advance(P, table, grid0, grid_step, x_max, state, slipping, cmd, dt, omg_gai
         P: [B, 12] parameters, columns `SUBSTEP_KEYS`.
         table: [B, G] tabulated detent torque.
         grid0: first grid angle (rad); grid_step: grid spacing (rad); x_max: largest grid index used.
-        state: [8, B] mechanical state, rows `STATE_KEYS` (updated).
+        state: [B, 8] mechanical state, columns `STATE_KEYS` (updated).
         slipping: [B] bool, the pads were sliding at the last substep (updated).
         cmd: [B] commanded wrist speed (rad/s).
         dt: physics step (s); omg_gain: dt over the wrist loop's time constant.
-        hist: [4, S, B] out: th, thg, ring, omg after every substep (S substeps).
+        hist: [B, 4, S] out: th, thg, ring, omg after every substep (S substeps).
         wall_max, th_max: [B] out: largest |wall torque| and knob angle of the period.
         slipped: [B] bool out: the pads slid at some substep.
     """
-    n_sub = hist.shape[1]
-    for b in range(P.shape[0]):
-        k_s, kin, lim, wall, wall_lo = P[b, 0], P[b, 1], P[b, 2], P[b, 3], P[b, 4]
-        k_w, b_w, fric, damp, inv_j, w2, zw = P[b, 5], P[b, 6], P[b, 7], P[b, 8], P[b, 9], P[b, 10], P[b, 11]
-        th, om, thg, omg = state[0, b], state[1, b], state[2, b], state[3, b]
-        delta, ring, ring_v, tc = state[4, b], state[5, b], state[6, b], state[7, b]
-        slip, c = slipping[b], cmd[b]
-        w_max, t_max, any_slip = 0.0, th, False
-        for k in range(n_sub):
-            omg += (c - omg) * omg_gain
+    n_sub, n = hist.shape[2], P.shape[0]
+    for b in range(n):
+        wall_max[b], th_max[b], slipped[b] = 0.0, state[b, 0], False
+    # substeps outside, episodes inside: the episodes' independent chains overlap in the CPU
+    for k in range(n_sub):
+        for b in range(n):
+            th, om, thg, omg = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
+            delta, ring, ring_v = state[b, 4], state[b, 5], state[b, 6]
+            k_s, kin = P[b, 0], P[b, 1]
+            omg += (cmd[b] - omg) * omg_gain
             thg += omg * dt
             twist = thg - th - delta
             tc = k_s * twist
-            over = abs(tc) > (kin if slip else lim)
-            slip = over
+            over = abs(tc) > (kin if slipping[b] else P[b, 2])
+            slipping[b] = over
             if over:
                 tc = (1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)) * kin
                 delta = thg - th - tc / k_s
-                any_slip = True
-            pen = max(th - wall, 0.0) + min(th - wall_lo, 0.0)
-            tw = k_w * pen + b_w * om if pen != 0.0 else 0.0
-            fr = fric * om / math.sqrt(om * om + 4e-4)
+                slipped[b] = True
+            pen = max(th - P[b, 3], 0.0) + min(th - P[b, 4], 0.0)
+            tw = P[b, 5] * pen + P[b, 6] * om if pen != 0.0 else 0.0
+            fr = P[b, 7] * om / math.sqrt(om * om + 4e-4)
             x = min(max((th - grid0) / grid_step, 0.0), x_max)
             i = int(x)
             f = x - i
             t0 = table[b, i]
             det = t0 + f * (table[b, i + 1] - t0)
-            acc = (tc - det - tw - fr - damp * om) * inv_j
+            acc = (tc - det - tw - fr - P[b, 8] * om) * P[b, 9]
             om = om + acc * dt
             th = th + om * dt
-            ring_v += (w2 * (tc - ring) - zw * ring_v) * dt
+            ring_v += (P[b, 10] * (tc - ring) - P[b, 11] * ring_v) * dt
             ring += ring_v * dt
-            w_max = max(w_max, abs(tw))
-            t_max = max(t_max, th)
-            hist[0, k, b], hist[1, k, b], hist[2, k, b], hist[3, k, b] = th, thg, ring, omg
-        state[0, b], state[1, b], state[2, b], state[3, b] = th, om, thg, omg
-        state[4, b], state[5, b], state[6, b], state[7, b] = delta, ring, ring_v, tc
-        slipping[b], wall_max[b], th_max[b], slipped[b] = slip, w_max, t_max, any_slip
+            wall_max[b] = max(wall_max[b], abs(tw))
+            th_max[b] = max(th_max[b], th)
+            state[b, 0], state[b, 1], state[b, 2], state[b, 3] = th, om, thg, omg
+            state[b, 4], state[b, 5], state[b, 6], state[b, 7] = delta, ring, ring_v, tc
+            hist[b, 0, k], hist[b, 1, k], hist[b, 2, k], hist[b, 3, k] = th, thg, ring, omg
 
 
 # columns of the grasp matrix (`Tactile.G`)

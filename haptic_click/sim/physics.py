@@ -125,10 +125,10 @@ def substep_params(p: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def _state_row(i: int, doc: str) -> property:
     def get(self) -> np.ndarray:
-        return self.state[i]
+        return self.state[:, i]
 
     def set(self, value: np.ndarray) -> None:
-        self.state[i] = value
+        self.state[:, i] = value
 
     return property(get, set, doc=doc)
 
@@ -143,6 +143,9 @@ class KnobDynamics:
             `advance_numpy`); None reads `$HAPTIC_CLICK_KERNEL` (default "numba").
     """
 
+    ROW_STATE = ("p", "sub", "table", "state", "slipping", "_P")
+    """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
+
     def __init__(self, spec: KnobSpec, params: list[dict[str, float]], kernel: str | None = None):
         self.spec = spec
         self.kernel = resolve_kernel(kernel)
@@ -150,11 +153,11 @@ class KnobDynamics:
         self.table = np.stack([detent_table(spec, q) for q in params])  # [B, G]
         b = len(params)
         self.rows = np.arange(b)
-        self.state = np.zeros((len(STATE_KEYS), b))  # th, om, thg, omg, delta, ring, ring_v, tc
+        self.state = np.zeros((b, len(STATE_KEYS)))  # th, om, thg, omg, delta, ring, ring_v, tc
         self.slipping = np.zeros(b, dtype=bool)
         self.sub = substep_params(self.p)
         self._P = np.stack([self.sub[k] for k in SUBSTEP_KEYS], axis=1)  # [B, 12] for the kernel
-        self._out = {"hist": np.empty((4, SUBSTEPS, b)), "wall_max": np.empty(b), "th_max": np.empty(b),
+        self._out = {"hist": np.empty((b, 4, SUBSTEPS)), "wall_max": np.empty(b), "th_max": np.empty(b),
                      "slipped": np.empty(b, dtype=bool)}
 
     def detent(self, th: np.ndarray) -> np.ndarray:
@@ -196,7 +199,7 @@ class KnobDynamics:
         kernel.advance(self._P, self.table, _GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, self.state,
                        self.slipping, cmd, DT, DT / 0.03, o["hist"], o["wall_max"], o["th_max"], o["slipped"])
         h = o["hist"]
-        return {"th": h[0], "thg": h[1], "ring": h[2], "omg": h[3], "wall_max": o["wall_max"],
+        return {"th": h[:, 0].T, "thg": h[:, 1].T, "ring": h[:, 2].T, "omg": h[:, 3].T, "wall_max": o["wall_max"],
                 "th_max": o["th_max"], "slipped": o["slipped"]}
 
     def advance_numpy(self, cmd: np.ndarray):

@@ -50,6 +50,9 @@ class SensorChain:
             reads `$HAPTIC_CLICK_KERNEL`.
     """
 
+    ROW_STATE = ("p", "creep", "play", "baseline", "_gain_cpn", "_scalars")
+    """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
+
     def __init__(self, params: dict[str, np.ndarray], force0: np.ndarray, kernel: str | None = None):
         self.p = params
         self.kernel = kernel_mod.resolve_kernel(kernel)
@@ -98,6 +101,9 @@ class Normaliser:
         within: stationary readings are scaled to stay within this bound.
         min_counts: floor on the scale (counts per unit) for cells that barely move.
     """
+
+    ROW_STATE = ("offset", "scale")
+    """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
 
     def __init__(self, grasp: np.ndarray, hold: np.ndarray, within: float = 0.05,
                  min_counts: float = 2.0):

@@ -55,6 +55,9 @@ class Tactile:
         kernel: "numba" or "numpy" (the reference); None reads `$HAPTIC_CLICK_KERNEL`.
     """
 
+    ROW_STATE = ("g", "normal0", "direction", "x_a", "x_b", "G")
+    """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
+
     def __init__(self, spec: KnobSpec, grasp: list[dict[str, float]], knob: dict[str, np.ndarray],
                  kernel: str | None = None):
         self.spec = spec
