@@ -1,0 +1,148 @@
+"""The compiled kernel (numba) against the numpy reference, and the kernel's choice and validation."""
+import numpy as np
+import pytest
+
+from haptic_click.sim import BatchSim, ChanceController, rollout
+from haptic_click.sim.batch import TRUTH_STEP_KEYS
+from haptic_click.sim.knobs import KNOBS
+from haptic_click.sim.physics import KnobDynamics, draw_knob_params
+from haptic_click.sim.seeding import episode_seeds
+from haptic_click.sim.sensor import SensorChain, draw_sensor_params
+from haptic_click.sim.tactile import Tactile, draw_grasp_params
+
+KNOB_NAMES = sorted(KNOBS)
+
+
+def run(knob: str, kernel: str, n: int, seed: int = 5) -> dict[str, np.ndarray]:
+    sim = BatchSim(knob, episode_seeds(seed, "collect", 0, n), kernel=kernel)
+    return rollout(sim, ChanceController(sim.spec, episode_seeds(seed, "controller", 0, n)))
+
+
+@pytest.mark.parametrize("knob", KNOB_NAMES)
+def test_kernel_gives_the_reference_episodes(knob):
+    n = 1000
+    ref, got = run(knob, "numpy", n), run(knob, "numba", n)
+    # the episodes carry the current per-episode uncertainty, and the sample has every outcome
+    for key in ("free_travel_deg", "speed_dps", "k_s"):
+        assert np.ptp(ref[key]) > 0.2 * np.abs(ref[key]).mean(), key
+    assert 0.1 < ref["success"].mean() < 0.9
+    assert len(set(ref["failure"]) - {""}) >= 2
+    assert np.abs(got["obs"] - ref["obs"]).max() <= 1e-9
+    for key in ("rewards", "actions", "lengths", "success", "failure", "click_step", "stop_step"):
+        np.testing.assert_array_equal(got[key], ref[key], err_msg=key)
+    for key in TRUTH_STEP_KEYS:  # the physics is the reference's to the last bit
+        np.testing.assert_array_equal(got[key], ref[key], err_msg=key)
+
+
+def _pair(make):
+    return make("numpy"), make("numba")
+
+
+@pytest.mark.parametrize("knob", KNOB_NAMES)
+def test_substeps_are_bit_for_bit(knob):
+    """Slips, wall pushes and stops: the compiled substeps repeat every floating-point operation."""
+    spec, b = KNOBS[knob], 64
+    rngs = [np.random.default_rng(i) for i in range(b)]
+    params = [draw_knob_params(spec, r) for r in rngs]
+    ref, got = _pair(lambda k: KnobDynamics(spec, params, k))
+    pick = np.random.default_rng(1)
+    boost = pick.uniform(0.5, 8.0, b)  # fast wrists slip, long turns reach the wall
+    ref.p["speed"] = got.p["speed"] = ref.p["speed"] * boost
+    slipped = wall = 0
+    for step in range(120):
+        rotate, active = pick.random(b) < 0.8, pick.random(b) < 0.95
+        a, c = ref.advance(rotate, active), got.advance(rotate, active)
+        for key in a:
+            np.testing.assert_array_equal(c[key], a[key], err_msg=f"{key} at step {step}")
+        np.testing.assert_array_equal(got.state, ref.state)
+        np.testing.assert_array_equal(got.slipping, ref.slipping)
+        slipped += a["slipped"].sum()
+        wall += (a["wall_max"] > 0).sum()
+    assert slipped > 0 and wall > 0
+
+
+@pytest.mark.parametrize("knob", KNOB_NAMES)
+def test_cell_forces_and_sensor_reads_are_bit_for_bit(knob):
+    spec, b = KNOBS[knob], 50
+    rngs = [np.random.default_rng(100 + i) for i in range(b)]
+    kp = {k: np.array([v]) for k, v in draw_knob_params(spec, rngs[0]).items()}
+    kp = {k: np.repeat(v, b) for k, v in kp.items()}
+    grasp = [draw_grasp_params(spec, r) for r in rngs]
+    sens = [draw_sensor_params(r) for r in rngs]
+    sp = {k: np.stack([s[k] for s in sens]) for k in sens[0]}
+    tac_ref, tac_got = _pair(lambda k: Tactile(spec, grasp, kp, k))
+    pick = np.random.default_rng(2)
+    f0 = tac_ref.forces(np.zeros(b), np.zeros(b))
+    np.testing.assert_array_equal(tac_got.forces(np.zeros(b), np.zeros(b)), f0)
+    chain_ref, chain_got = _pair(lambda k: SensorChain({k2: v.copy() for k2, v in sp.items()}, f0, k))
+    for _ in range(40):
+        thg, ring = pick.uniform(-0.2, 4.0, b), pick.uniform(-0.4, 0.4, b)
+        turning, time_s = pick.uniform(0.0, 1.2, b), pick.uniform(0.0, 8.0, b)
+        f = tac_ref.forces(thg, ring, turning, time_s)
+        np.testing.assert_array_equal(tac_got.forces(thg, ring, turning, time_s), f)
+        dt, white, walk = pick.uniform(0.0, 0.06, (b, 1)), pick.standard_normal((b, 44)), pick.standard_normal((b, 44))
+        np.testing.assert_array_equal(chain_got.read(f, dt, white, walk), chain_ref.read(f, dt, white, walk))
+        for key in ("play", "creep", "baseline"):
+            np.testing.assert_array_equal(getattr(chain_got, key), getattr(chain_ref, key))
+
+
+def test_environment_variable_selects_the_kernel(monkeypatch):
+    monkeypatch.setenv("HAPTIC_CLICK_KERNEL", "numpy")
+    assert BatchSim("fan", [0]).kernel == "numpy"
+    assert BatchSim("fan", [0], kernel="numba").kernel == "numba"  # the argument wins
+    monkeypatch.delenv("HAPTIC_CLICK_KERNEL")
+    assert BatchSim("fan", [0]).kernel == "numba"
+
+
+def test_unknown_kernels_are_one_line_errors(monkeypatch):
+    with pytest.raises(ValueError, match=r"^kernel must be 'numba' or 'numpy', got 'cuda'$"):
+        BatchSim("fan", [0], kernel="cuda")
+    monkeypatch.setenv("HAPTIC_CLICK_KERNEL", "fortran")
+    with pytest.raises(ValueError, match=r"^\$HAPTIC_CLICK_KERNEL must be 'numba' or 'numpy', got 'fortran'$"):
+        BatchSim("fan", [0])
+
+
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_noise_drawn_ahead_equals_noise_drawn_per_read(kernel):
+    """Seeds (noise drawn 16 reads ahead) and the same seeds' generators (drawn read by read) agree."""
+    seeds = list(range(6))
+    a = BatchSim("speaker", seeds, kernel=kernel)
+    b = BatchSim("speaker", [np.random.default_rng(s) for s in seeds], kernel=kernel)
+    np.testing.assert_array_equal(a.reset(), b.reset())
+    for t in range(60):
+        act = np.full(6, 0 if t < 4 else (1 if t < 20 + 2 * np.arange(6).max() else 2))
+        for x, y in zip(a.step(act), b.step(act)):
+            np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_reset_rows_starts_the_seeds_episode_and_leaves_the_others(kernel):
+    plan = lambda t: np.full(4, 0 if t < 3 else (1 if t < 25 else 2))  # noqa: E731
+    sim, twin = BatchSim("stirrer", [0, 1, 2, 3], kernel=kernel), BatchSim("stirrer", [0, 1, 2, 3], kernel=kernel)
+    sim.reset(), twin.reset()
+    for t in range(8):
+        sim.step(plan(t)), twin.step(plan(t))
+    fresh = BatchSim("stirrer", [7, 9], kernel=kernel)
+    np.testing.assert_array_equal(sim.reset_rows([2, 0], [7, 9]), fresh.reset())
+    for t in range(40):
+        act = plan(t + 8)
+        act[[2, 0]] = plan(t)[:2]
+        o, r, te, tr = sim.step(act)
+        o2, r2, te2, tr2 = twin.step(plan(t + 8))
+        o3, r3, te3, tr3 = fresh.step(plan(t)[:2])
+        np.testing.assert_array_equal(o[[1, 3]], o2[[1, 3]])
+        np.testing.assert_array_equal(r[[1, 3]], r2[[1, 3]])
+        np.testing.assert_array_equal(o[[2, 0]], o3)
+        np.testing.assert_array_equal(r[[2, 0]], r3)
+        np.testing.assert_array_equal(te[[2, 0]], te3)
+    assert list(sim.click_step[[2, 0]]) == list(fresh.click_step)
+
+
+def test_reset_rows_validates_its_arguments():
+    sim = BatchSim("fan", [0, 1, 2])
+    with pytest.raises(RuntimeError, match="reset"):
+        sim.reset_rows([0], [5])
+    sim.reset()
+    for rows, seeds in (([0, 0], [5, 6]), ([3], [5]), ([-1], [5]), ([0, 1], [5])):
+        with pytest.raises(ValueError, match=r"^rows must be distinct indices in \[0, 3\)"):
+            sim.reset_rows(rows, seeds)
