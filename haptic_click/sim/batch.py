@@ -69,10 +69,10 @@ class BatchSim:
         self.n = len(self.seeds)
         self.max_steps, self.settle_steps, self.calib_steps = max_steps, settle_steps, calib_steps
         self.rows = np.arange(self.n)
-        self.t = np.full(self.n, -1, dtype=np.int64)
+        self.t = -1
 
     # ------------------------------------------------------------------ reset
-    ROW_STATE = ("phase_t0", "last_sample", "step_index", "t", "obs", "raw", "phase", "done", "terminated",
+    ROW_STATE = ("phase_t0", "last_sample", "step_index", "ep_t", "obs", "raw", "phase", "done", "terminated",
                  "truncated", "clicked", "click_step", "stop_step", "stop_count", "code", "success", "truth",
                  "_shared", "_noise", "_noise_at")
     """Attributes holding per-episode arrays (episodes on axis 0), for `reset_rows`."""
@@ -104,7 +104,8 @@ class BatchSim:
         self.obs = self.normalise(hold[-1])
         self.raw = hold[-1]
         n = self.n
-        self.t = np.zeros(n, dtype=np.int64)
+        self.t = 0  # control steps since reset()
+        self.ep_t = np.zeros(n, dtype=np.int64)  # per episode (equal to t unless `reset_rows` restarted it)
         self.phase = np.zeros(n, dtype=np.int64)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
@@ -157,7 +158,7 @@ class BatchSim:
             o_0 [R, 44] float32 of the new episodes.
         """
         rows = np.asarray(rows, dtype=np.int64)
-        if self.t[0] < 0:
+        if self.t < 0:
             raise RuntimeError("call reset() before reset_rows()")
         if rows.ndim != 1 or len(rows) != len(seeds) or len(np.unique(rows)) != len(rows) or (
                 len(rows) and (rows.min() < 0 or rows.max() >= self.n)):
@@ -200,7 +201,7 @@ class BatchSim:
             obs [B, 44] float32, reward [B] int8, terminated [B] bool, truncated [B] bool.
             Finished episodes repeat their last frame with reward 0.
         """
-        if self.t[0] < 0:
+        if self.t < 0:
             raise RuntimeError("call reset() before step()")
         a = _validate_actions(actions, self.n)
         live = ~self.done
@@ -214,9 +215,10 @@ class BatchSim:
         raw = self._read(forces)
         obs = self.normalise(raw)
         self.t += 1
+        self.ep_t += 1
         kp = self.kp
         click_now = live & ~self.clicked & (out["th_max"] >= kp["click_angle"])
-        self.click_step = np.where(click_now, self.t, self.click_step)
+        self.click_step = np.where(click_now, self.ep_t, self.click_step)
         self.clicked |= click_now
         wall = out["wall_max"] > TOUCH_NM
         events = np.zeros(self.n, dtype=np.int64)
@@ -229,7 +231,7 @@ class BatchSim:
         worse = live & (events > 0) & ((self.code == 0) | (events < self.code))
         self.code = np.where(worse, events, self.code)
         stopped = self.phase == 2
-        self.stop_step = np.where(live & stopped & (self.stop_step < 0), self.t, self.stop_step)
+        self.stop_step = np.where(live & stopped & (self.stop_step < 0), self.ep_t, self.stop_step)
         self.stop_count += live & stopped
         if self.spec.mechanism == "switch":  # clicked and not pushing on the far wall
             in_window = self.clicked & (out["wall_max"] <= TOUCH_NM)
@@ -243,7 +245,7 @@ class BatchSim:
         # window (it advanced > 0.1 deg in this period: the click may still complete)
         advancing = (self.dyn.th - th_start > 0.1 * DEG) & ~terminal
         reward = np.where(failed, -1, np.where(stopped, np.where(in_window, 1, np.where(advancing, 0, -1)), 0))
-        trunc = live & ~terminal & (self.t >= self.max_steps)
+        trunc = live & ~terminal & (self.ep_t >= self.max_steps)
         self._judge(terminal & ~failed, in_window)
         self.code = np.where(trunc & (self.code == 0), _CODE["timeout"], self.code)
         self.terminated |= terminal

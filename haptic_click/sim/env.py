@@ -88,7 +88,7 @@ class KnobEnv(gym.Env):
     def _info(self) -> dict[str, Any]:
         s = self.sim
         info: dict[str, Any] = {"success": bool(s.success[0]), "failure": s.failure[0],
-                                "t": int(s.t[0]), "click_step": int(s.click_step[0])}
+                                "t": s.t, "click_step": int(s.click_step[0])}
         for k in TRUTH_STEP_KEYS:
             v = s.truth[k][0]
             info[k] = bool(v) if v.dtype == bool else float(v)

@@ -157,8 +157,6 @@ class KnobDynamics:
         self.slipping = np.zeros(b, dtype=bool)
         self.sub = substep_params(self.p)
         self._P = np.stack([self.sub[k] for k in SUBSTEP_KEYS], axis=1)  # [B, 12] for the kernel
-        self._out = {"hist": np.empty((b, 4, SUBSTEPS)), "wall_max": np.empty(b), "th_max": np.empty(b),
-                     "slipped": np.empty(b, dtype=bool)}
 
     def detent(self, th: np.ndarray) -> np.ndarray:
         """[B] detent torque at knob angles `th`, by linear interpolation of the table."""
@@ -180,9 +178,6 @@ class KnobDynamics:
     def advance(self, rotate: np.ndarray, active: np.ndarray):
         """Run one control period (50 substeps) with the selected kernel.
 
-        The numba kernel writes its histories into buffers reused by the next
-        call; read them before advancing again.
-
         Args:
             rotate: [B] bool, the wrist turns during this period.
             active: [B] bool, episodes still running; the wrist of the others
@@ -195,7 +190,9 @@ class KnobDynamics:
         cmd = np.where(rotate & active, self.p["speed"], 0.0)
         if self.kernel == "numpy":
             return self.advance_numpy(cmd)
-        o = self._out
+        b = len(cmd)
+        o = {"hist": np.empty((b, 4, SUBSTEPS)), "wall_max": np.empty(b), "th_max": np.empty(b),
+             "slipped": np.empty(b, dtype=bool)}
         kernel.advance(self._P, self.table, _GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, self.state,
                        self.slipping, cmd, DT, DT / 0.03, o["hist"], o["wall_max"], o["th_max"], o["slipped"])
         h = o["hist"]

@@ -116,4 +116,4 @@ class KnobVectorEnv(gym.vector.VectorEnv):
 
     def _infos(self) -> dict[str, Any]:
         s, every = self.sim, np.ones(self.num_envs, dtype=bool)
-        return {"success": s.success.copy(), "_success": every, "t": s.t.copy(), "_t": every}
+        return {"success": s.success.copy(), "_success": every, "t": s.ep_t.copy(), "_t": every}
