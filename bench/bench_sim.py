@@ -1,12 +1,19 @@
-"""Benchmark: the simulator's step time, batched collection rate and the standard dataset.
+"""Benchmark: the simulator's step time, batched collection rate and the standard dataset, numba beside numpy.
 
-Targets on 2 CPU cores: ``env.step`` <= 100 µs median; the standard dataset
-(3 knobs x 200 episodes) generated in <= 10 s; the standard dataset's own recipe is timed. Figures:
+Targets on one core: ``KnobEnv.step`` <= 50 µs median; ``BatchSim.step`` <= 2 µs per
+episode-step at B=256; the vector env >= 100 000 env-steps/s at 256 envs;
+``collect(100, 100)`` <= 0.1 s per knob; the kernel's first-call compile <= 10 s and
+cached across processes; the standard dataset (3 knobs x 400 episodes) in <= 10 s.
+Every figure is measured for the compiled kernel (the default, top-level keys)
+and for the numpy reference (``numpy_*`` keys) in the same run:
 
 - the median ``KnobEnv.step`` time (µs) over many steps of full episodes (one episode);
 - the median ``BatchSim.step`` time for a batch of 256 and its cost per episode-step;
 - ``collect`` rates (batched): simulated episodes per second and kept episodes per second;
-- the wall time to build the standard dataset, ``collect`` called once per knob.
+- the wall time to build the standard dataset, ``collect`` called once per knob;
+- ``collect(100, 100)`` per knob, and the vector env's env-steps per second at 256 envs;
+- the kernel's first call (reset and one step) in a fresh process, with numba's cache
+  emptied (compile) and filled (cached), each in a temporary ``NUMBA_CACHE_DIR``.
 
 Prints them and writes ``bench/results/sim.json`` (atomic: temp file + ``os.replace``).
 Asserts nothing; the machine may be shared, so the fastest repeats are reported as well.
@@ -19,23 +26,39 @@ import argparse
 import json
 import os
 import platform
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from haptic_click.fileio import atomic_write_text
-from haptic_click.sim import KNOBS, BatchSim, KnobEnv, collect
+import numba
+
+from haptic_click.sim import ENV_IDS, KNOBS, BatchSim, KnobEnv, KnobVectorEnv, collect
 from haptic_click.standard import DEFAULT, STANDARD
 
+FIRST_CALL = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+from haptic_click.sim import BatchSim
+t1 = time.perf_counter()
+sim = BatchSim("stirrer", [0], kernel="numba")
+sim.reset()
+sim.step(np.ones(1, dtype=np.int64))
+print(time.perf_counter() - t1, t1 - t0)
+"""
 
-def time_env_step(knob: str, steps: int) -> dict[str, float]:
+
+def time_env_step(knob: str, steps: int, kernel: str) -> dict[str, float]:
     """Median and fastest µs of ``KnobEnv.step`` over full hold-rotate-stop episodes."""
     spec = KNOBS[knob]
     rotate = int(round(np.mean(spec.success_window_deg()) / spec.rotation_speed_dps / 0.05))
     plan = [0] * 5 + [1] * rotate + [2] * 200
-    env = KnobEnv(knob)
+    env = KnobEnv(knob, kernel=kernel)
     times, seed, t = [], 0, 0
     env.reset(seed=seed)
     while len(times) < steps:
@@ -51,9 +74,9 @@ def time_env_step(knob: str, steps: int) -> dict[str, float]:
             "p90_us": float(np.percentile(us, 90)), "steps": steps, "episodes": seed + 1}
 
 
-def time_batch_step(knob: str, batch: int = 256, steps: int = 40) -> dict[str, float]:
+def time_batch_step(knob: str, kernel: str, batch: int = 256, steps: int = 40) -> dict[str, float]:
     """Median ms of one ``BatchSim.step`` for `batch` rotating episodes."""
-    sim = BatchSim(knob, list(range(batch)), max_steps=10 * steps)
+    sim = BatchSim(knob, list(range(batch)), max_steps=10 * steps, kernel=kernel)
     sim.reset()
     times = []
     for t in range(steps):
@@ -64,17 +87,85 @@ def time_batch_step(knob: str, batch: int = 256, steps: int = 40) -> dict[str, f
     return {"batch": batch, "median_ms": ms, "us_per_episode_step": 1e3 * ms / batch}
 
 
-def time_collect(knob: str, n_success: int, n_failure: int, repeats: int = 1) -> dict[str, float]:
+def time_collect(knob: str, n_success: int, n_failure: int, kernel: str, repeats: int = 1) -> dict[str, float]:
     """Wall seconds of ``collect`` (fastest of `repeats`) and its batched rates."""
     best, ds = np.inf, None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        ds = collect(knob, n_success, n_failure, seed=0, progress=False)
-        best = min(best, time.perf_counter() - start)
+    old = os.environ.get("HAPTIC_CLICK_KERNEL")
+    os.environ["HAPTIC_CLICK_KERNEL"] = kernel  # collect builds its own BatchSims
+    try:
+        for _ in range(repeats):
+            start = time.perf_counter()
+            ds = collect(knob, n_success, n_failure, seed=0, progress=False)
+            best = min(best, time.perf_counter() - start)
+    finally:
+        if old is None:
+            del os.environ["HAPTIC_CLICK_KERNEL"]
+        else:
+            os.environ["HAPTIC_CLICK_KERNEL"] = old
     run = int(ds.meta["episodes_run"])
     return {"seconds": best, "episodes_run": run, "episodes_kept": len(ds),
             "simulated_episodes_per_s": run / best, "kept_episodes_per_s": len(ds) / best,
             "mean_length": float(ds.lengths.mean())}
+
+
+def time_vector_env(knob: str, kernel: str, num_envs: int = 256, steps: int = 200) -> dict[str, float]:
+    """Env-steps per second of `KnobVectorEnv` under the nominal plan with autoresets (fastest of 3 blocks)."""
+    spec = KNOBS[knob]
+    rotate = int(round(np.mean(spec.success_window_deg()) / spec.rotation_speed_dps / 0.05))
+    env = KnobVectorEnv(num_envs, knob=knob, kernel=kernel)
+    env.reset(seed=0)
+    t = np.zeros(num_envs, dtype=np.int64)
+    best = np.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        for _ in range(steps):
+            a = np.where(t < 5, 0, np.where(t < 5 + rotate, 1, 2))
+            _, _, term, trunc, _ = env.step(a)
+            t = np.where(term | trunc, -1, t) + 1
+        best = min(best, time.perf_counter() - start)
+    return {"num_envs": num_envs, "env_steps_per_s": num_envs * steps / best, "id": ENV_IDS[knob]}
+
+
+def time_first_call(repeats: int = 2) -> dict[str, float]:
+    """Seconds of the kernel's first reset + step in fresh processes: cache emptied, then filled."""
+    cold, cached, imports = [], [], []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as cache:
+            env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+            for out in (cold, cached):
+                res = subprocess.run([sys.executable, "-c", FIRST_CALL], env=env, capture_output=True,
+                                     text=True, check=True)
+                first, imp = map(float, res.stdout.split())
+                out.append(first)
+                imports.append(imp)
+    return {"compile_s": float(np.median(cold)), "cached_s": float(np.median(cached)),
+            "import_s": float(np.median(imports)), "repeats": repeats}
+
+
+def measure(kernel: str, knobs: list[str], steps: int) -> dict:
+    """Every timed figure for one kernel."""
+    recipe = STANDARD[DEFAULT]
+    ns, nf = recipe["n_success"], recipe["n_failure"]
+    env_step = {k: time_env_step(k, steps, kernel) for k in knobs}
+    batch_step = {k: time_batch_step(k, kernel) for k in knobs}
+    start = time.perf_counter()
+    per_knob = {k: time_collect(k, ns, nf, kernel) for k in knobs}
+    dataset_s = time.perf_counter() - start
+    small = {k: time_collect(k, 100, 100, kernel, repeats=3) for k in knobs}
+    vector = {k: time_vector_env(k, kernel) for k in knobs}
+    run = sum(c["episodes_run"] for c in per_knob.values())
+    kept = sum(c["episodes_kept"] for c in per_knob.values())
+    return {"env_step_median_us": float(np.median([env_step[k]["median_us"] for k in knobs])),
+            "env_step": env_step, "batch_step": batch_step,
+            "batch_step_us_per_episode_step": float(np.median([b["us_per_episode_step"]
+                                                               for b in batch_step.values()])),
+            "collect_simulated_episodes_per_s": run / dataset_s, "collect_kept_episodes_per_s": kept / dataset_s,
+            "dataset_3x200_s": dataset_s, "collect": per_knob,
+            "collect_100_100": {k: {"seconds": c["seconds"], "episodes_run": c["episodes_run"]}
+                                for k, c in small.items()},
+            "collect_100_100_max_s": max(c["seconds"] for c in small.values()),
+            "vector_env": vector,
+            "vector_env_steps_per_s": float(np.median([v["env_steps_per_s"] for v in vector.values()]))}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -84,44 +175,53 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
 
     knobs = sorted(KNOBS)
-    env_step = {k: time_env_step(k, args.steps) for k in knobs}
-    batch_step = {k: time_batch_step(k) for k in knobs}
-    for k in knobs:
-        e, b = env_step[k], batch_step[k]
-        print(f"{k:8s} KnobEnv.step median {e['median_us']:.0f} µs (p10 {e['p10_us']:.0f})  "
-              f"BatchSim.step B={b['batch']} {b['median_ms']:.2f} ms "
-              f"({b['us_per_episode_step']:.1f} µs per episode-step)")
-
-    # the standard dataset: 3 knobs x (n successes + n failures) as its recipe says, collect per knob
+    first = time_first_call()
+    BatchSim("stirrer", [0], kernel="numba").reset()  # this process: load the compiled kernel first
+    res = {kernel: measure(kernel, knobs, args.steps) for kernel in ("numba", "numpy")}
     recipe = STANDARD[DEFAULT]
     ns, nf = recipe["n_success"], recipe["n_failure"]
-    start = time.perf_counter()
-    per_knob = {k: time_collect(k, ns, nf) for k in knobs}
-    dataset_s = time.perf_counter() - start
-    for k in knobs:
-        c = per_knob[k]
-        print(f"{k:8s} collect({ns}, {nf}) {c['seconds']:.2f} s: {c['episodes_run']} episodes run "
-              f"({c['simulated_episodes_per_s']:.0f}/s), {c['kept_episodes_per_s']:.0f} kept/s")
-    run = sum(c["episodes_run"] for c in per_knob.values())
-    kept = sum(c["episodes_kept"] for c in per_knob.values())
-    env_median = float(np.median([env_step[k]["median_us"] for k in knobs]))
-    print(f"KnobEnv.step median over knobs {env_median:.0f} µs (target <= 100 µs)")
-    print(f"collect: {run / dataset_s:.0f} simulated episodes/s, {kept / dataset_s:.0f} kept/s")
-    print(f"standard dataset {DEFAULT} 3 x ({ns} + {nf}): {dataset_s:.2f} s (target <= 10 s for 3 x 200 episodes)")
-
+    for kernel, r in res.items():
+        print(f"--- kernel {kernel}")
+        for k in knobs:
+            e, b = r["env_step"][k], r["batch_step"][k]
+            print(f"{k:8s} KnobEnv.step median {e['median_us']:.0f} µs (p10 {e['p10_us']:.0f})  "
+                  f"BatchSim.step B={b['batch']} {b['median_ms']:.2f} ms "
+                  f"({b['us_per_episode_step']:.2f} µs per episode-step)")
+        for k in knobs:
+            c, s = r["collect"][k], r["collect_100_100"][k]
+            print(f"{k:8s} collect({ns}, {nf}) {c['seconds']:.2f} s: {c['episodes_run']} episodes run "
+                  f"({c['simulated_episodes_per_s']:.0f}/s), {c['kept_episodes_per_s']:.0f} kept/s; "
+                  f"collect(100, 100) {s['seconds']:.3f} s; vector env 256: "
+                  f"{r['vector_env'][k]['env_steps_per_s']:.0f} env-steps/s")
+        print(f"KnobEnv.step median over knobs {r['env_step_median_us']:.0f} µs (target <= 50 µs)")
+        print(f"BatchSim.step B=256 {r['batch_step_us_per_episode_step']:.2f} µs per episode-step (target <= 2)")
+        print(f"vector env 256 envs {r['vector_env_steps_per_s']:.0f} env-steps/s (target >= 100000)")
+        print(f"collect(100, 100) slowest knob {r['collect_100_100_max_s']:.3f} s (target <= 0.1 s)")
+        print(f"collect: {r['collect_simulated_episodes_per_s']:.0f} simulated episodes/s, "
+              f"{r['collect_kept_episodes_per_s']:.0f} kept/s")
+        print(f"standard dataset {DEFAULT} 3 x ({ns} + {nf}): {r['dataset_3x200_s']:.2f} s (target <= 10 s)")
+    print(f"kernel first call in a fresh process: {first['compile_s']:.2f} s compiling (target <= 10 s), "
+          f"{first['cached_s']:.2f} s from numba's cache (imports {first['import_s']:.2f} s)")
+    nb, npy = res["numba"], res["numpy"]
     report = {
         "benchmark": "simulator",
-        "env_step_median_us": env_median,
-        "env_step": env_step,
-        "batch_step": batch_step,
-        "collect_simulated_episodes_per_s": run / dataset_s,
-        "collect_kept_episodes_per_s": kept / dataset_s,
-        "dataset_3x200_s": dataset_s,
-        "collect": per_knob,
-        "target_env_step_us": 100.0,
+        "kernel": "numba",
+        **nb,
+        **{f"numpy_{k}": v for k, v in npy.items()},
+        "speedup": {"env_step": npy["env_step_median_us"] / nb["env_step_median_us"],
+                    "batch_step": npy["batch_step_us_per_episode_step"] / nb["batch_step_us_per_episode_step"],
+                    "collect": nb["collect_simulated_episodes_per_s"] / npy["collect_simulated_episodes_per_s"],
+                    "vector_env": nb["vector_env_steps_per_s"] / npy["vector_env_steps_per_s"]},
+        "first_call": first,
+        "target_env_step_us": 50.0,
+        "target_batch_step_us_per_episode_step": 2.0,
+        "target_vector_env_steps_per_s": 100000.0,
+        "target_collect_100_100_s": 0.1,
+        "target_compile_s": 10.0,
         "target_dataset_s": 10.0,
         "cpu_count": os.cpu_count(),
         "numpy": np.__version__,
+        "numba": numba.__version__,
         "python": sys.version.split()[0],
         "platform": platform.platform(),
     }

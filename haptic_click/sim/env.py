@@ -9,6 +9,7 @@ from gymnasium import spaces
 
 from .batch import TRUTH_STEP_KEYS, BatchSim
 from .fingertip import N_TAXELS
+from .kernel import resolve_kernel
 from .knobs import KnobSpec, get_knob
 
 
@@ -48,13 +49,16 @@ class KnobEnv(gym.Env):
         seed: seed used by the first `reset()` when it is given none.
         max_steps: truncation horizon in control steps.
         render_mode: unused (rendering lives in `haptic_click.widgets`).
+        kernel: "numba" (compiled) or "numpy" (the reference); None reads
+            `$HAPTIC_CLICK_KERNEL` (default "numba"). Both give the same episodes.
     """
 
     metadata = {"render_modes": [], "render_fps": 20}
 
     def __init__(self, knob: str | KnobSpec = "stirrer", seed: int | None = None,
-                 max_steps: int = 160, render_mode: str | None = None):
+                 max_steps: int = 160, render_mode: str | None = None, kernel: str | None = None):
         self.knob: KnobSpec = get_knob(knob)
+        self.kernel = resolve_kernel(kernel)
         self.max_steps = max_steps
         self.render_mode = render_mode
         self.observation_space = spaces.Box(-1.0, 1.0, (N_TAXELS,), np.float32)
@@ -66,7 +70,7 @@ class KnobEnv(gym.Env):
         if seed is None and self._first_seed is not None:
             seed, self._first_seed = self._first_seed, None
         super().reset(seed=seed)
-        self.sim = BatchSim(self.knob, [self.np_random], max_steps=self.max_steps)
+        self.sim = BatchSim(self.knob, [self.np_random], max_steps=self.max_steps, kernel=self.kernel)
         obs = self.sim.reset()[0]
         return obs, self._info()
 
