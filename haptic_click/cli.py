@@ -45,7 +45,10 @@ def cmd_simulate(args) -> None:
         out = Path(args.out)
         if out.exists() and any(out.iterdir()) and not args.force:
             raise CLIError(f"{out} exists and is not empty; pass --force to overwrite")
-        manifest = build_standard(args.standard, out, overwrite=args.force, progress=not args.quiet)
+        from .fileio import output_folder
+
+        with output_folder(out):
+            manifest = build_standard(args.standard, out, overwrite=args.force, progress=not args.quiet)
         print(json.dumps(manifest, indent=2))
         return
     from .sim import collect
@@ -59,6 +62,9 @@ def cmd_simulate(args) -> None:
         raise CLIError(f"{out} exists; pass --force to overwrite")
     if not out.parent.exists():
         raise CLIError(f"folder {out.parent} does not exist")
+    from .fileio import check_writable
+
+    check_writable(out.parent)  # before the work, not after it
     ds = collect(args.knob, args.success, args.failure, seed=args.seed, progress=not args.quiet)
     ds.meta["command"] = " ".join(["haptic-click", *args.argv])
     ds.save(out, overwrite=args.force)
@@ -94,18 +100,19 @@ def cmd_train(args) -> None:
     """Train one representation on a dataset; writes RUN/model.pt, history.json and, last, run.json."""
     import dataclasses
 
-    from .checkpoint import save_checkpoint
     from .fileio import output_folder
-    from .models import MODELS
     from .runs import FILES, RUN_FILE, invalidate, write_manifest
-    from .train import ELBOConfig, train_elbo
 
     out = Path(args.out)
-    with output_folder(out):
+    with output_folder(out):  # writable and ours before any work
         if not args.force:
             for name in (RUN_FILE, *FILES.values()):
                 if (out / name).exists():
                     raise CLIError(f"{out / name} exists; pass --force to overwrite the run")
+        from .checkpoint import save_checkpoint
+        from .models import MODELS
+        from .train import ELBOConfig, train_elbo
+
         data, record, knob = _train_data(args)
         train, val = data.split(0.2, seed=args.seed)
         cls = MODELS[args.model]
