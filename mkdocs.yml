@@ -102,6 +102,7 @@ nav:
   - Getting started:
       - getting-started.md
       - The dataset knobs-v2: dataset.md
+      - Run folders and failures: runs.md
   - Concepts:
       - The POMDP: concepts/pomdp.md
       - The ELBO: concepts/elbo.md
@@ -117,6 +118,7 @@ nav:
       - haptic_click.data: api/data.md
       - haptic_click.models: api/models.md
       - haptic_click.train: api/train.md
+      - checkpoints and runs: api/checkpoint.md
       - haptic_click.evaluate: api/evaluate.md
       - haptic_click.qlearn: api/qlearn.md
       - haptic_click.policy: api/policy.md
