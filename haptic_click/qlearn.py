@@ -32,7 +32,7 @@ from tqdm.auto import tqdm
 
 from .checkpoint import load_q, save_q  # noqa: F401  (re-exported)
 from .data import HapticDataset
-from .models.base import Representation, seeded_init
+from .models.base import Representation, check_sizes, seeded_init
 
 
 @dataclass
@@ -106,6 +106,7 @@ class QNetwork(nn.Module):
 
     def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64):
         super().__init__()
+        check_sizes("QNetwork", feature_dim=feature_dim, n_actions=n_actions, hidden=hidden)
         self.feature_dim, self.n_actions, self.hidden = feature_dim, n_actions, hidden
         self.net = nn.Sequential(nn.Linear(feature_dim, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
 

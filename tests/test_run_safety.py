@@ -430,3 +430,19 @@ def test_env_rejects_a_bad_episode_length(steps):
 
     with pytest.raises(ValueError, match="max_steps"):
         KnobEnv("stirrer", max_steps=steps)
+
+
+@pytest.mark.parametrize("build", [
+    "HapticPOMDP(44, 3, latent_dim=-1)", "HapticPOMDP(0, 3)", "HapticPOMDP(44, 3, hidden_dim=2.5)",
+    "NonRecurrent(44, 3, latent_dim=0)", "NonRecurrent(44, 3, window=0)", "LSTMPredictor(44, 3, hidden_dim=0)",
+    "LSTMPredictor(44, True)", "ChancePredictor(0, 3)", "ChancePredictor(44, 3, n_frames=-1)",
+    "LastFramePredictor(-44, 3)", "QNetwork(-1)", "QNetwork(4, hidden=0)",
+])
+def test_model_constructors_name_the_bad_argument(build):
+    from haptic_click import models
+    from haptic_click.qlearn import QNetwork
+
+    namespace = {**vars(models), "QNetwork": QNetwork}
+    name = build.split("(")[0]
+    with pytest.raises(ValueError, match=rf"^{name}: \w+ must be a (positive|non-negative) integer, got"):
+        eval(build, namespace)

@@ -46,6 +46,23 @@ class LossOptions:
     """Multiplier of the reward log-likelihood (1 = the ELBO)."""
 
 
+def check_sizes(owner: str, **sizes: Any) -> None:
+    """Refuse, in one line naming the argument, a size that is not a positive integer.
+
+    Args:
+        owner: the class name for the message.
+        **sizes: argument name -> value (``None`` values are skipped).
+
+    Raises:
+        ValueError: a value that is not an integer >= 1 (a bool or a float is not one).
+    """
+    for name, value in sizes.items():
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{owner}: {name} must be a positive integer, got {value!r}")
+
+
 @contextlib.contextmanager
 def seeded_init(seed: int) -> Iterator[None]:
     """Scope torch's global generator to ``seed`` while parameters are created.

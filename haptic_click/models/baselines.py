@@ -22,11 +22,18 @@ from .base import (
     as_obs,
     batch_mask,
     check_horizons,
+    check_sizes,
     future_actions,
     one_hot,
     seeded_init,
 )
-from .gaussian import gaussian_kl, kl_to_standard_normal, mlp, positive_std, standard_normal
+from .gaussian import (
+    gaussian_kl,
+    kl_to_standard_normal,
+    mlp,
+    positive_std,
+    standard_normal,
+)
 from .generative import ObservationModel, TransitionModel
 
 
@@ -75,6 +82,8 @@ class NonRecurrent(Representation):
         seed: int = 0,
     ):
         super().__init__()
+        check_sizes("NonRecurrent", obs_dim=obs_dim, n_actions=n_actions, latent_dim=latent_dim,
+                    hidden_dim=hidden_dim, window=window)
         self._config = dict(
             obs_dim=int(obs_dim), n_actions=int(n_actions), latent_dim=int(latent_dim),
             hidden_dim=int(hidden_dim), window=int(window), std_floor=float(std_floor),
@@ -208,6 +217,8 @@ class LSTMPredictor(Representation):
         seed: int = 0,
     ):
         super().__init__()
+        check_sizes("LSTMPredictor", obs_dim=obs_dim, n_actions=n_actions, hidden_dim=hidden_dim,
+                    head_hidden_dim=head_hidden_dim)
         head_hidden_dim = int(head_hidden_dim or hidden_dim)
         self._config = dict(
             obs_dim=int(obs_dim), n_actions=int(n_actions), hidden_dim=int(hidden_dim),

@@ -8,7 +8,14 @@ from typing import Any
 import numpy as np
 import torch
 
-from .base import OnlineFilter, Representation, as_obs, batch_mask, check_horizons
+from .base import (
+    OnlineFilter,
+    Representation,
+    as_obs,
+    batch_mask,
+    check_horizons,
+    check_sizes,
+)
 
 
 class ChancePredictor(Representation):
@@ -29,6 +36,9 @@ class ChancePredictor(Representation):
 
     def __init__(self, obs_dim: int, n_actions: int = 3, n_frames: int = 0, seed: int = 0):
         super().__init__()
+        check_sizes("ChancePredictor", obs_dim=obs_dim, n_actions=n_actions)
+        if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 0:
+            raise ValueError(f"ChancePredictor: n_frames must be a non-negative integer, got {n_frames!r}")
         self.obs_dim, self.n_actions, self.feature_dim = int(obs_dim), int(n_actions), 0
         self.seed = int(seed)
         self.register_buffer("frames", torch.zeros(int(n_frames), self.obs_dim))
@@ -125,6 +135,7 @@ class LastFramePredictor(Representation):
 
     def __init__(self, obs_dim: int, n_actions: int = 3):
         super().__init__()
+        check_sizes("LastFramePredictor", obs_dim=obs_dim, n_actions=n_actions)
         self.obs_dim, self.n_actions, self.feature_dim = int(obs_dim), int(n_actions), int(obs_dim)
 
     @property

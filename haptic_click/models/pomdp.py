@@ -21,6 +21,7 @@ from .base import (
     as_obs,
     batch_mask,
     check_horizons,
+    check_sizes,
     future_actions,
     one_hot,
     seeded_init,
@@ -182,6 +183,8 @@ class HapticPOMDP(Representation):
         seed: int = 0,
     ):
         super().__init__()
+        check_sizes("HapticPOMDP", obs_dim=obs_dim, n_actions=n_actions, latent_dim=latent_dim,
+                    hidden_dim=hidden_dim, action_hidden_dim=action_hidden_dim, n_reward_classes=n_reward_classes)
         if observation_mode not in ("absolute", "delta"):
             raise ValueError(f"observation_mode must be 'absolute' or 'delta', got {observation_mode!r}")
         self.observation_mode = str(observation_mode)
