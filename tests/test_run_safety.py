@@ -245,7 +245,8 @@ def test_a_second_train_into_the_same_folder_fails_at_once(tmp_path):
 
 def test_reproduce_concurrency_interrupt_and_rerun(tmp_path):
     """Two `reproduce` to one folder: the second fails at once; Ctrl-C of the first (workers running)
-    exits 130 in one line with no temp files; running it again completes."""
+    exits 130 in one line with no temp files; running it again completes, with the same success,
+    prediction and probe numbers as the same command run in another folder (CLI determinism)."""
     out = tmp_path / "repro"
     args = (*TINY_REPRO, "--knobs", "stirrer", "speaker", "--out", out)
     first = start(*args)
@@ -262,10 +263,16 @@ def test_reproduce_concurrency_interrupt_and_rerun(tmp_path):
             first.kill()
     assert one_line_error(rc, err, code=130).endswith("interrupted")
     assert not temps(out) and not (out / "results.json").exists()
+    # the re-run completes; a second run of the same command elsewhere gives the same numbers
+    again = start(*args[:-1], tmp_path / "again")
     rc, _, err = run(*args, "--force")
     assert rc == 0, err
-    results = json.loads((out / "results.json").read_text())
-    assert set(results["success"]) == {"stirrer", "speaker"} and not temps(out)
+    rc2, _, err2 = finish(again)
+    assert rc2 == 0, err2
+    a, b = (json.loads((folder / "results.json").read_text()) for folder in (out, tmp_path / "again"))
+    assert set(a["success"]) == {"stirrer", "speaker"} and not temps(out)
+    for key in ("success", "prediction", "probe"):
+        assert json.dumps(a[key], sort_keys=True) == json.dumps(b[key], sort_keys=True), key
 
 
 # -- 6: ports --------------------------------------------------------------------------------------
