@@ -13,6 +13,13 @@ from .kernel import resolve_kernel
 from .knobs import KnobSpec, get_knob
 
 
+def check_positive_int(name: str, value) -> int:
+    """`value` as an int if it is an integer >= 1, else a one-line ValueError naming `name`."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
 class KnobEnv(gym.Env):
     """Turn a knob until it clicks, feeling it only through two tactile arrays.
 
@@ -59,7 +66,7 @@ class KnobEnv(gym.Env):
                  max_steps: int = 160, render_mode: str | None = None, kernel: str | None = None):
         self.knob: KnobSpec = get_knob(knob)
         self.kernel = resolve_kernel(kernel)
-        self.max_steps = max_steps
+        self.max_steps = check_positive_int("max_steps", max_steps)
         self.render_mode = render_mode
         self.observation_space = spaces.Box(-1.0, 1.0, (N_TAXELS,), np.float32)
         self.action_space = spaces.Discrete(3)

@@ -20,6 +20,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .batch import BatchSim
+from .env import check_positive_int
 from .fingertip import N_TAXELS
 from .kernel import resolve_kernel
 from .knobs import KnobSpec, get_knob
@@ -46,12 +47,9 @@ class KnobVectorEnv(gym.vector.VectorEnv):
     def __init__(self, num_envs: int = 1, knob: str | KnobSpec = "stirrer", max_steps: int = 160,
                  kernel: str | None = None, render_mode: str | None = None,
                  max_episode_steps: int | None = None):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-            raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
+        self.num_envs = check_positive_int("num_envs", num_envs)
+        self.max_steps = check_positive_int("max_steps", max_steps)
         self.knob = get_knob(knob)
-        self.num_envs, self.max_steps = int(num_envs), int(max_steps)
         self.kernel = resolve_kernel(kernel)
         self.render_mode = render_mode
         self.single_observation_space = spaces.Box(-1.0, 1.0, (N_TAXELS,), np.float32)
