@@ -24,6 +24,7 @@ import torch
 from .data import HapticDataset
 from .models import Representation
 from .models.base import future_actions
+from .models.latent_gaussian import LatentGaussianModel
 
 
 def latent_paths(model: Representation, dataset: HapticDataset, batch_size: int = 64,
@@ -198,14 +199,14 @@ def predict_with_uncertainty(model: Any, obs, actions, horizon: int = 1, n_sampl
     obs = torch.as_tensor(np.asarray(obs), dtype=torch.float32)
     actions = torch.as_tensor(np.asarray(actions), dtype=torch.int64)
     with torch.no_grad():
-        if not (hasattr(model, "encode") and hasattr(model, "observation") and hasattr(model, "transition")):
+        if not isinstance(model, LatentGaussianModel):
             return model.predict(obs, actions, (h,))[h].numpy(), None
         g = torch.Generator().manual_seed(int(seed))
         mean, std = model.encode(obs, actions)
         b, t, s = mean.shape
         ahead = future_actions(actions, h).reshape(b * t, h).repeat(n_samples, 1)
         z = (mean + std * torch.randn(n_samples, b, t, s, generator=g)).reshape(-1, s)
-        delta = getattr(model, "observation_mode", "absolute") == "delta"
+        delta = model.observation_mode == "delta"
         frame = obs.reshape(1, b * t, -1).expand(n_samples, -1, -1).reshape(n_samples * b * t, -1)
         for k in range(h):
             z = model.step(z, ahead[:, k], sample=True, generator=g)

@@ -14,11 +14,12 @@ import math
 import numpy as np
 import pytest
 import torch
+from stubs import StubRepresentation
 
-from haptic_click.data import HapticDataset
-from haptic_click.models import HapticPOMDP, Representation
-from haptic_click.models.base import as_actions, as_obs, seeded_init
 from haptic_click import qlearn
+from haptic_click.data import HapticDataset
+from haptic_click.models import HapticPOMDP
+from haptic_click.models.base import as_actions, as_obs, seeded_init
 from haptic_click.qlearn import (
     QConfig,
     QNetwork,
@@ -60,7 +61,7 @@ def index_states(data: HapticDataset) -> torch.Tensor:
     return torch.from_numpy(s)
 
 
-class StubRep(Representation):
+class StubRep(StubRepresentation):
     """Deterministic features (first F obs values + 0.1 * action) and a transition far away (100 + a)."""
 
     def __init__(self, obs_dim: int = D, n_actions: int = A, feature_dim: int = 2):

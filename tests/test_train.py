@@ -8,9 +8,15 @@ import math
 import numpy as np
 import pytest
 import torch
+from stubs import StubRepresentation
 
 from haptic_click.evaluate import prediction_error, prediction_errors
-from haptic_click.models import ChancePredictor, HapticPOMDP, LSTMPredictor, NonRecurrent, Representation
+from haptic_click.models import (
+    ChancePredictor,
+    HapticPOMDP,
+    LSTMPredictor,
+    NonRecurrent,
+)
 from haptic_click.train import (
     CheckpointError,
     ELBOConfig,
@@ -92,7 +98,7 @@ def test_adadelta_and_baselines_train():
         train_elbo(tiny_pomdp(), data, config=ELBOConfig(optimizer="sgd"))
 
 
-class _Quadratic(Representation):
+class _Quadratic(StubRepresentation):
     """Toy model: loss (w - target)^2 with target the batch's mean observation."""
 
     def __init__(self, seed: int = 0):
@@ -201,7 +207,7 @@ def test_checkpoint_errors(tmp_path):
 # -- prediction error -----------------------------------------------------------------
 
 
-class _Oracle(Representation):
+class _Oracle(StubRepresentation):
     """Predicts the true future frame (zeros where it is unknown)."""
 
     def __init__(self, future):

@@ -8,6 +8,7 @@ from .base import LossOptions, OnlineFilter, Representation
 from .baselines import LSTMPredictor, NonRecurrent
 from .chance import ChancePredictor, LastFramePredictor
 from .generative import ObservationModel, RewardModel, TransitionModel
+from .latent_gaussian import LatentGaussianModel
 from .pomdp import HapticPOMDP, POMDPFilter, sequence_elbo
 from .recognition import RecognitionNet
 
@@ -25,6 +26,7 @@ __all__ = [
     "ChancePredictor",
     "HapticPOMDP",
     "LastFramePredictor",
+    "LatentGaussianModel",
     "LSTMPredictor",
     "LossOptions",
     "NonRecurrent",

@@ -17,6 +17,7 @@ frame, ``a_0 = 0``).
 
 from __future__ import annotations
 
+import abc
 import contextlib
 import dataclasses
 from collections.abc import Iterator, Mapping, Sequence
@@ -154,8 +155,8 @@ class OnlineFilter:
         raise NotImplementedError
 
 
-class Representation(nn.Module):
-    """Interface of a learned state representation of haptic sequences.
+class Representation(nn.Module, abc.ABC):
+    """Interface of a learned state representation of haptic sequences (abstract).
 
     Subclasses set ``obs_dim``, ``n_actions``, ``feature_dim`` and store their
     constructor arguments (JSON-serialisable) in ``self._config``, so that a
@@ -172,6 +173,7 @@ class Representation(nn.Module):
         """Constructor arguments, enough to rebuild the model (a copy)."""
         return dict(self._config)
 
+    @abc.abstractmethod
     def loss(
         self,
         batch: Batch,
@@ -192,6 +194,7 @@ class Representation(nn.Module):
         """
         raise NotImplementedError
 
+    @abc.abstractmethod
     def features(
         self,
         obs: Any,
@@ -212,6 +215,7 @@ class Representation(nn.Module):
         """
         raise NotImplementedError
 
+    @abc.abstractmethod
     def step(
         self,
         feat: torch.Tensor,
@@ -232,6 +236,7 @@ class Representation(nn.Module):
         """
         raise NotImplementedError
 
+    @abc.abstractmethod
     def predict(
         self,
         obs: Any,
@@ -252,6 +257,7 @@ class Representation(nn.Module):
         """
         raise NotImplementedError
 
+    @abc.abstractmethod
     def filter(self, batch_size: int) -> OnlineFilter:
         """Online filter for ``batch_size`` episodes run in lock step."""
         raise NotImplementedError

@@ -35,6 +35,7 @@ from .gaussian import (
     standard_normal,
 )
 from .generative import ObservationModel, TransitionModel
+from .latent_gaussian import LatentGaussianModel
 
 
 def _window(x: torch.Tensor, window: int) -> torch.Tensor:
@@ -52,7 +53,7 @@ def _window(x: torch.Tensor, window: int) -> torch.Tensor:
     return padded.unfold(1, window, 1).transpose(2, 3).reshape(b, t, window * k)
 
 
-class NonRecurrent(Representation):
+class NonRecurrent(LatentGaussianModel):
     """``q(z_t | o_{t-W+1..t}, a_{t-W+1..t})``: Embed-to-Control-style window encoder.
 
     A Gaussian encoder over the last ``window`` frames and actions (zeros
@@ -125,39 +126,6 @@ class NonRecurrent(Representation):
         loss = -(recon + pred - kl_weight * (kl_prior + kl_next)) / n
         terms = {"recon_loglik": recon, "pred_loglik": pred, "kl_prior": kl_prior, "kl_next": kl_next}
         return loss, {k: float(v.detach() / n) for k, v in terms.items()}
-
-    def features(self, obs, actions, sample=False, generator=None):
-        """Encoder mean (or a sample) of every step, ``[B, T, S]``."""
-        mean, std = self.encode(obs, actions)
-        if sample:
-            return mean + std * standard_normal(tuple(mean.shape), generator, mean)
-        return mean
-
-    def step(self, feat, action, sample=False, generator=None):
-        """``z_{t+1}`` from ``p(z_{t+1} | z_t, a_{t+1})``: its mean, or a sample."""
-        mean, std = self.transition(feat, one_hot(as_actions(action), self.n_actions))
-        if sample:
-            return mean + std * standard_normal(tuple(mean.shape), generator, mean)
-        return mean
-
-    def decode(self, z: torch.Tensor) -> torch.Tensor:
-        """Observation mean, ``[..., S] -> [..., D]``."""
-        return self.observation(z)[0]
-
-    def predict(self, obs, actions, horizons=(1, 5, 10), generator=None):
-        """Roll the transition mean from every encoded ``z_t`` and decode (``B*T`` at once)."""
-        hs = check_horizons(horizons)
-        actions = as_actions(actions)
-        mean, _ = self.encode(obs, actions)
-        b, t, s = mean.shape
-        ahead = future_actions(actions, max(hs)).reshape(b * t, -1)
-        z, out = mean.reshape(b * t, s), {}
-        for k in range(max(hs) + 1):
-            if k > 0:
-                z = self.step(z, ahead[:, k - 1])
-            if k in hs:
-                out[k] = self.decode(z).reshape(b, t, -1)
-        return {h: out[h] for h in hs}
 
     def filter(self, batch_size: int) -> OnlineFilter:
         """Online encoder over a rolling window buffer."""

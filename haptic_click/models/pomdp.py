@@ -16,18 +16,16 @@ from .base import (
     Batch,
     LossOptions,
     OnlineFilter,
-    Representation,
     as_actions,
     as_obs,
     batch_mask,
-    check_horizons,
     check_sizes,
-    future_actions,
     one_hot,
     seeded_init,
 )
 from .gaussian import gaussian_kl, kl_to_standard_normal, standard_normal
 from .generative import ObservationModel, RewardModel, TransitionModel
+from .latent_gaussian import LatentGaussianModel
 from .recognition import RecognitionNet, RecognitionState
 
 GaussianFn = Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
@@ -135,7 +133,7 @@ def _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob
     return total / horizon
 
 
-class HapticPOMDP(Representation):
+class HapticPOMDP(LatentGaussianModel):
     """``p(o, r, s | a)`` with ``q(s_t | o_<=t, a_<=t)``: the paper's deep POMDP.
 
     Features are the filtered posterior (mean by default); `step` is
@@ -280,55 +278,10 @@ class HapticPOMDP(Representation):
         out["kl"] = out["kl_init"] + out["kl_transition"]
         return loss, out
 
-    def features(self, obs, actions, sample=False, generator=None):
-        """Posterior mean ``mu_t`` (or a reparameterised sample), ``[B, T, S]``."""
-        mean, std = self.encode(obs, actions)
-        if sample:
-            return mean + std * standard_normal(tuple(mean.shape), generator, mean)
-        return mean
-
-    # -- generative model ---------------------------------------------------
-    def step(self, feat, action, sample=False, generator=None):
-        """``s_{t+1}`` from ``p(s_{t+1} | s_t, a_{t+1})``: its mean, or a sample."""
-        mean, std = self.transition(feat, one_hot(as_actions(action), self.n_actions))
-        if sample:
-            return mean + std * standard_normal(tuple(mean.shape), generator, mean)
-        return mean
-
-    def decode(self, state: torch.Tensor) -> torch.Tensor:
-        """Decoder mean ``g_mu(s)``, ``[..., S] -> [..., D]``: the frame, or (``"delta"``) its change."""
-        return self.observation(state)[0]
-
+    # -- generative model (features, step, decode, predict: LatentGaussianModel) ----
     def expected_reward(self, state: torch.Tensor) -> torch.Tensor:
         """``E[r | s]`` under the reward head, ``[..., S] -> [...]``."""
         return self.reward.expected(state)
-
-    def predict(self, obs, actions, horizons=(1, 5, 10), generator=None):
-        """Roll ``f_mu`` from every ``mu_t`` with the recorded actions and decode ``g_mu``.
-
-        All ``B * T`` starting states are rolled together.
-
-        Returns:
-            ``{h: [B, T, D]}``, entry ``[:, t]`` predicting ``o_{t+h}``.
-        """
-        hs = check_horizons(horizons)
-        obs, actions = as_obs(obs), as_actions(actions)
-        mean, _ = self.encode(obs, actions)
-        b, t, s = mean.shape
-        ahead = future_actions(actions, max(hs)).reshape(b * t, -1)
-        z = mean.reshape(b * t, s)
-        delta = self.observation_mode == "delta"
-        frame = obs.reshape(b * t, -1)  # delta: o_hat_{t+k} = o_t + sum of the decoded changes
-        out = {}
-        for k in range(max(hs) + 1):
-            if k > 0:
-                z = self.step(z, ahead[:, k - 1])
-                frame = frame + self.decode(z) if delta else self.decode(z)
-            elif not delta:
-                frame = self.decode(z)
-            if k in hs:
-                out[k] = frame.reshape(b, t, -1)
-        return {h: out[h] for h in hs}
 
     def filter(self, batch_size: int) -> POMDPFilter:
         """Online recognition filter (see `POMDPFilter`)."""
