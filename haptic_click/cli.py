@@ -12,8 +12,9 @@ import sys
 from pathlib import Path
 
 from .fileio import atomic_write_text
+from .sim import KNOBS
 
-KNOB_NAMES = ("stirrer", "speaker", "fan")
+KNOB_NAMES = tuple(KNOBS)
 
 
 class CLIError(Exception):

@@ -1,11 +1,9 @@
 """Evaluations of the paper (§IV): multi-step prediction, closed-loop success, stop timing.
 
-Sections:
-
-* prediction error (Table I, left): `prediction_error`,
-  `prediction_errors` — works for any ``Representation``;
-* closed loop (Table I, right) and timing (Table II): added by the control
-  module's developer below the marked line.
+* prediction error (Table I, left): `prediction_error`, `prediction_errors`,
+  for any ``Representation`` (this module);
+* closed-loop success (Table I, right) and stop timing (Table II):
+  `closed_loop`, from `haptic_click.closed_loop`, also importable from here.
 """
 
 from __future__ import annotations
@@ -16,14 +14,12 @@ from typing import Any
 import numpy as np
 import torch
 
+from .closed_loop import closed_loop
+from .data import iterate_batches
 from .models import Representation
 from .models.base import batch_mask, check_horizons
-from .train import iterate_batches
 
-# =============================================================================
-# Prediction error (Table I, left)
-# =============================================================================
-
+__all__ = ["closed_loop", "prediction_error", "prediction_errors"]
 
 def prediction_errors(
     model: Representation,
@@ -97,12 +93,3 @@ def prediction_error(
         out[h] = (float(err.mean()), float(err.std())) if err.size else (float("nan"), float("nan"))
     return out
 
-
-# =============================================================================
-# Closed loop (Table I, right) and stop timing (Table II) — owned by the control
-# module's developer; add below this line.
-# =============================================================================
-
-
-# Closed-loop evaluation lives in its own module; re-exported here.
-from .closed_loop import closed_loop  # noqa: E402, F401  (re-exported: hc.evaluate.closed_loop)

@@ -23,22 +23,29 @@ from typing import Any
 
 import numpy as np
 
+from .checkpoint import load_checkpoint, load_q, save_checkpoint, save_q
 from .closed_loop import closed_loop
 from .evaluate import prediction_error
-from .checkpoint import load_checkpoint, load_q, save_checkpoint, save_q
 from .fileio import atomic_write_text, output_folder, sha256_file
-from .models import ChancePredictor, HapticPOMDP, LastFramePredictor, LSTMPredictor, NonRecurrent
 from .latent import clicked_probe
+from .models import (
+    ChancePredictor,
+    HapticPOMDP,
+    LastFramePredictor,
+    LSTMPredictor,
+    NonRecurrent,
+)
 from .policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
 from .qlearn import QConfig, train_q
+from .runs import RunError, versions
+from . import sim
 from .sim import ChanceController, ClickOracle
 from .sim.seeding import episode_seeds
 from .standard import dataset_for_seed
 from .stats import wilson_interval
-from .runs import RunError, versions
 from .train import ELBOConfig, train_elbo
 
-KNOBS = ("stirrer", "speaker", "fan")
+KNOBS = tuple(sim.KNOBS)
 ROWS = ("chance", "timer", "threshold", "non_recurrent", "lstm", "ours_paper", "ours_no_explore", "ours", "oracle")
 """Closed-loop rows: blind baselines first, the learned rows, then the oracle (an upper bound)."""
 PROBED = ("ours", "ours_paper", "lstm", "non_recurrent", "last_frame")

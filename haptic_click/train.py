@@ -14,7 +14,6 @@ import dataclasses
 import math
 import os
 import time
-from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +28,7 @@ from .checkpoint import (  # noqa: F401  (re-exported: the checkpoint API's form
     read_checkpoint,
     save_checkpoint,
 )
+from .data import iterate_batches  # noqa: F401  (re-exported: its former home)
 from .models import LossOptions, Representation
 from .models.base import batch_mask
 
@@ -101,41 +101,6 @@ class ELBOConfig:
             kl_weight = min(1.0, (epoch + 1) / self.kl_anneal_epochs)
         return LossOptions(kl_weight, self.free_nats, self.overshooting, self.overshooting_weight,
                            self.reward_weight)
-
-
-def iterate_batches(
-    data: Any, batch_size: int, shuffle: bool = False, seed: int | None = None
-) -> Iterator[dict[str, torch.Tensor]]:
-    """Minibatches of a ``HapticDataset`` or of one batch dict.
-
-    Args:
-        data: anything with ``.batches(batch_size, shuffle, seed)`` (a
-            ``HapticDataset``), or a dict with ``obs [N,T,D]``, ``actions [N,T]``,
-            ``rewards [N,T]`` and ``mask`` or ``lengths``.
-        batch_size: sequences per batch.
-        shuffle: permute the sequences (seeded).
-        seed: seed of the permutation.
-
-    Yields:
-        Dicts with ``obs``, ``actions``, ``rewards``, ``mask``, ``lengths``,
-        trimmed to the longest sequence of the batch.
-    """
-    if not isinstance(data, Mapping):
-        yield from data.batches(batch_size, shuffle=shuffle, seed=seed)
-        return
-    mask = batch_mask(data)
-    n = mask.shape[0]
-    if shuffle:
-        order = torch.randperm(n, generator=torch.Generator().manual_seed(int(seed or 0)))
-    else:
-        order = torch.arange(n)
-    for start in range(0, n, batch_size):
-        idx = order[start : start + batch_size]
-        m = mask[idx]
-        t = max(int(m.sum(1).max()), 1)
-        batch = {k: torch.as_tensor(data[k])[idx][:, :t] for k in ("obs", "actions", "rewards")}
-        batch.update(mask=m[:, :t], lengths=m.sum(1))
-        yield batch
 
 
 def _epoch_seed(seed: int, epoch: int) -> int:

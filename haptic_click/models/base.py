@@ -28,6 +28,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from ..data import batch_mask  # noqa: F401  (re-exported: the models' former home)
+
 Batch = Mapping[str, torch.Tensor]
 
 
@@ -261,11 +263,3 @@ class Representation(nn.Module, abc.ABC):
     def filter(self, batch_size: int) -> OnlineFilter:
         """Online filter for ``batch_size`` episodes run in lock step."""
         raise NotImplementedError
-
-
-def batch_mask(batch: Batch) -> torch.Tensor:
-    """Validity mask ``[B, T]`` of a batch: ``batch["mask"]``, else built from ``lengths``."""
-    if "mask" in batch:
-        return batch["mask"].bool()
-    t = batch["obs"].shape[1]
-    return torch.arange(t)[None, :] < torch.as_tensor(batch["lengths"])[:, None]
