@@ -134,19 +134,6 @@ def save_checkpoint(model: "Representation", path: str | os.PathLike, extra: Map
     return _write(path, "representation", model, _dims(model), extra, overwrite)
 
 
-def representation_classes() -> dict[str, type]:
-    """Every `Representation` subclass by class name (what a checkpoint may hold)."""
-    from .models import Representation
-
-    found, todo = {}, [Representation]
-    while todo:
-        cls = todo.pop()
-        for sub in cls.__subclasses__():
-            found.setdefault(sub.__name__, sub)
-            todo.append(sub)
-    return found
-
-
 def load_checkpoint(path: str | os.PathLike, expect_class: type | str | None = None,
                     expect_config: Mapping[str, Any] | None = None) -> "Representation":
     """Rebuild a representation from `save_checkpoint` (``torch.load(weights_only=True)``).
@@ -176,10 +163,13 @@ def load_checkpoint(path: str | os.PathLike, expect_class: type | str | None = N
         if diff:
             text = ", ".join(f"{k}={a!r} (expected {b!r})" for k, (a, b) in diff.items())
             raise CheckpointError(f"{path} has another configuration: {text}")
-    classes = representation_classes()
-    if name not in classes:
-        raise CheckpointError(f"{path} holds an unknown model class {name!r}")
-    model = _build(path, classes[name], payload)
+    from .models import model_class
+
+    try:
+        cls = model_class(name)
+    except KeyError:
+        raise CheckpointError(f"{path} holds an unknown model class {name!r}") from None
+    model = _build(path, cls, payload)
     if _dims(model) != payload.get("dims"):
         raise CheckpointError(f"{path}: dims {payload.get('dims')} do not match the rebuilt {_dims(model)}")
     return model

@@ -12,7 +12,7 @@ from .latent_gaussian import LatentGaussianModel
 from .pomdp import HapticPOMDP, POMDPFilter, sequence_elbo
 from .recognition import RecognitionNet
 
-#: CLI / results-key names of the model classes.
+#: The one registry of model classes, by CLI / results-key name.
 MODELS = {
     "ours": HapticPOMDP,
     "lstm": LSTMPredictor,
@@ -21,8 +21,21 @@ MODELS = {
     "last_frame": LastFramePredictor,
 }
 
+
+def model_class(class_name: str) -> type[Representation]:
+    """The registered class called `class_name` (what a checkpoint names).
+
+    Raises:
+        KeyError: no registered class has that name.
+    """
+    for cls in MODELS.values():
+        if cls.__name__ == class_name:
+            return cls
+    raise KeyError(class_name)
+
 __all__ = [
     "MODELS",
+    "model_class",
     "ChancePredictor",
     "HapticPOMDP",
     "LastFramePredictor",
