@@ -132,12 +132,10 @@ class ReproduceConfig:
         return dataclasses.replace(base, **overrides)
 
 
-def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress: bool = True) -> dict[str, Any]:
-    """Every row for one knob and one seed; checkpoints go to `out/<knob>/`."""
-    data = dataset_for_seed(knob, seed)
-    train, val = data.split(cfg.val_fraction, seed=seed)
-    d, a = data.obs_dim, data.n_actions
-    models = {
+def build_models(cfg: ReproduceConfig, obs_dim: int, n_actions: int, seed: int) -> dict[str, Any]:
+    """Step 1 of `run_knob`: every representation of Table I, untrained, by row name."""
+    d, a = obs_dim, n_actions
+    return {
         "ours": cfg.ours_model(d, a, seed),
         "ours_paper": HapticPOMDP(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=seed),
         "lstm": LSTMPredictor(d, a, hidden_dim=cfg.hidden_dim, seed=seed),
@@ -145,17 +143,44 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress
         "chance": ChancePredictor(d, a, seed=seed),
         "last_frame": LastFramePredictor(d, a),
     }
-    res: dict[str, Any] = {"prediction": {}, "success": {}, "timing": {}, "history": {}, "probe": {}}
+
+
+def train_models(models: dict[str, Any], train, val, cfg: ReproduceConfig, seed: int, folder: Path | None = None,
+                 progress: bool = True) -> dict[str, Any]:
+    """Step 2: train every model (in place), score its prediction error and its "clicked yet" probe.
+
+    Args:
+        models: from `build_models`.
+        train, val: the knob's training and held-out sequences.
+        folder: where the learned models' checkpoints go (``<row>.pt``); None = nowhere.
+
+    Returns:
+        ``{"prediction": ..., "history": ..., "probe": ...}`` as in ``results.json``.
+    """
+    res: dict[str, Any] = {"prediction": {}, "history": {}, "probe": {}}
     base = dataclasses.replace(cfg.elbo, seed=seed)
     for name, model in models.items():
         hist = train_elbo(model, train, val, cfg.ours_elbo(seed) if name == "ours" else base, progress=progress)
         res["history"][name] = {"train_loss": hist["train"].get("loss", []), "val_loss": hist["val"].get("loss", [])}
         err = prediction_error(model, val)
         res["prediction"][name] = {str(h): [float(m), float(s)] for h, (m, s) in err.items()}
-        if name not in ("chance", "last_frame"):
-            save_checkpoint(model, out / knob / f"{name}.pt", overwrite=True)
+        if folder is not None and name not in ("chance", "last_frame"):
+            save_checkpoint(model, folder / f"{name}.pt", overwrite=True)
     for name in PROBED:
         res["probe"][name] = clicked_probe(models[name], train, val, seed=seed)
+    return res
+
+
+def fit_policies(models: dict[str, Any], train, knob: str, cfg: ReproduceConfig, seed: int,
+                 folder: Path | None = None, progress: bool = True) -> dict[str, Any]:
+    """Step 3: the blind rows (chance, timer, threshold) and Algorithm 1 for every learned row.
+
+    With a `folder`, each row's Q-network goes to ``q_<row>.pt`` and, last, ``policies.json``
+    names every learned row's files with their digests (what `load_policy` reads back).
+
+    Returns:
+        Row name -> policy, in `ROWS` order except the oracle.
+    """
     hold = plan_hold_steps(train) if cfg.fixed_hold else None
     policies: dict[str, Any] = {
         "chance": ChanceController(knob, episode_seeds(seed, "controller", 0, 1)[0]),
@@ -168,15 +193,26 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress
                "ours_paper": ("ours_paper", dataclasses.replace(cfg.q_paper, seed=seed), True, None)}
     for row, (name, qcfg, explore, row_hold) in learned.items():
         q, _ = train_q(models[name], train, explore=explore, config=qcfg, progress=progress)
-        save_q(q, out / knob / f"q_{row}.pt", overwrite=True)
+        if folder is not None:
+            save_q(q, folder / f"q_{row}.pt", overwrite=True)
         policies[row] = LatentQPolicy(models[name], q, name=row, hold_steps=row_hold)
-    folder = out / knob
-    atomic_write_text(folder / POLICIES, json.dumps(  # written last: it vouches for the files it names
-        {row: {"model": f"{name}.pt", "q": f"q_{row}.pt", "hold_steps": h,
-               "sha256": {f: sha256_file(folder / f) for f in (f"{name}.pt", f"q_{row}.pt")}}
-         for row, (name, _, _, h) in learned.items()}, indent=1))
+    if folder is not None:
+        atomic_write_text(folder / POLICIES, json.dumps(  # written last: it vouches for the files it names
+            {row: {"model": f"{name}.pt", "q": f"q_{row}.pt", "hold_steps": h,
+                   "sha256": {f: sha256_file(folder / f) for f in (f"{name}.pt", f"q_{row}.pt")}}
+             for row, (name, _, _, h) in learned.items()}, indent=1))
+    return {row: policies[row] for row in ROWS if row in policies}
+
+
+def evaluate_rows(policies: dict[str, Any], knob: str, cfg: ReproduceConfig, seed: int) -> dict[str, Any]:
+    """Step 4: every row closed loop on the seed's evaluation episodes, and the oracle beside them.
+
+    Returns:
+        ``{"success": ..., "timing": ..., "timer_plan": [hold, rotate]}`` as in ``results.json``.
+    """
     runs = {row: closed_loop(policies[row], knob, cfg.episodes, seed=seed) for row in ROWS if row != "oracle"}
     runs["oracle"] = best_oracle(knob, cfg.episodes, seed, hold=policies["timer"].hold)
+    res: dict[str, Any] = {"success": {}, "timing": {}}
     for row in ROWS:
         r = runs[row]
         res["success"][row] = {"rate": r["rate"], "ci95": r["ci95"], "episodes": r["episodes"],
@@ -184,6 +220,18 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress
         res["timing"][row] = r["timing"]
     res["timer_plan"] = [int(policies["timer"].hold), int(policies["timer"].rotate)]
     return res
+
+
+def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+    """Every row for one knob and one seed (steps 1-4 above); checkpoints go to `out/<knob>/`."""
+    data = dataset_for_seed(knob, seed)
+    train, val = data.split(cfg.val_fraction, seed=seed)
+    models = build_models(cfg, data.obs_dim, data.n_actions, seed)
+    scores = train_models(models, train, val, cfg, seed, out / knob, progress)
+    policies = fit_policies(models, train, knob, cfg, seed, out / knob, progress)
+    rows = evaluate_rows(policies, knob, cfg, seed)
+    return {"prediction": scores["prediction"], "success": rows["success"], "timing": rows["timing"],
+            "history": scores["history"], "probe": scores["probe"], "timer_plan": rows["timer_plan"]}
 
 
 def best_oracle(knob: str, episodes: int, seed: int, hold: int, delays=(0, 1, 2, 3)) -> dict[str, Any]:
