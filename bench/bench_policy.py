@@ -184,7 +184,7 @@ def bench_reproduce(quick: bool, timeout: float) -> dict:
         elif (out / "results.json").exists():
             res = json.loads((out / "results.json").read_text())
             result["reported_wall_time_s"] = res["wall_time_s"]
-            result["config"] = {k: res["config"][k] for k in ("quick", "episodes", "knobs", "workers", "seed")}
+            result["config"] = {k: res["config"][k] for k in ("quick", "episodes", "knobs", "workers", "seeds")}
             result["success_rate"] = {knob: {row: s["rate"] for row, s in rows.items()}
                                       for knob, rows in res["success"].items()}
         print(f"{label}: exit {proc.returncode}, wall {wall:.1f} s, peak RSS {result['peak_rss_mb_children_max']:.0f} "
