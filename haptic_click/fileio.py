@@ -176,7 +176,7 @@ class FolderLock:
             owner = os.read(fd, 32).decode(errors="replace").strip() or "?"
             os.close(fd)
             raise FolderBusyError(errno.EBUSY, f"{self.folder} is being written by another haptic-click "
-                                               f"process (pid {owner}); wait for it or choose another --out")
+                                               f"process (pid {owner}); wait for it or choose another --out") from None
         os.ftruncate(fd, 0)
         os.write(fd, str(os.getpid()).encode())
         self._fd = fd

@@ -491,8 +491,8 @@ def tables_markdown(results: dict[str, Any]) -> str:
     if multi:
         lines += ["", "Per seed (%):", "", "| row | " + " | ".join(knobs) + " |", "|---|" + "---|" * len(knobs)]
         for row in ROWS:
-            lines.append(f"| {row} | " + " | ".join(" / ".join(_fmt(r, True) for r in results["success"][k][row]["rates"])
-                                                     for k in knobs) + " |")
+            per_seed = (" / ".join(_fmt(r, True) for r in results["success"][k][row]["rates"]) for k in knobs)
+            lines.append(f"| {row} | " + " | ".join(per_seed) + " |")
     lines += ["", "## Table II: stop time minus click time on successes, s (mean ± std, all seeds pooled)", "",
               "| row | " + " | ".join(knobs) + " |", "|---|" + "---|" * len(knobs)]
     for row in ROWS:

@@ -105,7 +105,8 @@ def read_manifest(folder: str | os.PathLike, need: tuple[str, ...] = ("model",),
     folder = Path(folder)
     path = folder / RUN_FILE
     if not folder.is_dir():
-        raise RunError(f"{folder} is not a training run (no such folder; `haptic-click train --out {folder}` makes one)")
+        raise RunError(f"{folder} is not a training run (no such folder; "
+                       f"`haptic-click train --out {folder}` makes one)")
     if not path.is_file():
         if (folder / FILES["model"]).exists():
             raise RunError(f"{path} is missing beside {FILES['model']}: an incomplete run (interrupted?); "

@@ -423,7 +423,7 @@ def test_ctrl_c_while_starting_up_is_one_line(tmp_path):
     for delay in RNG.uniform(0.0, 0.5, size=2):
         out = tmp_path / f"early{delay:.3f}"
         proc = start("train", "--model", "lstm", "--epochs", 50, "--out", out, "--quiet")
-        wait_for(lambda: (out / LOCK_NAME).exists(), proc, what="the lock")
+        wait_for(lambda out=out: (out / LOCK_NAME).exists(), proc, what="the lock")
         time.sleep(float(delay))
         proc.send_signal(signal.SIGINT)
         rc, _, err = finish(proc)

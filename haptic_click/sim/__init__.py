@@ -20,7 +20,7 @@ from .controller import ChanceController, ClickOracle, NominalPlan
 from .env import KnobEnv
 from .fingertip import LAYOUT, N_TAXELS, FingertipLayout
 from .knobs import KNOBS, KnobSpec, get_knob, switch_torque, wells_torque
-from .physics import FAILURES
+from .physics import FAILURES, PHASES
 from .seeding import episode_seeds
 from .vector import KnobVectorEnv
 
@@ -32,6 +32,7 @@ for _name, _id in ENV_IDS.items():
         _gym.register(id=_id, entry_point="haptic_click.sim.env:KnobEnv",
                       vector_entry_point="haptic_click.sim.vector:KnobVectorEnv", kwargs={"knob": _name})
 
-__all__ = ["BatchSim", "ChanceController", "ClickOracle", "NominalPlan", "calibration_table", "timer_sweep", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOBS",
-           "KnobEnv", "KnobSpec", "KnobVectorEnv", "LAYOUT", "N_TAXELS", "TRUTH_STEP_KEYS", "collect",
-           "episode_seeds", "get_knob", "rollout", "switch_torque", "wells_torque"]
+__all__ = ["BatchSim", "ChanceController", "ClickOracle", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOBS",
+           "KnobEnv", "KnobSpec", "KnobVectorEnv", "LAYOUT", "N_TAXELS", "NominalPlan", "PHASES",
+           "TRUTH_STEP_KEYS", "calibration_table", "collect", "episode_seeds", "get_knob", "rollout",
+           "switch_torque", "timer_sweep", "wells_torque"]

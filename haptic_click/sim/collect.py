@@ -8,6 +8,7 @@ from ..data import HapticDataset
 from .batch import TRUTH_STEP_KEYS, BatchSim
 from .controller import ChanceController
 from .knobs import KnobSpec, get_knob
+from .physics import CONTROL_DT, PHASES
 from .seeding import episode_seeds
 
 
@@ -132,7 +133,7 @@ def _to_dataset(spec: KnobSpec, keep, seed: int, n_run: int) -> HapticDataset:
         truth[k] = np.array([out[k][b] for _, out, b in keep])
     truth["episode"] = np.array([i for i, _, _ in keep], dtype=np.int64)
     meta = {"knob": spec.name, "seed": seed, "episodes_run": n_run, "controller": "chance",
-            "control_dt": 0.05, "phases": ["hold", "rotate", "stop"]}
+            "control_dt": CONTROL_DT, "phases": list(PHASES)}
     return HapticDataset(obs=gather("obs").astype(np.float32), actions=gather("actions"),
                          rewards=gather("rewards"), lengths=np.array([out["lengths"][b] for _, out, b in keep]),
                          success=np.array([out["success"][b] for _, out, b in keep]),

@@ -25,6 +25,7 @@ from .knobs import DEG, KnobSpec, switch_torque, wells_torque
 DT = 0.001          # physics step (s)
 CONTROL_DT = 0.05   # control period (s), 20 Hz
 SUBSTEPS = 50
+PHASES = ("hold", "rotate", "stop")  # the phases a_t = 0, 1, 2 a controller asks for
 GRID_DEG = 0.05     # resolution of the tabulated detent profile
 GRID_LO_DEG = -20.0
 GRID_HI_DEG = 260.0
