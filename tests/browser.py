@@ -257,3 +257,75 @@ class Chromium:
                 console.append(" ".join(str(a.get("value", a.get("description", "")))
                                         for a in p.get("args", [])))
         return PageReport(url, ready, value, failed, exceptions, console, responses, shot)
+
+
+class JupyterLab:
+    """A JupyterLab server on 127.0.0.1 (a free port, a random token) serving a folder.
+
+    Started with ``--expose-app-in-browser`` (``window.jupyterapp`` in the page, so a
+    test can run JupyterLab commands), no browser, and stopped through its own
+    process handle (PID). ``url(path)`` is the address of a notebook with the token.
+
+    Args:
+        root: the folder served (the notebooks, a temporary copy).
+        env: extra environment of the server and its kernels (e.g. ``{"CI": "1"}``).
+        timeout: seconds to wait for the server to answer.
+    """
+
+    def __init__(self, root: str | Path, env: dict[str, str] | None = None, timeout: float = 60.0):
+        import os
+        import secrets
+        import sys
+
+        self.root, self.timeout = Path(root), timeout
+        self.token = secrets.token_hex(16)
+        self.port = free_port()
+        self.base = f"http://127.0.0.1:{self.port}/"
+        self._state = Path(tempfile.mkdtemp(prefix="hc_jupyterlab_"))  # runtime, settings, workspaces
+        self._env = {**os.environ, "JUPYTER_RUNTIME_DIR": str(self._state / "runtime"), **(env or {})}
+        self._cmd = [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--expose-app-in-browser",
+                     "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={self.port}",
+                     "--ServerApp.port_retries=0", f"--IdentityProvider.token={self.token}",
+                     f"--ServerApp.root_dir={self.root}",
+                     "--LabApp.check_for_updates_class=jupyterlab.handlers.announcements.NeverCheckForUpdate",
+                     f"--LabApp.user_settings_dir={self._state / 'settings'}",
+                     f"--LabApp.workspaces_dir={self._state / 'workspaces'}"]
+        if hasattr(os, "geteuid") and os.geteuid() == 0:
+            self._cmd.append("--allow-root")  # containers and CI runners often run as root
+
+    def __enter__(self) -> "JupyterLab":
+        self._log = tempfile.TemporaryFile()
+        self._proc = subprocess.Popen(self._cmd, cwd=self.root, env=self._env, stdout=self._log,
+                                      stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + self.timeout
+        while time.monotonic() < deadline:
+            if self._proc.poll() is not None:
+                raise RuntimeError(f"jupyter lab exited with status {self._proc.returncode}:\n{self.log()}")
+            try:
+                with urllib.request.urlopen(f"{self.base}api/status?token={self.token}", timeout=2):
+                    return self
+            except OSError:
+                time.sleep(0.2)
+        self._stop()
+        raise TimeoutError(f"jupyter lab did not answer in {self.timeout:.0f} s:\n{self.log()}")
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop()
+
+    def _stop(self) -> None:
+        self._proc.terminate()  # the server shuts its kernels down on SIGTERM
+        try:
+            self._proc.wait(20)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait(10)
+        shutil.rmtree(self._state, ignore_errors=True)
+
+    def log(self) -> str:
+        """What the server printed so far."""
+        self._log.seek(0)
+        return self._log.read().decode(errors="replace")
+
+    def url(self, path: str) -> str:
+        """The JupyterLab address of a file under ``root``, with the token."""
+        return f"{self.base}lab/tree/{path}?token={self.token}"

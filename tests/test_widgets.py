@@ -15,7 +15,7 @@ from haptic_click import latent
 from haptic_click.models import HapticPOMDP, LSTMPredictor
 from haptic_click.sim import FAILURES, LAYOUT
 from haptic_click.stats import wilson_interval
-from haptic_click.widgets import apps, episodes, figures
+from haptic_click.widgets import app_base, apps, episodes, explorer, figures
 from haptic_click.widgets.style import pressure_colors, traces_named
 
 
@@ -210,8 +210,14 @@ def test_tsne_figure_traces():
     assert names(fig) == ["success paths", "failure paths", "episode 0", "episode 1", "episode 2",
                           "start", "reward +1", "reward -1", "selected"]
     ep1 = traces_named(fig, "episode 1")[0]
-    assert ep1.legendgroup == "failure" and set(ep1.customdata) == {1}
-    assert len(traces_named(fig, "reward -1")[0].x) == 2
+    assert ep1.legendgroup == "failure" and set(np.asarray(ep1.customdata)[:, 0]) == {1}
+    np.testing.assert_array_equal(np.asarray(ep1.customdata)[:, 1], np.arange(7))
+    assert ep1.hoverinfo == "text" and ep1.hovertext[5] == "episode 1 · step 5<br>phase hold · label -1" \
+        "<br>outcome: failure"  # what the point is, not its t-SNE coordinates
+    minus = traces_named(fig, "reward -1")[0]
+    assert len(minus.x) == 2 and np.asarray(minus.customdata).tolist() == [[1, 5], [1, 6]]
+    assert "step 6" in minus.hovertext[1] and "step 4" in traces_named(fig, "reward +1")[0].hovertext[0]
+    assert fig.data[-1].hovertext[0].startswith("episode 1 · step 0")
     np.testing.assert_allclose(fig.data[-1].x, paths[1][:, 0])
     panels = figures.tsne_panels({"a": dict(paths=paths, success=[1, 0, 1]),
                                   "b": dict(paths=paths, success=[1, 1, 0], rewards=rewards)})
@@ -305,21 +311,91 @@ def test_tactile_scrubber(data):
     assert isinstance(app.widget, apps.W.VBox) and isinstance(app.static_figure(), go.Figure)
 
 
-def test_latent_explorer(small, model):
+def explorer_parts(small, model):
     paths = [np.random.default_rng(i).normal(size=(n, 2)) for i, n in enumerate(small.lengths)]
-    app = apps.LatentExplorer(paths, small, model=model)
-    np.testing.assert_allclose(traces_named(app.fig_tsne, "selected")[0].x, paths[0][:, 0])
+    states = latent.latent_paths(model, small)
+    x, y, _ = latent.step_table(states, small, {"clicked": latent.clicked_state(small)})
+    return paths, states, latent.fit_probe(x, y["clicked"], "classification")
+
+
+def test_latent_explorer(small, model):
+    paths, states, probe = explorer_parts(small, model)
+    app = apps.LatentExplorer(paths, small, model=model, states=states, probe=probe)
+    np.testing.assert_allclose(traces_named(app.fig_map, "selected")[0].x, paths[0][:, 0])
     app.episode.value = 4
-    np.testing.assert_allclose(traces_named(app.fig_tsne, "selected")[0].y, paths[4][:, 1])
+    np.testing.assert_allclose(traces_named(app.fig_map, "selected")[0].y, paths[4][:, 1])
+    assert app.step.value == 0 and app.step.max == small.lengths[4] - 1
     assert "predicted finger 1 pad" in names(app.fig_signals)
     np.testing.assert_allclose(traces_named(app.fig_signals, "finger 1 pad")[0].y,
                                episodes.summary_signals(small.obs[4, : small.lengths[4]])["finger 1 pad"])
-    trace = traces_named(app.fig_tsne, "episode 6")[0]
-    app._on_path_click(trace, SimpleNamespace(point_inds=[2]), None)  # what a click in the browser calls
-    assert app.episode.value == 6
-    np.testing.assert_allclose(traces_named(app.fig_tsne, "selected")[0].x, paths[6][:, 0])
+    # the time slider moves the marker on the path, the cursors, the frames and the probe together
+    app.step.value = 9
+    now = traces_named(app.fig_map, "now")[0]
+    assert (now.x[0], now.y[0]) == pytest.approx(tuple(paths[4][9]))
+    assert shape(app.fig_signals, "cursor").x0 == pytest.approx(0.45)
+    assert shape(app.fig_probe, "cursor").x0 == pytest.approx(0.45)
+    np.testing.assert_allclose(app.fig_frame.data[0].marker.color, small.obs[4, 9, :22])
+    np.testing.assert_allclose(app.fig_predicted.data[1].marker.color, app.predictions(4)[9, 22:])
+    p = probe.predict_proba(states[4])[:, 1]
+    np.testing.assert_allclose(traces_named(app.fig_probe, "P(clicked yet)")[0].y, p)
+    assert f"P(clicked yet) <b>{p[9]:.2f}</b>" in app.info.value and "step 9" in app.info.value
+    # hover previews, a click selects at the step clicked (paths and reward markers alike)
+    trace = traces_named(app.fig_map, "episode 6")[0]
+    app._on_hover(trace, SimpleNamespace(point_inds=[2]), None)  # what a hover in the browser calls
+    np.testing.assert_allclose(traces_named(app.fig_map, "preview")[0].x, paths[6][:, 0])
+    assert "episode 6" in app.hover.value and "step 2" in app.hover.value and app.episode.value == 4
+    app._on_click(trace, SimpleNamespace(point_inds=[2]), None)  # what a click in the browser calls
+    assert app.episode.value == 6 and app.step.value == 2
+    np.testing.assert_allclose(traces_named(app.fig_map, "selected")[0].x, paths[6][:, 0])
+    minus = traces_named(app.fig_map, "reward -1")[0]
+    i, t = np.asarray(minus.customdata)[0]
+    app._on_click(minus, SimpleNamespace(point_inds=[0]), None)
+    assert (app.episode.value, app.step.value) == (i, t) and small.rewards[i, t] == -1
+    assert "label -1" in app.info.value
+    # PCA, computed from the states in an instant; the selection and the step stay
+    app.projection.value = "PCA"
+    np.testing.assert_allclose(traces_named(app.fig_map, "selected")[0].x, app.projections["PCA"][i][:, 0])
+    assert app.fig_map.layout.xaxis.title.text == "PC 1" and app.step.value == t
     plain = apps.LatentExplorer(paths, small)
     assert not any(n.startswith("predicted") for n in names(plain.fig_signals))
+    assert plain.fig_probe is None and plain.fig_predicted is None and list(plain.projections) == ["t-SNE"]
+    plain.step.value = 3
+    np.testing.assert_allclose(plain.fig_frame.data[0].marker.color, small.obs[0, 3, :22])
+
+
+def test_pca_paths_keep_the_paths_and_the_largest_spread():
+    rng = np.random.default_rng(0)
+    states = [rng.normal(size=(n, 5)) * [5, 2, 0.1, 0.1, 0.1] for n in (6, 9, 4)]
+    out = explorer.pca_paths(states)
+    assert [p.shape for p in out] == [(6, 2), (9, 2), (4, 2)]
+    x = np.concatenate(states)
+    var = np.concatenate(out).var(0)
+    assert var[0] >= var[1] and var.sum() == pytest.approx(np.sort(np.linalg.eigvalsh(np.cov(x.T, bias=True)))[-2:].sum())
+
+
+def test_figure_widgets_follow_the_output_width():
+    fig = app_base.figure_widget(go.Figure(go.Scatter(y=[1, 2]), layout=dict(width=700)), height=300)
+    assert fig.layout.width is None and fig.layout.autosize and fig.layout.height == 300
+    assert fig._config["responsive"]
+    sent = []
+    fig._send_relayout_msg = lambda data, source_view_id=None: sent.append(data)
+    fig._js2py_traceDeltas = {"trace_deltas": [{}], "trace_edit_id": 0}  # a view has drawn a frame
+    assert sent == [{"autosize": True}]
+    app_base.replace_figure(fig, go.Figure(go.Bar(y=[3]), layout=dict(width=500, height=200)))
+    assert fig.layout.width is None and fig.layout.height == 200 and names(fig) == [None]
+    stepper = apps.PolicyStepper("stirrer", QPolicy(), seed=2)
+    assert stepper.fig.layout.width is None and stepper.fig._config["responsive"]
+
+
+def test_cursor_stays_inside_each_panel():
+    ep = episodes.policy_episode("stirrer", QPolicy(), seed=2)
+    fig = figures.q_values_figure(ep["q_values"], ep["phase"], ep["chosen"], knob_angle=ep["knob_angle"],
+                                  cursor=3)
+    cursors = [s for s in fig.layout.shapes if s.name == "cursor"]
+    assert [(s.xref, s.yref) for s in cursors] == [("x", "y domain"), ("x2", "y2 domain"), ("x3", "y3 domain")]
+    from haptic_click.widgets.style import move_cursor
+    move_cursor(fig, 0.5)
+    assert {s.x0 for s in fig.layout.shapes if s.name == "cursor"} == {0.5}
 
 
 def test_policy_stepper():

@@ -6,7 +6,8 @@ heavy: the names below load their submodule on first use.
 - ``haptic_click.widgets.figures``: plotly figures of every plot (pure
   functions, data in, ``go.Figure`` out) and ``setup_notebook_plotly``;
 - ``haptic_click.widgets.apps``: ipywidgets apps on ``FigureWidget``
-  (``TactileScrubber``, ``LatentExplorer``, ``PolicyStepper``, ``KnobLab``);
+  (``TactileScrubber``, ``PolicyStepper``, ``KnobLab``) and ``explorer`` the
+  ``LatentExplorer``; ``app_base`` what they share (figure widgets as wide as the output);
 - ``haptic_click.widgets.episodes``: episode dicts from datasets, simulator
   runs and closed-loop policy runs (numpy only);
 - ``haptic_click.widgets.control_figures``: figures of Algorithm 1 and the
@@ -25,8 +26,9 @@ _EXPORTS = {
         "update_fingertip_figure", "tactile_figure", "failure_examples", "failure_gallery_figure",
         "normalisation_figure", "elbo_figure", "prediction_figure", "prediction_error_bars",
         "prediction_error_table", "probe_figure", "tsne_figure", "tsne_panels", "q_values_figure",
-        "success_rate_figure")},
-    **{name: "apps" for name in ("TactileScrubber", "LatentExplorer", "PolicyStepper", "KnobLab")},
+        "success_rate_figure", "clicked_probe_figure", "path_hover")},
+    **{name: "apps" for name in ("TactileScrubber", "PolicyStepper", "KnobLab")},
+    "LatentExplorer": "explorer", "pca_paths": "explorer",
     **{name: "episodes" for name in ("episode_from_dataset", "simulate_episode", "policy_episode",
                                      "summary_signals")},
     **{name: "control_figures" for name in (
@@ -41,7 +43,7 @@ def __getattr__(name: str):
         globals()[name] = value
         return value
     if name in ("figures", "apps", "episodes", "style", "sim_figures", "model_figures", "control_figures",
-                "viewer", "viewer_scene"):
+                "viewer", "viewer_scene", "explorer", "app_base"):
         return importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 

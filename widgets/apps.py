@@ -2,8 +2,8 @@
 
 * `TactileScrubber`: both fingertip arrays in their layout, coloured by
   pressure, with a time slider over an episode's signals;
-* `LatentExplorer`: t-SNE paths; picking one shows its signals (and a
-  model's 1-step predictions);
+* `LatentExplorer` (in `explorer`): the projected latent paths, hover to
+  preview, click to select, a time slider along the selected episode;
 * `PolicyStepper`: one closed-loop episode of a policy, step by step:
   Q-values, chosen phase, knob angle and click;
 * `KnobLab`: change a knob's mechanism and grasp with sliders and see
@@ -26,31 +26,16 @@ import plotly.graph_objects as go
 
 from haptic_click.sim import KnobSpec, get_knob
 
+from .app_base import App, figure_widget, replace_figure
+from .explorer import LatentExplorer  # noqa: F401 (an app among the apps)
 from .episodes import PHASES, episode_from_dataset, policy_episode, simulate_episode
 from .figures import fingertip_figure, tactile_figure, update_fingertip_figure
-from .model_figures import q_values_figure, tsne_figure
+from .model_figures import q_values_figure
 from .sim_figures import detent_torque_figure
 from .style import move_cursor, traces_named
 
 
-def replace_figure(widget: go.FigureWidget, fig: go.Figure) -> None:
-    """Swap the traces and layout of a ``FigureWidget`` for those of ``fig``, in place."""
-    with widget.batch_update():
-        widget.data = []
-        widget.add_traces(list(fig.data))
-        widget.layout = fig.layout
-
-
-class _App:
-    widget: W.Widget
-
-    def _ipython_display_(self):  # noqa: D401 - IPython hook
-        from IPython.display import display
-
-        display(self.widget)
-
-
-class TactileScrubber(_App):
+class TactileScrubber(App):
     """Scrub through an episode: the 44 cells in their layout, and the signals with a time cursor.
 
     Args:
@@ -76,9 +61,9 @@ class TactileScrubber(_App):
         self.play = W.Play(value=0, min=0, max=1, interval=100, description="play")
         W.jslink((self.play, "value"), (self.slider, "value"))
         self.info = W.HTML()
-        self.fig_fingertips = go.FigureWidget(fingertip_figure(np.zeros(44), show_ids=False))
-        self.fig_fingertips.update_layout(height=430, margin=dict(t=60, b=40))
-        self.fig_signals = go.FigureWidget()
+        self.fig_fingertips = figure_widget(fingertip_figure(np.zeros(44), show_ids=False), height=430,
+                                            margin=dict(t=60, b=40))
+        self.fig_signals = figure_widget()
         self.episode.observe(lambda ch: self.show_episode(ch["new"]), names="value")
         self.slider.observe(lambda ch: self.show_step(ch["new"]), names="value")
         self.widget = W.VBox([W.HBox([self.episode, self.play, self.slider]), self.info,
@@ -122,86 +107,7 @@ class TactileScrubber(_App):
         return fingertip_figure(ep["obs"][t], title=f"fingertips at step {t} ({ep['outcome']} episode)")
 
 
-class LatentExplorer(_App):
-    """t-SNE paths of the inferred states; picking one shows its signals and predictions.
-
-    Pick a path with the ``episode`` dropdown, or click it in the t-SNE
-    figure. With a ``model`` (any ``Representation``), its 1-step predictions
-    of the picked episode are drawn dashed over the recorded signals.
-
-    Args:
-        paths: ``N`` arrays ``[T_i, 2]`` aligned with ``dataset`` (``haptic_click.latent.project``).
-        dataset: the ``HapticDataset`` the paths come from.
-        model: optional ``Representation`` for the predictions.
-
-    Attributes:
-        episode: ``Dropdown`` of episode indices (labelled success / failure reason).
-        fig_tsne: ``FigureWidget`` of `tsne_figure`; its
-            ``"selected"`` trace is the picked path.
-        fig_signals: ``FigureWidget`` of `tactile_figure` of the picked episode.
-        info: ``HTML`` summary.
-        widget: the whole app.
-    """
-
-    def __init__(self, paths: Sequence[np.ndarray], dataset, model=None):
-        if len(paths) != len(dataset):
-            raise ValueError(f"{len(paths)} paths for a dataset of {len(dataset)} episodes")
-        self.paths, self.dataset, self.model = [np.asarray(p) for p in paths], dataset, model
-        reasons = dataset.truth.get("failure") if dataset.truth else None
-        labels = [f"{i}: " + (("success" if dataset.success[i] else "failure") if reasons is None
-                              else (str(reasons[i]) or "success")) for i in range(len(dataset))]
-        self.episode = W.Dropdown(options=list(zip(labels, range(len(dataset)))), value=0,
-                                  description="episode")
-        self.info = W.HTML()
-        self.fig_tsne = go.FigureWidget(tsne_figure(self.paths, dataset.success,
-                                                    [dataset.rewards[i] for i in range(len(dataset))],
-                                                    highlight=0))
-        for trace in self.fig_tsne.data:
-            if trace.name.startswith("episode "):
-                trace.on_click(self._on_path_click)
-        self.fig_signals = go.FigureWidget()
-        self.episode.observe(lambda ch: self.select(ch["new"]), names="value")
-        self.widget = W.VBox([W.HBox([self.episode, self.info]), self.fig_tsne, self.fig_signals])
-        self.select(0)
-
-    def _on_path_click(self, trace, points, state=None) -> None:
-        """``on_click`` callback of a path trace: pick its episode."""
-        if getattr(points, "point_inds", None):
-            self.episode.value = int(np.asarray(trace.customdata)[points.point_inds[0]])
-
-    def predictions(self, i: int) -> np.ndarray | None:
-        """``[T, D]`` 1-step predictions of episode ``i`` aligned with its frames (row 0 NaN)."""
-        if self.model is None:
-            return None
-        import torch
-
-        ep = episode_from_dataset(self.dataset, i)
-        with torch.no_grad():
-            pred = self.model.predict(torch.as_tensor(ep["obs"][None]),
-                                      torch.as_tensor(ep["phase"][None]), (1,))[1][0].numpy()
-        out = np.full_like(ep["obs"], np.nan, dtype=float)
-        out[1:] = pred[:-1]
-        return out
-
-    def select(self, i: int) -> None:
-        """Pick episode ``i``: highlight its path and redraw its signals."""
-        i = int(i)
-        path = self.paths[i]
-        with self.fig_tsne.batch_update():
-            sel = traces_named(self.fig_tsne, "selected")[0]
-            sel.x, sel.y = path[:, 0], path[:, 1]
-        ep = episode_from_dataset(self.dataset, i)
-        title = f"episode {i}: {ep['outcome']}" + (" (dotted: the model's 1-step predictions)"
-                                                   if self.model is not None else "")
-        replace_figure(self.fig_signals, tactile_figure(ep, prediction=self.predictions(i), title=title))
-        self.info.value = f"{len(path)} steps · <b>{ep['outcome']}</b> · click at step {ep['click_step']}"
-
-    def static_figure(self) -> go.Figure:
-        """The static equivalent: the t-SNE figure with the picked path highlighted."""
-        return go.Figure(self.fig_tsne)
-
-
-class PolicyStepper(_App):
+class PolicyStepper(App):
     """Step through one closed-loop ``KnobEnv`` episode of a policy.
 
     The episode is run up front (``policy.reset()``, then ``policy.act(o_t)``
@@ -234,7 +140,7 @@ class PolicyStepper(_App):
         self.seed = W.IntText(value=int(seed), description="seed", layout=W.Layout(width="160px"))
         self.run = W.Button(description="run episode", button_style="primary")
         self.info = W.HTML()
-        self.fig = go.FigureWidget()
+        self.fig = figure_widget()
         self.prev.on_click(lambda _: self._nudge(-1))
         self.next.on_click(lambda _: self._nudge(+1))
         self.run.on_click(lambda _: self.rerun())
@@ -281,7 +187,7 @@ class PolicyStepper(_App):
                            f" · {'clicked' if clicked else 'no click yet'} · outcome {ep['outcome']}")
 
 
-class KnobLab(_App):
+class KnobLab(App):
     """Change a knob's mechanism and grasp, and watch the episode of a fixed plan change.
 
     Every change re-runs one ``BatchSim`` episode of ``spec.replace(...)``
@@ -324,8 +230,8 @@ class KnobLab(_App):
         self.rotation = slider(0.5 * (lo + hi), 5.0, hi * 1.2, 1.0, "plan rotation (°)")
         self.seed = W.IntText(value=int(seed), description="seed", layout=W.Layout(width="160px"))
         self.info = W.HTML()
-        self.fig = go.FigureWidget()
-        self.fig_detent = go.FigureWidget()
+        self.fig = figure_widget()
+        self.fig_detent = figure_widget()
         for w in (self.detent, self.click_angle, self.friction, self.grasp, self.rotation, self.seed):
             w.observe(lambda _: self.regenerate(), names="value")
         controls = W.VBox([self.detent, self.click_angle, self.friction, self.grasp, self.rotation,

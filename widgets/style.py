@@ -83,19 +83,36 @@ def add_phase_bands(fig: go.Figure, phase, dt: float, rows: Sequence[int] = (1,)
                                      legendgroup="phase"))
 
 
+def _panels(fig: go.Figure) -> list[tuple[str, str]]:
+    """``(xref, yref)`` of every panel of a figure (secondary y axes left out)."""
+    out = []
+    for key in sorted((k for k in fig.layout if k.startswith("yaxis")), key=lambda k: int(k[5:] or 1)):
+        axis = fig.layout[key]
+        if not axis.overlaying:
+            out.append((axis.anchor if axis.anchor and axis.anchor != "free" else "x", "y" + key[5:]))
+    return out or [("x", "y")]
+
+
 def add_cursor(fig: go.Figure, x: float | None) -> None:
-    """A vertical line over the whole figure named ``"cursor"`` (hidden when ``x`` is None)."""
-    fig.add_shape(type="line", xref="x", yref="paper", x0=x or 0.0, x1=x or 0.0, y0=0, y1=1,
-                  line=dict(color="black", width=2), name="cursor", visible=x is not None)
+    """A vertical line named ``"cursor"`` through every panel (hidden when ``x`` is None).
+
+    One line shape per panel, each spanning its panel's height only, so the
+    cursor never crosses the subplot titles between the panels.
+    """
+    for xref, yref in _panels(fig):
+        fig.add_shape(type="line", xref=xref, yref=f"{yref} domain", x0=x or 0.0, x1=x or 0.0, y0=0, y1=1,
+                      line=dict(color="black", width=2), name="cursor", visible=x is not None)
 
 
 def move_cursor(fig: go.Figure, x: float | None) -> None:
-    """Move (or hide, for None) the ``"cursor"`` shape of a figure in place."""
+    """Move (or hide, for None) the ``"cursor"`` lines of a figure in place."""
+    found = False
     for shape in fig.layout.shapes:
         if shape.name == "cursor":
             shape.update(x0=x or 0.0, x1=x or 0.0, visible=x is not None)
-            return
-    add_cursor(fig, x)
+            found = True
+    if not found:
+        add_cursor(fig, x)
 
 
 def vline_trace(x: float, y0: float, y1: float, name: str, color: str = "black", dash: str = "dash",

@@ -1,0 +1,57 @@
+"""What every app shares: figure widgets that follow the output's width, in-place redraws, display.
+
+Used by `apps` and `explorer`.
+"""
+from __future__ import annotations
+
+import ipywidgets as W
+import plotly.graph_objects as go
+
+
+def figure_widget(fig: go.Figure | None = None, **layout) -> go.FigureWidget:
+    """A ``FigureWidget`` as wide as the cell's output, whatever the figure's ``height``.
+
+    plotly's widget draws its first frame before JupyterLab has put it in the
+    page, so without this it stays at plotly's default 700 px. The figure has
+    no ``width`` (``autosize``), its config is ``responsive`` (it follows the
+    window), and after each frame a view draws (the trace deltas it reports to
+    Python) the widget asks the views to autosize again, now that they are in
+    the page.
+
+    Args:
+        fig: the figure to start from (default: empty).
+        **layout: layout properties to set (e.g. ``height=300``).
+    """
+    widget = go.FigureWidget(fig)
+    widget.update_layout(autosize=True, width=None, **layout)
+    widget._config = {**(widget._config or {}), "responsive": True}
+
+    def resize(change) -> None:
+        if change["new"]:
+            widget._send_relayout_msg({"autosize": True})
+
+    widget.observe(resize, names="_js2py_traceDeltas")
+    return widget
+
+
+def replace_figure(widget: go.FigureWidget, fig: go.Figure) -> None:
+    """Swap the traces and layout of a ``FigureWidget`` for those of ``fig``, in place.
+
+    The widget keeps following the output's width (``fig``'s ``width``, if any, is dropped).
+    """
+    with widget.batch_update():
+        widget.data = []
+        widget.add_traces(list(fig.data))
+        widget.layout = fig.layout
+        widget.layout.width, widget.layout.autosize = None, True
+
+
+class App:
+    """Base of the apps: ``widget`` is the whole layout; an app left as a cell's value displays it."""
+
+    widget: W.Widget
+
+    def _ipython_display_(self):  # noqa: D401 - IPython hook
+        from IPython.display import display
+
+        display(self.widget)
