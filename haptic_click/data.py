@@ -18,13 +18,26 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
-from functools import reduce
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .datacheck import (  # noqa: F401  (DatasetError is re-exported: its home for users)
+    DatasetError,
+    _check_values,
+    _err,
+    _int_field,
+    _kind,
+    _pad,
+    _pad_time,
+    _scalar_int,
+    action_field,
+    bool_field,
+    json_meta,
+)
 from .npzfile import read_npz, save_npz
 
 if TYPE_CHECKING:  # torch loads only when batches are asked for: the simulator needs numpy alone
@@ -35,105 +48,38 @@ _ARRAYS = ("obs", "actions", "rewards", "lengths", "success")
 _TRUTH = "truth/"
 
 
-class DatasetError(ValueError):
-    """Bad dataset content; the message names the source (a file or ``<arrays>``) and field."""
-
-
-def _err(src: str, field: str, msg: str) -> DatasetError:
-    return DatasetError(f"{src}: field '{field}': {msg}")
-
-
-def _check_values(src, field, x, ok, expect, lengths=None):
-    """Raise naming the first element of ``x`` where ``ok`` is False, with its position."""
-    if ok.all():
-        return
-    loc = np.argwhere(~ok)[0]
-    where = ", ".join(f"{n} {i}" for n, i in zip(("episode", "step", "channel"), loc.tolist()))
-    if lengths is not None and len(loc) >= 2 and loc[1] >= lengths[loc[0]]:
-        where += f", beyond length {lengths[loc[0]]}: padding must hold valid values too, e.g. 0"
-    raise _err(src, field, f"values must be {expect}, found {x[tuple(loc)].item()!r} ({where})")
-
-
-def _int_field(src, field, x, shape, lo, hi, expect, lengths=None, kinds="iu"):
-    """Check shape, integer values (integer dtype or whole floats) and range [lo, hi] of x."""
-    if x.shape != shape:
-        names = "[N]" if len(shape) == 1 else "[N, T]"
-        raise _err(src, field, f"expected shape {names} = {list(shape)}, got {list(x.shape)}")
-    if x.dtype.kind == "f":
-        with np.errstate(invalid="ignore"):
-            whole = np.isfinite(x) & (x == np.round(x))
-        _check_values(src, field, x, whole, "integers", lengths)
-    elif x.dtype.kind not in kinds:
-        what = "booleans" if "b" in kinds else "integers"
-        raise _err(src, field, f"expected {what}, got dtype {x.dtype}")
-    _check_values(src, field, x, (x >= lo) & (x <= hi), expect, lengths)
-    return x
-
-
-def _scalar_int(src, field, x):
-    if x.shape != () or x.dtype.kind not in "iu":
-        raise _err(src, field, f"expected an integer scalar, got {x.dtype} {list(x.shape)}")
-    return int(x)
-
-
-def _pad(src, field, seqs, lens, T):
-    """Stack per-episode arrays ``[T_i, ...]`` into ``[N, T, ...]``, padding with zeros."""
-    seqs = [np.asarray(s) for s in seqs]
-    if len(seqs) != len(lens):
-        raise _err(src, field, f"expected {len(lens)} episodes like obs, got {len(seqs)}")
-    tail = seqs[0].shape[1:]
-    for i, s in enumerate(seqs):
-        if s.ndim < 1 or len(s) != lens[i] or s.shape[1:] != tail:
-            want = [int(lens[i]), *tail]
-            raise _err(src, field, f"episode {i}: expected shape {want}, got {list(s.shape)}")
-    try:
-        dtype = reduce(np.promote_types, {s.dtype for s in seqs})
-    except TypeError as e:
-        raise _err(src, field, f"episodes have incompatible dtypes ({e})") from e
-    out = np.zeros((len(seqs), T, *tail), dtype)
-    for i, s in enumerate(seqs):
-        out[i, : len(s)] = s
-    return out
-
-
-def _pad_time(x: np.ndarray, T: int) -> np.ndarray:
-    out = np.zeros((x.shape[0], T, *x.shape[2:]), x.dtype)
-    out[:, : x.shape[1]] = x
-    return out
-
-
-def _kind(x: np.ndarray) -> str:
-    """Dtype family for concat: numbers mix; bools and strings only with themselves."""
-    return "number" if x.dtype.kind in "iuf" else x.dtype.kind
-
-
 class HapticDataset:
-    """Episodes of tactile observations with phases, expert rewards and optional ground truth.
+    """Episodes of tactile observations with actions, expert rewards and optional ground truth.
 
     Args:
         obs: observations, float-castable, ``[N, T, D]`` (any width; 44 for the simulator).
-        actions: phases, integers in ``[0, n_actions)``, ``[N, T]``.
+        actions: discrete phases, integers in ``[0, n_actions)``, ``[N, T]``; or continuous
+            actions (e.g. the robot's joint or end-effector velocities), floats ``[N, T, A]``.
         rewards: expert labels, integers in {-1, 0, 1}, ``[N, T]``.
         lengths: valid steps per episode, integers in ``[1, T]``, ``[N]``.
-        success: whether each episode succeeded, booleans (or 0/1), ``[N]``.
-        truth: ground truth for analysis only (models never read it): name -> ``[N]`` or
-            ``[N, T]`` array of bools, numbers or unicode strings (no object arrays).
+        success: whether each episode succeeded, ``[N]``: booleans, 0/1, or text
+            (``1/0``, ``true/false``, ``yes/no``, as read from a CSV).
+        truth: per-episode or per-step extra fields (ground truth, recording names, flags such
+            as "dropped"; models never read them): name -> ``[N]`` or ``[N, T]`` array of
+            bools, numbers or unicode strings (no object arrays).
         meta: JSON-serialisable dict, e.g. ``{"knob": "fan", "seed": 0}``; kept as its JSON
-            round trip (tuples become lists; numpy scalars are rejected).
-        n_actions: number of phases (3 for the knob task: hold, rotate, stop).
+            round trip (tuples become lists; numpy scalars and arrays become numbers and lists).
+        n_actions: discrete actions: the number of phases (3 for the knob task: hold, rotate,
+            stop); continuous actions: ``A`` or None.
         source: the name error messages give (the file path when loading).
 
     All arrays are copies of the inputs.
 
     Attributes:
         obs: float32 ``[N, T, D]``.
-        actions: int64 ``[N, T]``.
+        actions: int64 ``[N, T]`` (discrete) or float32 ``[N, T, A]`` (continuous).
         rewards: int8 ``[N, T]``.
         lengths: int64 ``[N]``.
         success: bool ``[N]``.
         truth: dict of ground-truth arrays.
         meta: JSON-serialisable dict.
-        n_actions: number of actions.
+        n_actions: number of phases, or the width ``A`` of continuous actions (what the
+            models embed: a one-hot of ``n_actions`` values, or the vector itself).
 
     Raises:
         DatasetError: a missing field, wrong shape or dtype, NaN/inf, or out-of-range value.
@@ -161,25 +107,14 @@ class HapticDataset:
         with np.errstate(over="ignore"):
             x = x.astype(np.float32)
         _check_values(src, "obs", x, np.isfinite(x), "finite (as float32)", lens)
-        if isinstance(n_actions, (bool, np.bool_)) or not isinstance(n_actions, (int, np.integer)) \
-                or n_actions < 1:
-            raise _err(src, "n_actions", f"expected an integer >= 1, got {n_actions!r}")
-        n_actions = int(n_actions)
-        a = _int_field(src, "actions", arr["actions"], (N, T), 0, n_actions - 1,
-                       f"in [0, {n_actions})", lens)
-        r = _int_field(src, "rewards", arr["rewards"], (N, T), -1, 1, "in {-1, 0, 1}", lens)
-        s = _int_field(src, "success", arr["success"], (N,), 0, 1, "booleans (or 0/1)",
-                       kinds="biu")
-        self.obs, self.lengths, self.n_actions = x, lens, n_actions
-        self.actions, self.rewards = a.astype(np.int64), r.astype(np.int8)
-        self.success = s.astype(bool)
+        self.actions, self.n_actions = action_field(src, arr["actions"], N, T, n_actions, lens)
+        r = _int_field(src, "rewards", arr["rewards"], (N, T), -1, 1, "in {-1, 0, 1} (the expert labels; "
+                       "other per-step or per-recording values belong in truth)", lens)
+        self.obs, self.lengths = x, lens
+        self.rewards = r.astype(np.int8)
+        self.success = bool_field(src, "success", arr["success"], (N,)).astype(bool)
         self.truth = self._check_truth(src, truth, N, T, lens)
-        try:
-            self.meta = json.loads(json.dumps({} if meta is None else meta, allow_nan=False))
-        except (TypeError, ValueError) as e:
-            raise _err(src, "meta", f"must be JSON-serialisable ({e})") from e
-        if not isinstance(self.meta, dict):
-            raise _err(src, "meta", f"expected a dict, got {type(meta).__name__}")
+        self.meta = json_meta(src, meta)
 
     @staticmethod
     def _check_truth(src, truth, N, T, lens) -> dict[str, np.ndarray]:
@@ -212,13 +147,16 @@ class HapticDataset:
 
         Args:
             obs: a list of ``[T_i, D]`` arrays (ragged), or ``[N, T, D]`` (padded).
-            actions: a list of ``[T_i]`` arrays, or ``[N, T]``.
+            actions: a list of ``[T_i]`` arrays of phases (or ``[T_i, A]`` of continuous
+                actions), or ``[N, T]`` (or ``[N, T, A]``).
             rewards: like ``actions``; default all 0.
             success: ``[N]``; default all False (never guessed from the rewards).
             truth: name -> ``[N]`` per episode, or per step: a list of ``[T_i]`` arrays
                 (ragged) or ``[N, T]`` (padded).
             meta: JSON-serialisable dict.
-            n_actions: default ``max(actions) + 1`` (at least 1).
+            n_actions: the number of phases; if not given, ``max(actions) + 1`` is used and
+                a warning says so (a phase never recorded would be missed). Continuous
+                actions: ``A``, from their width.
             lengths: ``[N]``, padded form only; default all ``T``.
 
         Returns:
@@ -248,11 +186,37 @@ class HapticDataset:
         lengths = np.full(N, T, np.int64) if lengths is None else lengths
         rewards = np.zeros((N, T), np.int8) if rewards is None else rewards
         success = np.zeros(N, bool) if success is None else success
-        if n_actions is None:  # bad actions get n_actions=1 here and a clear error below
-            a = np.asarray(actions)
+        a = np.asarray(actions)
+        if n_actions is None and a.ndim != 3:  # bad actions get n_actions=1 and a clear error below
             ok = a.size and a.dtype.kind in "iuf" and np.isfinite(a).all()
             n_actions = max(int(np.floor(a.max())) + 1, 1) if ok else 1
+            if ok:
+                warnings.warn(f"from_arrays: n_actions not given; using max(actions) + 1 = {n_actions} "
+                              "phases (pass n_actions= to state it)", stacklevel=2)
         return cls(obs, actions, rewards, lengths, success, truth, meta, n_actions)
+
+    @classmethod
+    def from_csv(cls, path: str | os.PathLike, obs: str | Sequence[str], actions: str | Sequence[str],
+                 **options: Any) -> HapticDataset:
+        """Import your own recordings from CSV files (standard library ``csv``, no pandas).
+
+        A thin front of `haptic_click.recordings.load_recordings`, which documents the layouts
+        (one CSV per recording, or a folder per recording whose CSVs are joined by row), the
+        column patterns (names or globs such as ``"txl*"``), the alignment rule, resampling and
+        the removal of repeated sensor rows.
+
+        Args:
+            path: a CSV file, a folder of CSV files, or a folder of recording folders.
+            obs: observation columns: comma-separated names or glob patterns, or a list.
+            actions: action columns (continuous by default, ``[T, A]`` floats).
+            **options: the keyword arguments of `~haptic_click.recordings.load_recordings`.
+
+        Returns:
+            The dataset, observations as recorded (normalise with `haptic_click.normalise`).
+        """
+        from .recordings import load_recordings
+
+        return load_recordings(path, obs, actions, **options)
 
     # ----------------------------------------------------------------------------- files
     def save(self, path: str | os.PathLike, overwrite: bool = False) -> Path:
@@ -326,6 +290,16 @@ class HapticDataset:
         return self.obs.shape[2]
 
     @property
+    def continuous_actions(self) -> bool:
+        """True when the actions are float vectors ``[N, T, A]``, False for phases ``[N, T]``."""
+        return self.actions.ndim == 3
+
+    @property
+    def action_kind(self) -> str:
+        """``"continuous"`` or ``"discrete"`` (see `continuous_actions`)."""
+        return "continuous" if self.continuous_actions else "discrete"
+
+    @property
     def mask(self) -> np.ndarray:
         """bool ``[N, T]``: True on the valid steps (``t < lengths[i]``)."""
         return np.arange(self.padded_length) < self.lengths[:, None]
@@ -345,12 +319,32 @@ class HapticDataset:
 
     __getitem__ = subset
 
-    def split(self, val_fraction: float = 0.2, seed: int | np.random.Generator | None = 0
-              ) -> tuple[HapticDataset, HapticDataset]:
+    def with_obs(self, obs) -> HapticDataset:
+        """The same episodes with other observations (e.g. normalised): ``[N, T, D']``, any ``D'``.
+
+        Everything else (actions, rewards, lengths, success, truth, meta) is kept; the result is
+        validated like any dataset (padding included).
+        """
+        return HapticDataset(obs, self.actions, self.rewards, self.lengths, self.success, self.truth,
+                             self.meta, self.n_actions)
+
+    def split(self, val_fraction: float = 0.2, seed: int | np.random.Generator | None = 0,
+              by: str | None = None) -> tuple[HapticDataset, HapticDataset]:
         """Split by episode into ``(train, val)``, keeping the success ratio in both parts.
 
         ``round(val_fraction * N)`` episodes (at least 1, at most ``N - 1``) go to ``val``;
         each part keeps the original episode order. The same seed gives the same split.
+
+        Args:
+            val_fraction: share of the episodes held out, in (0, 1).
+            seed: int, Generator or None.
+            by: a per-episode truth field (``[N]``, e.g. ``"recording"`` for windows cut
+                from long recordings): whole groups go to one side, never both. Groups are
+                drawn in a seeded order until ``val`` holds at least ``round(val_fraction * N)``
+                episodes (at least one group on each side); the success ratio is not kept.
+
+        Raises:
+            ValueError: a bad fraction, fewer than 2 episodes (or groups), or an unknown field.
         """
         n = len(self)
         if not 0 < val_fraction < 1 or n < 2:
@@ -358,12 +352,29 @@ class HapticDataset:
                              f"{val_fraction} and {n}")
         rng = np.random.default_rng(seed)
         n_val = int(np.clip(round(val_fraction * n), 1, n - 1))
-        succ, fail = np.flatnonzero(self.success), np.flatnonzero(~self.success)
-        k = int(np.clip(round(n_val * len(succ) / n), n_val - min(len(fail), n_val),
-                        min(len(succ), n_val)))
-        val = np.sort(np.concatenate([rng.choice(succ, k, replace=False),
-                                      rng.choice(fail, n_val - k, replace=False)]))
+        if by is not None:
+            val = self._group_val(by, n_val, rng)
+        else:
+            succ, fail = np.flatnonzero(self.success), np.flatnonzero(~self.success)
+            k = int(np.clip(round(n_val * len(succ) / n), n_val - min(len(fail), n_val),
+                            min(len(succ), n_val)))
+            val = np.sort(np.concatenate([rng.choice(succ, k, replace=False),
+                                          rng.choice(fail, n_val - k, replace=False)]))
         return self.subset(np.setdiff1d(np.arange(n), val)), self.subset(val)
+
+    def _group_val(self, by: str, n_val: int, rng: np.random.Generator) -> np.ndarray:
+        """Episodes of whole groups of ``truth[by]`` for `split`, sorted."""
+        if by not in self.truth or self.truth[by].ndim != 1:
+            have = ", ".join(k for k, v in sorted(self.truth.items()) if v.ndim == 1) or "none"
+            raise ValueError(f"split(by={by!r}): no per-episode truth field {by!r} (per-episode fields: {have})")
+        groups, inverse = np.unique(self.truth[by], return_inverse=True)
+        if len(groups) < 2:
+            raise ValueError(f"split(by={by!r}): needs >= 2 groups, got {len(groups)}")
+        sizes = np.bincount(inverse, minlength=len(groups))
+        order = rng.permutation(len(groups))
+        take = np.searchsorted(np.cumsum(sizes[order]), n_val) + 1  # groups until val holds n_val
+        chosen = order[: int(np.clip(take, 1, len(groups) - 1))]
+        return np.flatnonzero(np.isin(inverse, chosen))
 
     @classmethod
     def concat(cls, datasets: Sequence[HapticDataset]) -> HapticDataset:
@@ -377,6 +388,7 @@ class HapticDataset:
         src, first = "<concat>", ds[0]
         for j, d in enumerate(ds[1:], 1):
             for field, a, b in (("obs", d.obs_dim, first.obs_dim),
+                                ("actions", d.action_kind, first.action_kind),
                                 ("n_actions", d.n_actions, first.n_actions),
                                 ("truth", sorted(d.truth), sorted(first.truth))):
                 if a != b:
@@ -402,7 +414,8 @@ class HapticDataset:
         """Episodes ``idx`` (default all) as torch tensors, trimmed to their longest length.
 
         Returns:
-            ``{"obs": float32 [B, L, D], "actions": int64 [B, L], "rewards": int64 [B, L],
+            ``{"obs": float32 [B, L, D], "actions": int64 [B, L] (or float32 [B, L, A]),
+            "rewards": int64 [B, L],
             "mask": bool [B, L], "lengths": int64 [B]}`` with ``L = max(lengths)``; the
             tensors own fresh memory (changing them never changes the dataset).
         """
@@ -442,7 +455,7 @@ class HapticDataset:
                 "failures": int((~self.success).sum()),
                 "mean_length": float(self.lengths.mean()), "min_length": int(self.lengths.min()),
                 "max_length": int(self.lengths.max()), "padded_length": self.padded_length,
-                "obs_dim": self.obs_dim, "n_actions": self.n_actions,
+                "obs_dim": self.obs_dim, "actions": self.action_kind, "n_actions": self.n_actions,
                 "truth": sorted(self.truth), "meta": self.meta}
 
     def __repr__(self) -> str:

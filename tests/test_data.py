@@ -155,7 +155,7 @@ BAD_FILES = {
     "lengths shape": (_set("lengths", lambda f: f["lengths"][:, None]), "lengths"),
     "success shape": (_set("success", lambda f: f["success"][:-1]), "success"),
     "success values": (_set("success", lambda f: f["success"] * 3), "success"),
-    "success strings": (_set("success", lambda f: f["success"].astype("U5")), "success"),
+    "success strings": (_set("success", lambda f: np.where(f["success"], "yes", "maybe")), "success"),
     "n_actions zero": (_set("n_actions", np.int64(0)), "n_actions"),
     "n_actions array": (_set("n_actions", np.array([3])), "n_actions"),
     "truth shape": (_set("truth/knob_angle", lambda f: f["truth/knob_angle"][:, :-1]),
@@ -230,7 +230,7 @@ def test_constructor_errors_name_arrays_and_field():
         with pytest.raises(DatasetError, match=f"<arrays>: field '{field}'"):
             HapticDataset(**{**args, field: value})
     with pytest.raises(DatasetError, match="<arrays>: field 'meta'"):
-        HapticDataset(**args, meta={"seed": np.int64(1)})
+        HapticDataset(**args, meta={"seed": object()})
     with pytest.raises(DatasetError, match="field 'n_actions'"):
         HapticDataset(**args, n_actions=True)
     with pytest.raises(DatasetError, match="field 'truth/x'"):
@@ -394,3 +394,84 @@ def test_atomic_writes_get_the_mode_of_a_plain_open(tmp_path):
     finally:
         os.umask(old)
     assert stat.S_IMODE(path.stat().st_mode) == stat.S_IMODE(plain.stat().st_mode) == 0o644
+
+
+# ------------------------------------------------------------- your own recordings (issue #15)
+def _arrays(ds):
+    return dict(obs=ds.obs, actions=ds.actions, rewards=ds.rewards, lengths=ds.lengths, success=ds.success)
+
+
+def test_continuous_actions_are_float_vectors(tmp_path):
+    ds = make_dataset()
+    vec = np.random.default_rng(0).normal(size=(*ds.actions.shape, 3))
+    c = HapticDataset(**{**_arrays(ds), "actions": vec}, n_actions=None)
+    assert c.continuous_actions and c.action_kind == "continuous" and c.n_actions == 3
+    assert c.actions.dtype == np.float32 and c.actions.shape == vec.shape
+    back = HapticDataset.load(c.save(tmp_path / "c.npz"))
+    np.testing.assert_array_equal(back.actions, c.actions)
+    assert back.continuous_actions and c.subset([0, 1]).actions.shape[2] == 3
+    assert c.to_batch()["actions"].dtype == torch.float32
+    with pytest.raises(DatasetError, match="field 'n_actions': 5 given, but the continuous actions have width 3"):
+        HapticDataset(**{**_arrays(ds), "actions": vec}, n_actions=5)
+    with pytest.raises(DatasetError, match="field 'actions'.*continuous actions .* go as floats"):
+        HapticDataset(**{**_arrays(ds), "actions": vec[..., 0]})  # floats [N, T]: phases expected
+    with pytest.raises(DatasetError, match="<concat>: field 'actions'"):
+        HapticDataset.concat([ds, c])
+    ragged = HapticDataset.from_arrays([np.zeros((4, 2)), np.zeros((6, 2))],
+                                       [np.ones((4, 3)) * 0.5, np.ones((6, 3))])
+    assert ragged.actions.shape == (2, 6, 3) and ragged.n_actions == 3
+
+
+def test_success_from_text_and_bad_text():
+    ds = make_dataset()
+    text = np.where(ds.success, " True", "0")
+    assert (HapticDataset(**{**_arrays(ds), "success": text}).success == ds.success).all()
+    with pytest.raises(DatasetError, match=r"field 'success': values must be booleans .*found 'maybe' \(episode 1"):
+        HapticDataset(**{**_arrays(ds), "success": np.array(["yes", "maybe"] * (len(ds) // 2))})
+
+
+def test_rewards_error_points_to_truth_for_other_flags():
+    ds = make_dataset()
+    with pytest.raises(DatasetError, match="field 'rewards'.*belong in truth"):
+        HapticDataset(**{**_arrays(ds), "rewards": ds.rewards * 2})
+    dropped = np.arange(len(ds)) % 3 == 0
+    assert (HapticDataset(**_arrays(ds), truth={"dropped": dropped}).truth["dropped"] == dropped).all()
+
+
+def test_meta_takes_numpy_scalars_and_arrays_alike():
+    ds = HapticDataset(**_arrays(make_dataset()),
+                       meta={"seed": np.int64(1), "rate": np.float64(40.0), "ok": np.bool_(True),
+                             "cols": np.arange(2)})
+    assert ds.meta == {"seed": 1, "rate": 40.0, "ok": True, "cols": [0, 1]}
+    assert type(ds.meta["seed"]) is int
+
+
+def test_from_arrays_reports_a_guessed_n_actions():
+    obs, actions = [np.zeros((3, 2))], [np.array([0, 1, 1])]
+    with pytest.warns(UserWarning, match=r"n_actions not given; using max\(actions\) \+ 1 = 2"):
+        assert HapticDataset.from_arrays(obs, actions).n_actions == 2
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert HapticDataset.from_arrays(obs, actions, n_actions=3).n_actions == 3
+
+
+def test_with_obs_keeps_everything_else():
+    ds = make_dataset()
+    other = ds.with_obs(ds.obs[..., :2] * 10)
+    assert other.obs_dim == 2 and (other.actions == ds.actions).all() and other.meta == ds.meta
+    assert sorted(other.truth) == sorted(ds.truth)
+
+
+def test_split_by_group_keeps_windows_of_a_recording_together():
+    ds = make_dataset()
+    n = len(ds)
+    group = np.array([f"rec{i // 3}" for i in range(n)])
+    ds = HapticDataset(**_arrays(ds), truth={"recording": group})
+    for seed in range(5):
+        train, val = ds.split(0.3, seed=seed, by="recording")
+        a, b = set(train.truth["recording"]), set(val.truth["recording"])
+        assert a and b and not a & b and len(train) + len(val) == n
+        assert len(val) >= round(0.3 * n)
+    with pytest.raises(ValueError, match=r"split\(by='nope'\): no per-episode truth field"):
+        ds.split(0.3, by="nope")
