@@ -27,7 +27,7 @@ from .fileio import atomic_write_bytes
 
 if TYPE_CHECKING:
     from .models import Representation
-    from .qlearn import QNetwork
+    from .qlearn import QEnsemble, QNetwork
 
 SCHEMA_VERSION = 1
 FORMAT = "haptic_click.checkpoint"
@@ -178,7 +178,7 @@ def load_checkpoint(path: str | os.PathLike, expect_class: type | str | None = N
 # -- Q-networks ----------------------------------------------------------------------
 
 
-def save_q(q: "QNetwork", path: str | os.PathLike, overwrite: bool = False) -> Path:
+def save_q(q: "QNetwork | QEnsemble", path: str | os.PathLike, overwrite: bool = False) -> Path:
     """Write a Q-network (config + weights) atomically; refuses to overwrite unless asked.
 
     Raises:
@@ -189,13 +189,17 @@ def save_q(q: "QNetwork", path: str | os.PathLike, overwrite: bool = False) -> P
 
 
 def load_q(path: str | os.PathLike) -> "QNetwork":
-    """Read a Q-network written by `save_q` (``weights_only``), in eval mode.
+    """Read a Q-network (or a `QEnsemble`) written by `save_q` (``weights_only``), in eval mode.
 
     Raises:
         FileNotFoundError: no such file.
         CheckpointError: unreadable, not a Q-network, or weights that do not fit.
     """
-    from .qlearn import QNetwork
+    from .qlearn import QEnsemble, QNetwork
 
     path = Path(path)
-    return _build(path, QNetwork, read_checkpoint(path, kind="q_network"))
+    payload = read_checkpoint(path, kind="q_network")
+    classes = {"QNetwork": QNetwork, "QEnsemble": QEnsemble}
+    if payload.get("class") not in classes:
+        raise CheckpointError(f"{path} holds an unknown Q-network class {payload.get('class')!r}")
+    return _build(path, classes[payload["class"]], payload)

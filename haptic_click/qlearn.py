@@ -72,12 +72,16 @@ class QConfig:
     `model.expected_reward(model.step(s, a))`; needs a model with a reward head)."""
     deviation_done: bool = False
     """End an imagined deviation there (no bootstrap from Q at a state no label ever reached)."""
+    ensemble: int = 1
+    """Q-networks trained independently (member ``m`` with seed ``seed + 1000 m``) whose Q-values
+    are averaged (`QEnsemble`); 1 = the paper's single network. Offline DQN's result varies a lot
+    with its seed; the average of a few is far steadier."""
     seed: int = 0
     """Seed of every random choice (samples, actions, minibatches, init)."""
 
     def validate(self) -> None:
         """Raise ValueError on an impossible setting."""
-        for name in ("iterations", "updates_per_iteration", "batch_size", "hidden", "target_every",
+        for name in ("iterations", "updates_per_iteration", "batch_size", "hidden", "target_every", "ensemble",
                      "resample_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"QConfig.{name} must be >= 1, got {getattr(self, name)}")
@@ -118,6 +122,42 @@ class QNetwork(nn.Module):
     def forward(self, s: torch.Tensor) -> torch.Tensor:
         """[..., F] states -> [..., A] action values."""
         return self.net(s)
+
+
+class QEnsemble(nn.Module):
+    """The mean of `size` `QNetwork`s of one shape: ``Q(s, a) = mean_m Q_m(s, a)``.
+
+    Args:
+        feature_dim: size F of the state.
+        n_actions: number of phases.
+        hidden: hidden width of every member.
+        size: number of members (>= 2).
+    """
+
+    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64, size: int = 2):
+        super().__init__()
+        check_sizes("QEnsemble", size=size)
+        self.feature_dim, self.n_actions, self.hidden, self.size = feature_dim, n_actions, hidden, size
+        self.members = nn.ModuleList(QNetwork(feature_dim, n_actions, hidden) for _ in range(size))
+
+    @classmethod
+    def of(cls, members: list[QNetwork]) -> "QEnsemble":
+        """An ensemble holding (copies of) trained `members`."""
+        first = members[0]
+        ens = cls(first.feature_dim, first.n_actions, first.hidden, len(members))
+        for mine, theirs in zip(ens.members, members):
+            mine.load_state_dict(theirs.state_dict())
+        return ens.eval()
+
+    @property
+    def config(self) -> dict[str, int]:
+        """Constructor arguments."""
+        return {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden,
+                "size": self.size}
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        """[..., F] states -> [..., A] mean action values."""
+        return torch.stack([m(s) for m in self.members]).mean(0)
 
 
 @dataclass
@@ -227,7 +267,7 @@ def bellman_targets(q_target: QNetwork, tr: Transitions, gamma: float, forward_o
 
 
 def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
-            config: QConfig | None = None, progress: bool = True) -> tuple[QNetwork, dict[str, Any]]:
+            config: QConfig | None = None, progress: bool = True) -> tuple[QNetwork | QEnsemble, dict[str, Any]]:
     """Algorithm 1: offline deep Q-learning in the state space of `model`.
 
     Args:
@@ -238,10 +278,16 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
         progress: tqdm bar over iterations.
 
     Returns:
-        (Q-network, history with per-iteration `loss`, `mean_q`, `n_gt`, `n_explore`).
+        (Q-network, history with per-iteration `loss`, `mean_q`, `n_gt`, `n_explore`). With
+        ``config.ensemble > 1``: a `QEnsemble` and the first member's history, with every
+        member's under ``"members"``.
     """
     cfg = dataclasses.replace(config or QConfig(), explore=explore)
     cfg.validate()
+    if cfg.ensemble > 1:
+        runs = [train_q(model, dataset, explore, dataclasses.replace(cfg, ensemble=1, seed=cfg.seed + 1000 * m),
+                        progress) for m in range(cfg.ensemble)]
+        return QEnsemble.of([q for q, _ in runs]), {**runs[0][1], "members": [h for _, h in runs]}
     if len(dataset) == 0 or not dataset.success.any() and cfg.explore:
         raise ValueError("train_q needs a dataset with at least one successful sequence to explore from")
     if cfg.explore and cfg.imagined_reward == "model" and not hasattr(model, "expected_reward"):

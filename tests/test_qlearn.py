@@ -20,8 +20,10 @@ from haptic_click import qlearn
 from haptic_click.data import HapticDataset
 from haptic_click.models import HapticPOMDP
 from haptic_click.models.base import as_actions, as_obs, seeded_init
+from haptic_click.policy import LatentQPolicy
 from haptic_click.qlearn import (
     QConfig,
+    QEnsemble,
     QNetwork,
     Transitions,
     allowed_actions,
@@ -523,3 +525,37 @@ def test_explore_from_all_sequences_and_the_checks_of_the_options():
     for field, value in (("explore_from", "failures"), ("imagined_reward", "oracle")):
         with pytest.raises(ValueError, match=field):
             dataclasses.replace(QConfig(), **{field: value}).validate()
+
+
+# -- ensembles -----------------------------------------------------------------------------------
+
+
+def test_an_ensemble_averages_members_trained_with_their_own_seeds(tmp_path):
+    model, data = tiny_pomdp(), hand_data()
+    ens, hist = train_q(model, data, config=dataclasses.replace(SMALL, ensemble=3), progress=False)
+    assert isinstance(ens, QEnsemble) and ens.size == 3 and len(hist["members"]) == 3
+    singles = [train_q(model, data, config=dataclasses.replace(SMALL, seed=SMALL.seed + 1000 * m), progress=False)[0]
+               for m in range(3)]
+    s = torch.randn(7, model.feature_dim)
+    with torch.no_grad():
+        for member, single in zip(ens.members, singles):
+            assert torch.equal(member(s), single(s))  # member m is exactly the run of seed + 1000 m
+        assert torch.allclose(ens(s), torch.stack([q(s) for q in singles]).mean(0))
+        assert not torch.equal(singles[0](s), singles[1](s))
+    # ensemble=1 is the single network, unchanged
+    one, _ = train_q(model, data, config=dataclasses.replace(SMALL, ensemble=1), progress=False)
+    assert isinstance(one, QNetwork) and torch.equal(one(s), singles[0](s))
+    # it saves, loads and drives a policy like a single network
+    back = load_q(save_q(ens, tmp_path / "q.pt"))
+    assert isinstance(back, QEnsemble) and torch.equal(back(s), ens(s))
+    policy = LatentQPolicy(model, back, hold_steps=1)
+    policy.reset(2)
+    assert policy.act(np.zeros((2, model.obs_dim), np.float32)).shape == (2,)
+
+
+@pytest.mark.parametrize("size", [0, -1])
+def test_bad_ensemble_sizes_are_refused(size):
+    with pytest.raises(ValueError, match="ensemble"):
+        dataclasses.replace(SMALL, ensemble=size).validate()
+    with pytest.raises(ValueError, match="QEnsemble: size must be a positive integer"):
+        QEnsemble(4, 3, 8, size=size)
