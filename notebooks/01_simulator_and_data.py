@@ -362,6 +362,8 @@ except hc.DatasetError as err:  # bad data is refused with a message naming the 
 # with a time slider (and a play button) over the episode's signals. Pick an
 # episode with the top slider. Widgets need a running kernel: on the static
 # docs page the figure below the app shows the same thing at the click.
+# A saved notebook reopened shows "Error displaying widget: model not found"
+# in the app's cell until the cell is run again (the widgets live in the kernel).
 
 # %%
 scrubber = TactileScrubber(stirrer, episode=i_ok)
@@ -376,6 +378,8 @@ scrubber.static_figure().show()
 # its friction and the grasp force; one episode with a fixed seed and plan is
 # re-simulated at every change (`BatchSim` on `spec.replace(...)`). Try a
 # weak grasp (2 N): the pads slip before the click.
+# A saved notebook reopened shows "Error displaying widget: model not found"
+# in the app's cell until the cell is run again (the widgets live in the kernel).
 
 # %%
 lab = KnobLab("stirrer", seed=0)

@@ -21,7 +21,8 @@
 # quantitative check with *linear probes*: how well a linear map from the
 # state recovers the simulator's ground truth (the knob angle, and whether
 # the click has happened yet), on episodes neither the model nor the probe saw,
-# against probes on the raw observation. Last, an app to explore the paths.
+# against probes on the raw observation. Last, an app to explore the paths
+step by step: the state, the frame, the model's prediction and the probe together.
 #
 # **What it needs.** Notebook 02 (the model and its training). It trains one
 # model per knob with a short budget (a few minutes on a CPU in total; with
@@ -138,7 +139,7 @@ def feature_sets(model, ds):
     return {"latent s_t": states, "raw o_t": ds.obs, "phase counts": counts, "phase counts + s_t": joined}
 
 
-scores = {}
+scores, clicked_probes = {}, {}
 for knob in KNOBS:
     train, val = splits[knob]
     tables = {}
@@ -151,6 +152,8 @@ for knob in KNOBS:
     for name in tables["train"]:
         (xa, ya, _), (xb, yb, _) = tables["train"][name], tables["val"][name]
         clicked = latent.fit_probe(xa, ya["clicked"], "classification")
+        if name == "latent s_t":
+            clicked_probes[knob] = clicked  # the explorer below reads it along each path
         near = yb["near"]
         scores[knob][name] = {
             "angle": latent.probe_score(xa, ya["angle"], xb, yb["angle"], "regression"),
@@ -182,17 +185,28 @@ figures.probe_figure(scores, targets={"angle": "knob angle (R², held out)",
 #
 # ## 4. Explore the paths
 #
-# **Latent explorer.** Pick a held-out stirrer episode with the dropdown, or
-# click a path in the t-SNE figure: its tactile signals appear below, with the
-# model's one-step predictions dotted. Widgets need a running kernel: on the
-# static docs page the figures after the app show the same for one failed
-# episode.
+# **Latent explorer.** Each held-out stirrer episode is a path; hover one
+# (or a start circle, a star, a cross) to preview it, click it to select that
+# episode at the step you clicked. The step slider and ▶ walk along the
+# selected episode: the yellow marker moves along its path, the frame the
+# fingers recorded and the model's one-step prediction of it are drawn side
+# by side, the linear probe of section 3 reads "has the click happened yet?"
+# from the state (against the simulator's click, ground truth, dotted), and
+# the cursor moves through the tactile signals. Switch the projection to PCA
+# (computed from the states in an instant) to see the same paths without
+# t-SNE's distortions.
+#
+# Widgets need a running kernel. A saved notebook reopened shows "Error
+# displaying widget: model not found" here until the cell is run again; on
+# the static docs page, the figures after the app show the same for one
+# failed episode.
 
 # %%
 val = splits["stirrer"][1]
-explorer = LatentExplorer(panels["stirrer"]["paths"], val, model=models["stirrer"])
+explorer = LatentExplorer(panels["stirrer"]["paths"], val, model=models["stirrer"],
+                          states=panels["stirrer"]["states"], probe=clicked_probes["stirrer"])
 failed = int(np.flatnonzero(~val.success)[0])
-explorer.episode.value = failed
+explorer.select(failed, t=int(max(val.truth["click_step"][failed], 0)))
 explorer
 
 # %%

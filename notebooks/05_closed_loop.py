@@ -338,6 +338,8 @@ for knob, train in trains.items():
 # Step with the buttons or the slider; pick another episode with the seed.
 # Widgets need a running kernel: on the static docs page the figure below
 # the app shows the whole episode.
+# A saved notebook reopened shows "Error displaying widget: model not found"
+# in the app's cell until the cell is run again (the widgets live in the kernel).
 
 # %%
 ours = make_policy(KNOB, "ours", trains[KNOB])

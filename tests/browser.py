@@ -199,6 +199,56 @@ class Chromium:
             raise RuntimeError(f"{expression!r} threw: {result['exceptionDetails'].get('text')}")
         return result.get("result", {}).get("value")
 
+    # -- input ------------------------------------------------------------------------------------
+
+    def mouse(self, kind: str, x: float, y: float, buttons: int = 0) -> None:
+        """One real mouse event at viewport ``(x, y)``: ``"move"``, ``"press"`` or ``"release"``."""
+        method = {"move": "mouseMoved", "press": "mousePressed", "release": "mouseReleased"}[kind]
+        extra = {} if kind == "move" else {"button": "left", "clickCount": 1}
+        self.send("Input.dispatchMouseEvent", type=method, x=x, y=y, buttons=buttons, **extra)
+
+    def click(self, x: float, y: float) -> None:
+        """Move to ``(x, y)``, press and release the left button."""
+        self.mouse("move", x, y)
+        self.mouse("press", x, y, buttons=1)
+        self.mouse("release", x, y)
+
+    def drag(self, x0: float, y0: float, x1: float, y1: float, steps: int = 8) -> None:
+        """Press at ``(x0, y0)``, move in ``steps`` to ``(x1, y1)``, release there."""
+        self.mouse("move", x0, y0)
+        self.mouse("press", x0, y0, buttons=1)
+        for k in range(1, steps + 1):
+            self.mouse("move", x0 + (x1 - x0) * k / steps, y0 + (y1 - y0) * k / steps, buttons=1)
+        self.mouse("release", x1, y1)
+
+    def type_text(self, text: str) -> None:
+        """Type ``text`` into the focused element."""
+        self.send("Input.insertText", text=text)
+
+    def press_key(self, key: str, code: str, key_code: int, modifiers: int = 0) -> None:
+        """Press and release one key (e.g. ``"Enter", "Enter", 13``; ``modifiers`` 2 = Ctrl)."""
+        for kind in ("rawKeyDown", "keyUp"):
+            self.send("Input.dispatchKeyEvent", type=kind, key=key, code=code, modifiers=modifiers,
+                      windowsVirtualKeyCode=key_code, nativeVirtualKeyCode=key_code)
+
+    def screenshot(self, path: str | Path) -> Path:
+        """Save a PNG of the viewport."""
+        path = Path(path)
+        path.write_bytes(base64.b64decode(self.send("Page.captureScreenshot", format="png")["data"]))
+        return path
+
+    def wait_for(self, expression: str, timeout: float, poll: float = 0.25) -> Any:
+        """Poll a JS expression until it is truthy; its last value (falsy at the timeout)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                value = self.evaluate(expression)
+            except RuntimeError:
+                value = None
+            if value or time.monotonic() > deadline:
+                return value
+            self.pump(poll)
+
     # -- pages ------------------------------------------------------------------------------------
 
     def load(self, url: str, ready: str = "document.readyState === 'complete'",
@@ -269,10 +319,12 @@ class JupyterLab:
     Args:
         root: the folder served (the notebooks, a temporary copy).
         env: extra environment of the server and its kernels (e.g. ``{"CI": "1"}``).
+        settings: user settings, ``{"@jupyterlab/notebook-extension:tracker": {...}}``.
         timeout: seconds to wait for the server to answer.
     """
 
-    def __init__(self, root: str | Path, env: dict[str, str] | None = None, timeout: float = 60.0):
+    def __init__(self, root: str | Path, env: dict[str, str] | None = None,
+                 settings: dict[str, dict] | None = None, timeout: float = 60.0):
         import os
         import secrets
         import sys
@@ -282,6 +334,11 @@ class JupyterLab:
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}/"
         self._state = Path(tempfile.mkdtemp(prefix="hc_jupyterlab_"))  # runtime, settings, workspaces
+        for plugin, values in (settings or {}).items():
+            package, name = plugin.split(":")
+            target = self._state / "settings" / package / f"{name}.jupyterlab-settings"
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_text(json.dumps(values))
         self._env = {**os.environ, "JUPYTER_RUNTIME_DIR": str(self._state / "runtime"), **(env or {})}
         self._cmd = [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--expose-app-in-browser",
                      "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={self.port}",

@@ -138,6 +138,19 @@ def test_tactile_figure_traces(data, model):
     fig = figures.tactile_figure(ep, prediction=pred, show_cells=False, show_truth=False)
     assert "predicted column asymmetry" in names(fig) and "cells" not in names(fig)
     assert np.isnan(traces_named(fig, "predicted finger 1 pad")[0].y[0])
+    full = figures.tactile_figure(ep)  # the heatmap's cells and the finger boundary end with the data
+    end = (len(ep["obs"]) - 1) * 0.05
+    assert full.layout.xaxis.range[1] == pytest.approx(end + 0.025) and shape(full, "finger boundary").x1 == end
+
+
+def test_cell_labels_stay_readable_on_dark_cells():
+    frame = np.zeros(44)
+    frame[10], frame[30] = 1.0, -1.0  # dark red, dark blue
+    fig = figures.fingertip_figure(frame)
+    colors = list(fig.data[0].textfont.color) + list(fig.data[1].textfont.color)
+    assert colors[10] == colors[30] == "white" and colors[0] == "#222222"
+    figures.update_fingertip_figure(fig, -frame)
+    assert fig.data[0].textfont.color[10] == "white" and fig.data[0].textfont.color[0] == "#222222"
 
 
 def test_failure_gallery_covers_every_outcome(data):
@@ -152,6 +165,27 @@ def test_failure_gallery_covers_every_outcome(data):
     for mode, (knob, i) in found.items():
         assert f"{mode}: {knob} #{i}" in titles
     assert {t.meta for t in fig.data if t.name == "knob angle"} == set(found)
+    deg_axes = [fig.layout[k] for k in fig.layout if k.startswith("yaxis") and fig.layout[k].overlaying]
+    assert deg_axes and all(a.tickmode == "auto" and a.tickformat == ".0f" for a in deg_axes)  # whole degrees
+
+
+def test_math_in_figure_text_is_plain():
+    from haptic_click.widgets import control_figures
+    sets = {"D_gt": dict(phase=np.array([0, 1]), a=np.array([1, 2]), r=np.array([0, 1]))}
+    fig = control_figures.transition_mix_figure(sets)
+    fig2 = control_figures.bellman_figure([0, 1], [0.5, 1], [0.4, 0.9])
+    texts = [a.text for a in fig.layout.annotations] + [t.name for t in fig2.data] + [fig2.layout.xaxis.title.text]
+    assert not any("_{" in t or "$" in t for t in texts), texts
+    assert "a<sub>t+1</sub>" in texts[0]
+
+
+def test_stop_timing_says_why_a_panel_is_empty():
+    from haptic_click.widgets import control_figures
+    fig = control_figures.stop_timing_figure({
+        "timer": dict(stop_step=[5, 6], click_step=[3, 2], success=[True, False]),
+        "early": dict(stop_step=[5, 6], click_step=[-1, -1], success=[False, False])})
+    empty = [a for a in fig.layout.annotations if a.name == "empty"]
+    assert len(empty) == 1 and "stopped before any click" in empty[0].text and empty[0].yref == "y2 domain"
 
 
 def test_normalisation_figure_shows_raw_and_normalised():

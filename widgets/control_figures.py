@@ -26,7 +26,8 @@ from plotly.subplots import make_subplots
 from haptic_click.sim import FAILURES
 
 from .model_figures import _rate
-from .style import ACTION_COLORS, FAILURE_COLOR, MODEL_COLORS, PHASES, REWARD_COLORS, SUCCESS_COLOR, TEMPLATE
+from .style import (ACTION_COLORS, FAILURE_COLOR, MODEL_COLORS, PHASES, REWARD_COLORS, SUCCESS_COLOR, TEMPLATE,
+                    axis_refs)
 
 OUTCOME_COLORS = dict(zip(("success", *FAILURES), (
     SUCCESS_COLOR, "#8c564b", "#d62728", "#ff9896", "#e377c2", "#bcbd22", "#9467bd", "#ff7f0e", "#7f7f7f")))
@@ -54,8 +55,8 @@ def transition_mix_figure(sets: Mapping[str, Any], title: str | None = None) -> 
     """
     pairs = [(p, a) for p in range(3) for a in range(3)]
     fig = make_subplots(rows=1, cols=2, column_widths=[0.68, 0.32], horizontal_spacing=0.08,
-                        subplot_titles=["action a_{t+1} chosen in phase a_t (share of the set)",
-                                        "reward r_{t+1} (share of the set)"])
+                        subplot_titles=["action a<sub>t+1</sub> chosen in phase a<sub>t</sub> (share of the set)",
+                                        "reward r<sub>t+1</sub> (share of the set)"])
     for k, (name, tr) in enumerate(sets.items()):
         phase, a, r = (_field(tr, f).astype(int) for f in ("phase", "a", "r"))
         n = max(len(a), 1)
@@ -89,8 +90,8 @@ def q_history_figure(histories: Mapping[str, Mapping[str, Sequence[float]]],
     ``"mean_q"`` and ``"size"`` (``n_gt + n_explore``).
     """
     fig = make_subplots(rows=1, cols=3, horizontal_spacing=0.08,
-                        subplot_titles=["TD loss (minibatch mean, log scale)", "mean max_a Q(s_t, a) on D_gt",
-                                        "transitions per iteration (D_gt ∪ D_explore)"])
+                        subplot_titles=["TD loss (minibatch mean, log scale)", "mean max<sub>a</sub> Q(s<sub>t</sub>, a) on D<sub>gt</sub>",
+                                        "transitions per iteration (D<sub>gt</sub> ∪ D<sub>explore</sub>)"])
     for k, (name, h) in enumerate(histories.items()):
         it = np.arange(1, len(h["loss"]) + 1)
         color = MODEL_COLORS.get(name, SET_COLORS[k % len(SET_COLORS)])
@@ -121,23 +122,24 @@ def bellman_figure(reward, target, q_taken, dt: float = 0.05, click_step: int = 
         stop_step: first stopped step (-1: none).
         title: figure title.
 
-    Traces: ``"reward r_{t+1}"`` (bars), ``"Bellman target"``, ``"Q(s_t, a_{t+1})"``,
+    Traces: ``"reward r<sub>t+1</sub>"`` (bars), ``"Bellman target"``, ``"Q(s<sub>t</sub>, a<sub>t+1</sub>)"``
+    (plotly draws ``<sub>`` as a subscript: no LaTeX in the figures),
     and vertical lines ``"click (truth)"`` and ``"stop"``.
     """
     t = np.arange(len(reward)) * dt
     fig = go.Figure()
-    fig.add_trace(go.Bar(x=t, y=np.asarray(reward, float), name="reward r_{t+1}", opacity=0.45,
+    fig.add_trace(go.Bar(x=t, y=np.asarray(reward, float), name="reward r<sub>t+1</sub>", opacity=0.45,
                          marker_color=[REWARD_COLORS.get(int(v), "#bbbbbb") for v in np.asarray(reward)]))
     fig.add_trace(go.Scatter(x=t, y=np.asarray(target, float), name="Bellman target", mode="lines+markers",
                              line=dict(color="#333333"), marker=dict(size=5)))
-    fig.add_trace(go.Scatter(x=t, y=np.asarray(q_taken, float), name="Q(s_t, a_{t+1})", mode="lines",
+    fig.add_trace(go.Scatter(x=t, y=np.asarray(q_taken, float), name="Q(s<sub>t</sub>, a<sub>t+1</sub>)", mode="lines",
                              line=dict(color=ACTION_COLORS[2], dash="dash")))
     for step, name, color in ((click_step, "click (truth)", FAILURE_COLOR), (stop_step, "stop", "#1f77b4")):
         if step is not None and step >= 0:
             fig.add_vline(x=step * dt, line=dict(color=color, dash="dot"))
             fig.add_trace(go.Scatter(x=[step * dt, step * dt], y=[None, None], name=name, mode="lines",
                                      line=dict(color=color, dash="dot")))
-    fig.update_layout(template=TEMPLATE, height=380, xaxis_title="time of s_t (s)", yaxis_title="value",
+    fig.update_layout(template=TEMPLATE, height=380, xaxis_title="time of s<sub>t</sub> (s)", yaxis_title="value",
                       title=title or "Bellman targets along one sequence")
     return fig
 
@@ -241,7 +243,8 @@ def stop_timing_figure(runs: Mapping[str, Mapping[str, Any]], dt: float = 0.05, 
         title: figure title.
 
     Traces: per policy, ``go.Histogram`` named ``"success"`` and
-    ``"failure"`` (``meta`` = the policy), ``x`` = stop minus click (s).
+    ``"failure"`` (``meta`` = the policy), ``x`` = stop minus click (s). A
+    policy with nothing to time gets an annotation named ``"empty"`` saying why.
     """
     names = list(runs)
     parts, titles = {}, []
@@ -261,6 +264,14 @@ def stop_timing_figure(runs: Mapping[str, Mapping[str, Any]], dt: float = 0.05, 
                                        xbins=dict(size=bin_s), legendgroup=name, showlegend=r == 1,
                                        opacity=0.75), row=r, col=1)
         fig.add_vline(x=0, line=dict(color="black", dash="dot"), row=r, col=1)
+        if not timed.any():  # say why the panel is empty rather than leave it blank
+            stop = np.asarray(runs[p]["stop_step"], int)
+            why = ("it stopped before any click in every episode" if (stop >= 0).all() else
+                   "it never stopped" if (stop < 0).all() else "no episode both clicked and stopped")
+            xref, yref = axis_refs(fig, r, 1)
+            fig.add_annotation(text=f"no stop-minus-click time to draw: {why}", showarrow=False, x=0.5, y=0.5,
+                               xref=f"{xref} domain", yref=f"{yref} domain", name="empty",
+                               font=dict(size=12, color="#555555"))
     fig.update_xaxes(title_text="stop time − click time (s, ground truth)", row=len(names), col=1)
     fig.update_layout(template=TEMPLATE, barmode="stack", height=110 + 150 * len(names),
                       title=title or "When each policy stops, relative to the click")

@@ -164,7 +164,7 @@ def tactile_figure(data, episode: int | None = None, prediction=None, show_truth
                       row=row, col=1)
         fig.update_yaxes(title_text="cell", tickvals=[0, 11, 22, 33, 43], row=row, col=1)
         xref, yref = axis_refs(fig, row, 1)
-        fig.add_shape(type="line", xref=f"{xref} domain", yref=yref, x0=0, x1=1, y0=21.5, y1=21.5,
+        fig.add_shape(type="line", xref=xref, yref=yref, x0=0, x1=t[-1], y0=21.5, y1=21.5,
                       line=dict(color="black", width=1), name="finger boundary")
         row += 1
     if truth:
@@ -179,6 +179,7 @@ def tactile_figure(data, episode: int | None = None, prediction=None, show_truth
                                                 if rows[r - 1] != "all 44 cells"])
     add_cursor(fig, None if cursor is None else cursor * dt)
     fig.update_yaxes(title_text="normalised", row=1, col=1)
+    fig.update_xaxes(range=[0, t[-1] + 0.5 * dt] if T > 1 else None)  # the heatmap's last half cell inside
     fig.update_xaxes(title_text="time (s)", row=len(rows), col=1)
     outcome = ep.get("outcome") or ("success" if ep.get("success") else "failure")
     default = f"{ep.get('knob') or 'episode'}{'' if episode is None else f' #{episode}'}: {outcome}"
@@ -244,14 +245,20 @@ def failure_gallery_figure(datasets, cols: int = 2) -> go.Figure:
                                      legendgroup="knob angle", showlegend=first), row=r, col=c,
                           secondary_y=True)
         y0, y1 = min(v.min() for v in sig.values()), max(v.max() for v in sig.values())
+        span = max(y1 - y0, 0.1)
         for key, name, color in (("click_step", "click", FAILURE_COLOR), ("stop_step", "stop", "#1f77b4")):
             if ep[key] >= 0:
                 fig.add_trace(vline_trace(ep[key] * ep["dt"], y0, y1, name, color=color, meta=mode,
                                           legendgroup=name, showlegend=first), row=r, col=c)
-        for tr in _reward_traces(t, ep["rewards"], y1 + 0.05, showlegend=first, meta=mode)[1:]:
+        # the -1 labels come at the end, where the knob angle is high: a row of small crosses at the bottom
+        for tr in _reward_traces(t, ep["rewards"], y0 - 0.12 * span, showlegend=first, meta=mode)[1:]:
+            tr.marker.size = 7
             fig.add_trace(tr, row=r, col=c)
         add_phase_bands(fig, ep["phase"], ep["dt"], rows=[r], col=c, legend=first)
-        fig.update_yaxes(title_text="deg", secondary_y=True, row=r, col=c, showgrid=False)
+        fig.update_yaxes(range=[y0 - 0.2 * span, y1 + 0.08 * span], row=r, col=c, secondary_y=False)
+        fig.update_xaxes(range=[0, t[-1] + ep["dt"]], row=r, col=c)
+        fig.update_yaxes(title_text="deg", secondary_y=True, row=r, col=c, showgrid=False, tickmode="auto",
+                         nticks=4, rangemode="tozero", tickformat=".0f")
     fig.update_layout(template=TEMPLATE, height=250 * rows + 120,
                       title="Every outcome in the data: one example each (ground-truth angle dotted)",
                       legend=dict(orientation="h", y=-0.06))

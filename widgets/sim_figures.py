@@ -152,6 +152,18 @@ def _region_color(region: str) -> str:
     return _REGION_COLORS[region.split("(")[0].split("-")[0]]
 
 
+def _label_colors(fills: list[str], idx) -> list[str]:
+    """White cell labels on dark cells, dark ones elsewhere (``fills``: ``rgb(...)`` or ``#rrggbb``)."""
+    out = []
+    for k in idx:
+        f = fills[k]
+        rgb = [int(f[i:i + 2], 16) for i in (1, 3, 5)] if f.startswith("#") else \
+            [float(v) for v in f[f.index("(") + 1:-1].split(",")[:3]]
+        luminance = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2]
+        out.append("white" if luminance < 140 else "#222222")
+    return out
+
+
 def fingertip_figure(frame=None, title: str | None = None, show_ids: bool = True) -> go.Figure:
     """Both fingertips' 22 cells each, drawn at their positions (see `fingertip_geometry`).
 
@@ -194,7 +206,8 @@ def fingertip_figure(frame=None, title: str | None = None, show_ids: bool = True
         fig.add_trace(go.Scatter(x=g["u"][sel], y=g["v"][sel], name=f"finger {f}",
                                  mode="markers+text" if show_ids else "markers",
                                  text=[str(k) for k in idx] if show_ids else None,
-                                 textposition="top center", textfont=dict(size=9), marker=marker,
+                                 textposition="top center", marker=marker,
+                                 textfont=dict(size=9, color=_label_colors(fills, idx)),
                                  hovertext=hover, hoverinfo="text", showlegend=False), row=1, col=f)
         fig.update_xaxes(title_text="across the pad, z (mm)", range=[-16, 24], row=1, col=f)
         fig.update_yaxes(title_text="along the finger, x (mm) → tip", range=[-4, 39],
@@ -226,5 +239,7 @@ def update_fingertip_figure(fig: go.Figure, frame) -> None:
         if trace.name in ("finger 1", "finger 2"):
             off = 0 if trace.name == "finger 1" else 22
             trace.marker.color = values[off:off + 22]
+            if trace.text is not None:
+                trace.textfont.color = _label_colors(fills, range(off, off + 22))
             trace.hovertext = [f"cell {k} ({region[k]}), {cpn[k]:.0f} counts/N<br>value {values[k]:+.3f}"
                                for k in range(off, off + 22)]
