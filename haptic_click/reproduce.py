@@ -108,12 +108,13 @@ class ReproduceConfig:
     """(knob, seed) jobs run in parallel processes (one torch thread each); results do not depend on it.
     Three on two cores finish the quick run's three knobs together (two would leave one knob for last)."""
 
-    def ours_model(self, obs_dim: int, n_actions: int, seed: int) -> HapticPOMDP:
-        """The `ours` representation of these settings, untrained."""
+    def ours_model(self, obs_dim: int, n_actions: int, seed: int, continuous_actions: bool = False) -> HapticPOMDP:
+        """The `ours` representation of these settings, untrained (phases, or continuous actions of width A)."""
         return HapticPOMDP(obs_dim, n_actions, latent_dim=self.latent_dim, hidden_dim=self.hidden_dim,
                            identity_init_transition=self.ours_identity_init,
                            observation_mode=self.ours_observation_mode,
-                           recognition_change=self.ours_recognition_change, seed=seed)
+                           recognition_change=self.ours_recognition_change, seed=seed,
+                           continuous_actions=continuous_actions)
 
     def ours_elbo(self, seed: int) -> ELBOConfig:
         """The ELBO training of `ours`: `elbo` with ours' free nats and reward weight."""
@@ -133,16 +134,21 @@ class ReproduceConfig:
         return dataclasses.replace(base, **overrides)
 
 
-def build_models(cfg: ReproduceConfig, obs_dim: int, n_actions: int, seed: int) -> dict[str, Any]:
-    """Step 1 of `run_knob`: every representation of Table I, untrained, by row name."""
-    d, a = obs_dim, n_actions
+def build_models(cfg: ReproduceConfig, obs_dim: int, n_actions: int, seed: int,
+                 continuous_actions: bool = False) -> dict[str, Any]:
+    """Step 1 of `run_knob`: every representation of Table I, untrained, by row name.
+
+    ``continuous_actions`` builds them for action vectors of width ``n_actions`` (your own
+    recordings, ``haptic-click train``); the knobs' phases leave it False.
+    """
+    d, a, c = obs_dim, n_actions, {"continuous_actions": continuous_actions}
     return {
-        "ours": cfg.ours_model(d, a, seed),
-        "ours_paper": HapticPOMDP(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=seed),
-        "lstm": LSTMPredictor(d, a, hidden_dim=cfg.hidden_dim, seed=seed),
-        "non_recurrent": NonRecurrent(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=seed),
-        "chance": ChancePredictor(d, a, seed=seed),
-        "last_frame": LastFramePredictor(d, a),
+        "ours": cfg.ours_model(d, a, seed, **c),
+        "ours_paper": HapticPOMDP(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=seed, **c),
+        "lstm": LSTMPredictor(d, a, hidden_dim=cfg.hidden_dim, seed=seed, **c),
+        "non_recurrent": NonRecurrent(d, a, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=seed, **c),
+        "chance": ChancePredictor(d, a, seed=seed, **c),
+        "last_frame": LastFramePredictor(d, a, **c),
     }
 
 

@@ -14,6 +14,7 @@ import dataclasses
 import math
 import os
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,7 @@ from .checkpoint import (  # noqa: F401  (re-exported: the checkpoint API's form
 from .data import iterate_batches  # noqa: F401  (re-exported: its former home)
 from .models import LossOptions, Representation
 from .models.base import batch_mask
+from .normalise import ScaleWarning, check_scale
 
 OPTIMIZERS = ("adam", "adadelta")
 _DEFAULT_LR = {"adam": 1e-3, "adadelta": 1.0}
@@ -164,9 +166,22 @@ def train_elbo(
     Raises:
         TrainingError: on a non-finite loss or gradient; the model is restored
             to the last good epoch and ``last.pt`` on disk is left as it was.
+        ValueError: data the model cannot read (observation width, action kind or count),
+            in one line naming the field.
+
+    Warns:
+        ScaleWarning: observations far outside the unit scale (raw sensor counts, say):
+            normalise them first (`haptic_click.normalise`).
     """
     cfg = config or ELBOConfig()
     cfg.validate()
+    for role, part in (("train", train), ("val", val)):
+        if part is None or not hasattr(part, "obs_dim"):
+            continue  # batch dicts are checked tensor by tensor inside the model
+        model.check_data(part, role)
+        problem = check_scale(part)
+        if problem:
+            warnings.warn(ScaleWarning(f"{role} data: {problem}"), stacklevel=2)
     history: dict[str, Any] = {
         "epoch": [], "train": {}, "val": {}, "kl_weight": [], "time_s": [],
         "best_epoch": None, "stopped_early": False, "config": dataclasses.asdict(cfg),

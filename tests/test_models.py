@@ -402,3 +402,116 @@ def test_reward_weight_scales_only_the_reward_term():
     ten = model.elbo(batch, options=LossOptions(reward_weight=10.0), noise=noise)
     torch.testing.assert_close(ten["objective"] - one["objective"], 9.0 * one["reward_loglik"])
     torch.testing.assert_close(ten["elbo"], one["elbo"])  # the ELBO itself is unchanged
+
+
+# -- continuous actions and model/data checks (issue #15) -----------------------------
+
+from haptic_click.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
+from haptic_click.data import HapticDataset  # noqa: E402
+from haptic_click.models import LastFramePredictor  # noqa: E402
+
+
+def continuous_models(width=2):
+    kw = {"continuous_actions": True}
+    return [
+        HapticPOMDP(D, width, latent_dim=4, hidden_dim=16, action_hidden_dim=4, observation_mode="delta",
+                    recognition_change=True, **kw),
+        HapticPOMDP(D, width, latent_dim=4, hidden_dim=16, action_hidden_dim=4, **kw),
+        NonRecurrent(D, width, latent_dim=4, hidden_dim=16, **kw),
+        LSTMPredictor(D, width, hidden_dim=8, **kw),
+    ]
+
+
+def continuous_batch(width=2):
+    batch = make_batch()
+    g = torch.Generator().manual_seed(1)
+    batch["actions"] = torch.randn(*batch["actions"].shape, width, generator=g)
+    return batch
+
+
+@pytest.mark.parametrize("model", continuous_models(), ids=lambda m: type(m).__name__)
+def test_continuous_actions_end_to_end(model, tmp_path):
+    batch = continuous_batch()
+    loss, _ = model.loss(batch, torch.Generator().manual_seed(0))
+    loss.backward()
+    assert torch.isfinite(loss)
+    obs, actions = batch["obs"], batch["actions"]
+    with torch.no_grad():
+        feats = model.features(obs, actions)
+        filt = model.filter(obs.shape[0])
+        online = torch.stack([filt.step(obs[:, t], actions[:, t]) for t in range(obs.shape[1])], 1)
+        torch.testing.assert_close(online, feats, rtol=1e-5, atol=1e-5)
+        preds = model.predict(obs, actions, (0, 1, 3))
+        assert preds[3].shape == obs.shape
+        nxt = model.step(feats[:, 0], actions[:, 1])
+        assert nxt.shape == feats[:, 0].shape
+        # the actions matter: other vectors, other predictions
+        assert not torch.allclose(model.predict(obs, actions * 3.0, (3,))[3], preds[3])
+    assert model.config["continuous_actions"] is True
+    save_checkpoint(model, tmp_path / "m.pt")
+    back = load_checkpoint(tmp_path / "m.pt")
+    assert back.continuous_actions
+    torch.testing.assert_close(back.predict(obs, actions, (3,))[3], preds[3])
+
+
+def test_models_of_phases_keep_their_config():
+    for m in small_models():
+        assert "continuous_actions" not in m.config and not m.continuous_actions
+
+
+def test_future_actions_of_vectors():
+    a = torch.arange(2 * 4 * 3, dtype=torch.float32).reshape(2, 4, 3)
+    ahead = future_actions(a, 2)
+    assert ahead.shape == (2, 4, 2, 3)
+    torch.testing.assert_close(ahead[:, 0, 0], a[:, 1])
+    torch.testing.assert_close(ahead[:, 3, 1], a[:, 3])  # beyond the end: the last one repeated
+    assert future_actions(a, 0).shape == (2, 4, 0, 3)
+
+
+@pytest.mark.parametrize("model", small_models(), ids=lambda m: type(m).__name__)
+def test_mismatches_are_one_line_errors_naming_the_field(model):
+    batch = make_batch()
+    name = type(model).__name__
+    with pytest.raises(ValueError, match=f"{name}: field 'obs': expected {D} channels"):
+        model.loss({**batch, "obs": torch.zeros(4, 12, D + 2)})
+    with pytest.raises(ValueError, match=rf"{name}: field 'actions': phase 5 outside \[0, 3\)"):
+        model.loss({**batch, "actions": batch["actions"] * 0 + 5})
+    with pytest.raises(ValueError, match=f"{name}: field 'actions': continuous"):
+        model.features(batch["obs"], batch["actions"] + 0.5)
+    cont = continuous_models(width=2)[0]
+    with pytest.raises(ValueError, match=r"HapticPOMDP: field 'actions': expected continuous actions, floats \[\.+, 2"):
+        cont.features(batch["obs"], batch["actions"])
+
+
+def test_check_data_names_width_kind_and_count():
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(3, 5, D)).astype(np.float32)
+    phases = HapticDataset(obs, np.zeros((3, 5), int), np.zeros((3, 5), int), [5, 5, 5], [1, 0, 1], n_actions=3)
+    vectors = phases.with_obs(obs)
+    vectors = HapticDataset(obs, rng.normal(size=(3, 5, 2)), vectors.rewards, vectors.lengths, vectors.success,
+                            n_actions=None)
+    m = HapticPOMDP(D, 3, latent_dim=4, hidden_dim=8)
+    m.check_data(phases, "train")
+    with pytest.raises(ValueError, match=f"train data: field 'obs': {D + 1} channels, but HapticPOMDP was built "
+                                         f"for obs_dim={D}"):
+        m.check_data(phases.with_obs(np.zeros((3, 5, D + 1))), "train")
+    with pytest.raises(ValueError, match="val data: field 'actions': continuous actions, but HapticPOMDP was built "
+                                         "for discrete"):
+        m.check_data(vectors, "val")
+    with pytest.raises(ValueError, match="field 'n_actions': 3, but LastFramePredictor was built for n_actions=4"):
+        LastFramePredictor(D, 4).check_data(phases)
+    from haptic_click.train import ELBOConfig, train_elbo
+    with pytest.raises(ValueError, match="field 'obs'"):
+        train_elbo(HapticPOMDP(D + 1, 3, latent_dim=4, hidden_dim=8), phases, config=ELBOConfig(epochs=1),
+                   progress=False)
+
+
+def test_train_elbo_warns_on_raw_counts():
+    from haptic_click.normalise import ScaleWarning
+    from haptic_click.train import ELBOConfig, train_elbo
+
+    rng = np.random.default_rng(0)
+    raw = HapticDataset(rng.uniform(14000, 51000, (4, 6, D)), np.zeros((4, 6), int), np.zeros((4, 6), int),
+                        [6] * 4, [1, 0, 1, 0])
+    with pytest.warns(ScaleWarning, match="train data: field 'obs': 99th percentile of |value| is"):
+        train_elbo(LSTMPredictor(D, 3, hidden_dim=4), raw, config=ELBOConfig(epochs=1), progress=False)

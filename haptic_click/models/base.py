@@ -105,19 +105,28 @@ def future_actions(actions: torch.Tensor, horizon: int) -> torch.Tensor:
     """Recorded actions ahead of every step, for vectorised multi-step prediction.
 
     Args:
-        actions: ``[B, T]`` int64.
+        actions: ``[B, T]`` phases, or ``[B, T, A]`` continuous actions.
         horizon: how many steps ahead, ``H >= 0``.
 
     Returns:
-        ``[B, T, H]`` with ``out[b, t, k-1] = a_{t+k}``; beyond the last row
-        the last recorded action is repeated (the plan only moves forward).
+        ``[B, T, H]`` (or ``[B, T, H, A]``) with ``out[b, t, k-1] = a_{t+k}``; beyond the
+        last row the last recorded action is repeated (the plan only moves forward).
     """
-    b, t = actions.shape
+    b, t, tail = actions.shape[0], actions.shape[1], tuple(actions.shape[2:])
     if horizon == 0:
-        return actions.new_zeros((b, t, 0))
-    pad = actions[:, -1:].expand(b, horizon)
-    padded = torch.cat([actions, pad], dim=1)  # [B, T+H]
-    return padded.unfold(1, horizon, 1)[:, 1 : t + 1]  # windows starting at t+1
+        return actions.new_zeros((b, t, 0, *tail))
+    pad = actions[:, -1:].expand(b, horizon, *tail)
+    padded = torch.cat([actions, pad], dim=1)  # [B, T+H, ...]
+    return padded.unfold(1, horizon, 1)[:, 1 : t + 1].movedim(-1, 2)  # windows starting at t+1
+
+
+def action_config(continuous_actions: bool) -> dict[str, bool]:
+    """The config entry of the action kind: named only when continuous.
+
+    Checkpoints of models of phases (the simulator's) thus keep their config, and bytes,
+    exactly as before continuous actions existed.
+    """
+    return {"continuous_actions": True} if continuous_actions else {}
 
 
 def check_horizons(horizons: Sequence[int]) -> tuple[int, ...]:
@@ -167,13 +176,81 @@ class Representation(nn.Module, abc.ABC):
 
     obs_dim: int
     n_actions: int
+    """Phases (actions enter one-hot), or with ``continuous_actions`` the width ``A`` of the vectors."""
     feature_dim: int
+    continuous_actions: bool = False
+    """Actions are float vectors ``[..., A]`` embedded as they are (False: one-hot phases)."""
     _config: dict[str, Any]
 
     @property
     def config(self) -> dict[str, Any]:
         """Constructor arguments, enough to rebuild the model (a copy)."""
         return dict(self._config)
+
+    def _field_error(self, field: str, msg: str) -> ValueError:
+        return ValueError(f"{type(self).__name__}: field '{field}': {msg}")
+
+    def obs_tensor(self, obs: Any) -> torch.Tensor:
+        """Observations as float32 ``[..., D]``, refusing another width in one line."""
+        x = as_obs(obs)
+        if x.ndim == 0 or x.shape[-1] != self.obs_dim:
+            raise self._field_error("obs", f"expected {self.obs_dim} channels per frame (the model's obs_dim), "
+                                    f"got shape {list(x.shape)}")
+        return x
+
+    def action_tensor(self, actions: Any) -> torch.Tensor:
+        """Actions checked against the model: int64 phases ``[...]`` or float32 vectors ``[..., A]``.
+
+        Raises:
+            ValueError: one line naming the field: a phase outside ``[0, n_actions)``, float
+                actions given to a model of phases, or vectors of another width.
+        """
+        n = self.n_actions
+        if self.continuous_actions:
+            x = actions if isinstance(actions, torch.Tensor) else torch.as_tensor(np.asarray(actions))
+            if not x.is_floating_point() or x.ndim == 0 or x.shape[-1] != n:
+                raise self._field_error("actions", f"expected continuous actions, floats [..., {n}] (the model's "
+                                        f"n_actions), got {str(x.dtype).replace('torch.', '')} {list(x.shape)}")
+            return x.float()
+        x = actions if isinstance(actions, torch.Tensor) else torch.as_tensor(np.asarray(actions))
+        if x.is_floating_point() and not bool((x == x.round()).all()):
+            raise self._field_error("actions", f"continuous (non-integer) actions given to a model of {n} "
+                                    "discrete phases; build it with continuous_actions=True")
+        x = x.long()
+        if x.numel() and (int(x.min()) < 0 or int(x.max()) >= n):
+            bad = int(x.max()) if int(x.max()) >= n else int(x.min())
+            raise self._field_error("actions", f"phase {bad} outside [0, {n}) (the model's n_actions = {n})")
+        return x
+
+    def embed_actions(self, actions: Any) -> torch.Tensor:
+        """What the networks read of an action, float ``[..., A]``: one-hot phases, or the vector itself."""
+        a = self.action_tensor(actions)
+        return a if self.continuous_actions else one_hot(a, self.n_actions)
+
+    def check_data(self, data: Any, role: str = "data") -> None:
+        """Refuse, in one line naming the source and field, data this model cannot read.
+
+        Args:
+            data: a ``HapticDataset`` (obs width, action kind and count are compared).
+            role: what the data is for the message (``"train"``, ``"val"``).
+
+        Raises:
+            ValueError: another observation width, action kind, or number (or width) of actions.
+        """
+        if not hasattr(data, "obs_dim"):
+            return  # a batch dict: checked tensor by tensor
+        name, kind = type(self).__name__, "continuous" if self.continuous_actions else "discrete"
+        where = f"{role} data {getattr(data, 'meta', {}).get('source', '')}".rstrip()
+        if data.obs_dim != self.obs_dim:
+            raise ValueError(f"{where}: field 'obs': {data.obs_dim} channels, but {name} was built for "
+                             f"obs_dim={self.obs_dim}")
+        if data.action_kind != kind:
+            raise ValueError(f"{where}: field 'actions': {data.action_kind} actions, but {name} was built for "
+                             f"{kind} ones (continuous_actions={self.continuous_actions})")
+        if data.n_actions != self.n_actions:
+            what = "width" if self.continuous_actions else "number of phases"
+            raise ValueError(f"{where}: field 'n_actions': {data.n_actions}, but {name} was built for "
+                             f"n_actions={self.n_actions} (the {what})")
 
     @abc.abstractmethod
     def loss(

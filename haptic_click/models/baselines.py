@@ -18,13 +18,11 @@ from torch import nn
 from .base import (
     OnlineFilter,
     Representation,
-    as_actions,
-    as_obs,
+    action_config,
     batch_mask,
     check_horizons,
     check_sizes,
     future_actions,
-    one_hot,
     seeded_init,
 )
 from .gaussian import (
@@ -70,6 +68,8 @@ class NonRecurrent(LatentGaussianModel):
         window: frames seen by the encoder (5 in the paper).
         std_floor: floor on every std (0 = off).
         seed: seed of the parameter initialisation.
+        continuous_actions: actions are float vectors of width ``n_actions``, read as they
+            are (False: ``n_actions`` phases, one-hot).
     """
 
     def __init__(
@@ -81,6 +81,7 @@ class NonRecurrent(LatentGaussianModel):
         window: int = 5,
         std_floor: float = 0.0,
         seed: int = 0,
+        continuous_actions: bool = False,
     ):
         super().__init__()
         check_sizes("NonRecurrent", obs_dim=obs_dim, n_actions=n_actions, latent_dim=latent_dim,
@@ -88,8 +89,9 @@ class NonRecurrent(LatentGaussianModel):
         self._config = dict(
             obs_dim=int(obs_dim), n_actions=int(n_actions), latent_dim=int(latent_dim),
             hidden_dim=int(hidden_dim), window=int(window), std_floor=float(std_floor),
-            seed=int(seed),
+            seed=int(seed), **action_config(continuous_actions),
         )  # fmt: skip
+        self.continuous_actions = bool(continuous_actions)
         self.obs_dim, self.n_actions, self.window = int(obs_dim), int(n_actions), int(window)
         self.latent_dim = self.feature_dim = int(latent_dim)
         self.std_floor = float(std_floor)
@@ -105,19 +107,19 @@ class NonRecurrent(LatentGaussianModel):
 
     def encode(self, obs: Any, actions: Any) -> tuple[torch.Tensor, torch.Tensor]:
         """``q(z_t | window)`` of every step: ``(mean, std)``, each ``[B, T, S]``."""
-        x = torch.cat([as_obs(obs), one_hot(as_actions(actions), self.n_actions)], dim=-1)
+        x = torch.cat([self.obs_tensor(obs), self.embed_actions(actions)], dim=-1)
         return self._encode_frames(_window(x, self.window))
 
     def loss(self, batch, generator=None, options=None):
         """E2C loss per valid step; uses ``options.kl_weight`` only."""
         kl_weight = 1.0 if options is None else options.kl_weight
-        obs, actions, mask = as_obs(batch["obs"]), as_actions(batch["actions"]), batch_mask(batch)
+        obs, actions, mask = self.obs_tensor(batch["obs"]), self.action_tensor(batch["actions"]), batch_mask(batch)
         mean, std = self.encode(obs, actions)
         z = mean + std * standard_normal(tuple(mean.shape), generator, mean)
         zero = mean.new_zeros(())
         pair = mask[:, 1:]
         recon = torch.where(mask, self.observation.log_prob(obs, z), zero).sum()
-        t_mean, t_std = self.transition(z[:, :-1], one_hot(actions[:, 1:], self.n_actions))
+        t_mean, t_std = self.transition(z[:, :-1], self.embed_actions(actions[:, 1:]))
         pred = torch.where(pair, self.observation.log_prob(obs[:, 1:], t_mean), zero).sum()
         kl_prior = torch.where(mask, kl_to_standard_normal(mean, std), zero).sum()
         kl_next = gaussian_kl(mean[:, 1:], std[:, 1:], t_mean, t_std)
@@ -149,8 +151,8 @@ class _WindowFilter(OnlineFilter):
     def step(self, obs, prev_action):
         row = torch.cat(
             [
-                as_obs(obs).reshape(self.batch_size, -1),
-                one_hot(as_actions(prev_action).reshape(-1), self.model.n_actions),
+                self.model.obs_tensor(obs).reshape(self.batch_size, -1),
+                self.model.embed_actions(prev_action).reshape(self.batch_size, -1),
             ],
             dim=-1,
         )
@@ -174,6 +176,8 @@ class LSTMPredictor(Representation):
         hidden_dim: LSTM size ``H``.
         head_hidden_dim: width of the prediction MLP (default ``hidden_dim``).
         seed: seed of the parameter initialisation.
+        continuous_actions: actions are float vectors of width ``n_actions``, read as they
+            are (False: ``n_actions`` phases, one-hot).
     """
 
     def __init__(
@@ -183,6 +187,7 @@ class LSTMPredictor(Representation):
         hidden_dim: int = 64,
         head_hidden_dim: int | None = None,
         seed: int = 0,
+        continuous_actions: bool = False,
     ):
         super().__init__()
         check_sizes("LSTMPredictor", obs_dim=obs_dim, n_actions=n_actions, hidden_dim=hidden_dim,
@@ -190,8 +195,9 @@ class LSTMPredictor(Representation):
         head_hidden_dim = int(head_hidden_dim or hidden_dim)
         self._config = dict(
             obs_dim=int(obs_dim), n_actions=int(n_actions), hidden_dim=int(hidden_dim),
-            head_hidden_dim=head_hidden_dim, seed=int(seed),
+            head_hidden_dim=head_hidden_dim, seed=int(seed), **action_config(continuous_actions),
         )  # fmt: skip
+        self.continuous_actions = bool(continuous_actions)
         self.obs_dim, self.n_actions, self.hidden_dim = int(obs_dim), int(n_actions), int(hidden_dim)
         self.feature_dim = 2 * self.hidden_dim
         with seeded_init(seed):
@@ -199,7 +205,7 @@ class LSTMPredictor(Representation):
             self.head = mlp(hidden_dim + n_actions, head_hidden_dim, obs_dim)
 
     def _inputs(self, obs, actions) -> torch.Tensor:
-        return torch.cat([as_obs(obs), one_hot(as_actions(actions), self.n_actions)], dim=-1)
+        return torch.cat([self.obs_tensor(obs), self.embed_actions(actions)], dim=-1)
 
     def _predict_next(self, h: torch.Tensor, action_onehot: torch.Tensor) -> torch.Tensor:
         """``o_{t+1}`` mean from ``h_t`` and ``a_{t+1}`` one-hot."""
@@ -207,9 +213,9 @@ class LSTMPredictor(Representation):
 
     def loss(self, batch, generator=None, options=None):
         """Squared error of ``o_{t+1}`` summed over dims, per valid pair; ignores options."""
-        obs, actions, mask = as_obs(batch["obs"]), as_actions(batch["actions"]), batch_mask(batch)
+        obs, actions, mask = self.obs_tensor(batch["obs"]), self.action_tensor(batch["actions"]), batch_mask(batch)
         h, _ = self.lstm(self._inputs(obs, actions))
-        pred = self._predict_next(h[:, :-1], one_hot(actions[:, 1:], self.n_actions))
+        pred = self._predict_next(h[:, :-1], self.embed_actions(actions[:, 1:]))
         sse = ((pred - obs[:, 1:]) ** 2).sum(-1)
         pair = mask[:, 1:]
         n = pair.sum().clamp(min=1)
@@ -227,7 +233,7 @@ class LSTMPredictor(Representation):
 
     def step(self, feat, action, sample=False, generator=None):
         """Predict ``o_{t+1}`` from ``h_t, a_{t+1}``, feed it back, return ``[h_{t+1}, c_{t+1}]``."""
-        return self._advance(feat, one_hot(as_actions(action), self.n_actions))[0]
+        return self._advance(feat, self.embed_actions(action))[0]
 
     def _advance(self, feat: torch.Tensor, action_onehot: torch.Tensor):
         h, c = feat.split(self.hidden_dim, dim=-1)
@@ -242,12 +248,12 @@ class LSTMPredictor(Representation):
         Horizon 0 returns the observed ``o_t`` (the LSTM reads it as input).
         """
         hs = check_horizons(horizons)
-        obs, actions = as_obs(obs), as_actions(actions)
+        obs, actions = self.obs_tensor(obs), self.action_tensor(actions)
         if max(hs) == 0:
             return {0: obs}
         feats = self.features(obs, actions)
         b, t, f = feats.shape
-        ahead = one_hot(future_actions(actions, max(hs)), self.n_actions).reshape(b * t, -1, self.n_actions)
+        ahead = self.embed_actions(future_actions(actions, max(hs))).flatten(0, 1)  # [B*T, H, A]
         feat, out = feats.reshape(b * t, f), {0: obs}
         for k in range(1, max(hs) + 1):
             feat, o_next = self._advance(feat, ahead[:, k - 1])
@@ -274,9 +280,10 @@ class _LSTMFilter(OnlineFilter):
 
     @torch.no_grad()
     def step(self, obs, prev_action):
+        a = self.model.action_tensor(prev_action)
         x = self.model._inputs(
-            as_obs(obs).reshape(self.batch_size, 1, -1),
-            as_actions(prev_action).reshape(self.batch_size, 1),
+            self.model.obs_tensor(obs).reshape(self.batch_size, 1, -1),
+            a.reshape(self.batch_size, 1, -1) if self.model.continuous_actions else a.reshape(self.batch_size, 1),
         )
         _, self.state = self.model.lstm(x, self.state)
         self.t += 1

@@ -11,6 +11,7 @@ import torch
 from .base import (
     OnlineFilter,
     Representation,
+    action_config,
     as_obs,
     batch_mask,
     check_horizons,
@@ -32,15 +33,17 @@ class ChancePredictor(Representation):
         n_frames: size of the frame bank (set by `fit`; given when a
             checkpoint rebuilds the model).
         seed: seed of the draws when ``predict`` gets no generator.
+        continuous_actions: the actions it is given are vectors of width ``n_actions``.
     """
 
-    def __init__(self, obs_dim: int, n_actions: int = 3, n_frames: int = 0, seed: int = 0):
+    def __init__(self, obs_dim: int, n_actions: int = 3, n_frames: int = 0, seed: int = 0,
+                 continuous_actions: bool = False):
         super().__init__()
         check_sizes("ChancePredictor", obs_dim=obs_dim, n_actions=n_actions)
         if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 0:
             raise ValueError(f"ChancePredictor: n_frames must be a non-negative integer, got {n_frames!r}")
         self.obs_dim, self.n_actions, self.feature_dim = int(obs_dim), int(n_actions), 0
-        self.seed = int(seed)
+        self.seed, self.continuous_actions = int(seed), bool(continuous_actions)
         self.register_buffer("frames", torch.zeros(int(n_frames), self.obs_dim))
 
     @property
@@ -48,7 +51,7 @@ class ChancePredictor(Representation):
         """Constructor arguments (``n_frames`` follows the fitted bank)."""
         return dict(
             obs_dim=self.obs_dim, n_actions=self.n_actions,
-            n_frames=int(self.frames.shape[0]), seed=self.seed,
+            n_frames=int(self.frames.shape[0]), seed=self.seed, **action_config(self.continuous_actions),
         )  # fmt: skip
 
     def fit(self, data: Any) -> ChancePredictor:
@@ -77,7 +80,7 @@ class ChancePredictor(Representation):
 
     def features(self, obs, actions, sample=False, generator=None):
         """Empty features ``[B, T, 0]``."""
-        obs = as_obs(obs)
+        obs = self.obs_tensor(obs)
         return obs.new_zeros(obs.shape[0], obs.shape[1], 0)
 
     def step(self, feat, action, sample=False, generator=None):
@@ -131,17 +134,19 @@ class LastFramePredictor(Representation):
     Args:
         obs_dim: ``D``.
         n_actions: ``A`` (kept for the interface).
+        continuous_actions: the actions it is given are vectors of width ``n_actions``.
     """
 
-    def __init__(self, obs_dim: int, n_actions: int = 3):
+    def __init__(self, obs_dim: int, n_actions: int = 3, continuous_actions: bool = False):
         super().__init__()
         check_sizes("LastFramePredictor", obs_dim=obs_dim, n_actions=n_actions)
         self.obs_dim, self.n_actions, self.feature_dim = int(obs_dim), int(n_actions), int(obs_dim)
+        self.continuous_actions = bool(continuous_actions)
 
     @property
     def config(self) -> dict[str, Any]:
         """Constructor arguments."""
-        return dict(obs_dim=self.obs_dim, n_actions=self.n_actions)
+        return dict(obs_dim=self.obs_dim, n_actions=self.n_actions, **action_config(self.continuous_actions))
 
     def fit(self, data: Any) -> LastFramePredictor:
         """Nothing to learn; returns ``self`` (``train_elbo`` calls it)."""
@@ -153,7 +158,7 @@ class LastFramePredictor(Representation):
 
     def features(self, obs, actions, sample=False, generator=None):
         """The frames themselves, ``[B, T, D]``."""
-        return as_obs(obs)
+        return self.obs_tensor(obs)
 
     def step(self, feat, action, sample=False, generator=None):
         """Persistence: the next frame is the current one."""
@@ -161,7 +166,7 @@ class LastFramePredictor(Representation):
 
     def predict(self, obs, actions, horizons=(1, 5, 10), generator=None):
         """``{h: o_t}`` for every step and horizon, ``[B, T, D]`` each."""
-        obs = as_obs(obs)
+        obs = self.obs_tensor(obs)
         return {h: obs for h in check_horizons(horizons)}
 
     def filter(self, batch_size: int) -> OnlineFilter:

@@ -14,11 +14,8 @@ import torch
 
 from .base import (
     Representation,
-    as_actions,
-    as_obs,
     check_horizons,
     future_actions,
-    one_hot,
 )
 from .gaussian import standard_normal
 
@@ -52,7 +49,7 @@ class LatentGaussianModel(Representation):
 
     def step(self, feat, action, sample=False, generator=None):
         """``s_{t+1}`` from ``p(s_{t+1} | s_t, a_{t+1})``: its mean, or a sample."""
-        mean, std = self.transition(feat, one_hot(as_actions(action), self.n_actions))
+        mean, std = self.transition(feat, self.embed_actions(action))
         return _sample_or_mean(mean, std, sample, generator)
 
     def decode(self, state: torch.Tensor) -> torch.Tensor:
@@ -69,10 +66,10 @@ class LatentGaussianModel(Representation):
             ``{h: [B, T, D]}``, entry ``[:, t]`` predicting ``o_{t+h}``.
         """
         hs = check_horizons(horizons)
-        obs, actions = as_obs(obs), as_actions(actions)
+        obs, actions = self.obs_tensor(obs), self.action_tensor(actions)
         mean, _ = self.encode(obs, actions)
         b, t, s = mean.shape
-        ahead = future_actions(actions, max(hs)).reshape(b * t, -1)
+        ahead = future_actions(actions, max(hs)).flatten(0, 1)  # [B*T, H] (or [B*T, H, A])
         z = mean.reshape(b * t, s)
         delta = self.observation_mode == "delta"
         frame = obs.reshape(b * t, -1) if delta else self.decode(z)

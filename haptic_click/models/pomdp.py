@@ -16,11 +16,9 @@ from .base import (
     Batch,
     LossOptions,
     OnlineFilter,
-    as_actions,
-    as_obs,
+    action_config,
     batch_mask,
     check_sizes,
-    one_hot,
     seeded_init,
 )
 from .gaussian import gaussian_kl, kl_to_standard_normal, standard_normal
@@ -163,6 +161,8 @@ class HapticPOMDP(LatentGaussianModel):
             change of the frame ``o_t - o_{t-1}`` (a high-pass view that makes a transient such
             as a click salient; off = the paper's ``o_t`` only).
         seed: seed of the parameter initialisation.
+        continuous_actions: actions are float vectors of width ``n_actions`` (e.g. joint
+            velocities), read as they are; False (the paper): ``n_actions`` phases, one-hot.
     """
 
     def __init__(
@@ -179,6 +179,7 @@ class HapticPOMDP(LatentGaussianModel):
         observation_mode: str = "absolute",
         recognition_change: bool = False,
         seed: int = 0,
+        continuous_actions: bool = False,
     ):
         super().__init__()
         check_sizes("HapticPOMDP", obs_dim=obs_dim, n_actions=n_actions, latent_dim=latent_dim,
@@ -193,8 +194,9 @@ class HapticPOMDP(LatentGaussianModel):
             reward_head=str(reward_head), n_reward_classes=int(n_reward_classes),
             std_floor=float(std_floor), identity_init_transition=bool(identity_init_transition),
             observation_mode=str(observation_mode), recognition_change=bool(recognition_change),
-            seed=int(seed),
+            seed=int(seed), **action_config(continuous_actions),
         )  # fmt: skip
+        self.continuous_actions = bool(continuous_actions)
         self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
         self.latent_dim = self.feature_dim = int(latent_dim)
         with seeded_init(seed):
@@ -230,9 +232,9 @@ class HapticPOMDP(LatentGaussianModel):
         Returns:
             ``(mean, std)``, each ``[B, T, S]``.
         """
-        obs = as_obs(obs)
+        obs = self.obs_tensor(obs)
         mean, std, _ = self.recognition(self.recognition_inputs(obs, previous_frames(obs)),
-                                        one_hot(as_actions(actions), self.n_actions))
+                                        self.embed_actions(actions))
         return mean, std
 
     def elbo(
@@ -254,8 +256,8 @@ class HapticPOMDP(LatentGaussianModel):
             Dict of ``[B]`` tensors (``elbo``, ``obs_loglik``, ``reward_loglik``,
             ``kl_init``, ``kl_transition``, ``overshoot_loglik``, ``objective``, ``n_steps``).
         """
-        obs, actions = as_obs(batch["obs"]), as_actions(batch["actions"])
-        a1h = one_hot(actions, self.n_actions)
+        obs = self.obs_tensor(batch["obs"])
+        a1h = self.embed_actions(batch["actions"])  # one-hot phases, or the continuous vectors
         q_mean, q_std, _ = self.recognition(self.recognition_inputs(obs, previous_frames(obs)), a1h)
         if self.observation_mode == "delta":
             if options is not None and options.overshoot_horizon > 0:
@@ -314,10 +316,10 @@ class POMDPFilter(OnlineFilter):
     @torch.no_grad()
     def step(self, obs, prev_action):
         """``mu_t`` of ``q(s_t | o_<=t, a_<=t)``, ``[B, S]``."""
-        o = as_obs(obs).reshape(self.batch_size, 1, -1)
+        o = self.model.obs_tensor(obs).reshape(self.batch_size, 1, -1)
         prev = torch.zeros_like(o) if self.prev is None else self.prev
         self.prev = o
-        a = one_hot(as_actions(prev_action).reshape(self.batch_size, 1), self.model.n_actions)
+        a = self.model.embed_actions(prev_action).reshape(self.batch_size, 1, -1)
         mean, self.std, self.state = self.model.recognition(self.model.recognition_inputs(o, prev), a, self.state)
         self.std = self.std[:, 0]
         self.t += 1
