@@ -54,6 +54,11 @@ window.hc = {
       for (const o of c.outputs.toJSON()) if (o.output_type === 'error') out.push(o.ename + ': ' + o.evalue);
     return out;
   },
+  progress() {
+    const cells = this.codeCells(), p = this.panel();
+    return cells.filter(c => c.executionCount !== null).length + ' of ' + cells.length + ' code cells run, kernel '
+      + p.sessionContext.session.kernel.status;
+  },
   finished() {
     if (!this.ready()) return false;
     return this.errors().length > 0 || this.codeCells().every(c => c.executionCount !== null);
@@ -137,7 +142,8 @@ def run_notebook(lab: JupyterLab, browser: Chromium, name: str) -> None:
     assert browser.wait_for("hc.ready()", 90), "the kernel never became idle"
     browser.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells'), true")
     browser.pump(1.0)
-    assert browser.wait_for("hc.finished()", RUN_TIMEOUT), f"{name} did not finish in {RUN_TIMEOUT} s"
+    assert browser.wait_for("hc.finished()", RUN_TIMEOUT), \
+        f"{name} did not finish in {RUN_TIMEOUT} s: {browser.evaluate('hc.progress()')}"
     errors = browser.evaluate("hc.errors()")
     assert not errors, f"{name}: {errors}"
 
@@ -246,7 +252,8 @@ def test_notebook_03_latent_explorer(lab):
         shoot(browser, cell, "03_latent_explorer")
         before = sigs(browser, cell)
         click_button(browser, cell, "PCA")
-        assert browser.wait_for(f"hc.text({js(cell)}, '.xtitle') === 'PC 1'", ACT_TIMEOUT), \
+        assert browser.wait_for(f"hc.plots({js(cell)})[0].querySelector('.xtitle').textContent === 'PC 1'",
+                                ACT_TIMEOUT), \
             "the PCA projection was not drawn"
         assert sigs(browser, cell)[0] != before[0]
 

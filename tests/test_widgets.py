@@ -413,8 +413,13 @@ def test_figure_widgets_follow_the_output_width():
     assert fig._config["responsive"]
     sent = []
     fig._send_relayout_msg = lambda data, source_view_id=None: sent.append(data)
-    fig._js2py_traceDeltas = {"trace_deltas": [{}], "trace_edit_id": 0}  # a view has drawn a frame
+    deltas = [{"uid": t.uid} for t in fig.data]
+    fig._js2py_traceDeltas = {"trace_deltas": deltas, "trace_edit_id": 0}  # a view has drawn its first frame
     assert sent == [{"autosize": True}]
+    fig._js2py_traceDeltas = {"trace_deltas": deltas, "trace_edit_id": 1}  # the view after an update
+    assert sent == [{"autosize": True}]  # nothing more to do
+    fig._js2py_traceDeltas = {"trace_deltas": deltas, "trace_edit_id": 1}  # a second view (displayed again)
+    assert sent == [{"autosize": True}] * 2
     app_base.replace_figure(fig, go.Figure(go.Bar(y=[3]), layout=dict(width=500, height=200)))
     assert fig.layout.width is None and fig.layout.height == 200 and names(fig) == [None]
     stepper = apps.PolicyStepper("stirrer", QPolicy(), seed=2)

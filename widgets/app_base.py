@@ -14,9 +14,11 @@ def figure_widget(fig: go.Figure | None = None, **layout) -> go.FigureWidget:
     plotly's widget draws its first frame before JupyterLab has put it in the
     page, so without this it stays at plotly's default 700 px. The figure has
     no ``width`` (``autosize``), its config is ``responsive`` (it follows the
-    window), and after each frame a view draws (the trace deltas it reports to
-    Python) the widget asks the views to autosize again, now that they are in
-    the page.
+    window), and when a view reports its first frame (the trace deltas every
+    view sends after drawing, tagged with the last edit it has seen: a new
+    view repeats a tag already seen, an update brings a new one) the widget
+    asks the views to autosize again, now that they are in the page. Updates
+    cost no extra message.
 
     Args:
         fig: the figure to start from (default: empty).
@@ -25,10 +27,16 @@ def figure_widget(fig: go.Figure | None = None, **layout) -> go.FigureWidget:
     widget = go.FigureWidget(fig)
     widget.update_layout(autosize=True, width=None, **layout)
     widget._config = {**(widget._config or {}), "responsive": True}
+    seen: set = set()
 
     def resize(change) -> None:
-        if change["new"]:
+        msg = change["new"]
+        if not msg:
+            return
+        tag = msg.get("trace_edit_id")
+        if not seen or tag in seen:  # the first frame ever, or a new view of edits already drawn
             widget._send_relayout_msg({"autosize": True})
+        seen.add(tag)
 
     widget.observe(resize, names="_js2py_traceDeltas")
     return widget

@@ -103,12 +103,8 @@ class LatentExplorer(App):
         W.jslink((self.play, "value"), (self.step, "value"))
         self.info, self.hover = W.HTML(), W.HTML("<i>hover a path or a marker; click it to select</i>")
         self.fig_map = figure_widget()
-        self.fig_frame = figure_widget(fingertip_figure(np.zeros(44), show_ids=False), height=380,
-                                       margin=dict(t=60, b=40, l=50, r=20))
-        self.fig_predicted = None
-        if model is not None:
-            self.fig_predicted = figure_widget(fingertip_figure(np.zeros(44), show_ids=False), height=380,
-                                               margin=dict(t=60, b=40, l=50, r=20))
+        self.fig_frame = self._frame_widget(scale=model is None)
+        self.fig_predicted = self._frame_widget(scale=True) if model is not None else None
         self.fig_probe = figure_widget() if self.states is not None and probe is not None else None
         self.fig_signals = figure_widget()
         self.projection.observe(lambda ch: self.draw_map(), names="value")
@@ -121,6 +117,16 @@ class LatentExplorer(App):
                               *([self.fig_probe] if self.fig_probe is not None else []), self.fig_signals])
         self.draw_map()
         self.select(0)
+
+    @staticmethod
+    def _frame_widget(scale: bool) -> go.FigureWidget:
+        """A compact `fingertip_figure` for half the output's width (no axis titles, no toolbar)."""
+        fig = figure_widget(fingertip_figure(np.zeros(44), show_ids=False), height=360,
+                            margin=dict(t=70, b=30, l=30, r=10), coloraxis_showscale=scale)
+        fig.update_xaxes(title_text=None)
+        fig.update_yaxes(title_text=None)
+        fig._config = {**fig._config, "displayModeBar": False}
+        return fig
 
     # -- the map --------------------------------------------------------------------------------------
 
@@ -254,17 +260,17 @@ class LatentExplorer(App):
             move_cursor(self.fig_signals, t * ep["dt"])
         with self.fig_frame.batch_update():
             update_fingertip_figure(self.fig_frame, ep["obs"][t])
-            self.fig_frame.layout.title.text = f"recorded frame o_t at step {t}"
+            self.fig_frame.layout.title.text = f"recorded frame o<sub>t</sub> at step {t}"
         pred = self.predictions(self.current)
         if self.fig_predicted is not None:
             with self.fig_predicted.batch_update():
                 if t == 0 or np.isnan(pred[t]).any():
                     update_fingertip_figure(self.fig_predicted, np.zeros(44))
-                    self.fig_predicted.layout.title.text = "predicted o_t: none at step 0"
+                    self.fig_predicted.layout.title.text = "predicted o<sub>t</sub>: none at step 0"
                 else:
                     update_fingertip_figure(self.fig_predicted, pred[t])
                     err = float(np.linalg.norm(pred[t] - ep["obs"][t]))
-                    self.fig_predicted.layout.title.text = f"o_t predicted from step {t - 1} (L2 error {err:.2f})"
+                    self.fig_predicted.layout.title.text = f"o<sub>t</sub> predicted from step {t - 1} (L2 error {err:.2f})"
         probe = ""
         if self.fig_probe is not None:
             with self.fig_probe.batch_update():
