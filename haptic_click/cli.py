@@ -1,4 +1,4 @@
-"""The `haptic-click` command: simulate, train, evaluate, qlearn, reproduce, view.
+"""The `haptic-click` command: simulate, import, train, evaluate, qlearn, reproduce, view.
 
 Every subcommand validates its arguments and prints a one-line error (no
 traceback) with a non-zero exit status on bad input. Outputs are never
@@ -35,6 +35,30 @@ def _pos_int(text: str) -> int:
     v = _nonneg_int(text)
     if v == 0:
         raise argparse.ArgumentTypeError("expected a positive integer, got 0")
+    return v
+
+
+def _nonneg_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not v >= 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text}")
+    return v
+
+
+def _pos_float(text: str) -> float:
+    v = _nonneg_float(text)
+    if v == 0:
+        raise argparse.ArgumentTypeError("expected a number > 0, got 0")
+    return v
+
+
+def _fraction(text: str) -> float:
+    v = _nonneg_float(text)
+    if v >= 1:
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1), got {v}")
     return v
 
 
@@ -97,8 +121,43 @@ def _train_data(args):
     return data, data_record(args.data, knob or args.knob), knob or args.knob
 
 
+def _splits(args, data):
+    """``(train, val, manifest fields)``: ``--val`` data, a (group-aware) split, or no held-out data."""
+    from .data import HapticDataset
+    from .runs import data_record
+
+    if args.val:
+        if args.split_by:
+            raise CLIError("--split-by splits --data; with --val there is no split")
+        val = HapticDataset.load(args.val)
+        return data, val, {"val_fraction": 0.0, "val_data": data_record(args.val, None), "split_by": None}
+    fraction = 0.2 if args.val_fraction is None else args.val_fraction
+    if fraction == 0:
+        return data, None, {"val_fraction": 0.0, "split_by": None}
+    train, val = data.split(fraction, seed=args.seed, by=args.split_by)
+    return train, val, {"val_fraction": fraction, "split_by": args.split_by}
+
+
+def _model_and_elbo(args, data):
+    """The model and its training, from the `reproduce` configuration (``ours`` as in the README)."""
+    import dataclasses
+
+    from .reproduce import ReproduceConfig, build_models
+
+    base = ReproduceConfig()
+    elbo = dataclasses.replace(base.elbo, epochs=args.epochs, optimizer=args.optimizer, lr=args.lr)
+    for flag, key in (("batch_size", "batch_size"), ("patience", "patience"), ("free_nats", "free_nats")):
+        if getattr(args, flag) is not None:
+            elbo = dataclasses.replace(elbo, **{key: getattr(args, flag)})
+    sizes = {k: getattr(args, k) for k in ("latent_dim", "hidden_dim") if getattr(args, k) is not None}
+    cfg = dataclasses.replace(base, elbo=elbo, **sizes,
+                              **({"ours_free_nats": args.free_nats} if args.free_nats is not None else {}))
+    model = build_models(cfg, data.obs_dim, data.n_actions, args.seed, data.continuous_actions)[args.model]
+    return model, cfg.ours_elbo(args.seed) if args.model == "ours" else dataclasses.replace(elbo, seed=args.seed)
+
+
 def cmd_train(args) -> None:
-    """Train one representation on a dataset; writes RUN/model.pt, history.json and, last, run.json."""
+    """Train one representation; writes RUN/model.pt, history.json, normaliser.json and, last, run.json."""
     import dataclasses
 
     from .fileio import output_folder
@@ -111,22 +170,56 @@ def cmd_train(args) -> None:
                 if (out / name).exists():
                     raise CLIError(f"{out / name} exists; pass --force to overwrite the run")
         from .checkpoint import save_checkpoint
-        from .models import MODELS
-        from .train import ELBOConfig, train_elbo
+        from .normalise import NORMALISERS, check_scale
+        from .train import train_elbo
 
         data, record, knob = _train_data(args)
-        train, val = data.split(0.2, seed=args.seed)
-        cls = MODELS[args.model]
-        model = cls(data.obs_dim, data.n_actions, seed=args.seed)
-        cfg = ELBOConfig(epochs=args.epochs, seed=args.seed, optimizer=args.optimizer)
+        train, val, split = _splits(args, data)
+        norm = NORMALISERS[args.normalise]().fit(train) if args.normalise != "none" else None
+        if norm is not None:
+            train, val = norm(train), (None if val is None else norm(val))
+        for part, name in ((train, args.data or "knobs-v2"), (val, args.val)):
+            problem = None if part is None else check_scale(part)
+            if problem:
+                raise CLIError(f"{name}: {problem}")
+        model, cfg = _model_and_elbo(args, data)
         hist = train_elbo(model, train, val, cfg, progress=not args.quiet)
         invalidate(out)
         save_checkpoint(model, out / FILES["model"], overwrite=True)
         atomic_write_text(out / FILES["history"], json.dumps(hist, indent=1, default=float))
+        roles = ("model", "history")
+        if norm is not None:
+            norm.save(out / FILES["normaliser"], overwrite=True)
+            roles += ("normaliser",)
         write_manifest(out, {"model": args.model, "class": type(model).__name__, "knob": knob, "data": record,
-                             "seed": args.seed, "elbo": dataclasses.asdict(cfg), "val_fraction": 0.2},
-                       roles=("model", "history"))
+                             "seed": args.seed, "elbo": dataclasses.asdict(cfg), **split,
+                             "normalise": None if norm is None else norm.kind, "actions": data.action_kind,
+                             "n_actions": data.n_actions, "config": model.config}, roles=roles)
     print(f"trained {args.model} on {len(train)} sequences; checkpoint {out / FILES['model']}")
+
+
+def cmd_import(args) -> None:
+    """Import CSV recordings into a HapticDataset .npz and print its summary."""
+    from .fileio import check_writable
+    from .normalise import check_scale
+    from .recordings import load_recordings
+
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise CLIError(f"--out must end in .npz, got {out}")
+    if out.exists() and not args.force:
+        raise CLIError(f"{out} exists; pass --force to overwrite")
+    if not out.parent.exists():
+        raise CLIError(f"folder {out.parent} does not exist")
+    check_writable(out.parent)
+    ds = load_recordings(args.path, args.obs, args.actions, rewards=args.rewards, success=args.success,
+                         fields=args.fields or (), time=args.time, rate=args.rate, dedupe=args.dedupe,
+                         max_trim=args.max_trim, discrete_actions=args.discrete_actions, n_actions=args.n_actions,
+                         meta={"command": " ".join(["haptic-click", *args.argv])})
+    ds.save(out, overwrite=args.force)
+    summary = {**ds.summary(), "path": str(out), "scale": check_scale(ds) or "ok"}
+    summary.pop("meta")
+    print(json.dumps(summary, indent=2, default=str))
 
 
 def _load_run(run_dir: str, need=("model",), ignore=()):
@@ -142,10 +235,14 @@ def _load_run(run_dir: str, need=("model",), ignore=()):
 def cmd_evaluate(args) -> None:
     """Evaluate a training run: prediction error on its held-out split, or closed loop."""
     from .evaluate import closed_loop, prediction_error
+    from .runs import load_splits
 
     if args.what == "prediction":
-        info, model, data = _load_run(args.run)
-        _, val = data.split(info["val_fraction"], seed=info["seed"])
+        info, model, _ = _load_run(args.run)
+        _, val = load_splits(info, args.run)
+        if val is None:
+            raise CLIError(f"{Path(args.run) / 'run.json'}: the run has no held-out data (trained with "
+                           "--val-fraction 0); nothing to evaluate on")
         err = prediction_error(model, val)
         print(json.dumps({str(h): list(v) for h, v in err.items()}))
         return
@@ -157,6 +254,9 @@ def cmd_evaluate(args) -> None:
     if info["knob"] not in KNOB_NAMES:
         raise CLIError(f"{Path(args.run) / 'run.json'}: knob {info['knob']!r} is not a simulator knob "
                        f"({', '.join(KNOB_NAMES)}); closed-loop evaluation needs one")
+    if "normaliser" in info["files"]:
+        raise CLIError(f"{Path(args.run) / 'run.json'}: the run reads normalised frames (normaliser.json); "
+                       "closed-loop evaluation feeds the simulator's frames unnormalised and is not supported")
     q = load_q(Path(args.run) / FILES["q"])
     r = closed_loop(LatentQPolicy(model, q), info["knob"], args.episodes, seed=args.seed)
     print(json.dumps({k: r[k] for k in ("rate", "ci95", "episodes", "failures", "timing")}))
@@ -169,7 +269,7 @@ def cmd_qlearn(args) -> None:
     from .checkpoint import save_q
     from .fileio import output_folder
     from .qlearn import QConfig, train_q
-    from .runs import FILES, write_manifest
+    from .runs import FILES, load_splits, write_manifest
 
     run = Path(args.run)
     qpath = run / FILES["q"]
@@ -178,8 +278,8 @@ def cmd_qlearn(args) -> None:
     if not run.is_dir():
         raise CLIError(f"{run} is not a training run (no such folder; `haptic-click train --out {run}` makes one)")
     with output_folder(run):
-        info, model, data = _load_run(args.run, ignore=("q",))  # whatever q.pt is, it is replaced
-        train, _ = data.split(info["val_fraction"], seed=info["seed"])
+        info, model, _ = _load_run(args.run, ignore=("q",))  # whatever q.pt is, it is replaced
+        train, _ = load_splits(info, args.run)
         cfg = QConfig(iterations=args.iterations, seed=info["seed"])
         q, hist = train_q(model, train, explore=not args.no_explore, config=cfg, progress=not args.quiet)
         save_q(q, qpath, overwrite=True)
@@ -247,8 +347,8 @@ def cmd_view(args) -> None:
     serve(episodes, port=args.port, block=True)
 
 
-COMMANDS = {"simulate": cmd_simulate, "train": cmd_train, "evaluate": cmd_evaluate, "qlearn": cmd_qlearn,
-            "reproduce": cmd_reproduce, "view": cmd_view}
+COMMANDS = {"simulate": cmd_simulate, "import": cmd_import, "train": cmd_train, "evaluate": cmd_evaluate,
+            "qlearn": cmd_qlearn, "reproduce": cmd_reproduce, "view": cmd_view}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -264,13 +364,41 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--standard", help="build a whole standard dataset (e.g. knobs-v2) into --out")
     s.add_argument("--force", action="store_true", help="overwrite existing output")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    i = sub.add_parser("import", help="import CSV recordings (your own sensor) into a dataset .npz")
+    i.add_argument("path", help="a CSV file, a folder of CSV files, or a folder of recording folders")
+    i.add_argument("--out", required=True, help="output .npz")
+    i.add_argument("--obs", required=True, help="observation columns: comma-separated names or globs (txl*)")
+    i.add_argument("--actions", required=True, help="action columns (continuous unless --discrete-actions)")
+    i.add_argument("--rewards", help="column of per-step expert labels in {-1, 0, 1} (default all 0)")
+    i.add_argument("--success", help="column with one success flag per recording (1/0, true/false, yes/no)")
+    i.add_argument("--fields", help="per-recording columns kept as truth (comma-separated)")
+    i.add_argument("--time", help="time column (s) joining the files of a recording (default: by row, "
+                   "cut to the shortest)")
+    i.add_argument("--rate", type=_pos_float, help="resample to this many Hz (needs --time)")
+    i.add_argument("--dedupe", action="store_true", help="drop rows whose observations repeat the previous row")
+    i.add_argument("--max-trim", type=_nonneg_int, default=2, help="rows the files of a recording may differ by")
+    i.add_argument("--discrete-actions", action="store_true", help="the action column holds phases 0..n-1")
+    i.add_argument("--n-actions", type=_pos_int, help="number of phases (with --discrete-actions)")
+    i.add_argument("--force", action="store_true", help="overwrite existing output")
     t = sub.add_parser("train", help="train a representation (ours, lstm, non_recurrent)")
     t.add_argument("--knob", choices=KNOB_NAMES, default=None,
                    help="the knob (default: the data's own, or stirrer for knobs-v2); must match --data")
     t.add_argument("--data", help="a HapticDataset .npz (default: knobs-v2 for --knob)")
     t.add_argument("--model", choices=("ours", "lstm", "non_recurrent"), default="ours")
+    t.add_argument("--val", help="held-out .npz for early stopping and evaluation (no split of --data)")
+    t.add_argument("--val-fraction", type=_fraction, default=None,
+                   help="share of --data held out (default 0.2; 0 = none, no early stopping)")
+    t.add_argument("--split-by", help="a per-episode truth field (e.g. recording): whole groups on one side")
+    t.add_argument("--normalise", choices=("none", "zscore", "grasp"), default="none",
+                   help="fit a normaliser on the training split, apply it to every split (normaliser.json)")
     t.add_argument("--epochs", type=_pos_int, default=40)
     t.add_argument("--optimizer", choices=("adam", "adadelta"), default="adam")
+    t.add_argument("--lr", type=_pos_float, default=None, help="learning rate (default 1e-3 for adam)")
+    t.add_argument("--batch-size", type=_pos_int, default=None, help="sequences per batch (default 32)")
+    t.add_argument("--patience", type=_pos_int, default=None, help="early-stopping patience (default 15)")
+    t.add_argument("--free-nats", type=_nonneg_float, default=None, help="free nats (default: ours 3, else 0)")
+    t.add_argument("--latent-dim", type=_pos_int, default=None, help="state size (default 16)")
+    t.add_argument("--hidden-dim", type=_pos_int, default=None, help="network width (default 128)")
     t.add_argument("--seed", type=_nonneg_int, default=0)
     t.add_argument("--out", required=True, help="run folder")
     t.add_argument("--force", action="store_true")

@@ -83,6 +83,9 @@ class LatentQPolicy:
     """
 
     def __init__(self, model: Representation, q: QNetwork, name: str = "ours", hold_steps: int | None = None):
+        if model.continuous_actions:
+            raise ValueError(f"LatentQPolicy: the policy chooses discrete phases; {type(model).__name__} reads "
+                             f"continuous actions (width {model.n_actions})")
         if q.feature_dim != model.feature_dim:
             raise ValueError(f"Q-network expects {q.feature_dim} features, the model gives {model.feature_dim}")
         if hold_steps is not None and hold_steps < 0:

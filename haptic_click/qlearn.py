@@ -282,6 +282,9 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
         ``config.ensemble > 1``: a `QEnsemble` and the first member's history, with every
         member's under ``"members"``.
     """
+    if getattr(model, "continuous_actions", False) or getattr(dataset, "continuous_actions", False):
+        raise ValueError("train_q: Q-learning chooses among discrete phases (hold, rotate, stop); these actions are "
+                         "continuous vectors: learn the representation alone, or record phases as the actions")
     cfg = dataclasses.replace(config or QConfig(), explore=explore)
     cfg.validate()
     if cfg.ensemble > 1:

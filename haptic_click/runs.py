@@ -2,11 +2,14 @@
 
 A run folder (``haptic-click train --out RUN``) holds ``model.pt``,
 ``history.json``, optionally ``q.pt`` (``haptic-click qlearn``) and
-``run.json``, the manifest, written **last** and atomically::
+``normaliser.json`` (``train --normalise``: fitted on the training split, applied to every split
+the run reads) and ``run.json``, the manifest, written **last** and atomically::
 
     {"format": "haptic_click.run", "schema_version": 1,
      "model": "ours", "class": "HapticPOMDP", "knob": "fan", "seed": 0, "val_fraction": 0.2,
      "data": {"path": "/abs/fan.npz", "sha256": "..."} | {"standard": "knobs-v2", "knob": "fan"},
+     "val_data": {"path": ..., "sha256": ...} (train --val; then val_fraction is 0),
+     "split_by": null | "recording", "normalise": null | "zscore" | "grasp",
      "elbo": {...}, "q": {...} (after qlearn), "versions": {...},
      "files": {"model": {"name": "model.pt", "sha256": "..."}, "history": {...}, "q": {...}}}
 
@@ -30,7 +33,7 @@ from .fileio import atomic_write_text, sha256_file
 RUN_FILE = "run.json"
 RUN_FORMAT = "haptic_click.run"
 RUN_SCHEMA = 1
-FILES = {"model": "model.pt", "history": "history.json", "q": "q.pt"}
+FILES = {"model": "model.pt", "history": "history.json", "q": "q.pt", "normaliser": "normaliser.json"}
 """The files a run may hold, by role."""
 REQUIRED = ("model", "class", "knob", "seed", "val_fraction", "data", "files")
 
@@ -148,17 +151,40 @@ def read_manifest(folder: str | os.PathLike, need: tuple[str, ...] = ("model",),
     return manifest
 
 
-def load_data(manifest: dict[str, Any], run: str | os.PathLike):
-    """The dataset a run was trained on, checked against its recorded digest."""
+def load_data(manifest: dict[str, Any], run: str | os.PathLike, key: str = "data"):
+    """The dataset a run was trained on (or its held-out ``val_data``), checked against its digest."""
     from .data import HapticDataset
     from .standard import load_standard
 
-    rec = manifest["data"]
+    rec = manifest[key]
+    if not isinstance(rec, dict):
+        raise RunError(f"{Path(run) / RUN_FILE}: damaged manifest, \"{key}\" must be a record")
     if "path" in rec:
         path = Path(rec["path"])
         if not path.is_file():
-            raise RunError(f"{Path(run) / RUN_FILE}: its data {path} is gone")
+            raise RunError(f"{Path(run) / RUN_FILE}: its {key} {path} is gone")
         if sha256_file(path) != rec.get("sha256"):
             raise RunError(f"{path} changed since the run in {Path(run) / RUN_FILE} was trained on it")
         return HapticDataset.load(path)
     return load_standard(rec["standard"], rec["knob"])
+
+
+def load_splits(manifest: dict[str, Any], run: str | os.PathLike):
+    """A verified run's ``(train, val)`` as the model saw them: split (or ``val_data``), then normalised.
+
+    Returns:
+        ``(train, val)`` ``HapticDataset``s; ``val`` is None for a run trained without held-out data.
+    """
+    data = load_data(manifest, run)
+    if manifest.get("val_data"):
+        train, val = data, load_data(manifest, run, "val_data")
+    elif manifest["val_fraction"]:
+        train, val = data.split(manifest["val_fraction"], seed=manifest["seed"], by=manifest.get("split_by"))
+    else:
+        train, val = data, None
+    if "normaliser" in manifest["files"]:
+        from .normalise import load_normaliser
+
+        norm = load_normaliser(Path(run) / FILES["normaliser"])
+        train, val = norm(train), (None if val is None else norm(val))
+    return train, val

@@ -503,3 +503,88 @@ def test_console_script_is_the_cli_main():
                            "print([e.value for e in m.entry_points(group='console_scripts') "
                            "if e.name == 'haptic-click'])"], capture_output=True, text=True, env=ENV)
     assert proc.stdout.strip() == "['haptic_click.cli:main']"
+
+
+# -- your own recordings: import, train --val / --normalise, the manifest (issue #15) -------------
+
+
+@pytest.fixture(scope="module")
+def imported(work):
+    from test_recordings import robot_log
+
+    robot_log(work / "log", n=8, T=16, repeat=4)
+    return work / "log"
+
+
+def test_import_then_train_normalised_with_val_and_group_split(imported, work, capsys):
+    from haptic_click.reproduce import ReproduceConfig
+    from haptic_click.runs import read_manifest
+
+    out = work / "rec.npz"
+    rc, stdout, err = in_process(["import", imported, "--out", out, "--obs", "txl*", "--actions", "qd0,qd1",
+                                  "--success", "ok", "--fields", "dropped", "--dedupe"], capsys)
+    assert rc == 0, err
+    summary = json.loads(stdout)
+    assert summary["actions"] == "continuous" and summary["n_actions"] == 2 and summary["min_length"] == 16
+    assert "raw counts" in summary["scale"]
+    rc, _, err = in_process(["import", imported, "--out", out, "--obs", "txl*", "--actions", "qd*"], capsys)
+    assert_clean_error(rc, err)  # never over a file without --force
+    rc, _, err = in_process(["train", "--data", out, "--out", work / "raw", "--epochs", 1, "--quiet"], capsys)
+    assert_clean_error(rc, err)
+    assert "field 'obs': 99th percentile" in err and "--normalise" in err
+    run = work / "rec_run"
+    rc, _, err = in_process(["train", "--data", out, "--out", run, "--epochs", 1, "--quiet", "--normalise", "grasp",
+                             "--split-by", "recording", "--hidden-dim", 16, "--latent-dim", 4, "--batch-size", 4,
+                             "--patience", 3], capsys)
+    assert rc == 0, err
+    info = read_manifest(run)
+    assert info["normalise"] == "grasp" and "normaliser" in info["files"] and info["split_by"] == "recording"
+    assert info["actions"] == "continuous" and info["config"]["continuous_actions"] is True
+    ours = ReproduceConfig(latent_dim=4, hidden_dim=16)
+    want = ours.ours_model(5, 2, 0, continuous_actions=True).config
+    assert info["config"] == want and info["elbo"]["reward_weight"] == ours.ours_reward_weight
+    assert info["elbo"]["free_nats"] == ours.ours_free_nats and info["elbo"]["batch_size"] == 4
+    rc, stdout, err = in_process(["evaluate", "prediction", "--run", run], capsys)
+    assert rc == 0 and set(json.loads(stdout)) == {"1", "5", "10"}, err
+    rc, _, err = in_process(["qlearn", "--run", run, "--iterations", 2, "--quiet"], capsys)
+    assert_clean_error(rc, err)
+    assert "Q-learning chooses among discrete phases" in err
+    (run / "normaliser.json").write_text((run / "normaliser.json").read_text().replace("1", "2", 1))
+    rc, _, err = in_process(["evaluate", "prediction", "--run", run], capsys)
+    assert_clean_error(rc, err)
+    assert "normaliser.json does not match" in err
+
+
+def test_train_with_val_data_records_it_and_checks_its_digest(dataset, work, capsys):
+    from haptic_click.runs import read_manifest
+
+    val = work / "val.npz"
+    HapticDataset.load(dataset[0]).subset([0, 1, 2]).save(val)
+    run = work / "val_run"
+    rc, _, err = in_process(["train", "--model", "lstm", "--data", dataset[0], "--val", val, "--out", run,
+                             "--epochs", 1, "--hidden-dim", 8, "--quiet"], capsys)
+    assert rc == 0, err
+    info = read_manifest(run)
+    assert info["val_fraction"] == 0 and info["val_data"]["path"] == str(val.resolve())
+    assert "normaliser" not in info["files"] and info["config"]["hidden_dim"] == 8
+    history = json.loads((run / "history.json").read_text())
+    assert len(history["val"]["loss"]) == 1
+    HapticDataset.load(dataset[0]).subset([3, 4]).save(val, overwrite=True)
+    rc, _, err = in_process(["evaluate", "prediction", "--run", run], capsys)
+    assert_clean_error(rc, err)
+    assert "val.npz changed since the run" in err
+    rc, _, err = in_process(["train", "--model", "lstm", "--data", dataset[0], "--val-fraction", 0, "--out",
+                             work / "noval", "--epochs", 1, "--hidden-dim", 8, "--quiet"], capsys)
+    assert rc == 0, err
+    rc, _, err = in_process(["evaluate", "prediction", "--run", work / "noval"], capsys)
+    assert_clean_error(rc, err)
+    assert "no held-out data" in err
+
+
+def test_stale_normaliser_beside_a_run_is_refused(run_dir, tmp_path, capsys):
+    run = tmp_path / "copy"
+    shutil.copytree(run_dir[0], run)
+    (run / "normaliser.json").write_text("{}")
+    rc, _, err = in_process(["evaluate", "prediction", "--run", run], capsys)
+    assert_clean_error(rc, err)
+    assert "normaliser.json is not part of the run" in err
