@@ -103,6 +103,7 @@ nav:
       - getting-started.md
       - The dataset knobs-v2: dataset.md
       - Run folders and failures: runs.md
+      - Your own recordings: recordings.md
   - Concepts:
       - The POMDP: concepts/pomdp.md
       - The ELBO: concepts/elbo.md

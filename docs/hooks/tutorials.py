@@ -46,6 +46,7 @@ PLANNED = {
     "04_offline_q_learning": "offline deep Q-learning (Algorithm 1)",
     "05_closed_loop": "closed-loop evaluation and the paper's tables",
     "06_viewer": "the 3D viewer",
+    "07_your_own_recordings": "your own tactile recordings: import, continuous actions, normalisation",
 }
 #: Library sources whose change invalidates cached notebook pages.
 LIBRARY = ("haptic_click", "widgets")
