@@ -383,6 +383,11 @@ class JupyterLab:
         self._log.seek(0)
         return self._log.read().decode(errors="replace")
 
-    def url(self, path: str) -> str:
-        """The JupyterLab address of a file under ``root``, with the token."""
-        return f"{self.base}lab/tree/{path}?token={self.token}"
+    def url(self, path: str, workspace: str | None = None) -> str:
+        """The JupyterLab address of a file under ``root``, with the token.
+
+        With ``workspace``, the file opens in that (fresh) workspace: nothing opened
+        earlier in another one is restored next to it.
+        """
+        where = f"workspaces/{workspace}/" if workspace else ""
+        return f"{self.base}lab/{where}tree/{path}?reset&token={self.token}"

@@ -10,7 +10,10 @@ the app's figures in the page (their SVG) and its text, and every figure must
 be as wide as its place in the output. Set ``HC_LIVE_SHOTS`` to a folder to
 keep a screenshot of each app.
 
-Skipped only when Chromium is missing (CI installs it).
+These runs replace the plain nbclient runs of the same notebooks in
+``test_notebooks.py`` (same checks: no error output, figures shown), so the
+suite runs each of them once. Skipped only when Chromium is missing (CI
+installs it); ``test_notebooks.py`` then runs them instead.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ import pytest
 from browser import Chromium, JupyterLab, chromium_path
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+LIVE_NOTEBOOKS = ("01_simulator_and_data", "03_latent_space", "05_closed_loop")
+"""The notebooks with apps: run here, so `test_notebooks` does not run them a second time."""
 RUN_TIMEOUT = 420  # s for a whole notebook at its smoke budget (they take well under a minute alone)
 ACT_TIMEOUT = 30  # s for the page to show the effect of one action
 
@@ -34,8 +39,9 @@ pytestmark = [pytest.mark.slow, pytest.mark.browser,
 
 HELPERS = r"""
 window.hc = {
-  panel() {
-    for (const w of window.jupyterapp.shell.widgets('main')) if (w.content && w.sessionContext) return w;
+  panel() {  // the notebook under test (a workspace may have restored others)
+    for (const w of window.jupyterapp.shell.widgets('main'))
+      if (w.content && w.sessionContext && w.context && w.context.path === window.hcPath) return w;
     return null;
   },
   ready() {
@@ -58,6 +64,13 @@ window.hc = {
     const cells = this.codeCells(), p = this.panel();
     return cells.filter(c => c.executionCount !== null).length + ' of ' + cells.length + ' code cells run, kernel '
       + p.sessionContext.session.kernel.status;
+  },
+  shown() {  // figures shown through the offline notebook renderer (plotly.js embedded once)
+    let n = 0;
+    for (const c of this.codeCells())
+      for (const o of c.outputs.toJSON())
+        if (o.data && String(o.data['text/html'] || '').includes('Plotly.newPlot')) n++;
+    return n;
   },
   finished() {
     if (!this.ready()) return false;
@@ -136,16 +149,19 @@ def lab(tmp_path_factory):
 
 def run_notebook(lab: JupyterLab, browser: Chromium, name: str) -> None:
     """Open ``name`` in JupyterLab, run every cell, and check that none failed."""
-    report = browser.load(lab.url(name), ready="!!window.jupyterapp", timeout=60, settle=0.5)
+    report = browser.load(lab.url(name, workspace=Path(name).stem), ready="!!window.jupyterapp", timeout=60,
+                          settle=0.5)
     assert report.ready, report.problems()
-    browser.evaluate(HELPERS)
+    browser.evaluate(HELPERS + f"; window.hcPath = {js(name)}; true")
     assert browser.wait_for("hc.ready()", 90), "the kernel never became idle"
-    browser.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells'), true")
+    browser.evaluate("window.jupyterapp.shell.activateById(hc.panel().id),"
+                     " window.jupyterapp.commands.execute('notebook:run-all-cells'), true")
     browser.pump(1.0)
     assert browser.wait_for("hc.finished()", RUN_TIMEOUT), \
         f"{name} did not finish in {RUN_TIMEOUT} s: {browser.evaluate('hc.progress()')}"
     errors = browser.evaluate("hc.errors()")
     assert not errors, f"{name}: {errors}"
+    assert browser.evaluate("hc.shown()") > 0, "figures are shown with fig.show() through the offline renderer"
 
 
 def js(value: str) -> str:
@@ -272,14 +288,16 @@ def test_notebook_05_policy_stepper(lab):
         drag_slider(browser, cell, "step t", 200)
         info = changed(browser, cell, before, [0], info)
         assert not info.startswith("step 1 ")
-        x, y, _, _ = browser.evaluate(
-            f"hc.box(hc.labelled({js(cell)}, '.widget-text', 'seed').querySelector('input'))")
-        browser.click(x, y)
-        browser.press_key("a", "KeyA", 65, modifiers=2)  # select all, then type a new seed
+        seed = f"hc.labelled({js(cell)}, '.widget-text', 'seed').querySelector('input')"
+        x, y, _, _ = browser.evaluate(f"hc.box({seed})")
+        browser.click(x, y)  # focus the seed box, select its text, type a new seed, Enter
+        assert browser.wait_for(f"document.activeElement === {seed}", ACT_TIMEOUT), "the seed box took no focus"
+        browser.evaluate(f"{seed}.select(), true")
         browser.type_text("7")
         browser.press_key("Enter", "Enter", 13)
+        assert browser.evaluate(f"{seed}.value") == "7"
         before = sigs(browser, cell)
         click_button(browser, cell, "run episode")
         assert browser.wait_for(f"hc.text({js(cell)}, '.gtitle').includes('seed 7')", ACT_TIMEOUT), \
-            "run episode did not re-run with the typed seed"
+            f"run episode did not re-run with the typed seed: {text_of(browser, cell, '.gtitle')!r}"
         changed(browser, cell, before, [0], info)

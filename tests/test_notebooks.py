@@ -3,7 +3,9 @@
 The jupytext percent scripts in ``notebooks/`` are the source: each is
 converted here and executed with nbclient. Later notebooks (``0*.py``) are
 picked up by the glob without editing this file. The paired ``.ipynb`` files
-must be in sync with their scripts and carry no outputs.
+must be in sync with their scripts and carry no outputs. The notebooks with
+apps run in JupyterLab in ``test_apps_live.py`` when Chromium is installed
+(the same checks, and the apps driven): they are not run a second time here.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import time
 from pathlib import Path
 
 import pytest
+from browser import chromium_path
+from test_apps_live import LIVE_NOTEBOOKS
 
 jupytext = pytest.importorskip("jupytext")
 nbclient = pytest.importorskip("nbclient")
@@ -26,12 +30,19 @@ def test_notebooks_exist():
 
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=[p.stem for p in SCRIPTS])
-def test_notebook_runs_in_smoke_mode(script, monkeypatch):
+def test_notebook_says_what_it_needs_and_has_smoke_budgets(script):
     nb = jupytext.read(script)
     first = nb.cells[0]
     assert first.cell_type == "markdown" and "What it needs" in first.source, \
         "a notebook opens with what it teaches and what it needs"
     assert any('SMOKE = "CI" in os.environ' in c.source for c in nb.cells if c.cell_type == "code")
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=[p.stem for p in SCRIPTS])
+def test_notebook_runs_in_smoke_mode(script, monkeypatch):
+    if script.stem in LIVE_NOTEBOOKS and chromium_path() is not None:
+        pytest.skip("runs in JupyterLab in tests/test_apps_live.py, with the same checks")
+    nb = jupytext.read(script)
     monkeypatch.setenv("CI", "1")  # the kernel inherits the environment: smoke budgets
     monkeypatch.setenv("PYDEVD_DISABLE_FILE_VALIDATION", "1")
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",

@@ -271,7 +271,7 @@ def stop_timing_figure(runs: Mapping[str, Mapping[str, Any]], dt: float = 0.05, 
             xref, yref = axis_refs(fig, r, 1)
             fig.add_annotation(text=f"no stop-minus-click time to draw: {why}", showarrow=False, x=0.5, y=0.5,
                                xref=f"{xref} domain", yref=f"{yref} domain", name="empty",
-                               font=dict(size=12, color="#555555"))
+                               font=dict(size=12, color="#555555"), bgcolor="white")
     fig.update_xaxes(title_text="stop time − click time (s, ground truth)", row=len(names), col=1)
     fig.update_layout(template=TEMPLATE, barmode="stack", height=110 + 150 * len(names),
                       title=title or "When each policy stops, relative to the click")
