@@ -106,7 +106,9 @@ window.hc = {
     });
   },
   text(source, selector) {
-    return [...this.app(source).querySelectorAll(selector)].map(e => e.innerText).join(' | ');
+    // innerText for HTML (what is shown), textContent for SVG text (plotly's titles)
+    return [...this.app(source).querySelectorAll(selector)]
+      .map(e => (e.innerText !== undefined ? e.innerText : e.textContent)).join(' | ');
   },
   labelled(source, kind, label) {
     for (const w of this.app(source).querySelectorAll(kind))
