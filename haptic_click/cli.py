@@ -144,8 +144,10 @@ def _model_and_elbo(args, data):
 
     from .reproduce import ReproduceConfig, build_models
 
+    from .train import ELBOConfig
+
     base = ReproduceConfig()
-    elbo = dataclasses.replace(base.elbo, epochs=args.epochs, optimizer=args.optimizer, lr=args.lr)
+    elbo = ELBOConfig(epochs=args.epochs, optimizer=args.optimizer, lr=args.lr)  # patience 20 unless given
     for flag, key in (("batch_size", "batch_size"), ("patience", "patience"), ("free_nats", "free_nats")):
         if getattr(args, flag) is not None:
             elbo = dataclasses.replace(elbo, **{key: getattr(args, flag)})
@@ -395,7 +397,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--optimizer", choices=("adam", "adadelta"), default="adam")
     t.add_argument("--lr", type=_pos_float, default=None, help="learning rate (default 1e-3 for adam)")
     t.add_argument("--batch-size", type=_pos_int, default=None, help="sequences per batch (default 32)")
-    t.add_argument("--patience", type=_pos_int, default=None, help="early-stopping patience (default 15)")
+    t.add_argument("--patience", type=_pos_int, default=None, help="early-stopping patience (default 20)")
     t.add_argument("--free-nats", type=_nonneg_float, default=None, help="free nats (default: ours 3, else 0)")
     t.add_argument("--latent-dim", type=_pos_int, default=None, help="state size (default 16)")
     t.add_argument("--hidden-dim", type=_pos_int, default=None, help="network width (default 128)")

@@ -62,7 +62,8 @@ figures.setup_notebook_plotly()  # plotly.js embedded once here: figures render 
 
 # %%
 sim = hc.load_standard(knob="stirrer")
-sim = sim.subset(np.r_[0:8, 200:208] if SMOKE else np.r_[0:100, 200:300])  # successes and failures
+k = 8 if SMOKE else 100
+sim = sim.subset(np.sort(np.r_[np.flatnonzero(sim.success)[:k], np.flatnonzero(~sim.success)[:k]]))  # k of each
 REPEAT, DT = 4, sim.meta["control_dt"]
 rng = np.random.default_rng(0)
 gain, offset = rng.uniform(3000, 8000, sim.obs_dim), rng.uniform(14000, 40000, sim.obs_dim)
