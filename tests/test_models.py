@@ -371,8 +371,16 @@ def test_delta_decoder_scores_the_change_of_the_frame():
     ll = model.observation.log_prob(batch["obs"] - prev, states)
     want = torch.where(batch["mask"], ll, torch.zeros(())).sum(1)
     torch.testing.assert_close(terms["obs_loglik"], want)
-    with pytest.raises(ValueError, match="overshooting"):
-        model.elbo(batch, options=LossOptions(overshoot_horizon=2))
+    # overshooting scores the rolled-out states against the later changes of the frame
+    over = model.elbo(batch, noise=noise, options=LossOptions(overshoot_horizon=2))["overshoot_loglik"]
+    z1 = model.transition(states, model.embed_actions(batch["actions"]).roll(-1, dims=1))[0]
+    z2 = model.transition(z1, model.embed_actions(batch["actions"]).roll(-2, dims=1))[0]
+    change = batch["obs"] - prev
+    ll1 = model.observation.log_prob(change[:, 1:], z1[:, :-1])
+    ll2 = model.observation.log_prob(change[:, 2:], z2[:, :-2])
+    m = batch["mask"]
+    want = (torch.where(m[:, 1:], ll1, torch.zeros(())).sum(1) + torch.where(m[:, 2:], ll2, torch.zeros(())).sum(1)) / 2
+    torch.testing.assert_close(over, want)
     with pytest.raises(ValueError, match="observation_mode"):
         HapticPOMDP(D, A, observation_mode="relative")
 

@@ -259,12 +259,9 @@ class HapticPOMDP(LatentGaussianModel):
         obs = self.obs_tensor(batch["obs"])
         a1h = self.embed_actions(batch["actions"])  # one-hot phases, or the continuous vectors
         q_mean, q_std, _ = self.recognition(self.recognition_inputs(obs, previous_frames(obs)), a1h)
-        if self.observation_mode == "delta":
-            if options is not None and options.overshoot_horizon > 0:
-                raise ValueError("overshooting is not implemented for observation_mode='delta'")
-            target = obs - previous_frames(obs)
-        else:
-            target = obs
+        # "delta": every target is the frame's change, also the k-step ones of overshooting
+        # (f_mu^k(s_t) decodes the change o_{t+k} - o_{t+k-1}: the step the rollout sums)
+        target = obs - previous_frames(obs) if self.observation_mode == "delta" else obs
         return sequence_elbo(
             q_mean, q_std, target, a1h, batch_mask(batch),
             self.transition, self.observation.log_prob,
