@@ -407,7 +407,8 @@ def test_pca_paths_keep_the_paths_and_the_largest_spread():
     assert var[0] >= var[1] and var.sum() == pytest.approx(np.sort(np.linalg.eigvalsh(np.cov(x.T, bias=True)))[-2:].sum())
 
 
-def test_figure_widgets_follow_the_output_width():
+def test_figure_widgets_follow_the_output_width(monkeypatch):
+    monkeypatch.setattr(app_base, "RESIZE_AGAIN_S", None)  # the delayed second answer: not in a unit test
     fig = app_base.figure_widget(go.Figure(go.Scatter(y=[1, 2]), layout=dict(width=700)), height=300)
     assert fig.layout.width is None and fig.layout.autosize and fig.layout.height == 300
     assert fig._config["responsive"]
