@@ -212,5 +212,5 @@ explorer
 # %%
 explorer.static_figure().show()
 figures.tactile_figure(val, failed, prediction=explorer.predictions(failed),
-                       title=f"held-out stirrer episode {failed}: {val.truth['failure'][failed]} "
-                             "(dotted: the model's 1-step predictions)").show()
+                       title=f"held-out stirrer episode {failed}: {val.truth['failure'][failed]}"
+                             "<br><sup>dotted: the model's 1-step predictions</sup>").show()

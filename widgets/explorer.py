@@ -235,7 +235,7 @@ class LatentExplorer(App):
         self.episode.value = i  # `_on_episode` sees it is already selected
         ep = self.episodes[i]
         self._draw_selected()
-        title = f"episode {i}: {ep['outcome']}" + (" (dotted: the model's 1-step predictions)"
+        title = f"episode {i}: {ep['outcome']}" + ("<br><sup>dotted: the model's 1-step predictions</sup>"
                                                    if self.model is not None else "")
         replace_figure(self.fig_signals, tactile_figure(ep, prediction=self.predictions(i), cursor=0,
                                                         title=title))
