@@ -22,7 +22,7 @@
 # state recovers the simulator's ground truth (the knob angle, and whether
 # the click has happened yet), on episodes neither the model nor the probe saw,
 # against probes on the raw observation. Last, an app to explore the paths
-step by step: the state, the frame, the model's prediction and the probe together.
+# step by step: the state, the frame, the model's prediction and the probe together.
 #
 # **What it needs.** Notebook 02 (the model and its training). It trains one
 # model per knob with a short budget (a few minutes on a CPU in total; with

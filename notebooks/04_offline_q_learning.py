@@ -52,7 +52,7 @@ from haptic_click.widgets import control_figures, figures
 SMOKE = "CI" in os.environ  # tests and CI: tiny budgets
 torch.set_num_threads(1)  # small models: one thread is as fast, and much faster on a busy machine
 figures.setup_notebook_plotly()  # plotly.js embedded once here: figures render offline
-PHASES = ("hold", "rotate", "stop")
+PHASES = hc.sim.PHASES
 
 # %% [markdown]
 # ## 1. A trained representation

@@ -115,7 +115,9 @@ window.hc = {
       if ((w.querySelector('.widget-label') || {}).innerText === label) return w;
     throw new Error('no ' + kind + ' labelled ' + label);
   },
-  handle(source, label) { return this.box(this.labelled(source, '.widget-hslider', label).querySelector('.noUi-handle')); },
+  handle(source, label) {
+    return this.box(this.labelled(source, '.widget-hslider', label).querySelector('.noUi-handle'));
+  },
   button(source, text) {
     for (const b of this.app(source).querySelectorAll('button')) if (b.innerText.trim() === text) return this.box(b);
     throw new Error('no button ' + text);

@@ -404,7 +404,8 @@ def test_pca_paths_keep_the_paths_and_the_largest_spread():
     assert [p.shape for p in out] == [(6, 2), (9, 2), (4, 2)]
     x = np.concatenate(states)
     var = np.concatenate(out).var(0)
-    assert var[0] >= var[1] and var.sum() == pytest.approx(np.sort(np.linalg.eigvalsh(np.cov(x.T, bias=True)))[-2:].sum())
+    top2 = np.sort(np.linalg.eigvalsh(np.cov(x.T, bias=True)))[-2:].sum()
+    assert var[0] >= var[1] and var.sum() == pytest.approx(top2)
 
 
 def test_figure_widgets_follow_the_output_width(monkeypatch):

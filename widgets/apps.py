@@ -32,7 +32,7 @@ from .episodes import PHASES, episode_from_dataset, policy_episode, simulate_epi
 from .figures import fingertip_figure, tactile_figure, update_fingertip_figure
 from .model_figures import q_values_figure
 from .sim_figures import detent_torque_figure
-from .style import move_cursor, traces_named
+from .style import move_cursor
 
 
 class TactileScrubber(App):

@@ -90,7 +90,8 @@ def q_history_figure(histories: Mapping[str, Mapping[str, Sequence[float]]],
     ``"mean_q"`` and ``"size"`` (``n_gt + n_explore``).
     """
     fig = make_subplots(rows=1, cols=3, horizontal_spacing=0.08,
-                        subplot_titles=["TD loss (minibatch mean, log scale)", "mean max<sub>a</sub> Q(s<sub>t</sub>, a) on D<sub>gt</sub>",
+                        subplot_titles=["TD loss (minibatch mean, log scale)",
+                                        "mean max<sub>a</sub> Q(s<sub>t</sub>, a) on D<sub>gt</sub>",
                                         "transitions per iteration (D<sub>gt</sub> ∪ D<sub>explore</sub>)"])
     for k, (name, h) in enumerate(histories.items()):
         it = np.arange(1, len(h["loss"]) + 1)

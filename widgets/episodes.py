@@ -33,10 +33,11 @@ from typing import Any
 
 import numpy as np
 
+from haptic_click import sim
 from haptic_click.sim import LAYOUT, BatchSim, KnobEnv, KnobSpec, get_knob
 from haptic_click.sim.batch import TRUTH_STEP_KEYS
 
-PHASES = ("hold", "rotate", "stop")
+PHASES = sim.PHASES  # the phase names a_t = 0, 1, 2 (one source: the simulator)
 CONTROL_DT = 0.05
 _PAD = LAYOUT.pad
 _COLS = LAYOUT.center[_PAD, 2]  # across-pad position (mm) of every pad cell

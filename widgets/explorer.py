@@ -270,7 +270,8 @@ class LatentExplorer(App):
                 else:
                     update_fingertip_figure(self.fig_predicted, pred[t])
                     err = float(np.linalg.norm(pred[t] - ep["obs"][t]))
-                    self.fig_predicted.layout.title.text = f"o<sub>t</sub> predicted from step {t - 1} (L2 error {err:.2f})"
+                    self.fig_predicted.layout.title.text = (f"o<sub>t</sub> predicted from step {t - 1} "
+                                                            f"(L2 error {err:.2f})")
         probe = ""
         if self.fig_probe is not None:
             with self.fig_probe.batch_update():

@@ -26,9 +26,9 @@ from plotly.subplots import make_subplots
 from haptic_click.sim import FAILURES
 
 from .episodes import episode_from_dataset, summary_signals
-from .model_figures import (clicked_probe_figure, elbo_figure, path_hover, prediction_error_bars, prediction_error_table,  # noqa: F401
-                            prediction_figure, probe_figure, q_values_figure, success_rate_figure,
-                            tsne_figure, tsne_panels)
+from .model_figures import (clicked_probe_figure, elbo_figure, path_hover, prediction_error_bars,  # noqa: F401
+                            prediction_error_table, prediction_figure, probe_figure, q_values_figure,
+                            success_rate_figure, tsne_figure, tsne_panels)
 from .sim_figures import (detent_curve, detent_torque_figure, fingertip_figure,  # noqa: F401
                           fingertip_geometry, nominal_knob_params, update_fingertip_figure)
 from .style import (FAILURE_COLOR, PRESSURE_SCALE, REWARD_COLORS, SIGNAL_COLORS, TEMPLATE, add_cursor,

@@ -224,7 +224,7 @@ def tsne_figure(paths: Sequence[np.ndarray], success, rewards=None, highlight: i
         fig.add_trace(go.Scatter(mode="markers", name="start", **points(lambda i: np.arange(lengths[i]) == 0),
                                  marker=dict(symbol="circle-open", size=7, color="#555555")))
     for r, symbol in ((1, "star"), (-1, "x")):
-        fig.add_trace(go.Scatter(mode="markers", name=f"reward {r:+d}", **points(lambda i: rewards[i] == r),
+        fig.add_trace(go.Scatter(mode="markers", name=f"reward {r:+d}", **points(lambda i, r=r: rewards[i] == r),
                                  marker=dict(symbol=symbol, size=8 if r > 0 else 6, color=REWARD_COLORS[r],
                                              line=dict(width=0.5, color="white"))))
     sel = paths[highlight] if highlight is not None else np.zeros((0, 2))

@@ -10,7 +10,9 @@ import numpy as np
 import plotly.colors as pcolors
 import plotly.graph_objects as go
 
-PHASES = ("hold", "rotate", "stop")
+from haptic_click import sim
+
+PHASES = sim.PHASES  # the phase names a_t = 0, 1, 2 (one source: the simulator)
 PHASE_COLORS = ("#d9d9d9", "#fdd49e", "#9ecae1")
 """Band colours of the phases 0 hold, 1 rotate, 2 stop."""
 SUCCESS_COLOR = "#1f5fbf"

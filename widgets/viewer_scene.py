@@ -24,9 +24,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import viser.transforms as vtf
 
+from haptic_click import sim
+
 MM = 1e-3
 N_CELLS = 22
-PHASES = ("hold", "rotate", "stop")
+PHASES = sim.PHASES  # the phase names a_t = 0, 1, 2 (one source: the simulator)
 #: Knob shapes in mm. ``contact``: half-width where the pads touch it.
 KNOB_SHAPES: dict[str, dict[str, float]] = {
     "stirrer": {"d": 22.7, "h": 18.7, "contact": 11.35},
