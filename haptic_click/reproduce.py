@@ -126,7 +126,8 @@ class ReproduceConfig:
         """The full (3 seeds) or the `--quick` (seed 0) budget."""
         if quick:
             base = cls(seeds=(0,), quick=True, episodes=100, elbo=ELBOConfig(epochs=40, patience=None),
-                       q=QConfig(iterations=100, gamma=0.98, ensemble=5), q_paper=QConfig(iterations=100))
+                       # one Q-network per row: the quick budget (5 would take ~2.5x longer)
+                       q=QConfig(iterations=100, gamma=0.98), q_paper=QConfig(iterations=100))
         else:
             base = cls()
         if seeds is not None:
