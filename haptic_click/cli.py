@@ -21,11 +21,16 @@ class CLIError(Exception):
     """A user-facing error: printed as one line, exit status 2."""
 
 
-def _nonneg_int(text: str) -> int:
+def _parsed(text: str, cast: type, what: str):
+    """argparse helper: ``cast(text)`` or a one-line error saying what was expected."""
     try:
-        v = int(text)
+        return cast(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+
+
+def _nonneg_int(text: str) -> int:
+    v = _parsed(text, int, "a non-negative integer")
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {v}")
     return v
@@ -39,10 +44,7 @@ def _pos_int(text: str) -> int:
 
 
 def _nonneg_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    v = _parsed(text, float, "a number >= 0")
     if not v >= 0 or v == float("inf"):
         raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text}")
     return v
@@ -293,10 +295,7 @@ def cmd_qlearn(args) -> None:
 
 def _port(text: str) -> int:
     """argparse type: a TCP port, 1..65535."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number 1..65535, got {text!r}") from None
+    v = _parsed(text, int, "a port number 1..65535")
     if not 1 <= v <= 65535:
         raise argparse.ArgumentTypeError(f"expected a port number 1..65535, got {v}")
     return v
