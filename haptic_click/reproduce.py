@@ -92,7 +92,7 @@ class ReproduceConfig:
     """Q-learning of ours and of the learned baselines (`ours_no_explore`: the same, without
     exploration): Algorithm 1 with gamma 0.98 (chosen by `bench/ablation_control.py`: 0.9 makes
     "stop now" and "stop one step later" nearly equal in value), five Q-networks averaged (one
-    network's success swings by tens of points with its seed: 46-97 % on one fan run)."""
+    network's success swings by tens of points with its seed: 46.5-99.5 % on one fan run)."""
     q_paper: QConfig = field(default_factory=QConfig)
     """Q-learning of `ours_paper`: the paper's Algorithm 1 as written."""
     fixed_hold: bool = True
