@@ -227,13 +227,12 @@ def cmd_import(args) -> None:
 
 
 def _load_run(run_dir: str, need=("model",), ignore=()):
-    """A verified run: its manifest, its model and its data."""
+    """A verified run: its manifest and its model (the data: `runs.load_splits`, where needed)."""
     from .checkpoint import load_checkpoint
-    from .runs import FILES, load_data, read_manifest
+    from .runs import FILES, read_manifest
 
     info = read_manifest(run_dir, need=need, ignore=ignore)
-    model = load_checkpoint(Path(run_dir) / FILES["model"], expect_class=info["class"])
-    return info, model, load_data(info, run_dir)
+    return info, load_checkpoint(Path(run_dir) / FILES["model"], expect_class=info["class"])
 
 
 def cmd_evaluate(args) -> None:
@@ -242,7 +241,7 @@ def cmd_evaluate(args) -> None:
     from .runs import load_splits
 
     if args.what == "prediction":
-        info, model, _ = _load_run(args.run)
+        info, model = _load_run(args.run)
         _, val = load_splits(info, args.run)
         if val is None:
             raise CLIError(f"{Path(args.run) / 'run.json'}: the run has no held-out data (trained with "
@@ -254,7 +253,7 @@ def cmd_evaluate(args) -> None:
     from .policy import LatentQPolicy
     from .runs import FILES
 
-    info, model, _ = _load_run(args.run, need=("model", "q"))
+    info, model = _load_run(args.run, need=("model", "q"))
     if info["knob"] not in KNOB_NAMES:
         raise CLIError(f"{Path(args.run) / 'run.json'}: knob {info['knob']!r} is not a simulator knob "
                        f"({', '.join(KNOB_NAMES)}); closed-loop evaluation needs one")
@@ -282,7 +281,7 @@ def cmd_qlearn(args) -> None:
     if not run.is_dir():
         raise CLIError(f"{run} is not a training run (no such folder; `haptic-click train --out {run}` makes one)")
     with output_folder(run):
-        info, model, _ = _load_run(args.run, ignore=("q",))  # whatever q.pt is, it is replaced
+        info, model = _load_run(args.run, ignore=("q",))  # whatever q.pt is, it is replaced
         train, _ = load_splits(info, args.run)
         cfg = QConfig(iterations=args.iterations, seed=info["seed"])
         q, hist = train_q(model, train, explore=not args.no_explore, config=cfg, progress=not args.quiet)

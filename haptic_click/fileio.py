@@ -65,7 +65,7 @@ def sweep_temps(path: str | os.PathLike) -> list[Path]:
     return removed
 
 
-def _disk_full(path: Path, err: OSError) -> DiskFullError:
+def _disk_full(path: Path) -> DiskFullError:
     return DiskFullError(errno.ENOSPC, f"{path}: no space left on device (nothing was replaced; "
                                        f"free some space or write elsewhere)")
 
@@ -99,7 +99,7 @@ def atomic_path(path: str | os.PathLike, overwrite: bool = True) -> Iterator[Pat
         os.replace(tmp, path)
     except OSError as err:
         if err.errno in (errno.ENOSPC, errno.EDQUOT):
-            raise _disk_full(path, err) from None
+            raise _disk_full(path) from None
         raise
     finally:
         tmp.unlink(missing_ok=True)
@@ -145,7 +145,7 @@ def check_writable(folder: str | os.PathLike) -> Path:
         probe.unlink()
     except OSError as err:
         if err.errno in (errno.ENOSPC, errno.EDQUOT):
-            raise _disk_full(folder, err) from None
+            raise _disk_full(folder) from None
         raise type(err)(err.errno, f"{folder} is not writable ({os.strerror(err.errno or 0)})") from None
     return folder
 
