@@ -21,7 +21,7 @@ from .stats import success_summary
 
 
 def closed_loop(policy, knob: str | KnobSpec, n_episodes: int = 200, seed: int = 0,
-                batch_size: int = 500, keep_rollout: bool = False) -> dict[str, Any]:
+                batch_size: int = 500, keep_rollout: bool = False, stream: str = "evaluate") -> dict[str, Any]:
     """Run `policy` on `n_episodes` fresh episodes of `knob`.
 
     Args:
@@ -31,6 +31,8 @@ def closed_loop(policy, knob: str | KnobSpec, n_episodes: int = 200, seed: int =
         seed: seed of the evaluation stream (episodes `0..n_episodes-1`).
         batch_size: episodes simulated together.
         keep_rollout: also return the recorded episodes (frames, phases, truth).
+        stream: seed purpose of the episodes: "evaluate" (what `reproduce` reports) or "tune"
+            (development and ablations: choices are made there, never on "evaluate").
 
     Returns:
         dict: `rate`, `ci95` (Wilson), `episodes`, `successes`, `failures`
@@ -44,7 +46,7 @@ def closed_loop(policy, knob: str | KnobSpec, n_episodes: int = 200, seed: int =
     outs = []
     for start in range(0, n_episodes, batch_size):
         stop = min(start + batch_size, n_episodes)
-        sim = BatchSim(spec, episode_seeds(seed, "evaluate", start, stop))
+        sim = BatchSim(spec, episode_seeds(seed, stream, start, stop))
         outs.append(rollout(sim, policy))
     success = np.concatenate([o["success"] for o in outs])
     failure = np.concatenate([o["failure"] for o in outs])

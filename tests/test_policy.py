@@ -360,3 +360,16 @@ def test_closed_loop_uses_evaluation_seeds_never_used_for_collection(monkeypatch
     # and the collection stream does reproduce the training data (so the check above is meaningful)
     sim = hc.sim.BatchSim("stirrer", [collect_seeds[int(stirrer.truth["episode"][0])]])
     np.testing.assert_array_equal(sim.reset()[0], stirrer.obs[0, 0])
+
+
+def test_closed_loop_tune_stream_is_apart_from_the_reported_episodes(threshold_policy):
+    """Ablations run on the "tune" stream: other episodes than the "evaluate" ones reproduce reports."""
+    ev = closed_loop(threshold_policy, "stirrer", 12, seed=0, keep_rollout=True)
+    tu = closed_loop(threshold_policy, "stirrer", 12, seed=0, keep_rollout=True, stream="tune")
+    first = lambda r: np.concatenate([o["obs"][:, 0] for o in r["rollouts"]])  # noqa: E731
+    dist = np.abs(first(ev)[:, None, :] - first(tu)[None, :, :]).max(-1)
+    assert dist.min() > 1e-6
+    again = closed_loop(threshold_policy, "stirrer", 12, seed=0, keep_rollout=True, stream="tune")
+    assert np.array_equal(first(tu), first(again))
+    with pytest.raises(ValueError, match="unknown seed purpose"):
+        closed_loop(threshold_policy, "stirrer", 2, seed=0, stream="train")

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-PURPOSES = {"collect": 0, "evaluate": 1, "controller": 2, "demo": 3}
+PURPOSES = {"collect": 0, "evaluate": 1, "controller": 2, "demo": 3, "tune": 4}
+"""Stream ids. "tune" holds episodes for development and ablations (`bench/`), so that no choice
+is ever made on the "evaluate" episodes that `reproduce` reports."""
 
 
 def episode_seeds(seed: int, purpose: str, start: int, stop: int) -> list[np.random.SeedSequence]:
