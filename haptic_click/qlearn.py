@@ -76,6 +76,11 @@ class QConfig:
     """Q-networks trained independently (member ``m`` with seed ``seed + 1000 m``) whose Q-values
     are averaged (`QEnsemble`); 1 = the paper's single network. Offline DQN's result varies a lot
     with its seed; the average of a few is far steadier."""
+    ensemble_training: str = "independent"
+    """How an ensemble is trained: "independent" (``ensemble`` full runs of Algorithm 1, the members'
+    own state samples, exploration and minibatches) or "joint" (one run: the state samples and
+    `D_explore`, explored greedily on the members' mean, are shared; every member draws its own
+    minibatches and bootstraps from its own target network), which costs little more than one network."""
     seed: int = 0
     """Seed of every random choice (samples, actions, minibatches, init)."""
 
@@ -93,6 +98,9 @@ class QConfig:
             raise ValueError(f"QConfig.lr must be a positive finite number, got {self.lr}")
         if self.explore_from not in ("success", "all"):
             raise ValueError(f"QConfig.explore_from must be 'success' or 'all', got {self.explore_from!r}")
+        if self.ensemble_training not in ("independent", "joint"):
+            raise ValueError(f"QConfig.ensemble_training must be 'independent' or 'joint', "
+                             f"got {self.ensemble_training!r}")
         if self.imagined_reward not in ("penalty", "model"):
             raise ValueError(f"QConfig.imagined_reward must be 'penalty' or 'model', got {self.imagined_reward!r}")
 
@@ -157,7 +165,11 @@ class QEnsemble(nn.Module):
 
     def forward(self, s: torch.Tensor) -> torch.Tensor:
         """[..., F] states -> [..., A] mean action values."""
-        return torch.stack([m(s) for m in self.members]).mean(0)
+        return self.each(s).mean(0)
+
+    def each(self, s: torch.Tensor) -> torch.Tensor:
+        """[..., F] states -> [M, ..., A]: every member's action values."""
+        return torch.stack([m(s) for m in self.members])
 
 
 @dataclass
@@ -266,6 +278,28 @@ def bellman_targets(q_target: QNetwork, tr: Transitions, gamma: float, forward_o
         return tr.r + gamma * (1.0 - tr.done) * best
 
 
+def _minibatch(data: Transitions, size: int, gen: torch.Generator) -> Transitions:
+    idx = torch.randint(0, len(data), (min(size, len(data)),), generator=gen)
+    return Transitions(*(getattr(data, f.name)[idx] for f in dataclasses.fields(Transitions)))
+
+
+def dqn_loss(q: QNetwork | QEnsemble, q_target: QNetwork | QEnsemble, data: Transitions, cfg: QConfig,
+             gen: torch.Generator) -> torch.Tensor:
+    """One minibatch's squared TD error; a jointly trained ensemble sums its members' own losses.
+
+    Each member of a `QEnsemble` draws its own minibatch and bootstraps from its own target
+    network, so the members are the independent estimates an ensemble needs.
+    """
+    pairs = list(zip(q.members, q_target.members)) if isinstance(q, QEnsemble) else [(q, q_target)]
+    total = torch.zeros(())
+    for net, target_net in pairs:
+        batch = _minibatch(data, cfg.batch_size, gen)
+        target = bellman_targets(target_net, batch, cfg.gamma, cfg.forward_only)
+        pred = net(batch.s).gather(1, batch.a[:, None]).squeeze(1)
+        total = total + ((target - pred) ** 2).mean()
+    return total / len(pairs)
+
+
 def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
             config: QConfig | None = None, progress: bool = True) -> tuple[QNetwork | QEnsemble, dict[str, Any]]:
     """Algorithm 1: offline deep Q-learning in the state space of `model`.
@@ -279,15 +313,16 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
 
     Returns:
         (Q-network, history with per-iteration `loss`, `mean_q`, `n_gt`, `n_explore`). With
-        ``config.ensemble > 1``: a `QEnsemble` and the first member's history, with every
-        member's under ``"members"``.
+        ``config.ensemble > 1``: a `QEnsemble`; trained "independent", the first member's history
+        with every member's under ``"members"``; trained "joint", the one run's history (``loss``
+        the members' mean).
     """
     if getattr(model, "continuous_actions", False) or getattr(dataset, "continuous_actions", False):
         raise ValueError("train_q: Q-learning chooses among discrete phases (hold, rotate, stop); these actions are "
                          "continuous vectors: learn the representation alone, or record phases as the actions")
     cfg = dataclasses.replace(config or QConfig(), explore=explore)
     cfg.validate()
-    if cfg.ensemble > 1:
+    if cfg.ensemble > 1 and cfg.ensemble_training == "independent":
         runs = [train_q(model, dataset, explore, dataclasses.replace(cfg, ensemble=1, seed=cfg.seed + 1000 * m),
                         progress) for m in range(cfg.ensemble)]
         return QEnsemble.of([q for q, _ in runs]), {**runs[0][1], "members": [h for _, h in runs]}
@@ -299,8 +334,15 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
     if not (dataset.lengths > 1).any():
         raise ValueError("train_q needs sequences of at least 2 steps (every sequence has length 1: no transitions)")
     gen = torch.Generator().manual_seed(cfg.seed)
-    with seeded_init(cfg.seed):
-        q = QNetwork(model.feature_dim, model.n_actions, cfg.hidden)
+    if cfg.ensemble > 1:  # joint: member m starts as the independent run's member m would
+        members = []
+        for m in range(cfg.ensemble):
+            with seeded_init(cfg.seed + 1000 * m):
+                members.append(QNetwork(model.feature_dim, model.n_actions, cfg.hidden))
+        q = QEnsemble.of(members).train()
+    else:
+        with seeded_init(cfg.seed):
+            q = QNetwork(model.feature_dim, model.n_actions, cfg.hidden)
     q_target = copy.deepcopy(q)
     opt = torch.optim.Adam(q.parameters(), lr=cfg.lr)
     obs = torch.as_tensor(dataset.obs)
@@ -325,11 +367,7 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
         data = Transitions.cat(parts)
         losses = []
         for _ in range(cfg.updates_per_iteration):
-            idx = torch.randint(0, len(data), (min(cfg.batch_size, len(data)),), generator=gen)
-            batch = Transitions(*(getattr(data, f.name)[idx] for f in dataclasses.fields(Transitions)))
-            target = bellman_targets(q_target, batch, cfg.gamma, cfg.forward_only)
-            pred = q(batch.s).gather(1, batch.a[:, None]).squeeze(1)
-            loss = ((target - pred) ** 2).mean()
+            loss = dqn_loss(q, q_target, data, cfg, gen)
             if not torch.isfinite(loss):
                 raise RuntimeError(f"Q-learning diverged at iteration {it} (loss {loss.item()})")
             opt.zero_grad()

@@ -559,3 +559,46 @@ def test_bad_ensemble_sizes_are_refused(size):
         dataclasses.replace(SMALL, ensemble=size).validate()
     with pytest.raises(ValueError, match="QEnsemble: size must be a positive integer"):
         QEnsemble(4, 3, 8, size=size)
+
+
+def test_a_jointly_trained_ensemble_regresses_every_member_to_the_terminal_reward():
+    """Joint training: every member (its own init, minibatches, target) converges on the one-step problem."""
+    obs = [np.array([[1, 0, 0, 0], [0, 0, 0, 0]], np.float32), np.array([[-1, 0, 0, 0], [0, 0, 0, 0]], np.float32)]
+    data = HapticDataset.from_arrays(obs, [np.array([0, 2]), np.array([0, 1])], [np.array([0, 1]), np.array([0, -1])],
+                                     success=np.array([True, False]), n_actions=A)
+    cfg = QConfig(iterations=100, updates_per_iteration=4, batch_size=2, hidden=16, lr=1e-2, seed=0, ensemble=3,
+                  ensemble_training="joint")
+    q, hist = train_q(StubRep(), data, explore=False, config=cfg, progress=False)
+    assert isinstance(q, QEnsemble) and q.size == 3 and "members" not in hist
+    with torch.no_grad():
+        each = q.each(torch.tensor([[1.0, 0.0], [-1.0, 0.0]]))
+    assert each.shape == (3, 2, A)
+    for qv in each:
+        assert abs(float(qv[0, 2]) - 1.0) < 0.05 and abs(float(qv[1, 1]) + 1.0) < 0.05, qv
+    assert hist["loss"][-1] < 1e-2
+
+
+def test_joint_ensemble_members_start_as_the_independent_ones_and_differ_after():
+    model, data = tiny_pomdp(), hand_data()
+    joint = dataclasses.replace(SMALL, ensemble=3, ensemble_training="joint")
+    untrained = dataclasses.replace(joint, iterations=1, lr=1e-12)
+    q0, _ = train_q(model, data, config=untrained, progress=False)
+    singles = [train_q(model, data, config=dataclasses.replace(SMALL, iterations=1, lr=1e-12,
+                                                               seed=SMALL.seed + 1000 * m), progress=False)[0]
+               for m in range(3)]
+    s = torch.randn(7, model.feature_dim)
+    with torch.no_grad():
+        for member, single in zip(q0.members, singles):
+            assert torch.allclose(member(s), single(s), atol=1e-6)  # same initial weights
+    a, hist = train_q(model, data, config=joint, progress=False)
+    b, _ = train_q(model, data, config=joint, progress=False)
+    c, _ = train_q(model, data, config=dataclasses.replace(joint, seed=SMALL.seed + 1), progress=False)
+    with torch.no_grad():
+        assert torch.equal(a(s), b(s))  # deterministic for a seed
+        assert not torch.equal(a(s), c(s))
+        each = a.each(s)
+        assert not torch.equal(each[0], each[1])  # members are distinct estimates
+        assert torch.allclose(a(s), each.mean(0))
+    assert len(hist["loss"]) == joint.iterations
+    with pytest.raises(ValueError, match="ensemble_training"):
+        dataclasses.replace(SMALL, ensemble_training="shared").validate()
