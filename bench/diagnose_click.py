@@ -1,0 +1,202 @@
+"""What limits the learned policy: the state it reads, or the Q-learning on top of it?
+
+For each knob of a `reproduce` run folder (its `ours` model and Q-network), runs closed loop on
+fresh episodes of the "tune" stream (never the ones `reproduce` reports):
+
+- `ours`: the run's own policy (Q on ours' state);
+- `probe on ours' state`: stop at the first rotating step where a logistic probe of "clicked yet",
+  fitted on the training split's rotating frames **with the simulator's labels**, says > 0.5.
+  A diagnostic, not a policy: it tells how well a linear read-out of the state could time the
+  stop if it were told where the click is;
+- `probe on the recognition LSTM`: the same on the recognition network's observation-LSTM state
+  (and beside ours' mean), to see whether the click is lost in the latent or earlier;
+- `GRU on raw frames`: a recurrent click detector trained on the frames and their changes with
+  the simulator's labels (the same training split): what the frames themselves allow with this
+  much data. Also a diagnostic.
+
+Each detector stops where its probability first exceeds 0.5, 0.8 and 0.95 (all reported: one false
+alarm ends an episode, so the best threshold is above 0.5).
+
+The gap between `ours` and the probes is Q-learning's; the gap between the probes and the GRU is
+the representation's. Prints a table and writes JSON (`--out`); asserts nothing.
+
+    python bench/diagnose_click.py RUN [--knobs speaker] [--seed 0] [--episodes 400]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+class ScorePolicy:
+    """Hold, rotate, stop at the first rotating step whose score exceeds `threshold`.
+
+    Args:
+        features: ``(obs [n, D], phase [n]) -> [n, F]`` online features; called once per step.
+        reset_features: ``n -> None``, starts the feature extractor for `n` episodes.
+        score: ``[n, F] -> [n]`` probability-like score.
+        hold: steps held before rotating.
+    """
+
+    def __init__(self, features, reset_features, score, hold: int, threshold: float = 0.5):
+        self.features, self.reset_features, self.score = features, reset_features, score
+        self.hold, self.threshold = hold, threshold
+        self.reset()
+
+    def reset(self, n: int = 1) -> None:
+        self.n, self.t, self.phase = n, 0, np.zeros(n, np.int64)
+        self.reset_features(n)
+
+    def act(self, obs):
+        f = self.features(np.asarray(obs, np.float32).reshape(self.n, -1), self.phase)
+        self.t += 1
+        p = self.score(f)
+        a = np.where(self.t <= self.hold, 0, np.where((self.phase >= 1) & (p > self.threshold), 2, 1))
+        self.phase = np.maximum(a, self.phase)
+        return self.phase.copy()
+
+
+class FilterFeatures:
+    """Online features of a `HapticPOMDP`: its state mean, or its observation-LSTM state ``h``."""
+
+    def __init__(self, model, kind: str):
+        self.model, self.kind = model, kind
+
+    def reset(self, n: int) -> None:
+        self.filter = self.model.filter(n)
+
+    def __call__(self, obs, phase):
+        import torch
+
+        with torch.no_grad():
+            mean = self.filter.step(torch.from_numpy(obs), torch.from_numpy(phase))
+            if self.kind == "mean":
+                return mean.numpy()
+            h = self.filter.state.obs[0].reshape(self.filter.batch_size, -1)
+            return torch.cat([mean, h], -1).numpy()
+
+
+def offline_features(model, data, kind: str) -> np.ndarray:
+    """[N, T, F] features of every recorded step, through the online filter."""
+    f = FilterFeatures(model, kind)
+    f.reset(len(data))
+    return np.stack([f(data.obs[:, t], data.actions[:, t]) for t in range(data.padded_length)], 1)
+
+
+class GRUDetector:
+    """A supervised click detector on ``[o_t, o_t - o_{t-1}]`` (diagnostic only)."""
+
+    def __init__(self, obs_dim: int, hidden: int = 64, seed: int = 0):
+        import torch
+
+        torch.manual_seed(seed)
+        self.gru = torch.nn.GRU(2 * obs_dim, hidden, batch_first=True)
+        self.out = torch.nn.Linear(hidden, 1)
+
+    def logits(self, x, h=None):
+        z, h = self.gru(x, h)
+        return self.out(z).squeeze(-1), h
+
+    def fit(self, data, labels: np.ndarray, mask: np.ndarray, epochs: int = 60, seed: int = 0) -> "GRUDetector":
+        import torch
+
+        obs = torch.as_tensor(data.obs)
+        x = torch.cat([obs, torch.diff(obs, dim=1, prepend=obs[:, :1])], -1)
+        y, m = torch.as_tensor(labels).float(), torch.as_tensor(mask).float()
+        params = list(self.gru.parameters()) + list(self.out.parameters())
+        opt = torch.optim.Adam(params, 3e-3)
+        gen = torch.Generator().manual_seed(seed)
+        for _ in range(epochs):
+            perm = torch.randperm(len(x), generator=gen)
+            for i in range(0, len(x), 64):
+                b = perm[i:i + 64]
+                lg, _ = self.logits(x[b])
+                bce = torch.nn.functional.binary_cross_entropy_with_logits(lg, y[b], reduction="none")
+                loss = (bce * m[b]).sum() / m[b].sum().clamp(min=1)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+        return self
+
+    def reset(self, n: int) -> None:
+        self.h, self.prev = None, None
+
+    def __call__(self, obs, phase):
+        import torch
+
+        o = torch.from_numpy(obs)[:, None]
+        d = o - (self.prev if self.prev is not None else o)
+        self.prev = o
+        with torch.no_grad():
+            lg, self.h = self.logits(torch.cat([o, d], -1), self.h)
+        return torch.sigmoid(lg[:, 0]).numpy()[:, None]
+
+
+def diagnose(run: Path, knob: str, seed: int, episodes: int) -> dict:
+    import torch
+
+    from haptic_click.checkpoint import load_checkpoint, load_q
+    from haptic_click.closed_loop import closed_loop
+    from haptic_click.latent import clicked_state, fit_probe
+    from haptic_click.policy import LatentQPolicy, plan_hold_steps
+    from haptic_click.reproduce import ReproduceConfig
+    from haptic_click.standard import dataset_for_seed
+
+    torch.set_num_threads(1)
+    folder = run / f"seed_{seed}" / knob
+    data = dataset_for_seed(knob, seed)
+    train, _ = data.split(ReproduceConfig().val_fraction, seed=seed)
+    model = load_checkpoint(folder / "ours.pt").eval()
+    q = load_q(folder / "q_ours.pt")
+    hold = plan_hold_steps(train)
+    labels = clicked_state(train)
+    rotating = train.mask & (train.actions == 1)
+    score = lambda policy: closed_loop(policy, knob, episodes, seed=seed, stream="tune")  # noqa: E731
+    rows = {"ours": score(LatentQPolicy(model, q, hold_steps=hold))}
+    detectors = {}
+    for kind, name in (("mean", "probe on ours' state"), ("mean+h", "probe on ours' state + recognition LSTM")):
+        feats = offline_features(model, train, kind)
+        probe = fit_probe(feats[rotating], labels[rotating].astype(int), kind="classification", seed=seed)
+        online = FilterFeatures(model, kind)
+        detectors[name] = (online, online.reset, lambda f, p=probe: p.predict_proba(f)[:, 1])
+    gru = GRUDetector(train.obs_dim, seed=seed).fit(train, labels, rotating, seed=seed)
+    detectors["GRU on raw frames"] = (gru, gru.reset, lambda f: f[:, 0])
+    for name, (features, reset, prob) in detectors.items():
+        for threshold in THRESHOLDS:  # a stop needs confidence: the first false alarm ends the episode
+            rows[f"{name}, p > {threshold}"] = score(ScorePolicy(features, reset, prob, hold, threshold))
+    return {name: {"rate": r["rate"], "ci95": r["ci95"], "failures": r["failures"]} for name, r in rows.items()}
+
+
+THRESHOLDS = (0.5, 0.8, 0.95)
+"""Probabilities of "clicked yet" at which the diagnostic detectors stop (each is reported)."""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path, help="a reproduce output folder (holds seed_<s>/<knob>/ours.pt, q_ours.pt)")
+    ap.add_argument("--knobs", nargs="+", default=["stirrer", "speaker", "fan"])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episodes", type=int, default=400)
+    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "diagnose_click.json")
+    args = ap.parse_args()
+    from haptic_click.fileio import atomic_write_text
+
+    t0 = time.time()
+    out = {}
+    for knob in args.knobs:
+        out[knob] = diagnose(args.run, knob, args.seed, args.episodes)
+        for name, r in out[knob].items():
+            print(f"{knob:8s} {name:52s} {100 * r['rate']:5.1f} %  [{100 * r['ci95'][0]:.1f}, "
+                  f"{100 * r['ci95'][1]:.1f}]  {r['failures']}", flush=True)
+    atomic_write_text(args.out, json.dumps({"script": "bench/diagnose_click.py", "run": str(args.run),
+                                            "args": {k: str(v) for k, v in vars(args).items()},
+                                            "results": out, "wall_time_s": time.time() - t0}, indent=1))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
