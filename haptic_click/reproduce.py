@@ -88,13 +88,13 @@ class ReproduceConfig:
     the frame itself (the paper)."""
     ours_recognition_change: bool = True
     """Ours' recognition LSTM also reads the change of the frame o_t - o_{t-1} (the paper: o_t only)."""
-    q: QConfig = field(default_factory=lambda: QConfig(gamma=0.98, ensemble=5, ensemble_training="joint"))
+    q: QConfig = field(default_factory=lambda: QConfig(gamma=0.98, ensemble=5))
     """Q-learning of ours and of the learned baselines (`ours_no_explore`: the same, without
     exploration): Algorithm 1 with gamma 0.98 (chosen by `bench/ablation_control.py`: 0.9 makes
     "stop now" and "stop one step later" nearly equal in value), five Q-networks averaged (one
-    network's success swings by tens of points with its seed: 46.5-99.5 % on one fan run),
-    trained jointly (`bench/ablation_q_seeds.py`: as good as five separate runs, at about the
-    cost of one)."""
+    network's success swings by tens of points with its seed: 46.5-99.5 % on one fan run). The
+    quick run trains its five jointly (`QConfig.ensemble_training`: about half the time of five
+    separate runs; `bench/ablation_q_seeds.py`)."""
     q_paper: QConfig = field(default_factory=QConfig)
     """Q-learning of `ours_paper`: the paper's Algorithm 1 as written."""
     fixed_hold: bool = True
