@@ -127,7 +127,9 @@ class ReproduceConfig:
     def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":
         """The full (3 seeds) or the `--quick` (seed 0) budget."""
         if quick:
-            base = cls(seeds=(0,), quick=True, episodes=100, elbo=ELBOConfig(epochs=40, patience=None),
+            # 40 epochs at Adam's 1e-3 stop far from convergence (ours' "clicked yet" probe 0.91 on the
+            # speaker, 0-25 % success on seed 1); at 3e-3 they reach the full run's states (0.96-0.99)
+            base = cls(seeds=(0,), quick=True, episodes=100, elbo=ELBOConfig(epochs=40, patience=None, lr=3e-3),
                        q=QConfig(iterations=100, gamma=0.98, ensemble=5, ensemble_training="joint"),
                        q_paper=QConfig(iterations=100))
         else:
