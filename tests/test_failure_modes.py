@@ -39,15 +39,7 @@ def run(knob, seeds, policy):
     sim = BatchSim(knob, seeds)
     obs = sim.reset()
     policy.reset(sim.n)
-    advance = sim.dyn.advance
     th_max = [sim.dyn.th.copy()]
-
-    def recording_advance(rotate, active):
-        out = advance(rotate, active)
-        th_max.append(out["th_max"].copy())
-        return out
-
-    sim.dyn.advance = recording_advance
     keys = ("knob_angle", "click", "slip", "wall")
     rec = {"reward": [np.zeros(sim.n, np.int8)], "action": [np.zeros(sim.n, np.int64)],
            "code": [sim.code.copy()], **{k: [sim.truth[k]] for k in keys}}
@@ -55,6 +47,7 @@ def run(knob, seeds, policy):
     while not sim.done.all():
         live = ~sim.done
         obs, r, _, _ = sim.step(np.where(live, policy.act(obs), 0))
+        th_max.append(sim.period["th_max"])
         lengths += live
         rec["reward"].append(r), rec["action"].append(np.where(live, sim.phase, 0))
         rec["code"].append(sim.code.copy())

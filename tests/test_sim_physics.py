@@ -41,20 +41,13 @@ def run_recorded(knob, episode_seeds, hold, rotate):
     policy = Plan(hold, rotate)
     obs = sim.reset()
     policy.reset(sim.n)
-    advance = sim.dyn.advance
     periods = []
-
-    def recording_advance(rotate_mask, active):
-        out = advance(rotate_mask, active)
-        periods.append(out)
-        return out
-
-    sim.dyn.advance = recording_advance  # instance attribute shadows the method
     rec = {"obs": [obs], "raw": [sim.raw.copy()], "truth": [sim.truth], "reward": [],
            "code": [sim.code.copy()], "live": [], "term": [], "trunc": []}
     while not sim.done.all():
         rec["live"].append(~sim.done)
         obs, r, te, tr = sim.step(policy.act(obs))
+        periods.append(sim.period)
         for k, v in (("obs", obs), ("raw", sim.raw.copy()), ("truth", sim.truth), ("reward", r),
                      ("code", sim.code.copy()), ("term", te), ("trunc", tr)):
             rec[k].append(v)

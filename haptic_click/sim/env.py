@@ -11,6 +11,7 @@ from .batch import TRUTH_STEP_KEYS, BatchSim
 from .fingertip import N_TAXELS
 from .kernel import resolve_kernel
 from .knobs import KnobSpec, get_knob
+from .physics import FAILURES
 
 
 def check_positive_int(name: str, value) -> int:
@@ -71,6 +72,7 @@ class KnobEnv(gym.Env):
         self.observation_space = spaces.Box(-1.0, 1.0, (N_TAXELS,), np.float32)
         self.action_space = spaces.Discrete(3)
         self._first_seed = seed
+        self._action = np.zeros(1, dtype=np.int64)
         self.sim: BatchSim | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -86,6 +88,13 @@ class KnobEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self.sim.done[0]:
             raise RuntimeError("the episode is over; call reset()")
+        if type(action) is not int or not 0 <= action <= 2:  # the common case is checked first
+            action = self._check_action(action)
+        self._action[0] = action
+        obs, reward, terminated, truncated = self.sim.step(self._action)
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), self._info()
+
+    def _check_action(self, action) -> int:
         a = np.asarray(action) if isinstance(action, (np.ndarray, np.generic)) else action
         if isinstance(a, np.ndarray):
             if a.shape != () or not np.issubdtype(a.dtype, np.integer):
@@ -93,14 +102,13 @@ class KnobEnv(gym.Env):
             a = int(a)
         if isinstance(a, bool) or not isinstance(a, int) or not self.action_space.contains(a):
             raise ValueError(f"invalid action {action!r}: expected 0 (hold), 1 (rotate) or 2 (stop)")
-        obs, reward, terminated, truncated = self.sim.step(np.array([a]))
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), self._info()
+        return a
 
     def _info(self) -> dict[str, Any]:
         s = self.sim
-        info: dict[str, Any] = {"success": bool(s.success[0]), "failure": s.failure[0],
+        code = int(s.code[0])
+        info: dict[str, Any] = {"success": bool(s.success[0]), "failure": FAILURES[code - 1] if code else None,
                                 "t": s.t, "click_step": int(s.click_step[0])}
         for k in TRUTH_STEP_KEYS:
-            v = s.truth[k][0]
-            info[k] = bool(v) if v.dtype == bool else float(v)
+            info[k] = s.truth[k][0].item()  # a Python bool or float
         return info

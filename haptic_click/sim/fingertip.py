@@ -152,26 +152,46 @@ def contact_forces(shape, normal, z_c, x_a, x_b, tilt, torque, sigma_mm, axial):
     return out
 
 
-def kernel_forces(G: np.ndarray, shape: str, radius_m: float, thg, ring, turning, time_s, vib: bool,
-                  buf: dict[str, np.ndarray]) -> np.ndarray:
+GEO_F = np.concatenate([_COL_Z, _TIP_W, [PAD_HALF_WIDTH_MM]])
+"""The geometry the force kernels read: column centres (3), tip weights (4), half the pad's width (mm)."""
+GEO_I = np.concatenate([_PAD, [_SIDE_P, _SIDE_N], _TIP, [_BACK]]).astype(np.int64)
+"""Cell indices for the force kernels: pad (15, row by row), side(+z), side(-z), tip (4), back."""
+
+
+def pad_weights(G: np.ndarray) -> np.ndarray:
+    """[B, 5] the pad row weights of `contact_forces` for grasps `G` [B, 16] (fixed per episode).
+
+    Through `kernel.pad_args` and `kernel.pad_weights`, with numpy's tanh between
+    them, so they are the reference's to the last bit.
+    """
+    args = np.empty((len(G), kernel.N_PAD_ARGS))
+    kernel.pad_args(G, _XK, args)
+    np.tanh(args, out=args)
+    wx = np.empty((len(G), 5))
+    kernel.pad_weights(G, args, _XK, wx)
+    return wx
+
+
+def kernel_forces(G: np.ndarray, wx: np.ndarray, shape: str, radius_m: float, thg, ring, turning, time_s,
+                  vib: bool, buf: dict[str, np.ndarray]) -> np.ndarray:
     """`Tactile.forces` through the numba kernels (`kernel.contact_args`, `kernel.cell_forces`).
 
     The tanh of the cover blur `_phi` is evaluated here by numpy, on all
     arguments at once, so the forces are the reference's to the last bit.
 
     Args:
-        G: [B, 16] grasp matrix (`kernel.GRASP_KEYS`).
+        G: [B, 16] grasp matrix (`kernel.GRASP_KEYS`); wx: [B, 5] its `pad_weights`.
         shape: the knob's contact shape; radius_m: its contact radius (m).
         thg, ring, turning, time_s: [B] as `Tactile.forces` (turning, time_s read only when `vib`).
         vib: add the wrist's gear-mesh vibration.
-        buf: scratch arrays "args" [B, 2, 38], "contact" [B, 2, 3], "out" [B, 44], reused.
+        buf: scratch arrays "zargs" [B, 2, 8], "contact" [B, 2, 3], "out" [B, 44], reused.
 
     Returns:
         [B, 44] cell forces (`buf["out"]`, overwritten by the next call).
     """
-    kernel.contact_args(G, radius_m, thg, ring, turning, time_s, vib, _XK, _COL_Z + 2.8, _COL_Z - 2.8,
-                        buf["args"], buf["contact"])
-    np.tanh(buf["args"], out=buf["args"])
-    kernel.cell_forces(G, shape == "bar", buf["contact"], buf["args"], _XK, _COL_Z, _PAD, _SIDE_P,
-                       _SIDE_N, _TIP, _TIP_W, _BACK, PAD_HALF_WIDTH_MM, buf["out"])
+    kernel.contact_args(G, radius_m, thg, ring, turning, time_s, vib, _COL_Z, buf["zargs"], buf["contact"])
+    bar = shape == "bar"
+    if not bar:  # a bar's forces do not depend on the blur across the pad
+        np.tanh(buf["zargs"], out=buf["zargs"])
+    kernel.cell_forces(G, bar, buf["contact"], buf["zargs"], wx, GEO_F, GEO_I, buf["out"])
     return buf["out"]

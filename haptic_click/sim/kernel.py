@@ -51,6 +51,61 @@ SUBSTEP_KEYS = ("k_s", "slip_kinetic", "slip_limit", "wall", "wall_lo", "k_w", "
 STATE_KEYS = ("th", "om", "thg", "omg", "delta", "ring", "ring_v", "tc")
 
 
+# columns of `BatchSim`'s per-episode tables, read and written by `step_physics` / `step_sense`
+FLAG_KEYS = ("done", "clicked", "success", "terminated", "truncated")
+INT_KEYS = ("phase", "step_index", "ep_t", "click_step", "stop_step", "stop_count", "code")
+TIME_KEYS = ("phase_t0", "last_sample", "speed", "click_angle", "window_lo", "window_hi", "break")
+# columns of the sensor tables: [B, 5, 44] (`SensorChain.S`) and [B, 5] (`SensorChain.Q`)
+SENSOR_ROWS = ("gain_cpn", "offset", "play", "creep", "baseline")
+SENSOR_SCALARS = ("noise", "drift", "creep", "hysteresis", "creep_tau")
+DONE, CLICKED, SUCCESS, TERMINATED, TRUNCATED = range(5)
+PHASE, STEP_INDEX, EP_T, CLICK_STEP, STOP_STEP, STOP_COUNT, CODE = range(7)
+PHASE_T0, LAST_SAMPLE, SPEED, CLICK_ANGLE, WINDOW_LO, WINDOW_HI, BREAK = range(7)
+# columns of the per-step scratch W [B, 11] handed from `step_physics` to `step_sense`
+W_THG, W_RING, W_OMG, W_WALL, W_THMAX, W_TH0, W_SQRT_DT, W_SLIPPED = range(8)
+N_SCRATCH = 8
+# failure codes: 1 + the index in `physics.FAILURES` (checked there)
+SLIP, NEAR_BREAKING, WALL_PUSH, EXCESSIVE, SECOND_CLICK, STUCK, INSUFFICIENT, TIMEOUT = range(1, 9)
+N_ZARGS = 8  # per finger, the blur arguments that move with the contact line: 3 + 3 column edges, 2 sides
+
+
+@njit(cache=True, inline="always")
+def _substep(P, table, grid0, grid_step, x_max, state, slipping, b, cmd, dt, omg_gain):
+    """One 1 ms substep of episode b (its row of `state`, `slipping` updated).
+
+    Returns:
+        the wall torque of the substep and whether the pads slid.
+    """
+    th, om, thg, omg = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
+    delta, ring, ring_v = state[b, 4], state[b, 5], state[b, 6]
+    k_s, kin = P[b, 0], P[b, 1]
+    omg += (cmd - omg) * omg_gain
+    thg += omg * dt
+    twist = thg - th - delta
+    tc = k_s * twist
+    over = abs(tc) > (kin if slipping[b] else P[b, 2])
+    slipping[b] = over
+    if over:
+        tc = (1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)) * kin
+        delta = thg - th - tc / k_s
+    pen = max(th - P[b, 3], 0.0) + min(th - P[b, 4], 0.0)
+    tw = P[b, 5] * pen + P[b, 6] * om if pen != 0.0 else 0.0
+    fr = P[b, 7] * om / math.sqrt(om * om + 4e-4)
+    x = min(max((th - grid0) / grid_step, 0.0), x_max)
+    i = int(x)
+    f = x - i
+    t0 = table[b, i]
+    det = t0 + f * (table[b, i + 1] - t0)
+    acc = (tc - det - tw - fr - P[b, 8] * om) * P[b, 9]
+    om = om + acc * dt
+    th = th + om * dt
+    ring_v += (P[b, 10] * (tc - ring) - P[b, 11] * ring_v) * dt
+    ring += ring_v * dt
+    state[b, 0], state[b, 1], state[b, 2], state[b, 3] = th, om, thg, omg
+    state[b, 4], state[b, 5], state[b, 6], state[b, 7] = delta, ring, ring_v, tc
+    return tw, over
+
+
 @njit(cache=True)
 def advance(P, table, grid0, grid_step, x_max, state, slipping, cmd, dt, omg_gain, hist, wall_max,
             th_max, slipped):
@@ -74,155 +129,192 @@ def advance(P, table, grid0, grid_step, x_max, state, slipping, cmd, dt, omg_gai
     # substeps outside, episodes inside: the episodes' independent chains overlap in the CPU
     for k in range(n_sub):
         for b in range(n):
-            th, om, thg, omg = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
-            delta, ring, ring_v = state[b, 4], state[b, 5], state[b, 6]
-            k_s, kin = P[b, 0], P[b, 1]
-            omg += (cmd[b] - omg) * omg_gain
-            thg += omg * dt
-            twist = thg - th - delta
-            tc = k_s * twist
-            over = abs(tc) > (kin if slipping[b] else P[b, 2])
-            slipping[b] = over
+            tw, over = _substep(P, table, grid0, grid_step, x_max, state, slipping, b, cmd[b], dt, omg_gain)
             if over:
-                tc = (1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)) * kin
-                delta = thg - th - tc / k_s
                 slipped[b] = True
-            pen = max(th - P[b, 3], 0.0) + min(th - P[b, 4], 0.0)
-            tw = P[b, 5] * pen + P[b, 6] * om if pen != 0.0 else 0.0
-            fr = P[b, 7] * om / math.sqrt(om * om + 4e-4)
-            x = min(max((th - grid0) / grid_step, 0.0), x_max)
-            i = int(x)
-            f = x - i
-            t0 = table[b, i]
-            det = t0 + f * (table[b, i + 1] - t0)
-            acc = (tc - det - tw - fr - P[b, 8] * om) * P[b, 9]
-            om = om + acc * dt
-            th = th + om * dt
-            ring_v += (P[b, 10] * (tc - ring) - P[b, 11] * ring_v) * dt
-            ring += ring_v * dt
             wall_max[b] = max(wall_max[b], abs(tw))
-            th_max[b] = max(th_max[b], th)
-            state[b, 0], state[b, 1], state[b, 2], state[b, 3] = th, om, thg, omg
-            state[b, 4], state[b, 5], state[b, 6], state[b, 7] = delta, ring, ring_v, tc
+            th_max[b] = max(th_max[b], state[b, 0])
+            th, thg, ring, omg = state[b, 0], state[b, 2], state[b, 5], state[b, 3]
             hist[b, 0, k], hist[b, 1, k], hist[b, 2, k], hist[b, 3, k] = th, thg, ring, omg
 
 
 # columns of the grasp matrix (`Tactile.G`)
 GRASP_KEYS = ("direction", "normal0", "offset", "offset_angle", "k_grip", "vib_n", "vib_hz", "vib_phase",
               "shear", "z0_1", "z0_2", "x_a", "x_b", "tilt", "sigma", "axial")
-N_ARGS = 38  # per finger: 15 x 2 along x, 3 x 2 across z, 2 side cells
+N_PAD_ARGS = 30  # the blur arguments along x, 15 at each end of the contact: fixed for the episode
 
 
 @njit(cache=True)
-def contact_args(G, radius_m, thg, ring, turning, time_s, vib, xk, col_z_hi, col_z_lo, args, contact):
-    """The contact state of both fingers and the tanh arguments of the cover blur `_phi`.
+def pad_args(G, xk, args):
+    """The tanh arguments of the cover blur `_phi` along the pad (x), per episode.
+
+    They depend only on the grasp (where the contact starts and ends along the
+    finger, the blur width), so they and the row weights of `pad_weights` are
+    computed once per episode.
+
+    Args:
+        G: [B, 16] grasp parameters, columns `GRASP_KEYS`.
+        xk: [15] sample points along x (mm).
+        args: [B, 30] out: the arguments at (xk - x_a) / sigma, then (xk - x_b) / sigma.
+    """
+    for b in range(G.shape[0]):
+        x_a, x_b, s = G[b, 11], G[b, 12], G[b, 14]
+        for j in range(15):
+            for e, x in ((0, (xk[j] - x_a) / s), (15, (xk[j] - x_b) / s)):
+                args[b, e + j] = 0.7978845608 * (x + 0.044715 * (x * x * x))
+
+
+@njit(cache=True)
+def pad_weights(G, tanh, xk, wx):
+    """The contact's weight on each of the 5 pad rows (both fingers alike), from the evaluated blur.
+
+    Args:
+        G: [B, 16] grasp parameters.
+        tanh: [B, 30] tanh of `pad_args`.
+        xk: [15] sample points along x (mm).
+        wx: [B, 5] out: row weights (the normal force times these, times the column weights, loads the pad).
+    """
+    dens = np.empty(15)
+    for b in range(G.shape[0]):
+        x_a, x_b, tilt = G[b, 11], G[b, 12], G[b, 13]
+        mid = 0.5 * (x_a + x_b)
+        span = max(x_b - x_a, 0.5)
+        for j in range(15):
+            phi_a, phi_b = 0.5 * (1.0 + tanh[b, j]), 0.5 * (1.0 + tanh[b, 15 + j])
+            dens[j] = max((phi_a - phi_b) * (1.0 + tilt * (xk[j] - mid)), 0.0)
+        for r in range(5):
+            wx[b, r] = (dens[3 * r] + dens[3 * r + 1] + dens[3 * r + 2]) / 3 * 6.0 / span
+
+
+@njit(cache=True, inline="always")
+def _contact_row(G, b, radius_m, thg, ring, turning, time_s, vib, col_z, zargs, contact):
+    """Episode b's rows of `contact_args`: its fingers' contact state and the blur arguments that move with it."""
+    direction, offset, oa = G[b, 0], G[b, 2], G[b, 3]
+    turn = direction * thg
+    ey = offset * (math.cos(oa - turn) - math.cos(oa))
+    ez = offset * (math.sin(oa - turn) - math.sin(oa))
+    normal = G[b, 1] + G[b, 4] * ey
+    if vib:
+        normal = normal + turning * G[b, 5] * math.sin(2 * np.pi * G[b, 6] * time_s + G[b, 7])
+    normal = max(normal, 0.2)
+    per_finger = 0.5 * direction * ring
+    roll = G[b, 8] * per_finger / (2 * radius_m) * 0.5
+    s = G[b, 14]
+    for f in range(2):
+        z_c = G[b, 9 + f] + (1.0 - 2.0 * f) * ez + roll
+        contact[b, f, 0], contact[b, f, 1], contact[b, f, 2] = normal, per_finger, z_c
+        for c in range(3):
+            x = (col_z[c] + 2.8 - z_c) / s
+            zargs[b, f, c] = 0.7978845608 * (x + 0.044715 * (x * x * x))
+            x = (col_z[c] - 2.8 - z_c) / s
+            zargs[b, f, 3 + c] = 0.7978845608 * (x + 0.044715 * (x * x * x))
+        x = (z_c - 6.0) / 2.0
+        zargs[b, f, 6] = 0.7978845608 * (x + 0.044715 * (x * x * x))
+        x = (-z_c - 6.0) / 2.0
+        zargs[b, f, 7] = 0.7978845608 * (x + 0.044715 * (x * x * x))
+
+
+@njit(cache=True)
+def contact_args(G, radius_m, thg, ring, turning, time_s, vib, col_z, zargs, contact):
+    """The contact state of both fingers and the tanh arguments of the cover blur across the pad.
 
     Args:
         G: [B, 16] grasp parameters, columns `GRASP_KEYS`.
         radius_m: the knob's contact radius (m).
         thg, ring, turning, time_s: [B] wrist angle, fingertip torque, wrist speed fraction, sample time.
         vib: apply the gear-mesh vibration (`turning`, `time_s` are read only then).
-        xk: [15] sample points along x (mm); col_z_hi, col_z_lo: [3] column edges (mm).
-        args: [B, 2, 38] out: per finger, the tanh argument of `_phi(x)` at its 38 inputs x.
+        col_z: [3] pad column centres (mm).
+        zargs: [B, 2, 8] out: per finger, the tanh arguments at the column edges and the sides.
         contact: [B, 2, 3] out: normal force, torque carried, contact line z_c per finger.
     """
-    two_pi = 2 * np.pi
-    x = np.empty(N_ARGS)
     for b in range(G.shape[0]):
-        direction, offset, oa = G[b, 0], G[b, 2], G[b, 3]
-        turn = direction * thg[b]
-        ey = offset * (math.cos(oa - turn) - math.cos(oa))
-        ez = offset * (math.sin(oa - turn) - math.sin(oa))
-        normal = G[b, 1] + G[b, 4] * ey
-        if vib:
-            normal = normal + turning[b] * G[b, 5] * math.sin(two_pi * G[b, 6] * time_s[b] + G[b, 7])
-        normal = max(normal, 0.2)
-        per_finger = 0.5 * direction * ring[b]
-        roll = G[b, 8] * per_finger / (2 * radius_m) * 0.5
-        x_a, x_b, s = G[b, 11], G[b, 12], G[b, 14]
-        for f in range(2):
-            z_c = G[b, 9 + f] + (1.0 - 2.0 * f) * ez + roll
-            contact[b, f, 0], contact[b, f, 1], contact[b, f, 2] = normal, per_finger, z_c
-            for j in range(15):
-                x[j] = (xk[j] - x_a) / s
-                x[15 + j] = (xk[j] - x_b) / s
+        _contact_row(G, b, radius_m, thg[b], ring[b], turning[b], time_s[b], vib, col_z, zargs, contact)
+
+
+@njit(cache=True, inline="always")
+def _forces_row(G, b, bar, contact, ztanh, wx, geo_f, geo_i, out):
+    """Force on each of episode b's 44 cells (into `out` [44]) from its contact state and evaluated blur.
+
+    geo_f: column centres (3), tip weights (4), half the pad's width; geo_i: pad cells (15),
+    side(+z), side(-z), tip cells (4), back.
+    """
+    half_width = geo_f[7]
+    w = 2 * half_width
+    wz = np.empty(3)
+    for f in range(2):
+        o = 22 * f
+        normal, torque = contact[b, f, 0], contact[b, f, 1]
+        if bar:
+            slope = 12.0 * 1000.0 * torque / (normal * w ** 2)
             for c in range(3):
-                x[30 + c] = (col_z_hi[c] - z_c) / s
-                x[33 + c] = (col_z_lo[c] - z_c) / s
-            x[36] = (z_c - 6.0) / 2.0
-            x[37] = (-z_c - 6.0) / 2.0
-            for j in range(N_ARGS):  # fingertip._phi up to its tanh
-                args[b, f, j] = 0.7978845608 * (x[j] + 0.044715 * (x[j] * x[j] * x[j]))
+                wz[c] = max(1.0 + slope * geo_f[c], 0.0)
+            total = wz[0] + wz[1] + wz[2]
+            for c in range(3):
+                wz[c] = wz[c] / total
+        else:
+            for c in range(3):
+                hi, lo = 0.5 * (1.0 + ztanh[b, f, c]), 0.5 * (1.0 + ztanh[b, f, 3 + c])
+                wz[c] = max((hi - lo) * (1.0 + 8.0 * torque * geo_f[c] / half_width), 0.0)
+        for r in range(5):
+            for c in range(3):
+                out[o + geo_i[3 * r + c]] = normal * wx[b, r] * wz[c]
+        shear = 6.0 * abs(torque)
+        if bar:
+            out[o + geo_i[15]] = 0.05 * normal + 4.0 * max(torque, 0.0)
+            out[o + geo_i[16]] = 0.05 * normal + 4.0 * max(-torque, 0.0)
+        else:
+            side_p, side_n = 0.5 * (1.0 + ztanh[b, f, 6]), 0.5 * (1.0 + ztanh[b, f, 7])
+            out[o + geo_i[15]] = 0.2 * normal * side_p + shear * (1.0 if torque > 0 else 0.0)
+            out[o + geo_i[16]] = 0.2 * normal * side_n + shear * (1.0 if torque < 0 else 0.0)
+        for t in range(4):
+            out[o + geo_i[17 + t]] = G[b, 15] * geo_f[3 + t]
+        out[o + geo_i[21]] = 0.02 * normal
 
 
 @njit(cache=True)
-def cell_forces(G, bar, contact, tanh, xk, col_z, pad, side_p, side_n, tip, tip_w, back, half_width, out):
+def cell_forces(G, bar, contact, ztanh, wx, geo_f, geo_i, out):
     """Force on each of the 44 cells from the contact state and the evaluated blur.
 
     Args:
         G: [B, 16] grasp parameters, columns `GRASP_KEYS`.
         bar: the knob is a bar (a full-width patch) rather than a line contact.
-        contact: [B, 2, 3] from `contact_args`.
-        tanh: [B, 2, 38] tanh of `contact_args`'s arguments.
-        xk: [15] sample points along x; col_z: [3] column centres (mm).
-        pad: [15] pad cell indices; side_p, side_n, back: cell indices; tip: [4] indices, tip_w: [4] weights.
-        half_width: half the pad's width across z (mm).
+        contact: [B, 2, 3] from `contact_args`; ztanh: [B, 2, 8] tanh of its arguments.
+        wx: [B, 5] the pad row weights (`pad_weights`).
+        geo_f, geo_i: the fingertip geometry (see `_forces_row`).
         out: [B, 44] out: cell forces (N); cells of the second finger follow the first's.
     """
-    w = 2 * half_width
-    wx = np.empty(5)
-    wz = np.empty(3)
-    dens = np.empty(15)
-    phi = np.empty(N_ARGS)
     for b in range(G.shape[0]):
-        x_a, x_b, tilt, axial = G[b, 11], G[b, 12], G[b, 13], G[b, 15]
-        mid = 0.5 * (x_a + x_b)
-        span = max(x_b - x_a, 0.5)
-        for f in range(2):
-            o = 22 * f
-            normal, torque = contact[b, f, 0], contact[b, f, 1]
-            for j in range(N_ARGS):
-                phi[j] = 0.5 * (1.0 + tanh[b, f, j])
-            for j in range(15):
-                dens[j] = max((phi[j] - phi[15 + j]) * (1.0 + tilt * (xk[j] - mid)), 0.0)
-            for r in range(5):
-                wx[r] = (dens[3 * r] + dens[3 * r + 1] + dens[3 * r + 2]) / 3 * 6.0 / span
-            if bar:
-                slope = 12.0 * 1000.0 * torque / (normal * w ** 2)
-                for c in range(3):
-                    wz[c] = max(1.0 + slope * col_z[c], 0.0)
-                total = wz[0] + wz[1] + wz[2]
-                for c in range(3):
-                    wz[c] = wz[c] / total
-            else:
-                for c in range(3):
-                    wz[c] = max((phi[30 + c] - phi[33 + c])
-                                * (1.0 + 8.0 * torque * col_z[c] / half_width), 0.0)
-            for r in range(5):
-                for c in range(3):
-                    out[b, o + pad[3 * r + c]] = normal * wx[r] * wz[c]
-            shear = 6.0 * abs(torque)
-            if bar:
-                out[b, o + side_p] = 0.05 * normal + 4.0 * max(torque, 0.0)
-                out[b, o + side_n] = 0.05 * normal + 4.0 * max(-torque, 0.0)
-            else:
-                out[b, o + side_p] = 0.2 * normal * phi[36] + shear * (1.0 if torque > 0 else 0.0)
-                out[b, o + side_n] = 0.2 * normal * phi[37] + shear * (1.0 if torque < 0 else 0.0)
-            for t in range(4):
-                out[b, o + tip[t]] = axial * tip_w[t]
-            out[b, o + back] = 0.02 * normal
+        _forces_row(G, b, bar, contact, ztanh, wx, geo_f, geo_i, out[b])
+
+
+@njit(cache=True, inline="always")
+def _sensor_row(S, Q, b, fsat, force, decay, sqrt_dt, white, walk, counts_max, raw):
+    """Advance episode b's sensor chain (its rows of `S`) and read raw counts into `raw` [44]."""
+    noise, drift, creep_gain, hysteresis = Q[b, 0], Q[b, 1], Q[b, 2], Q[b, 3]
+    for i in range(force.shape[0]):
+        fc = force[i]
+        width = hysteresis * fc
+        pl = min(max(S[b, 2, i], fc - width), fc + width)
+        S[b, 2, i] = pl
+        loaded = min(pl, fsat[i])
+        cr = S[b, 3, i]
+        cr += (creep_gain * loaded - cr) * decay
+        S[b, 3, i] = cr
+        base = S[b, 4, i] + drift * sqrt_dt * walk[i]
+        S[b, 4, i] = base
+        c = S[b, 1, i] + S[b, 0, i] * (loaded + cr) + base + noise * white[i]
+        raw[i] = np.int32(min(max(np.rint(c), 0.0), counts_max))
 
 
 @njit(cache=True)
-def sensor_read(gain_cpn, offset, noise, drift, creep_gain, hysteresis, fsat, play, creep, baseline,
-                force, decay, sqrt_dt, white, walk, counts_max, raw):
+def sensor_read(S, Q, fsat, force, decay, sqrt_dt, white, walk, counts_max, raw):
     """Advance the sensor chain of every episode and read raw counts (in place).
 
     Args:
-        gain_cpn: [B, 44] gain times counts per newton; offset: [B, 44] counts.
-        noise, drift, creep_gain, hysteresis: [B] per-episode amplitudes.
+        S: [B, 5, 44] rows `SENSOR_ROWS`: gain times counts per newton, offset (counts), and the
+            chain state play, creep, baseline (updated).
+        Q: [B, 5] per-episode amplitudes, columns `SENSOR_SCALARS`.
         fsat: [44] saturation force (N).
-        play, creep, baseline: [B, 44] chain state (updated).
         force: [B, 44] true cell forces (N).
         decay: [B] creep decay `1 - exp(-dt / tau)`; sqrt_dt: [B] square root of the time since the last read.
         white, walk: [B, 44] standard normal draws.
@@ -230,16 +322,173 @@ def sensor_read(gain_cpn, offset, noise, drift, creep_gain, hysteresis, fsat, pl
         raw: [B, 44] int32 out: raw counts.
     """
     for b in range(force.shape[0]):
-        for i in range(force.shape[1]):
-            fc = force[b, i]
-            width = hysteresis[b] * fc
-            pl = min(max(play[b, i], fc - width), fc + width)
-            play[b, i] = pl
-            loaded = min(pl, fsat[i])
-            cr = creep[b, i]
-            cr += (creep_gain[b] * loaded - cr) * decay[b]
-            creep[b, i] = cr
-            base = baseline[b, i] + drift[b] * sqrt_dt[b] * walk[b, i]
-            baseline[b, i] = base
-            c = offset[b, i] + gain_cpn[b, i] * (loaded + cr) + base + noise[b] * white[b, i]
-            raw[b, i] = np.int32(min(max(np.rint(c), 0.0), counts_max))
+        _sensor_row(S, Q, b, fsat, force[b], decay[b], sqrt_dt[b], white[b], walk[b], counts_max, raw[b])
+
+
+@njit(cache=True)
+def step_physics(a, flags, ints, F, P, table, state, slipping, G, Q, K, n_sub, W, E, zargs, contact):
+    """First half of one control step of the running episodes: phase, substeps, contact, sample clock.
+
+    Repeats `BatchSim.step` of the numpy reference up to the cover blur's tanh
+    (evaluated next by numpy, on `zargs`) and the creep decay's exp (on `E`).
+    Finished episodes are left as they are.
+
+    Args:
+        a: [B] int64 actions; nothing is changed if one is not 0, 1 or 2.
+        flags, ints, F: [B, .] bool / int64 / float64 episode tables, columns `FLAG_KEYS`,
+            `INT_KEYS`, `TIME_KEYS` (updated).
+        P, table, state, slipping: as `advance` (state, slipping updated).
+        G: [B, 16] grasp matrix; Q: [B, 5] sensor amplitudes (`SENSOR_SCALARS`).
+        K: [11] grid start, grid step, largest grid index, physics dt, wrist gain, contact radius,
+            control period, sensor rate, the 3 pad column centres.
+        n_sub: substeps per control period.
+        W: [B, 8] out: the period's summary (columns `W_*`) for `step_sense`.
+        E: [B] out: -dt / tau of the creep decay; zargs: [B, 2, 8], contact: [B, 2, 3] out: `contact_args`.
+
+    Returns:
+        -1, or the index of the first invalid action.
+    """
+    n = a.shape[0]
+    for b in range(n):
+        if a[b] < 0 or a[b] > 2:
+            return b
+    grid0, grid_step, x_max, dt, omg_gain, radius_m, control_dt, sensor_hz = K[:8]
+    rows = np.empty(n, dtype=np.int64)
+    idx = np.empty(n, dtype=np.int64)
+    cmd, wall_max, th_max, slipped = np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.bool_)
+    m = 0
+    for b in range(n):
+        if flags[b, DONE]:
+            E[b] = 0.0
+            continue
+        rows[m] = b
+        m += 1
+        if a[b] > ints[b, PHASE]:
+            ints[b, PHASE] = a[b]
+        start = ints[b, STEP_INDEX] * control_dt
+        t0 = F[b, PHASE_T0]
+        sample = t0 + np.floor((start + control_dt - t0) * sensor_hz) / sensor_hz
+        idx[b] = min(max(int(np.rint((sample - start) / dt)) - 1, 0), n_sub - 1)
+        W[b, W_TH0], th_max[b], wall_max[b] = state[b, 0], state[b, 0], 0.0
+        cmd[b] = F[b, SPEED] if ints[b, PHASE] == 1 else 0.0
+    for k in range(n_sub):
+        for j in range(m):
+            b = rows[j]
+            tw, over = _substep(P, table, grid0, grid_step, x_max, state, slipping, b, cmd[b], dt, omg_gain)
+            if over:
+                slipped[b] = True
+            wall_max[b] = max(wall_max[b], abs(tw))
+            th_max[b] = max(th_max[b], state[b, 0])
+            if k == idx[b]:
+                W[b, W_THG], W[b, W_RING], W[b, W_OMG] = state[b, 2], state[b, 5], state[b, 3]
+    col_z = K[8:11]
+    for j in range(m):
+        b = rows[j]
+        si = ints[b, STEP_INDEX]
+        time_s = si * control_dt + (idx[b] + 1) * dt
+        _contact_row(G, b, radius_m, W[b, W_THG], W[b, W_RING], W[b, W_OMG] / F[b, SPEED], time_s, True,
+                     col_z, zargs, contact)
+        t0 = F[b, PHASE_T0]
+        sample = t0 + np.floor(((si + 1) * control_dt - t0) * sensor_hz) / sensor_hz
+        dts = max(sample - F[b, LAST_SAMPLE], 0.0)
+        F[b, LAST_SAMPLE] = sample
+        ints[b, STEP_INDEX] = si + 1
+        E[b] = -dts / Q[b, 4]
+        W[b, W_SQRT_DT], W[b, W_WALL] = math.sqrt(dts), wall_max[b]
+        W[b, W_THMAX], W[b, W_SLIPPED] = th_max[b], slipped[b]
+    return -1
+
+
+@njit(cache=True)
+def step_sense(flags, ints, F, state, G, wx, S, Q, fsat, noise, noise_at, norm_offset, norm_scale, W, E, zargs,
+               contact, obs, raw, truth_f, truth_b, out, K2, geo_f, geo_i):
+    """Second half of one control step: cell forces, sensor read, normalisation, expert labels.
+
+    Repeats the rest of the numpy reference's `BatchSim.step` for the
+    running episodes, after `step_physics` and numpy's tanh of `zargs` and
+    exp of `E`.
+
+    Args:
+        flags, ints, F, state, G: as `step_physics` (flags, ints updated).
+        wx: [B, 5] pad row weights. S, Q: the sensor tables (S updated); fsat: [44] saturation forces.
+        noise: [B, R, 2, 44] standard normal draws read ahead; noise_at: [B] int64 next read (updated).
+            This step's draws are `noise[b, min(noise_at[b], R - 1)]` (white noise, random walk).
+        norm_offset, norm_scale: [B, 44] the normalisation.
+        W, E, zargs, contact: from `step_physics`, E and zargs through exp and tanh.
+        obs: [B, 44] float32, raw: [B, 44] int32: the latest frames (updated for running episodes).
+        truth_f: [3, B] float32 out: knob angle, wrist angle, contact torque.
+        truth_b: [3, B] bool out: click, slip, wall (False for finished episodes).
+        out: [3, B] int8 out: reward, terminated, truncated (0 for finished episodes).
+        K2: [8] wall touch torque (N·m), slip failure offset (rad), advancing threshold (rad),
+            counts range, settle steps, max steps, switch (1.0) or wells (0.0), bar (1.0) or not.
+        geo_f, geo_i: the fingertip geometry (see `_forces_row`).
+    """
+    touch, slip_fail, adv, counts_max = K2[0], K2[1], K2[2], K2[3]
+    settle, max_steps, switch, bar = K2[4], K2[5], K2[6] > 0.5, K2[7] > 0.5
+    ahead = noise.shape[1]
+    force = np.empty(fsat.shape[0])
+    for b in range(flags.shape[0]):
+        ints[b, EP_T] += 1
+        slot = min(noise_at[b], ahead - 1)
+        noise_at[b] += 1
+        truth_f[0, b], truth_f[1, b], truth_f[2, b] = state[b, 0], state[b, 2], state[b, 7]
+        if flags[b, DONE]:
+            truth_b[0, b], truth_b[1, b], truth_b[2, b] = False, False, False
+            out[0, b], out[1, b], out[2, b] = 0, 0, 0
+            continue
+        _forces_row(G, b, bar, contact, zargs, wx, geo_f, geo_i, force)
+        _sensor_row(S, Q, b, fsat, force, 1.0 - E[b], W[b, W_SQRT_DT], noise[b, slot, 0], noise[b, slot, 1],
+                    counts_max, raw[b])
+        for i in range(force.shape[0]):
+            obs[b, i] = np.float32(min(max((raw[b, i] - norm_offset[b, i]) / norm_scale[b, i], -1.0), 1.0))
+        # the expert labels
+        th, th_max, wall_max, ep_t = state[b, 0], W[b, W_THMAX], W[b, W_WALL], ints[b, EP_T]
+        click_now = not flags[b, CLICKED] and th_max >= F[b, CLICK_ANGLE]
+        if click_now:
+            ints[b, CLICK_STEP] = ep_t
+            flags[b, CLICKED] = True
+        wall = wall_max > touch
+        event = 0
+        if not switch and th_max >= F[b, WINDOW_HI]:
+            event = SECOND_CLICK
+        if wall:
+            event = EXCESSIVE
+        if wall_max > 0.4 * F[b, BREAK]:
+            event = WALL_PUSH
+        if wall_max > F[b, BREAK]:
+            event = NEAR_BREAKING
+        if abs(state[b, 4]) > slip_fail:
+            event = SLIP
+        code = ints[b, CODE]
+        if event > 0 and (code == 0 or event < code):
+            code = event
+        stopped = ints[b, PHASE] == 2
+        if stopped:
+            if ints[b, STOP_STEP] < 0:
+                ints[b, STOP_STEP] = ep_t
+            ints[b, STOP_COUNT] += 1
+        clicked = flags[b, CLICKED]
+        if switch:
+            in_window = clicked and wall_max <= touch
+        else:
+            in_window = clicked and not wall and th > F[b, WINDOW_LO] - 1e-9 and th < F[b, WINDOW_HI]
+        failed = code > 0
+        terminal = code == SLIP or code == NEAR_BREAKING or ints[b, STOP_COUNT] >= settle
+        advancing = th - W[b, W_TH0] > adv and not terminal
+        reward = -1 if failed else ((1 if in_window else (0 if advancing else -1)) if stopped else 0)
+        trunc = not terminal and ep_t >= max_steps
+        if terminal and not failed:
+            if in_window:
+                flags[b, SUCCESS] = True
+            elif not switch and not th < F[b, CLICK_ANGLE]:
+                code = STUCK
+            else:
+                code = INSUFFICIENT
+        if trunc and code == 0:
+            code = TIMEOUT
+        ints[b, CODE] = code
+        flags[b, TERMINATED] |= terminal
+        flags[b, TRUNCATED] |= trunc
+        flags[b, DONE] = terminal or trunc
+        truth_b[0, b], truth_b[1, b], truth_b[2, b] = click_now, W[b, W_SLIPPED] > 0.0, wall
+        out[0, b], out[1, b], out[2, b] = reward, terminal, trunc

@@ -99,13 +99,48 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
     return p
 
 
+def detent_support(spec: KnobSpec, p: dict[str, float]) -> tuple[float, float]:
+    """Travel angles (rad) outside which the episode's detent torque is exactly zero.
+
+    A switch is flat outside its click (`start` to `end`, or the end of the
+    snap if that came later); a row of wells before the first well and past
+    the last well's forward capture (see `switch_torque`, `wells_torque`).
+    """
+    if spec.mechanism == "switch":
+        start, width = p["click_start"], p["click_width"]
+        return start, max(start + width, start + p["peak_fraction"] * width + p["snap"])
+    return p["free_travel"], p["free_travel"] + (spec.n_wells - 1) * p["spacing"] + p["capture"]
+
+
 def detent_table(spec: KnobSpec, p: dict[str, float]) -> np.ndarray:
     """Tabulate one episode's detent torque on the travel grid (`GRID_DEG` steps)."""
+    return detent_tables(spec, [p])[0]
+
+
+def detent_tables(spec: KnobSpec, params: list[dict[str, float]]) -> np.ndarray:
+    """[B, G] the detent tables of B episodes (`detent_table` of each).
+
+    The torque function is evaluated once for all episodes, each on a window
+    of grid points that covers its `detent_support` (plus two points either
+    side); the rest of each table is the zero the function gives there. Every
+    entry is the function's value at that grid point, so the tables are the
+    full per-episode evaluation's bit for bit, several times faster.
+    """
+    lo, hi = np.array([detent_support(spec, p) for p in params]).T
+    first = np.maximum(np.searchsorted(_GRID, lo) - 2, 0)
+    width = int((np.minimum(np.searchsorted(_GRID, hi) + 2, len(_GRID)) - first).max())
+    cols = np.minimum(first, len(_GRID) - width)[:, None] + np.arange(width)  # [B, W] grid indices
+    u = _GRID[cols]
+    q = lambda key: np.array([p[key] for p in params])[:, None]  # noqa: E731
     if spec.mechanism == "switch":
-        return switch_torque(_GRID, p["click_start"], p["click_width"], p["peak_fraction"],
-                             p["detent_peak"], p["snap"])
-    return wells_torque(_GRID - p["free_travel"], p["spacing"], p["capture"], p["detent_peak"], p["snap"],
-                        spec.n_wells)
+        values = switch_torque(u, q("click_start"), q("click_width"), q("peak_fraction"), q("detent_peak"),
+                               q("snap"))
+    else:
+        values = wells_torque(u - q("free_travel"), q("spacing"), q("capture"), q("detent_peak"), q("snap"),
+                              spec.n_wells)
+    table = np.zeros((len(params), len(_GRID)))
+    np.put_along_axis(table, cols, values, axis=1)
+    return table
 
 
 def substep_params(p: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -151,7 +186,7 @@ class KnobDynamics:
         self.spec = spec
         self.kernel = resolve_kernel(kernel)
         self.p = {k: np.array([q[k] for q in params]) for k in params[0]}
-        self.table = np.stack([detent_table(spec, q) for q in params])  # [B, G]
+        self.table = detent_tables(spec, params)  # [B, G]
         b = len(params)
         self.rows = np.arange(b)
         self.state = np.zeros((b, len(STATE_KEYS)))  # th, om, thg, omg, delta, ring, ring_v, tc

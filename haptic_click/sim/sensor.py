@@ -40,6 +40,16 @@ def draw_sensor_params(rng: np.random.Generator) -> dict[str, np.ndarray]:
     }
 
 
+def _row(i: int, doc: str) -> property:
+    def get(self) -> np.ndarray:
+        return self.S[:, i]
+
+    def set(self, value: np.ndarray) -> None:
+        self.S[:, i] = value
+
+    return property(get, set, doc=doc)
+
+
 class SensorChain:
     """State of the sensor chain for a batch of episodes.
 
@@ -50,17 +60,22 @@ class SensorChain:
             reads `$HAPTIC_CLICK_KERNEL`.
     """
 
-    ROW_STATE = ("p", "creep", "play", "baseline", "_gain_cpn", "_scalars")
+    ROW_STATE = ("p", "S", "Q")
     """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
 
     def __init__(self, params: dict[str, np.ndarray], force0: np.ndarray, kernel: str | None = None):
         self.p = params
         self.kernel = kernel_mod.resolve_kernel(kernel)
-        self.creep = np.zeros_like(force0)
-        self.play = force0.copy()
-        self.baseline = np.zeros_like(force0)
-        self._gain_cpn = params["gain"] * _CPN
-        self._scalars = {k: np.ascontiguousarray(params[k][:, 0]) for k in ("noise", "drift", "creep", "hysteresis")}
+        # [B, 5, 44]: gain x counts per newton, offset, then the chain state play, creep, baseline
+        self.S = np.zeros((len(force0), len(kernel_mod.SENSOR_ROWS), force0.shape[1]))
+        self.S[:, 0] = params["gain"] * _CPN
+        self.S[:, 1] = params["offset"]
+        self.play = force0
+        self.Q = np.ascontiguousarray(np.concatenate([params[k] for k in kernel_mod.SENSOR_SCALARS], axis=1))
+
+    play = _row(2, "[B, 44] the hysteresis play operator's output (N).")
+    creep = _row(3, "[B, 44] the creep (fraction of the load).")
+    baseline = _row(4, "[B, 44] the baseline random walk (counts).")
 
     def read(self, force: np.ndarray, dt: np.ndarray, noise: np.ndarray, walk: np.ndarray) -> np.ndarray:
         """Advance the chain by `dt` seconds and read raw counts.
@@ -77,10 +92,9 @@ class SensorChain:
         p = self.p
         if self.kernel == "numba":
             decay = (1.0 - np.exp(-dt / p["creep_tau"]))[:, 0]  # numpy's exp: the reference's bits
-            q, raw = self._scalars, np.empty(force.shape, dtype=np.int32)
-            kernel_mod.sensor_read(self._gain_cpn, p["offset"], q["noise"], q["drift"], q["creep"], q["hysteresis"],
-                                   _FSAT, self.play, self.creep, self.baseline, force, decay, np.sqrt(dt)[:, 0],
-                                   noise, walk, COUNTS_MAX, raw)
+            raw = np.empty(force.shape, dtype=np.int32)
+            kernel_mod.sensor_read(self.S, self.Q, _FSAT, force, decay, np.sqrt(dt)[:, 0], noise, walk, COUNTS_MAX,
+                                   raw)
             return raw
         width = p["hysteresis"] * force
         self.play = np.clip(self.play, force - width, force + width)

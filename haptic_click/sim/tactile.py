@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fingertip import N_CELLS, N_TAXELS, PAD_TIP_X_MM, contact_forces, kernel_forces
-from .kernel import GRASP_KEYS, N_ARGS, resolve_kernel
+from .fingertip import N_CELLS, N_TAXELS, PAD_TIP_X_MM, contact_forces, kernel_forces, pad_weights
+from .kernel import GRASP_KEYS, N_ZARGS, resolve_kernel
 from .knobs import KnobSpec
 
 
@@ -55,7 +55,7 @@ class Tactile:
         kernel: "numba" or "numpy" (the reference); None reads `$HAPTIC_CLICK_KERNEL`.
     """
 
-    ROW_STATE = ("g", "normal0", "direction", "x_a", "x_b", "G")
+    ROW_STATE = ("g", "normal0", "direction", "x_a", "x_b", "G", "wx")
     """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
 
     def __init__(self, spec: KnobSpec, grasp: list[dict[str, float]], knob: dict[str, np.ndarray],
@@ -75,7 +75,8 @@ class Tactile:
         cols = {**g, "direction": self.direction, "normal0": self.normal0, "x_a": self.x_a, "x_b": self.x_b}
         self.G = np.stack([np.broadcast_to(cols[k], self.x_a.shape) for k in GRASP_KEYS], axis=1)  # [B, 16]
         b = len(self.x_a)
-        self._buf = {"args": np.empty((b, 2, N_ARGS)), "contact": np.empty((b, 2, 3)),
+        self.wx = pad_weights(self.G)  # [B, 5] pad row weights, fixed per episode (read by the compiled path)
+        self._buf = {"zargs": np.empty((b, 2, N_ZARGS)), "contact": np.empty((b, 2, 3)),
                      "out": np.empty((b, N_TAXELS))}
 
     def forces(self, thg: np.ndarray, ring: np.ndarray, turning: np.ndarray | None = None,
@@ -92,7 +93,7 @@ class Tactile:
         """
         if self.kernel == "numba":
             vib = turning is not None
-            return kernel_forces(self.G, self.spec.shape, self.radius_m, thg, ring, turning if vib else thg,
+            return kernel_forces(self.G, self.wx, self.spec.shape, self.radius_m, thg, ring, turning if vib else thg,
                                  time_s if vib else thg, vib, self._buf)
         g = self.g
         turn = self.direction * thg
