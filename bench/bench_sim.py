@@ -83,8 +83,10 @@ def time_batch_step(knob: str, kernel: str, batch: int = 256, steps: int = 40) -
         start = time.perf_counter()
         sim.step(np.full(batch, 0 if t < 3 else 1))
         times.append(time.perf_counter() - start)
-    ms = 1e3 * float(np.median(times))
-    return {"batch": batch, "median_ms": ms, "us_per_episode_step": 1e3 * ms / batch}
+    ms, mean = 1e3 * float(np.median(times)), 1e3 * float(np.mean(times))
+    # the median step draws no noise block (private generators draw 16 reads at once); the mean does
+    return {"batch": batch, "median_ms": ms, "mean_ms": mean, "us_per_episode_step": 1e3 * ms / batch,
+            "mean_us_per_episode_step": 1e3 * mean / batch}
 
 
 def time_collect(knob: str, n_success: int, n_failure: int, kernel: str, repeats: int = 1) -> dict[str, float]:
@@ -142,6 +144,71 @@ def time_first_call(repeats: int = 2) -> dict[str, float]:
             "import_s": float(np.median(imports)), "repeats": repeats}
 
 
+class SimClock:
+    """Wall time spent inside the simulator's entry points (outermost calls only), while installed."""
+
+    ENTRY = ((BatchSim, "__init__"), (BatchSim, "reset"), (BatchSim, "step"), (BatchSim, "reset_rows"))
+
+    def __init__(self):
+        self.seconds, self.calls, self._depth, self._saved = 0.0, 0, 0, []
+
+    def _wrap(self, fn):
+        def timed(*args, **kwargs):
+            if self._depth:
+                return fn(*args, **kwargs)
+            self._depth += 1
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - start
+                self.calls += 1
+                self._depth -= 1
+        return timed
+
+    def __enter__(self):
+        for owner, name in self.ENTRY:
+            fn = getattr(owner, name)
+            self._saved.append((owner, name, fn))
+            setattr(owner, name, self._wrap(fn))
+        return self
+
+    def __exit__(self, *exc):
+        for owner, name, fn in self._saved:
+            setattr(owner, name, fn)
+
+
+def reproduce_share(knobs: list[str]) -> dict:
+    """Share of a `reproduce --quick` run's wall time spent in the simulator (one process, `workers=1`).
+
+    Every simulated episode of `reproduce` (data collection for seeds other than 0, the closed-loop
+    evaluation of every row, the oracle and timer rows) goes through `BatchSim`; its constructor,
+    `reset`, `step` and `reset_rows` are timed (outermost calls), the rest is training, Q-learning,
+    the policies' steps and bookkeeping.
+    """
+    import torch
+
+    from haptic_click.reproduce import ReproduceConfig, reproduce
+
+    torch.set_num_threads(1)
+    cfg = ReproduceConfig.preset(quick=True, knobs=tuple(knobs), workers=1)
+    with tempfile.TemporaryDirectory() as out, SimClock() as clock:
+        start = time.perf_counter()
+        reproduce(cfg, Path(out) / "run", progress=False)
+        wall = time.perf_counter() - start
+    return {"knobs": knobs, "quick": True, "workers": 1, "wall_s": wall, "simulator_s": clock.seconds,
+            "simulator_calls": clock.calls, "simulator_share": clock.seconds / wall,
+            "kernel": os.environ.get("HAPTIC_CLICK_KERNEL", "numba"), "load_before": os.getloadavg()}
+
+
+def policy_step(episodes: int = 20) -> dict[str, float]:
+    """`LatentQPolicy.act` of `ours` for one episode (batch of 1), as `bench_policy.py` times it."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_policy import bench_policy_step
+
+    return bench_policy_step(episodes, batch=200, repeats=1)["ours"]["single"]
+
+
 def measure(kernel: str, knobs: list[str], steps: int) -> dict:
     """Every timed figure for one kernel."""
     recipe = STANDARD[DEFAULT]
@@ -159,6 +226,8 @@ def measure(kernel: str, knobs: list[str], steps: int) -> dict:
             "env_step": env_step, "batch_step": batch_step,
             "batch_step_us_per_episode_step": float(np.median([b["us_per_episode_step"]
                                                                for b in batch_step.values()])),
+            "batch_step_mean_us_per_episode_step": float(np.median([b["mean_us_per_episode_step"]
+                                                                    for b in batch_step.values()])),
             "collect_simulated_episodes_per_s": run / dataset_s, "collect_kept_episodes_per_s": kept / dataset_s,
             "dataset_3x200_s": dataset_s, "collect": per_knob,
             "collect_100_100": {k: {"seconds": c["seconds"], "episodes_run": c["episodes_run"]}
@@ -172,9 +241,23 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000, help="KnobEnv steps timed per knob")
     parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "sim.json"))
+    parser.add_argument("--reproduce-share", nargs="*", metavar="KNOB", choices=sorted(KNOBS),
+                        help="instead: time the simulator's share of `reproduce --quick` for these knobs "
+                             "(default all; one process) and add it to the results file")
     args = parser.parse_args(argv)
+    if args.reproduce_share is not None:
+        share = reproduce_share(args.reproduce_share or sorted(KNOBS))
+        print(f"reproduce --quick {share['knobs']} in one process: {share['wall_s']:.1f} s, "
+              f"{share['simulator_s']:.1f} s in the simulator ({100 * share['simulator_share']:.1f} %)")
+        out = Path(args.out)
+        report = json.loads(out.read_text()) if out.exists() else {}
+        report["reproduce_share"] = share
+        atomic_write_text(out, json.dumps(report, indent=2) + "\n")
+        print(f"wrote {out}")
+        return report
 
     knobs = sorted(KNOBS)
+    load_start = os.getloadavg()
     first = time_first_call()
     BatchSim("stirrer", [0], kernel="numba").reset()  # this process: load the compiled kernel first
     res = {kernel: measure(kernel, knobs, args.steps) for kernel in ("numba", "numpy")}
@@ -202,7 +285,22 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"standard dataset {DEFAULT} 3 x ({ns} + {nf}): {r['dataset_3x200_s']:.2f} s (target <= 10 s)")
     print(f"kernel first call in a fresh process: {first['compile_s']:.2f} s compiling (target <= 10 s), "
           f"{first['cached_s']:.2f} s from numba's cache (imports {first['import_s']:.2f} s)")
+    policy = policy_step()
+    load_end = os.getloadavg()
     nb, npy = res["numba"], res["numpy"]
+    rows = [("KnobEnv.step median (µs)", "<= 50", "env_step_median_us", "{:.1f}"),
+            ("BatchSim.step B=256, median (µs per episode-step)", "<= 2", "batch_step_us_per_episode_step", "{:.2f}"),
+            ("BatchSim.step B=256, mean (µs per episode-step)", "", "batch_step_mean_us_per_episode_step", "{:.2f}"),
+            ("vector env, 256 envs (env-steps/s)", ">= 100000", "vector_env_steps_per_s", "{:.0f}"),
+            ("collect(100, 100), slowest knob (s)", "<= 0.1", "collect_100_100_max_s", "{:.3f}"),
+            (f"standard dataset 3 x ({ns} + {nf}) (s)", "<= 10", "dataset_3x200_s", "{:.2f}")]
+    print(f"\n{'figure':52s} {'target':>10s} {'numba':>10s} {'numpy':>10s}")
+    for label, target, key, fmt in rows:
+        print(f"{label:52s} {target:>10s} {fmt.format(nb[key]):>10s} {fmt.format(npy[key]):>10s}")
+    print(f"{'first call: compile / cached (s)':52s} {'<= 10':>10s} "
+          f"{first['compile_s']:>5.2f}/{first['cached_s']:.2f} {'-':>10s}")
+    print(f"{'policy step, one episode, median (ms; ours)':52s} {'<= 1':>10s} {policy['median_ms']:>10.3f} {'-':>10s}")
+    print(f"load average (1, 5, 15 min) at start {load_start}, at end {load_end} on {os.cpu_count()} cores")
     report = {
         "benchmark": "simulator",
         "kernel": "numba",
@@ -213,6 +311,10 @@ def main(argv: list[str] | None = None) -> dict:
                     "collect": nb["collect_simulated_episodes_per_s"] / npy["collect_simulated_episodes_per_s"],
                     "vector_env": nb["vector_env_steps_per_s"] / npy["vector_env_steps_per_s"]},
         "first_call": first,
+        "policy_step_ours_single": policy,
+        "load_average_start": load_start,
+        "load_average_end": load_end,
+        "note": "2 cores shared with other engineers' jobs: see the load averages; medians of repeats",
         "target_env_step_us": 50.0,
         "target_batch_step_us_per_episode_step": 2.0,
         "target_vector_env_steps_per_s": 100000.0,

@@ -146,3 +146,64 @@ def test_reset_rows_validates_its_arguments():
     for rows, seeds in (([0, 0], [5, 6]), ([3], [5]), ([-1], [5]), ([0, 1], [5])):
         with pytest.raises(ValueError, match=r"^rows must be distinct indices in \[0, 3\)"):
             sim.reset_rows(rows, seeds)
+
+
+@pytest.mark.parametrize("knob", KNOB_NAMES)
+def test_every_step_output_is_the_references(knob):
+    """Step by step, both kernels return the same frames, labels, ends, truth (finished episodes too),
+    period summaries and episode records, with private and shared generators mixed and rows restarted."""
+    n = 24
+    seeds = lambda: [s if s % 3 else np.random.default_rng(s) for s in range(n)]  # noqa: E731
+    ref, got = BatchSim(knob, seeds(), max_steps=70, kernel="numpy"), BatchSim(knob, seeds(), max_steps=70)
+    np.testing.assert_array_equal(got.reset(), ref.reset())
+    pick = np.random.default_rng(3)
+    stop_at = pick.integers(10, 60, n)
+    for t in range(90):
+        act = np.where(t < 4, 0, np.where(t < stop_at, 1, 2))
+        a, b = ref.step(act), got.step(act)
+        for x, y in zip(a, b):
+            assert x.dtype == y.dtype
+            np.testing.assert_array_equal(y, x)
+        live = ~ref.done | b[2] | b[3]  # running in this step
+        pa, pb = ref.period, got.period
+        for key in pa:
+            np.testing.assert_array_equal(pb[key][live], pa[key][live], err_msg=key)
+        for key in TRUTH_STEP_KEYS:
+            np.testing.assert_array_equal(got.truth[key], ref.truth[key], err_msg=f"{key} at step {t}")
+        for key in ("phase", "code", "success", "clicked", "click_step", "stop_step", "ep_t", "done"):
+            np.testing.assert_array_equal(getattr(got, key), getattr(ref, key), err_msg=key)
+        if t == 45:  # restart some finished and some running episodes
+            rows = [0, 5, 7]
+            new = [100, np.random.default_rng(101), 102]
+            new2 = [100, np.random.default_rng(101), 102]
+            np.testing.assert_array_equal(got.reset_rows(rows, new), ref.reset_rows(rows, new2))
+            stop_at[rows] = t + 1 + 30
+    assert ref.done.any() and ref.success.any() and (ref.code > 0).any()
+
+
+def test_failure_codes_follow_the_failure_names():
+    from haptic_click.sim import kernel
+    from haptic_click.sim.physics import FAILURES
+
+    names = {"slip": "SLIP", "near_breaking": "NEAR_BREAKING", "wall_push": "WALL_PUSH",
+             "excessive_rotation": "EXCESSIVE", "second_click": "SECOND_CLICK", "stuck": "STUCK",
+             "insufficient_rotation": "INSUFFICIENT", "timeout": "TIMEOUT"}
+    assert [getattr(kernel, names[f]) for f in FAILURES] == list(range(1, len(FAILURES) + 1))
+
+
+def test_detent_tables_are_the_full_evaluation():
+    """The tables evaluated on each episode's support window equal the whole-grid evaluation bit for bit."""
+    from haptic_click.sim.knobs import switch_torque, wells_torque
+    from haptic_click.sim.physics import _GRID, detent_tables
+
+    for knob in KNOB_NAMES:
+        spec = KNOBS[knob]
+        params = [draw_knob_params(spec, np.random.default_rng(s)) for s in range(300)]
+        for p, table in zip(params, detent_tables(spec, params)):
+            if spec.mechanism == "switch":
+                full = switch_torque(_GRID, p["click_start"], p["click_width"], p["peak_fraction"],
+                                     p["detent_peak"], p["snap"])
+            else:
+                full = wells_torque(_GRID - p["free_travel"], p["spacing"], p["capture"], p["detent_peak"],
+                                    p["snap"], spec.n_wells)
+            np.testing.assert_array_equal(table.view(np.int64), full.view(np.int64))

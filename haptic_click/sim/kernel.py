@@ -1,23 +1,34 @@
-"""The compiled simulator core (numba): the 1 kHz substeps, the cell forces, the sensor read.
+"""The compiled simulator core (numba): one control step in two calls, and its parts.
 
 `BatchSim` runs either this kernel (the default) or the numpy reference it
 was written from (`KnobDynamics.advance_numpy`, `Tactile.forces`,
-`SensorChain.read`); choose with `kernel="numba"|"numpy"` or the
-`HAPTIC_CLICK_KERNEL` environment variable. The kernels loop over episodes
-and substeps on plain float64 arrays that the callers allocate once, and they
-repeat the reference's floating-point operations in the reference's order, so
-the physics (angles, torques, labels) is bit for bit the numpy result. The
-two transcendental functions where numpy's SIMD loops and the C library
-differ in the last bit stay in numpy: the tanh of the cover blur
-`fingertip._phi` is evaluated by numpy between `contact_args` (which computes
-its argument) and `cell_forces` (which finishes it), and the creep
-decay `1 - exp(-dt / tau)` is passed to `sensor_read`. All random draws stay
-in numpy too (the kernels take the pre-drawn noise), so the seeds' streams do
-not depend on the kernel.
+`SensorChain.read`, the label logic of `BatchSim.step`); choose with
+`kernel="numba"|"numpy"` or the `HAPTIC_CLICK_KERNEL` environment variable.
+
+A control step is `step_physics` (the phase, the 50 substeps at 1 kHz, the
+contact state at the sensor's sample instant, the sample clock), then
+numpy's tanh of the cover blur's arguments and exp of the creep decay's,
+then `step_sense` (the cell forces, the sensor chain, the normalisation,
+the expert labels and the episode records), over per-episode tables the
+callers allocate once (`FLAG_KEYS`, `INT_KEYS`, `TIME_KEYS` and the
+matrices of the parts). The kernels repeat the reference's floating-point
+operations in the reference's order, so the episodes (frames, labels,
+truth) are the numpy result bit for bit. The two transcendental functions
+where numpy's SIMD loops and the C library differ in the last bit stay in
+numpy: the tanh of the cover blur `fingertip._phi` (only the 8 arguments per
+finger that move with the contact line change from step to step; the 30
+along the pad are fixed by the grasp, evaluated once per episode by
+`pad_args` / `pad_weights`) and the creep decay `1 - exp(-dt / tau)`. All
+random draws stay in numpy too (the kernels read pre-drawn noise), so the
+seeds' streams do not depend on the kernel. Finished episodes are not
+advanced by the compiled step (their state is no longer observable: the
+reference repeats their last frame and truth).
 
 The functions are compiled on first use and cached on disk (`cache=True`,
 next to this file in `__pycache__`; numba falls back to a per-user cache
-directory when that is not writable).
+directory when that is not writable). The per-row helpers (`_substep`,
+`_contact_row`, `_forces_row`, `_sensor_row`) are inlined into the loops that
+call them.
 """
 from __future__ import annotations
 
