@@ -190,11 +190,25 @@ def reproduce_share(knobs: list[str]) -> dict:
 
     from haptic_click.reproduce import ReproduceConfig, reproduce
 
+    import threading
+
     torch.set_num_threads(1)
     cfg = ReproduceConfig.preset(quick=True, knobs=tuple(knobs), workers=1)
+    finished = threading.Event()
+
+    def report_running(clock, start):  # a running total, so a stopped run still tells its share so far
+        while not finished.wait(60.0):
+            wall = time.perf_counter() - start
+            print(f"  ... {wall:.0f} s, {clock.seconds:.1f} s in the simulator ({100 * clock.seconds / wall:.2f} %)",
+                  flush=True)
+
     with tempfile.TemporaryDirectory() as out, SimClock() as clock:
         start = time.perf_counter()
-        reproduce(cfg, Path(out) / "run", progress=False)
+        threading.Thread(target=report_running, args=(clock, start), daemon=True).start()
+        try:
+            reproduce(cfg, Path(out) / "run", progress=False)
+        finally:
+            finished.set()
         wall = time.perf_counter() - start
     return {"knobs": knobs, "quick": True, "workers": 1, "wall_s": wall, "simulator_s": clock.seconds,
             "simulator_calls": clock.calls, "simulator_share": clock.seconds / wall,
