@@ -48,6 +48,49 @@ REFERENCES = ("last_frame", "lstm")
 """Baseline predictors printed beside the variants."""
 
 
+def rollout_diagnostics(model, data, horizons=(1, 5, 10)) -> dict:
+    """Why a latent model's k-step prediction drifts: per horizon, on held-out `data`.
+
+    ``err_model`` / ``err_zero``: L2 error of the model's rollout and of "no change"
+    (persistence); ``pred_change`` / ``true_change``: mean norm of the predicted and of the
+    recorded change ``o_{t+k} - o_t``; ``shrink``: the least-squares scale of the predicted
+    change against the recorded one (1 = right size, < 1 = too large); ``cos``: their mean
+    cosine; ``gap``: ``||f_mu^k(mu_t) - mu_{t+k}||`` in posterior stds (the prior rolled k
+    steps vs the posterior that saw the frames).
+    """
+    import torch
+
+    from haptic_click.models.base import batch_mask, future_actions
+
+    b = next(iter(data.batches(len(data), shuffle=False)))
+    obs, act, mask = b["obs"].float(), b["actions"], batch_mask(b)
+    out = {}
+    with torch.no_grad():
+        mu, sd = model.encode(obs, act)
+        n, t, s = mu.shape
+        ahead = future_actions(model.action_tensor(act), max(horizons)).flatten(0, 1)
+        z, base = mu.reshape(n * t, s), obs.reshape(n * t, -1)
+        preds = model.predict(obs, act, horizons)
+        for k in range(1, max(horizons) + 1):
+            z = model.step(z, ahead[:, k - 1])
+            if k not in horizons:
+                continue
+            v = mask[:, k:].reshape(-1)
+            def cut(x, k=k, v=v):
+                return x.reshape(n, t, -1)[:, : t - k].reshape(-1, x.shape[-1])[v]
+
+            o0, tgt, pred = cut(base), obs[:, k:].reshape(-1, obs.shape[-1])[v], cut(preds[k].reshape(n * t, -1))
+            pc, tc = pred - o0, tgt - o0
+            gap = ((cut(z) - mu[:, k:].reshape(-1, s)[v]) / sd[:, k:].reshape(-1, s)[v]).norm(dim=-1)
+            out[str(k)] = {"err_model": float((pred - tgt).norm(dim=-1).mean()),
+                           "err_zero": float(tc.norm(dim=-1).mean()),
+                           "pred_change": float(pc.norm(dim=-1).mean()), "true_change": float(tc.norm(dim=-1).mean()),
+                           "shrink": float((pc * tc).sum() / (pc * pc).sum().clamp(min=1e-12)),
+                           "cos": float(torch.nn.functional.cosine_similarity(pc, tc, dim=-1).mean()),
+                           "gap": float(gap.mean())}
+    return out
+
+
 def job(args) -> dict:
     knob, seed, name, model_kw, cfg_kw, epochs = args
     import torch
@@ -73,9 +116,10 @@ def job(args) -> dict:
     t = 0.0 if hist is None else time.perf_counter() - t0
     err = prediction_error(model, val)
     elbo = hist["val"]["elbo"][-1] if hist and "elbo" in hist["val"] else None
+    diag = rollout_diagnostics(model, val) if isinstance(model, hc.HapticPOMDP) else None
     return {"knob": knob, "seed": seed, "variant": name, "prediction": {str(h): list(v) for h, v in err.items()},
             "val_elbo": elbo, "probe": clicked_probe(model, train, val, seed=seed), "time_s": t,
-            "model": model_kw, "config": cfg_kw}
+            "model": model_kw, "config": cfg_kw, "diagnostics": diag}
 
 
 def main() -> None:

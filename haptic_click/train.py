@@ -30,8 +30,9 @@ from .checkpoint import (  # noqa: F401  (re-exported: the checkpoint API's form
     save_checkpoint,
 )
 from .data import iterate_batches  # noqa: F401  (re-exported: its former home)
-from .models import LossOptions, Representation
+from .models import Representation
 from .models.base import batch_mask
+from .models.pomdp import OVERSHOOT_TARGETS, ELBOOptions
 from .normalise import ScaleWarning, check_scale
 
 OPTIMIZERS = ("adam", "adadelta")
@@ -76,6 +77,15 @@ class ELBOConfig:
     """Horizon K of an extra multi-step observation loss, k = 1..K (0 = off)."""
     overshooting_weight: float = 1.0
     """Weight of the multi-step loss."""
+    overshooting_target: str = "step"
+    """What overshooting scores (`HapticPOMDP`): ``"step"`` each step's own observation term
+    (for the delta decoder, the change of that step), ``"frame"`` the frame the k-step rollout
+    predicts (``o_t`` plus the decoded changes: what multi-step prediction is scored on)."""
+    kl_balance: float = 0.0
+    """KL balancing ``alpha`` (later work, DreamerV2; 0 = off): ``alpha`` of the transition KL
+    trains the prior towards the posterior and is never clamped by `free_nats`, ``1 - alpha``
+    regularises the posterior. With free nats alone a step whose KL is below the threshold
+    gives the transition no gradient at all."""
     grad_clip: float | None = None
     """Clip the global gradient norm to this value (``None`` = off)."""
     reward_weight: float = 1.0
@@ -93,16 +103,21 @@ class ELBOConfig:
             raise ValueError("patience must be >= 1 or None")
         if self.kl_anneal_epochs < 0 or self.free_nats < 0 or self.overshooting < 0:
             raise ValueError("kl_anneal_epochs, free_nats and overshooting must be >= 0")
+        if self.overshooting_target not in OVERSHOOT_TARGETS:
+            raise ValueError(f"overshooting_target must be one of {OVERSHOOT_TARGETS}, "
+                             f"got {self.overshooting_target!r}")
+        if not 0 <= self.kl_balance < 1:
+            raise ValueError(f"kl_balance must be in [0, 1), got {self.kl_balance}")
         if not (self.reward_weight >= 0 and math.isfinite(self.reward_weight)):
             raise ValueError(f"reward_weight must be a finite number >= 0, got {self.reward_weight}")
 
-    def loss_options(self, epoch: int) -> LossOptions:
+    def loss_options(self, epoch: int) -> ELBOOptions:
         """Loss switches for a 0-based epoch (KL weight after annealing)."""
         kl_weight = 1.0
         if self.kl_anneal_epochs > 0:
             kl_weight = min(1.0, (epoch + 1) / self.kl_anneal_epochs)
-        return LossOptions(kl_weight, self.free_nats, self.overshooting, self.overshooting_weight,
-                           self.reward_weight)
+        return ELBOOptions(kl_weight, self.free_nats, self.overshooting, self.overshooting_weight,
+                           self.reward_weight, self.kl_balance, self.overshooting_target)
 
 
 def _epoch_seed(seed: int, epoch: int) -> int:

@@ -73,42 +73,64 @@ class TransitionModel(nn.Module):
 class ObservationModel(nn.Module):
     """``p(o_t | s_t) = N(g_mu(s_t), diag g_sigma(s_t)^2)`` over the ``D`` tactile values.
 
+    With ``context_dim > 0`` the MLP also reads a context vector beside the state
+    (``p(o_t | s_t, c_t)``; the deep POMDP's option: the previous frame).
+
     Args:
         latent_dim: ``S``.
         obs_dim: ``D``.
         hidden_dim: width of the MLP.
         std_floor: lower bound of ``g_sigma`` (0 = only a numerical guard).
+        context_dim: width ``C`` of the context (0 = none, the paper).
+        zero_init_mean: zero-initialise the last layer's mean part, so that ``g_mu`` starts at
+            0 (for a decoder of the frame's change: the persistence forecast).
     """
 
-    def __init__(self, latent_dim: int, obs_dim: int, hidden_dim: int, std_floor: float = 0.0):
+    def __init__(self, latent_dim: int, obs_dim: int, hidden_dim: int, std_floor: float = 0.0,
+                 context_dim: int = 0, zero_init_mean: bool = False):
         super().__init__()
         self.obs_dim = obs_dim
         self.std_floor = std_floor
-        self.net = mlp(latent_dim, hidden_dim, 2 * obs_dim)
+        self.context_dim = int(context_dim)
+        self.net = mlp(latent_dim + self.context_dim, hidden_dim, 2 * obs_dim)
+        if zero_init_mean:
+            last = self.net[-1]
+            nn.init.zeros_(last.weight[:obs_dim])
+            nn.init.zeros_(last.bias[:obs_dim])
 
-    def forward(self, state: torch.Tensor):
+    def forward(self, state: torch.Tensor, context: torch.Tensor | None = None):
         """Mean and std of the observation.
 
         Args:
             state: ``s_t``, ``[..., S]``.
+            context: ``[..., C]`` (required when ``context_dim > 0``, ignored otherwise).
 
         Returns:
             ``(mean, std)``, each ``[..., D]``.
+
+        Raises:
+            ValueError: a context model called without its context.
         """
+        if self.context_dim:
+            if context is None:
+                raise ValueError(f"this observation model reads a context of width {self.context_dim} "
+                                 "(the previous frame) beside the state: pass it")
+            state = torch.cat([state, context.expand(*state.shape[:-1], -1)], dim=-1)
         mean, raw_std = self.net(state).split(self.obs_dim, dim=-1)
         return mean, positive_std(raw_std, self.std_floor)
 
-    def log_prob(self, obs: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+    def log_prob(self, obs: torch.Tensor, state: torch.Tensor, context: torch.Tensor | None = None) -> torch.Tensor:
         """``log p(o_t | s_t)`` summed over the ``D`` values.
 
         Args:
             obs: ``[..., D]``.
             state: ``[..., S]``.
+            context: ``[..., C]`` (see `forward`).
 
         Returns:
             ``[...]``.
         """
-        mean, std = self(state)
+        mean, std = self(state, context)
         return gaussian_log_prob(obs, mean, std)
 
 

@@ -30,10 +30,13 @@ class LatentGaussianModel(Representation):
     Subclasses provide ``encode(obs, actions) -> (mean, std)`` ``[B, T, S]``, the modules
     ``transition`` (``(s, a_onehot) -> (mean, std)``) and ``observation`` (``s -> (mean, std)``),
     and ``observation_mode``: ``"absolute"`` (the decoder gives the frame) or ``"delta"``
-    (it gives the change from the previous frame).
+    (it gives the change from the previous frame). With ``decoder_reads_frame`` the
+    observation model also reads the previous frame ``o_{t-1}`` (``observation(s, o_prev)``);
+    rollouts then hand it their own previous prediction.
     """
 
     observation_mode: str = "absolute"
+    decoder_reads_frame: bool = False
     transition: torch.nn.Module
     observation: torch.nn.Module
 
@@ -52,9 +55,15 @@ class LatentGaussianModel(Representation):
         mean, std = self.transition(feat, self.embed_actions(action))
         return _sample_or_mean(mean, std, sample, generator)
 
-    def decode(self, state: torch.Tensor) -> torch.Tensor:
-        """Decoder mean, ``[..., S] -> [..., D]``: the frame, or (``"delta"``) its change."""
-        return self.observation(state)[0]
+    def decode(self, state: torch.Tensor, prev_frame: torch.Tensor | None = None) -> torch.Tensor:
+        """Decoder mean, ``[..., S] -> [..., D]``: the frame, or (``"delta"``) its change.
+
+        Args:
+            state: ``[..., S]``.
+            prev_frame: ``[..., D]`` the frame one step earlier (read only, and then
+                required, with ``decoder_reads_frame``).
+        """
+        return self.observation(state, prev_frame if self.decoder_reads_frame else None)[0]
 
     def predict(self, obs, actions, horizons=(1, 5, 10), generator=None):
         """Roll the transition mean from every encoded ``s_t`` with the recorded actions and decode.
@@ -72,12 +81,19 @@ class LatentGaussianModel(Representation):
         ahead = future_actions(actions, max(hs)).flatten(0, 1)  # [B*T, H] (or [B*T, H, A])
         z = mean.reshape(b * t, s)
         delta = self.observation_mode == "delta"
-        frame = obs.reshape(b * t, -1) if delta else self.decode(z)
+        current = obs.reshape(b * t, -1)  # o_t, then each step's prediction (what the decoder reads)
+        if delta:
+            frame = current
+        else:
+            before = torch.cat([torch.zeros_like(obs[:, :1]), obs[:, :-1]], 1).reshape(b * t, -1)
+            frame = self.decode(z, before)
         out = {}
         for k in range(max(hs) + 1):
             if k > 0:
                 z = self.step(z, ahead[:, k - 1])
-                frame = frame + self.decode(z) if delta else self.decode(z)
+                change_or_frame = self.decode(z, current)
+                frame = current + change_or_frame if delta else change_or_frame
+                current = frame
             if k in hs:
                 out[k] = frame.reshape(b, t, -1)
         return {h: out[h] for h in hs}

@@ -7,6 +7,7 @@ trained on the ELBO of `sequence_elbo`.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -21,13 +22,31 @@ from .base import (
     check_sizes,
     seeded_init,
 )
-from .gaussian import gaussian_kl, kl_to_standard_normal, standard_normal
+from .gaussian import gaussian_kl, gaussian_log_prob, kl_to_standard_normal, standard_normal
 from .generative import ObservationModel, RewardModel, TransitionModel
 from .latent_gaussian import LatentGaussianModel
 from .recognition import RecognitionNet, RecognitionState
 
 GaussianFn = Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 LogProbFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+DecoderFn = Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
+
+OVERSHOOT_TARGETS = ("step", "frame")
+
+
+@dataclasses.dataclass(frozen=True)
+class ELBOOptions(LossOptions):
+    """`LossOptions` plus the ELBO-only switches; every default gives the plain objective."""
+
+    kl_balance: float = 0.0
+    """KL balancing ``alpha`` in [0, 1): the transition KL is split into ``alpha * KL(sg(q) || p)``
+    (trains the prior towards the posterior, never clamped by free nats) and ``(1 - alpha) *
+    max(free_nats, KL(q || sg(p)))`` (regularises the posterior); 0 = off (one KL term)."""
+    overshoot_target: str = "step"
+    """What the k-step overshooting term scores: ``"step"`` the observation term of step
+    ``t + k`` (for the delta decoder: the change ``o_{t+k} - o_{t+k-1}``), ``"frame"`` the
+    frame ``o_{t+k}`` the rollout predicts (delta decoder: ``o_t`` plus the decoded changes,
+    variances added), the quantity multi-step prediction is scored on."""
 
 
 def sequence_elbo(
@@ -43,6 +62,8 @@ def sequence_elbo(
     noise: torch.Tensor | None = None,
     generator: torch.Generator | None = None,
     options: LossOptions | None = None,
+    decoder: DecoderFn | None = None,
+    frames: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """ELBO of every sequence of a batch, all time steps at once.
 
@@ -64,7 +85,12 @@ def sequence_elbo(
         rewards: ``[B, T]`` labels (needed with ``reward_log_prob``).
         noise: ``[B, T, S]`` standard-normal noise; drawn from ``generator`` if None.
         generator: randomness of the reparameterised samples.
-        options: KL weight, free nats and overshooting; ``None`` = plain ELBO.
+        options: KL weight, free nats, overshooting (`LossOptions`) and, with `ELBOOptions`,
+            KL balancing and the overshooting target; ``None`` = plain ELBO.
+        decoder: ``(s_t, o_hat_{t-1}) -> (mean, std)`` of the decoder, ``[..., D]`` each, given
+            the state and the (predicted) previous frame (needed by ``overshoot_target="frame"``).
+        frames: ``[B, T, D]`` the frames themselves when ``obs`` holds their changes (delta
+            decoder; needed by ``overshoot_target="frame"``); ``None`` = ``obs``.
 
     Returns:
         Dict of ``[B]`` tensors: ``elbo``, ``obs_loglik``, ``reward_loglik``,
@@ -90,16 +116,29 @@ def sequence_elbo(
     else:
         rew_ll = torch.zeros_like(obs_ll)
 
-    overshoot = _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob, opts)
+    target = getattr(opts, "overshoot_target", "step")
+    if target == "frame":
+        if decoder is None:
+            raise ValueError("overshoot_target='frame' needs the decoder")
+        overshoot = _overshoot_frames(states, obs if frames is None else frames, frames is not None,
+                                      action_onehot, mask, transition, decoder, opts)
+    else:
+        overshoot = _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob, opts)
     kl_trans = kl_steps.sum(1)
     elbo = obs_ll + rew_ll - kl_init - kl_trans
 
-    if opts.free_nats > 0:
-        kl_pen = kl_init.clamp(min=opts.free_nats) + torch.where(
-            mask[:, 1:], kl_steps.clamp(min=opts.free_nats), zero
-        ).sum(1)
+    alpha = float(getattr(opts, "kl_balance", 0.0))
+    free = float(opts.free_nats)
+    kl_pen = kl_init.clamp(min=free) if free > 0 else kl_init
+    if alpha > 0:  # prior side: the transition learns the posterior; posterior side: clamped
+        prior_side = gaussian_kl(q_mean[:, 1:].detach(), q_std[:, 1:].detach(), p_mean, p_std)
+        post_side = gaussian_kl(q_mean[:, 1:], q_std[:, 1:], p_mean.detach(), p_std.detach())
+        steps = alpha * prior_side + (1 - alpha) * (post_side.clamp(min=free) if free > 0 else post_side)
+        kl_pen = kl_pen + torch.where(mask[:, 1:], steps, zero).sum(1)
+    elif free > 0:
+        kl_pen = kl_pen + torch.where(mask[:, 1:], kl_steps.clamp(min=free), zero).sum(1)
     else:
-        kl_pen = kl_init + kl_trans
+        kl_pen = kl_pen + kl_trans
     objective = obs_ll + opts.reward_weight * rew_ll - opts.kl_weight * kl_pen + opts.overshoot_weight * overshoot
     return {
         "elbo": elbo,
@@ -128,6 +167,38 @@ def _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob
         valid = m_pad[:, k : k + t]
         ll = obs_log_prob(o_pad[:, k : k + t], z)
         total = total + torch.where(valid, ll, ll.new_zeros(())).sum(1)
+    return total / horizon
+
+
+def _overshoot_frames(states, frames, is_delta, action_onehot, mask, transition, decoder, opts):
+    """Multi-step loss on the frames: ``mean_{k=1..K} log N(o_{t+k}; o_hat_{t+k}, var_{t+k})``.
+
+    ``o_hat_{t+k}`` is what `predict` gives from ``s_t``: the decoded frame of ``f_mu^k(s_t)``,
+    or (delta decoder) ``o_t`` plus the decoded changes of ``f_mu^1..k(s_t)``, whose
+    variances add; the decoder reads ``o_hat_{t+k-1}`` (``o_t`` first). The stds enter without
+    gradient: this term trains the predicted means, and the decoder cannot escape it by
+    widening its std (measured: with the gradient it doubles ``g_sigma`` and stops predicting
+    any change). Summed over valid ``t``; ``[B]``.
+    """
+    b, t, d = frames.shape
+    horizon = int(opts.overshoot_horizon)
+    if horizon < 1:
+        return states.new_zeros(b)
+    a_pad = torch.cat([action_onehot, action_onehot[:, -1:].expand(b, horizon, -1)], 1)
+    o_pad = torch.cat([frames, frames.new_zeros(b, horizon, d)], 1)
+    m_pad = torch.cat([mask, mask.new_zeros(b, horizon)], 1)
+    z, total = states, states.new_zeros(b)
+    frame, var = frames, frames.new_zeros(())
+    for k in range(1, min(horizon, t - 1) + 1):  # later k have no target in this batch
+        z = transition(z, a_pad[:, k : k + t])[0]
+        mean, std = decoder(z, frame)
+        std = std.detach()
+        if is_delta:
+            frame, var = frame + mean, var + std * std
+        else:
+            frame, var = mean, std * std
+        ll = gaussian_log_prob(o_pad[:, k : k + t], frame, var.sqrt())
+        total = total + torch.where(m_pad[:, k : k + t], ll, ll.new_zeros(())).sum(1)
     return total / horizon
 
 
@@ -163,6 +234,14 @@ class HapticPOMDP(LatentGaussianModel):
         seed: seed of the parameter initialisation.
         continuous_actions: actions are float vectors of width ``n_actions`` (e.g. joint
             velocities), read as they are; False (the paper): ``n_actions`` phases, one-hot.
+        decoder_reads_frame: the observation model also reads the previous frame,
+            ``p(o_t | s_t, o_{t-1})`` (``o_{-1} = 0``): the state then carries what the frame
+            does not say (phase, velocity, the click) and the decoder the level-dependent part
+            of the change; a rollout hands it its own previous prediction. Off = the paper's
+            ``p(o_t | s_t)``. Overshooting with it must score frames (``overshoot_target="frame"``).
+        persistence_init: with ``observation_mode="delta"``, the decoder's mean starts at 0
+            (its last layer zero-initialised), so the untrained model predicts "no change" and
+            learns only the changes it can explain; off = the default initialisation.
     """
 
     def __init__(
@@ -180,14 +259,19 @@ class HapticPOMDP(LatentGaussianModel):
         recognition_change: bool = False,
         seed: int = 0,
         continuous_actions: bool = False,
+        decoder_reads_frame: bool = False,
+        persistence_init: bool = False,
     ):
         super().__init__()
         check_sizes("HapticPOMDP", obs_dim=obs_dim, n_actions=n_actions, latent_dim=latent_dim,
                     hidden_dim=hidden_dim, action_hidden_dim=action_hidden_dim, n_reward_classes=n_reward_classes)
         if observation_mode not in ("absolute", "delta"):
             raise ValueError(f"observation_mode must be 'absolute' or 'delta', got {observation_mode!r}")
+        if persistence_init and observation_mode != "delta":
+            raise ValueError("persistence_init needs observation_mode='delta' (a decoder of the frame's change)")
         self.observation_mode = str(observation_mode)
         self.recognition_change = bool(recognition_change)
+        self.decoder_reads_frame = bool(decoder_reads_frame)
         self._config = dict(
             obs_dim=int(obs_dim), n_actions=int(n_actions), latent_dim=int(latent_dim),
             hidden_dim=int(hidden_dim), action_hidden_dim=int(action_hidden_dim),
@@ -196,6 +280,9 @@ class HapticPOMDP(LatentGaussianModel):
             observation_mode=str(observation_mode), recognition_change=bool(recognition_change),
             seed=int(seed), **action_config(continuous_actions),
         )  # fmt: skip
+        for key, on in (("decoder_reads_frame", decoder_reads_frame), ("persistence_init", persistence_init)):
+            if on:  # only when on: the configs of earlier models stay as they were
+                self._config[key] = True
         self.continuous_actions = bool(continuous_actions)
         self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
         self.latent_dim = self.feature_dim = int(latent_dim)
@@ -203,7 +290,9 @@ class HapticPOMDP(LatentGaussianModel):
             self.transition = TransitionModel(
                 latent_dim, n_actions, hidden_dim, std_floor, identity_init_transition
             )
-            self.observation = ObservationModel(latent_dim, obs_dim, hidden_dim, std_floor)
+            self.observation = ObservationModel(latent_dim, obs_dim, hidden_dim, std_floor,
+                                                context_dim=obs_dim if decoder_reads_frame else 0,
+                                                zero_init_mean=bool(persistence_init))
             self.reward = RewardModel(
                 latent_dim, hidden_dim, reward_head, n_reward_classes, std_floor
             )
@@ -261,12 +350,28 @@ class HapticPOMDP(LatentGaussianModel):
         q_mean, q_std, _ = self.recognition(self.recognition_inputs(obs, previous_frames(obs)), a1h)
         # "delta": every target is the frame's change, also the k-step ones of overshooting
         # (f_mu^k(s_t) decodes the change o_{t+k} - o_{t+k-1}: the step the rollout sums)
-        target = obs - previous_frames(obs) if self.observation_mode == "delta" else obs
+        delta = self.observation_mode == "delta"
+        prev = previous_frames(obs)
+        target = obs - prev if delta else obs
+        if self.decoder_reads_frame:
+            if options is not None and options.overshoot_horizon > 0 and \
+                    getattr(options, "overshoot_target", "step") != "frame":
+                raise ValueError("decoder_reads_frame: overshooting must score frames "
+                                 "(overshooting_target='frame'); the step target would read recorded future frames")
+            obs_log_prob = lambda x, s: self.observation.log_prob(x, s, prev)  # noqa: E731
+        else:
+            obs_log_prob = self.observation.log_prob
         return sequence_elbo(
             q_mean, q_std, target, a1h, batch_mask(batch),
-            self.transition, self.observation.log_prob,
+            self.transition, obs_log_prob,
             self.reward.log_prob, batch["rewards"], noise, generator, options,
+            self.decode_dist, obs if delta else None,
         )  # fmt: skip
+
+    def decode_dist(self, state: torch.Tensor, prev_frame: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Decoder ``(mean, std)`` of ``s_t`` given the (predicted) previous frame (read only
+        with `decoder_reads_frame`), ``[..., D]`` each."""
+        return self.observation(state, prev_frame if self.decoder_reads_frame else None)
 
     def loss(self, batch, generator=None, options=None):
         """Negative ELBO objective per valid step, and its terms (nats per step)."""
