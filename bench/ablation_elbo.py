@@ -41,6 +41,22 @@ VARIANTS = {
         {"identity_init_transition": True, "observation_mode": "delta", "recognition_change": True},
         {"free_nats": 3.0, "reward_weight": 50.0}),
 }
+_OURS = ({"identity_init_transition": True, "observation_mode": "delta", "recognition_change": True},
+         {"free_nats": 3.0, "reward_weight": 50.0})
+_READS = {"decoder_reads_frame": True, "persistence_init": True}
+_FRAME5 = {"overshooting": 5, "overshooting_target": "frame"}
+VARIANTS.update({
+    "ours + free nats 0": (_OURS[0], {**_OURS[1], "free_nats": 0.0}),
+    "ours + KL balance 0.8": (_OURS[0], {**_OURS[1], "kl_balance": 0.8}),
+    "ours + frame overshooting 10 (std with gradient)": (_OURS[0], {**_OURS[1], "overshooting": 10,
+                                                                    "overshooting_target": "frame"}),
+    "ours + decoder reads o_t-1": ({**_OURS[0], "decoder_reads_frame": True}, _OURS[1]),
+    "ours + decoder reads o_t-1 + free nats 0": ({**_OURS[0], "decoder_reads_frame": True},
+                                                 {**_OURS[1], "free_nats": 0.0}),
+    "ours + reads o_t-1 + persistence init + frame overshooting 5": ({**_OURS[0], **_READS}, {**_OURS[1], **_FRAME5}),
+    "ours + reads o_t-1 + persistence init + L2 frame overshooting 5": (
+        {**_OURS[0], **_READS}, {**_OURS[1], **_FRAME5, "overshooting_loss": "l2"}),
+})
 """Variants: (HapticPOMDP keyword arguments, ELBOConfig overrides)."""
 SIZES = {f"latent {s}, hidden {h}": ({"latent_dim": s, "hidden_dim": h}, {})
          for s in (8, 16, 32) for h in (64, 128)}
@@ -130,6 +146,7 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+", help="a subset of the variants (default: all)")
     ap.add_argument("--sizes", action="store_true", help="sweep latent_dim x hidden_dim instead")
     ap.add_argument("--workers", type=int, default=2, help="parallel processes")
+    ap.add_argument("--out", default=None, help="results file name in bench/results (default ablation.json)")
     args = ap.parse_args()
     from haptic_click.fileio import atomic_write_text
 
@@ -156,7 +173,7 @@ def main() -> None:
         print(f"{name:40s} " + " ".join(f"{c:>32s}" for c in cells) + f"  {sum(times) / len(times):5.1f}s")
         table_rows[name] = cells
     print(f"wall time {time.time() - t0:.0f} s (means over seeds {args.seeds})")
-    out = Path(__file__).parent / "results" / ("sizes.json" if args.sizes else "ablation.json")
+    out = Path(__file__).parent / "results" / (args.out or ("sizes.json" if args.sizes else "ablation.json"))
     summary = {name: {k: cells[i] for i, k in enumerate(args.knobs)} for name, cells in table_rows.items()}
     atomic_write_text(out, json.dumps({"benchmark": "elbo_sizes" if args.sizes else "elbo_ablation",
                                        "script": "bench/ablation_elbo.py", "args": vars(args), "summary": summary,

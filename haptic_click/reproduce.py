@@ -88,6 +88,17 @@ class ReproduceConfig:
     the frame itself (the paper)."""
     ours_recognition_change: bool = True
     """Ours' recognition LSTM also reads the change of the frame o_t - o_{t-1} (the paper: o_t only)."""
+    ours_decoder_reads_frame: bool = False
+    """Ours' decoder also reads the previous frame, p(o_t | s_t, o_{t-1}) (`HapticPOMDP`'s
+    ``decoder_reads_frame``; rollouts feed it their own predictions). False = today's ours."""
+    ours_persistence_init: bool = False
+    """Ours' delta decoder starts at "no change" (`HapticPOMDP`'s ``persistence_init``)."""
+    ours_overshooting: int = 0
+    """Horizon K of ours' multi-step loss (`ELBOConfig.overshooting`; 0 = that of `elbo`, off
+    by default: today's ours)."""
+    ours_overshooting_target: str = "step"
+    """What ours' multi-step loss scores when `ours_overshooting` > 0 (`ELBOConfig.overshooting_target`):
+    "frame" = the predicted frames o_t + decoded changes, what Table I measures."""
     q: QConfig = field(default_factory=lambda: QConfig(gamma=0.98, ensemble=5))
     """Q-learning of ours and of the learned baselines (`ours_no_explore`: the same, without
     exploration): Algorithm 1 with gamma 0.98 (chosen by `bench/ablation_control.py`: 0.9 makes
@@ -114,12 +125,17 @@ class ReproduceConfig:
                            identity_init_transition=self.ours_identity_init,
                            observation_mode=self.ours_observation_mode,
                            recognition_change=self.ours_recognition_change, seed=seed,
-                           continuous_actions=continuous_actions)
+                           continuous_actions=continuous_actions,
+                           decoder_reads_frame=self.ours_decoder_reads_frame,
+                           persistence_init=self.ours_persistence_init)
 
     def ours_elbo(self, seed: int) -> ELBOConfig:
         """The ELBO training of `ours`: `elbo` with ours' free nats and reward weight."""
+        extra = {}
+        if self.ours_overshooting:  # 0: whatever `elbo` says (off by default)
+            extra = {"overshooting": self.ours_overshooting, "overshooting_target": self.ours_overshooting_target}
         return dataclasses.replace(self.elbo, seed=seed, free_nats=self.ours_free_nats,
-                                   reward_weight=self.ours_reward_weight)
+                                   reward_weight=self.ours_reward_weight, **extra)
 
     @classmethod
     def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":

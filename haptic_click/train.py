@@ -32,7 +32,7 @@ from .checkpoint import (  # noqa: F401  (re-exported: the checkpoint API's form
 from .data import iterate_batches  # noqa: F401  (re-exported: its former home)
 from .models import Representation
 from .models.base import batch_mask
-from .models.pomdp import OVERSHOOT_TARGETS, ELBOOptions
+from .models.pomdp import OVERSHOOT_LOSSES, OVERSHOOT_TARGETS, ELBOOptions
 from .normalise import ScaleWarning, check_scale
 
 OPTIMIZERS = ("adam", "adadelta")
@@ -81,6 +81,10 @@ class ELBOConfig:
     """What overshooting scores (`HapticPOMDP`): ``"step"`` each step's own observation term
     (for the delta decoder, the change of that step), ``"frame"`` the frame the k-step rollout
     predicts (``o_t`` plus the decoded changes: what multi-step prediction is scored on)."""
+    overshooting_loss: str = "gaussian"
+    """How the ``"frame"`` target is scored: ``"gaussian"`` (its log-density) or ``"l2"`` (the L2
+    error of the predicted frame, in units of its predicted std: what Table I measures; its
+    minimiser is a median, so rare changes are not smeared over every step)."""
     kl_balance: float = 0.0
     """KL balancing ``alpha`` (later work, DreamerV2; 0 = off): ``alpha`` of the transition KL
     trains the prior towards the posterior and is never clamped by `free_nats`, ``1 - alpha``
@@ -106,6 +110,8 @@ class ELBOConfig:
         if self.overshooting_target not in OVERSHOOT_TARGETS:
             raise ValueError(f"overshooting_target must be one of {OVERSHOOT_TARGETS}, "
                              f"got {self.overshooting_target!r}")
+        if self.overshooting_loss not in OVERSHOOT_LOSSES:
+            raise ValueError(f"overshooting_loss must be one of {OVERSHOOT_LOSSES}, got {self.overshooting_loss!r}")
         if not 0 <= self.kl_balance < 1:
             raise ValueError(f"kl_balance must be in [0, 1), got {self.kl_balance}")
         if not (self.reward_weight >= 0 and math.isfinite(self.reward_weight)):
@@ -117,7 +123,7 @@ class ELBOConfig:
         if self.kl_anneal_epochs > 0:
             kl_weight = min(1.0, (epoch + 1) / self.kl_anneal_epochs)
         return ELBOOptions(kl_weight, self.free_nats, self.overshooting, self.overshooting_weight,
-                           self.reward_weight, self.kl_balance, self.overshooting_target)
+                           self.reward_weight, self.kl_balance, self.overshooting_target, self.overshooting_loss)
 
 
 def _epoch_seed(seed: int, epoch: int) -> int:

@@ -32,6 +32,7 @@ LogProbFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 DecoderFn = Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 
 OVERSHOOT_TARGETS = ("step", "frame")
+OVERSHOOT_LOSSES = ("gaussian", "l2")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +48,12 @@ class ELBOOptions(LossOptions):
     ``t + k`` (for the delta decoder: the change ``o_{t+k} - o_{t+k-1}``), ``"frame"`` the
     frame ``o_{t+k}`` the rollout predicts (delta decoder: ``o_t`` plus the decoded changes,
     variances added), the quantity multi-step prediction is scored on."""
+    overshoot_loss: str = "gaussian"
+    """How a ``"frame"`` target is scored: ``"gaussian"`` its log-density, ``"l2"``
+    ``-sqrt(D) ||o_{t+k} - o_hat_{t+k}||_2 / sigma_k`` (``sigma_k`` the rms predicted std,
+    without gradient): the L2 error Table I reports, whose minimiser is the conditional
+    spatial median, so a change that comes on few steps (a sensor that holds its value
+    between updates) is predicted as none, as persistence does, not spread as a mean."""
 
 
 def sequence_elbo(
@@ -197,7 +204,11 @@ def _overshoot_frames(states, frames, is_delta, action_onehot, mask, transition,
             frame, var = frame + mean, var + std * std
         else:
             frame, var = mean, std * std
-        ll = gaussian_log_prob(o_pad[:, k : k + t], frame, var.sqrt())
+        if getattr(opts, "overshoot_loss", "gaussian") == "l2":
+            err = torch.linalg.vector_norm(o_pad[:, k : k + t] - frame, dim=-1)
+            ll = -err * (d / var.expand_as(frame).sum(-1)).sqrt() * d ** 0.5
+        else:
+            ll = gaussian_log_prob(o_pad[:, k : k + t], frame, var.sqrt())
         total = total + torch.where(m_pad[:, k : k + t], ll, ll.new_zeros(())).sum(1)
     return total / horizon
 

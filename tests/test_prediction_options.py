@@ -1,0 +1,123 @@
+"""The prediction helpers of ours (issue 11): each an option, off by default, doing what it says."""
+
+import dataclasses
+
+import pytest
+import torch
+
+import haptic_click as hc
+from haptic_click.models import LastFramePredictor
+from haptic_click.models.base import future_actions
+from haptic_click.models.generative import ObservationModel
+
+
+def _batch(b=3, t=9, d=5, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return {"obs": torch.randn(b, t, d, generator=g), "actions": torch.randint(0, 3, (b, t), generator=g),
+            "rewards": torch.randint(-1, 2, (b, t), generator=g), "mask": torch.ones(b, t, dtype=torch.bool)}
+
+
+def _model(**kw):
+    base = dict(latent_dim=4, hidden_dim=8, observation_mode="delta", identity_init_transition=True, seed=1)
+    return hc.HapticPOMDP(5, 3, **{**base, **kw})
+
+
+def test_defaults_leave_the_model_and_its_config_as_they_were():
+    m = _model()
+    assert "decoder_reads_frame" not in m.config and "persistence_init" not in m.config
+    assert m.observation.context_dim == 0
+    assert hc.ELBOConfig().loss_options(0).kl_balance == 0 and hc.ELBOConfig().overshooting_target == "step"
+
+
+def test_persistence_init_predicts_the_last_frame_untrained():
+    batch = _batch()
+    m = _model(persistence_init=True, decoder_reads_frame=True)
+    last = LastFramePredictor(5, 3).predict(batch["obs"], batch["actions"], (1, 5))
+    pred = m.predict(batch["obs"], batch["actions"], (1, 5))
+    for h in (1, 5):
+        assert torch.equal(pred[h], last[h])
+    with pytest.raises(ValueError, match="delta"):
+        hc.HapticPOMDP(5, 3, persistence_init=True)
+
+
+def test_decoder_reads_its_own_previous_prediction_in_rollouts():
+    batch = _batch()
+    m = _model(decoder_reads_frame=True)
+    pred = m.predict(batch["obs"], batch["actions"], (1, 3))
+    with torch.no_grad():
+        mu, _ = m.encode(batch["obs"], batch["actions"])
+        b, t, s = mu.shape
+        z, frame = mu.reshape(b * t, s), batch["obs"].reshape(b * t, -1)
+        ahead = future_actions(batch["actions"], 3).flatten(0, 1)
+        for k in range(3):
+            z = m.step(z, ahead[:, k])
+            frame = frame + m.observation(z, frame)[0]
+            if k == 0:
+                assert torch.allclose(pred[1].reshape(b * t, -1), frame)
+    assert torch.allclose(pred[3].reshape(b * t, -1), frame)
+    with pytest.raises(ValueError, match="context"):
+        m.observation(z)
+
+
+def test_decoder_reading_frames_refuses_step_overshooting():
+    m = _model(decoder_reads_frame=True)
+    with pytest.raises(ValueError, match="frame"):
+        m.loss(_batch(), torch.Generator().manual_seed(0), hc.ELBOConfig(overshooting=2).loss_options(0))
+    loss, _ = m.loss(_batch(), torch.Generator().manual_seed(0),
+                     hc.ELBOConfig(overshooting=2, overshooting_target="frame").loss_options(0))
+    assert torch.isfinite(loss)
+
+
+def _transition_grad(m, cfg):
+    m.zero_grad()
+    loss, _ = m.loss(_batch(), torch.Generator().manual_seed(0), cfg.loss_options(0))
+    loss.backward()
+    return sum(float(p.grad.abs().sum()) for p in m.transition.parameters() if p.grad is not None)
+
+
+def test_kl_balance_trains_the_prior_under_free_nats_and_keeps_the_value():
+    m = _model()
+    assert _transition_grad(m, hc.ELBOConfig(free_nats=1e4)) == 0.0  # every step under the threshold
+    assert _transition_grad(m, hc.ELBOConfig(free_nats=1e4, kl_balance=0.8)) > 0.0
+    g = torch.Generator
+    plain = m.elbo(_batch(), g().manual_seed(0), hc.ELBOConfig().loss_options(0))["objective"]
+    balanced = m.elbo(_batch(), g().manual_seed(0), hc.ELBOConfig(kl_balance=0.5).loss_options(0))["objective"]
+    assert torch.allclose(plain, balanced)  # without free nats the value is the ELBO's; only gradients differ
+
+
+@pytest.mark.parametrize("loss_kind", ["gaussian", "l2"])
+def test_frame_overshooting_scores_the_frames_predict_gives(loss_kind):
+    """With zero noise the k-step frames of the loss are `predict`'s, variances summed over steps."""
+    from haptic_click.models.gaussian import gaussian_log_prob
+
+    batch = _batch(b=2, t=6)
+    m = _model(decoder_reads_frame=True)
+    cfg = hc.ELBOConfig(overshooting=2, overshooting_target="frame", overshooting_loss=loss_kind)
+    with torch.no_grad():
+        got = m.elbo(batch, options=cfg.loss_options(0), noise=torch.zeros(2, 6, 4))["overshoot_loglik"]
+        obs, acts = batch["obs"], batch["actions"]
+        pred = m.predict(obs, acts, (1, 2))
+        z, _ = m.encode(obs, acts)
+        frame, var, want = obs, 0.0, torch.zeros(2)
+        for k in (1, 2):
+            z = m.transition(z, m.embed_actions(torch.cat([acts[:, k:], acts[:, -1:].expand(2, k)], 1)))[0]
+            mean, std = m.observation(z, frame)
+            frame, var = frame + mean, var + std**2
+            assert torch.allclose(frame[:, : 6 - k], pred[k][:, : 6 - k], atol=1e-5)
+            target = obs[:, k:]
+            if loss_kind == "l2":
+                err = torch.linalg.vector_norm(target - frame[:, : 6 - k], dim=-1)
+                ll = -err * (5 / var[:, : 6 - k].sum(-1)).sqrt() * 5**0.5
+            else:
+                ll = gaussian_log_prob(target, frame[:, : 6 - k], var[:, : 6 - k].sqrt())
+            want += ll.sum(1)
+    assert torch.allclose(got, want / 2, rtol=1e-4)
+
+
+def test_new_settings_are_validated():
+    for bad in (dict(overshooting_target="frames"), dict(overshooting_loss="l1"), dict(kl_balance=1.0),
+                dict(kl_balance=-0.1)):
+        with pytest.raises(ValueError):
+            dataclasses.replace(hc.ELBOConfig(), **bad).validate()
+    with pytest.raises(ValueError, match="context"):
+        ObservationModel(4, 5, 8, context_dim=5)(torch.zeros(1, 4))
