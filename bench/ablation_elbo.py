@@ -17,7 +17,7 @@ import argparse
 import json
 import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 VARIANTS = {
@@ -155,30 +155,48 @@ def main() -> None:
     unknown = set(names) - set(table)
     if unknown:
         raise SystemExit(f"unknown variants {sorted(unknown)}; choose from {list(table)}")
+    # seed by seed, so that a run cut short still has every row for its first seeds
     jobs = [(k, s, n, *((table[n]) if n in table else ({}, {})), args.epochs)
-            for n in list(REFERENCES) + names for k in args.knobs for s in args.seeds]
+            for s in args.seeds for k in args.knobs for n in list(REFERENCES) + names]
+    out = Path(__file__).parent / "results" / (args.out or ("sizes.json" if args.sizes else "ablation.json"))
     t0 = time.time()
+    runs: list[dict] = []
+
+    def save(partial: bool) -> dict:
+        summary = summarise(runs, list(REFERENCES) + names, args.knobs)
+        atomic_write_text(out, json.dumps({"benchmark": "elbo_sizes" if args.sizes else "elbo_ablation",
+                                           "script": "bench/ablation_elbo.py", "args": vars(args), "summary": summary,
+                                           "partial": partial, "runs": runs, "wall_time_s": time.time() - t0},
+                                          indent=1, default=float))
+        return summary
+
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        runs = list(pool.map(job, jobs))
+        for fut in as_completed([pool.submit(job, j) for j in jobs]):
+            runs.append(fut.result())
+            save(partial=len(runs) < len(jobs))
+    summary = save(partial=False)
     print(f"{'variant':40s} " + " ".join(f"{k + ' 1/5/10, probe':>32s}" for k in args.knobs) + "   time")
-    table_rows = {}
-    for name in list(REFERENCES) + names:
-        cells, times = [], []
-        for k in args.knobs:
+    for name, cells in summary.items():
+        times = [r["time_s"] for r in runs if r["variant"] == name]
+        print(f"{name:40s} " + " ".join(f"{cells.get(k, '-'):>32s}" for k in args.knobs)
+              + f"  {sum(times) / max(len(times), 1):5.1f}s")
+    print(f"wall time {time.time() - t0:.0f} s (means over seeds {args.seeds})")
+
+
+def summarise(runs: list[dict], names: list[str], knobs: list[str]) -> dict:
+    """``{variant: {knob: "e1 / e5 / e10, probe (n seeds)"}}``: means over the runs there are."""
+    summary = {}
+    for name in names:
+        cells = {}
+        for k in knobs:
             rs = [r for r in runs if r["variant"] == name and r["knob"] == k]
+            if not rs:
+                continue
             e = [sum(r["prediction"][h][0] for r in rs) / len(rs) for h in ("1", "5", "10")]
             p = sum(r["probe"] for r in rs) / len(rs)
-            cells.append(f"{e[0]:.3f} / {e[1]:.3f} / {e[2]:.3f}, {p:.3f}")
-            times += [r["time_s"] for r in rs]
-        print(f"{name:40s} " + " ".join(f"{c:>32s}" for c in cells) + f"  {sum(times) / len(times):5.1f}s")
-        table_rows[name] = cells
-    print(f"wall time {time.time() - t0:.0f} s (means over seeds {args.seeds})")
-    out = Path(__file__).parent / "results" / (args.out or ("sizes.json" if args.sizes else "ablation.json"))
-    summary = {name: {k: cells[i] for i, k in enumerate(args.knobs)} for name, cells in table_rows.items()}
-    atomic_write_text(out, json.dumps({"benchmark": "elbo_sizes" if args.sizes else "elbo_ablation",
-                                       "script": "bench/ablation_elbo.py", "args": vars(args), "summary": summary,
-                                       "runs": runs, "wall_time_s": time.time() - t0}, indent=1, default=float))
-
+            cells[k] = f"{e[0]:.3f} / {e[1]:.3f} / {e[2]:.3f}, {p:.3f} ({len(rs)} seeds)"
+        summary[name] = cells
+    return summary
 
 if __name__ == "__main__":
     main()
