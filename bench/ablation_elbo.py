@@ -17,7 +17,7 @@ import argparse
 import json
 import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 VARIANTS = {
@@ -41,11 +41,70 @@ VARIANTS = {
         {"identity_init_transition": True, "observation_mode": "delta", "recognition_change": True},
         {"free_nats": 3.0, "reward_weight": 50.0}),
 }
+_OURS = ({"identity_init_transition": True, "observation_mode": "delta", "recognition_change": True},
+         {"free_nats": 3.0, "reward_weight": 50.0})
+_READS = {"decoder_reads_frame": True, "persistence_init": True}
+_FRAME5 = {"overshooting": 5, "overshooting_target": "frame"}
+VARIANTS.update({
+    "ours + free nats 0": (_OURS[0], {**_OURS[1], "free_nats": 0.0}),
+    "ours + KL balance 0.8": (_OURS[0], {**_OURS[1], "kl_balance": 0.8}),
+    "ours + frame overshooting 10 (std with gradient)": (_OURS[0], {**_OURS[1], "overshooting": 10,
+                                                                    "overshooting_target": "frame"}),
+    "ours + decoder reads o_t-1": ({**_OURS[0], "decoder_reads_frame": True}, _OURS[1]),
+    "ours + decoder reads o_t-1 + free nats 0": ({**_OURS[0], "decoder_reads_frame": True},
+                                                 {**_OURS[1], "free_nats": 0.0}),
+    "ours + reads o_t-1 + persistence init + frame overshooting 5": ({**_OURS[0], **_READS}, {**_OURS[1], **_FRAME5}),
+    "ours + reads o_t-1 + persistence init + L2 frame overshooting 5": (
+        {**_OURS[0], **_READS}, {**_OURS[1], **_FRAME5, "overshooting_loss": "l2"}),
+})
 """Variants: (HapticPOMDP keyword arguments, ELBOConfig overrides)."""
 SIZES = {f"latent {s}, hidden {h}": ({"latent_dim": s, "hidden_dim": h}, {})
          for s in (8, 16, 32) for h in (64, 128)}
 REFERENCES = ("last_frame", "lstm")
 """Baseline predictors printed beside the variants."""
+
+
+def rollout_diagnostics(model, data, horizons=(1, 5, 10)) -> dict:
+    """Why a latent model's k-step prediction drifts: per horizon, on held-out `data`.
+
+    ``err_model`` / ``err_zero``: L2 error of the model's rollout and of "no change"
+    (persistence); ``pred_change`` / ``true_change``: mean norm of the predicted and of the
+    recorded change ``o_{t+k} - o_t``; ``shrink``: the least-squares scale of the predicted
+    change against the recorded one (1 = right size, < 1 = too large); ``cos``: their mean
+    cosine; ``gap``: ``||f_mu^k(mu_t) - mu_{t+k}||`` in posterior stds (the prior rolled k
+    steps vs the posterior that saw the frames).
+    """
+    import torch
+
+    from haptic_click.models.base import batch_mask, future_actions
+
+    b = next(iter(data.batches(len(data), shuffle=False)))
+    obs, act, mask = b["obs"].float(), b["actions"], batch_mask(b)
+    out = {}
+    with torch.no_grad():
+        mu, sd = model.encode(obs, act)
+        n, t, s = mu.shape
+        ahead = future_actions(model.action_tensor(act), max(horizons)).flatten(0, 1)
+        z, base = mu.reshape(n * t, s), obs.reshape(n * t, -1)
+        preds = model.predict(obs, act, horizons)
+        for k in range(1, max(horizons) + 1):
+            z = model.step(z, ahead[:, k - 1])
+            if k not in horizons:
+                continue
+            v = mask[:, k:].reshape(-1)
+            def cut(x, k=k, v=v):
+                return x.reshape(n, t, -1)[:, : t - k].reshape(-1, x.shape[-1])[v]
+
+            o0, tgt, pred = cut(base), obs[:, k:].reshape(-1, obs.shape[-1])[v], cut(preds[k].reshape(n * t, -1))
+            pc, tc = pred - o0, tgt - o0
+            gap = ((cut(z) - mu[:, k:].reshape(-1, s)[v]) / sd[:, k:].reshape(-1, s)[v]).norm(dim=-1)
+            out[str(k)] = {"err_model": float((pred - tgt).norm(dim=-1).mean()),
+                           "err_zero": float(tc.norm(dim=-1).mean()),
+                           "pred_change": float(pc.norm(dim=-1).mean()), "true_change": float(tc.norm(dim=-1).mean()),
+                           "shrink": float((pc * tc).sum() / (pc * pc).sum().clamp(min=1e-12)),
+                           "cos": float(torch.nn.functional.cosine_similarity(pc, tc, dim=-1).mean()),
+                           "gap": float(gap.mean())}
+    return out
 
 
 def job(args) -> dict:
@@ -73,9 +132,10 @@ def job(args) -> dict:
     t = 0.0 if hist is None else time.perf_counter() - t0
     err = prediction_error(model, val)
     elbo = hist["val"]["elbo"][-1] if hist and "elbo" in hist["val"] else None
+    diag = rollout_diagnostics(model, val) if isinstance(model, hc.HapticPOMDP) else None
     return {"knob": knob, "seed": seed, "variant": name, "prediction": {str(h): list(v) for h, v in err.items()},
             "val_elbo": elbo, "probe": clicked_probe(model, train, val, seed=seed), "time_s": t,
-            "model": model_kw, "config": cfg_kw}
+            "model": model_kw, "config": cfg_kw, "diagnostics": diag}
 
 
 def main() -> None:
@@ -86,6 +146,7 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+", help="a subset of the variants (default: all)")
     ap.add_argument("--sizes", action="store_true", help="sweep latent_dim x hidden_dim instead")
     ap.add_argument("--workers", type=int, default=2, help="parallel processes")
+    ap.add_argument("--out", default=None, help="results file name in bench/results (default ablation.json)")
     args = ap.parse_args()
     from haptic_click.fileio import atomic_write_text
 
@@ -94,30 +155,48 @@ def main() -> None:
     unknown = set(names) - set(table)
     if unknown:
         raise SystemExit(f"unknown variants {sorted(unknown)}; choose from {list(table)}")
+    # seed by seed, so that a run cut short still has every row for its first seeds
     jobs = [(k, s, n, *((table[n]) if n in table else ({}, {})), args.epochs)
-            for n in list(REFERENCES) + names for k in args.knobs for s in args.seeds]
+            for s in args.seeds for k in args.knobs for n in list(REFERENCES) + names]
+    out = Path(__file__).parent / "results" / (args.out or ("sizes.json" if args.sizes else "ablation.json"))
     t0 = time.time()
+    runs: list[dict] = []
+
+    def save(partial: bool) -> dict:
+        summary = summarise(runs, list(REFERENCES) + names, args.knobs)
+        atomic_write_text(out, json.dumps({"benchmark": "elbo_sizes" if args.sizes else "elbo_ablation",
+                                           "script": "bench/ablation_elbo.py", "args": vars(args), "summary": summary,
+                                           "partial": partial, "runs": runs, "wall_time_s": time.time() - t0},
+                                          indent=1, default=float))
+        return summary
+
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        runs = list(pool.map(job, jobs))
+        for fut in as_completed([pool.submit(job, j) for j in jobs]):
+            runs.append(fut.result())
+            save(partial=len(runs) < len(jobs))
+    summary = save(partial=False)
     print(f"{'variant':40s} " + " ".join(f"{k + ' 1/5/10, probe':>32s}" for k in args.knobs) + "   time")
-    table_rows = {}
-    for name in list(REFERENCES) + names:
-        cells, times = [], []
-        for k in args.knobs:
+    for name, cells in summary.items():
+        times = [r["time_s"] for r in runs if r["variant"] == name]
+        print(f"{name:40s} " + " ".join(f"{cells.get(k, '-'):>32s}" for k in args.knobs)
+              + f"  {sum(times) / max(len(times), 1):5.1f}s")
+    print(f"wall time {time.time() - t0:.0f} s (means over seeds {args.seeds})")
+
+
+def summarise(runs: list[dict], names: list[str], knobs: list[str]) -> dict:
+    """``{variant: {knob: "e1 / e5 / e10, probe (n seeds)"}}``: means over the runs there are."""
+    summary = {}
+    for name in names:
+        cells = {}
+        for k in knobs:
             rs = [r for r in runs if r["variant"] == name and r["knob"] == k]
+            if not rs:
+                continue
             e = [sum(r["prediction"][h][0] for r in rs) / len(rs) for h in ("1", "5", "10")]
             p = sum(r["probe"] for r in rs) / len(rs)
-            cells.append(f"{e[0]:.3f} / {e[1]:.3f} / {e[2]:.3f}, {p:.3f}")
-            times += [r["time_s"] for r in rs]
-        print(f"{name:40s} " + " ".join(f"{c:>32s}" for c in cells) + f"  {sum(times) / len(times):5.1f}s")
-        table_rows[name] = cells
-    print(f"wall time {time.time() - t0:.0f} s (means over seeds {args.seeds})")
-    out = Path(__file__).parent / "results" / ("sizes.json" if args.sizes else "ablation.json")
-    summary = {name: {k: cells[i] for i, k in enumerate(args.knobs)} for name, cells in table_rows.items()}
-    atomic_write_text(out, json.dumps({"benchmark": "elbo_sizes" if args.sizes else "elbo_ablation",
-                                       "script": "bench/ablation_elbo.py", "args": vars(args), "summary": summary,
-                                       "runs": runs, "wall_time_s": time.time() - t0}, indent=1, default=float))
-
+            cells[k] = f"{e[0]:.3f} / {e[1]:.3f} / {e[2]:.3f}, {p:.3f} ({len(rs)} seeds)"
+        summary[name] = cells
+    return summary
 
 if __name__ == "__main__":
     main()
