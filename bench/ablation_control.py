@@ -57,17 +57,17 @@ def job(args) -> dict:
 
     torch.set_num_threads(1)
     import haptic_click as hc
-    from haptic_click.latent import clicked_probe
-    from haptic_click.policy import LatentQPolicy, plan_hold_steps
-    from haptic_click.qlearn import QConfig, train_q
+    from haptic_click.evaluate.latent import clicked_probe
+    from haptic_click.control.policy import LatentQPolicy, plan_hold_steps
+    from haptic_click.learn.qlearn import QConfig, train_q
     from haptic_click.reproduce import ReproduceConfig
-    from haptic_click.train import train_elbo
+    from haptic_click.learn.train import train_elbo
 
     cfg = ReproduceConfig()
-    from haptic_click.standard import STANDARD, DEFAULT, dataset_for_seed
+    from haptic_click.data.standard import STANDARD, DEFAULT, dataset_for_seed
 
     data = (dataset_for_seed(knob, seed) if size in (None, STANDARD[DEFAULT]["n_success"])
-            else hc.sim.collect(knob, size, size, seed=seed, progress=False))
+            else hc.collect(knob, size, size, seed=seed, progress=False))
     train, val = data.split(cfg.val_fraction, seed=seed)
     t0 = time.time()
     model_kw, elbo_kw = REPRESENTATIONS[rep]
@@ -102,7 +102,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2, help="parallel processes")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "ablation_control.json"))
     args = ap.parse_args()
-    from haptic_click.fileio import atomic_write_text
+    from haptic_click.store.fileio import atomic_write_text
 
     jobs = [(k, s, r, args.epochs, args.episodes, args.rows, args.size) for r in args.reps for k in args.knobs
             for s in args.seeds]

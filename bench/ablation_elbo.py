@@ -55,10 +55,10 @@ def job(args) -> dict:
     torch.set_num_threads(1)
     import haptic_click as hc
     from haptic_click.evaluate import prediction_error
-    from haptic_click.latent import clicked_probe
+    from haptic_click.evaluate.latent import clicked_probe
     from haptic_click.models import LastFramePredictor, LSTMPredictor
 
-    from haptic_click.standard import dataset_for_seed
+    from haptic_click.data.standard import dataset_for_seed
 
     data = dataset_for_seed(knob, seed)
     train, val = data.split(0.2, seed=seed)
@@ -87,7 +87,7 @@ def main() -> None:
     ap.add_argument("--sizes", action="store_true", help="sweep latent_dim x hidden_dim instead")
     ap.add_argument("--workers", type=int, default=2, help="parallel processes")
     args = ap.parse_args()
-    from haptic_click.fileio import atomic_write_text
+    from haptic_click.store.fileio import atomic_write_text
 
     table = SIZES if args.sizes else VARIANTS
     names = args.variants or list(table)

@@ -20,12 +20,12 @@ from pathlib import Path
 def run_pair(knob: str, seed: int, members: int, episodes: int) -> dict:
     import torch
 
-    from haptic_click.closed_loop import closed_loop
-    from haptic_click.policy import LatentQPolicy, plan_hold_steps
-    from haptic_click.qlearn import QEnsemble, train_q
+    from haptic_click.control.closed_loop import closed_loop
+    from haptic_click.control.policy import LatentQPolicy, plan_hold_steps
+    from haptic_click.learn.qlearn import QEnsemble, train_q
     from haptic_click.reproduce import ReproduceConfig, build_models
-    from haptic_click.standard import dataset_for_seed
-    from haptic_click.train import train_elbo
+    from haptic_click.data.standard import dataset_for_seed
+    from haptic_click.learn.train import train_elbo
 
     torch.set_num_threads(1)
     t0 = time.time()
@@ -50,7 +50,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "q_seeds.json"))
     args = ap.parse_args()
-    from haptic_click.fileio import atomic_write_text
+    from haptic_click.store.fileio import atomic_write_text
 
     t0 = time.time()
     runs = []

@@ -21,7 +21,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-from haptic_click.fileio import atomic_write_text
+from haptic_click.store.fileio import atomic_write_text
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "bench" / "results" / "docs.json"

@@ -41,10 +41,10 @@ import torch
 
 import haptic_click as hc
 from haptic_click.models import LSTMPredictor, NonRecurrent
-from haptic_click.policy import LatentQPolicy
-from haptic_click.qlearn import QConfig, QNetwork
+from haptic_click.control.policy import LatentQPolicy
+from haptic_click.learn.qlearn import QConfig, QNetwork
 from haptic_click.reproduce import ReproduceConfig
-from haptic_click.fileio import atomic_write_text
+from haptic_click.store.fileio import atomic_write_text
 
 TARGET_STEP_MS = 1.0
 TARGET_QUICK_S = 180.0

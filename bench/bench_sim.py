@@ -34,11 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
-from haptic_click.fileio import atomic_write_text
+from haptic_click.store.fileio import atomic_write_text
 import numba
 
-from haptic_click.sim import ENV_IDS, KNOBS, BatchSim, KnobEnv, KnobVectorEnv, collect
-from haptic_click.standard import DEFAULT, STANDARD
+from haptic_click.data import collect
+from haptic_click.sim import ENV_IDS, KNOBS, BatchSim, KnobEnv, KnobVectorEnv
+from haptic_click.data.standard import DEFAULT, STANDARD
 
 FIRST_CALL = """
 import time

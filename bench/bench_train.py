@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from haptic_click.fileio import atomic_write_text
+from haptic_click.store.fileio import atomic_write_text
 from haptic_click.models import HapticPOMDP, LSTMPredictor, NonRecurrent
-from haptic_click.train import ELBOConfig, train_elbo
+from haptic_click.learn.train import ELBOConfig, train_elbo
 
 N_SEQ, MEAN_LEN, OBS_DIM, N_ACTIONS = 400, 60, 44, 3
 

@@ -71,8 +71,8 @@ def run_knobs(run: Path, requested: list[str] | None) -> list[str]:
 
 def policy_episodes(run: Path, knob: str, n: int, seed: int) -> list[dict[str, Any]]:
     """``n`` closed-loop episodes of ``knob`` under the learned policy, as viewer episode dicts."""
-    from haptic_click.closed_loop import closed_loop
-    from haptic_click.policy import QRecorder
+    from haptic_click.control.closed_loop import closed_loop
+    from haptic_click.control.policy import QRecorder
     from haptic_click.reproduce import load_policy
     from haptic_click.widgets.viewer import episode_from_dataset
 

@@ -1,10 +1,13 @@
 """haptic_click: learning to represent haptic feedback for partially-observable tasks.
 
-A teaching reimplementation of Sung, Salisbury & Saxena (ICRA 2017): a
-detent-knob tactile simulator (`haptic_click.sim`), the deep variational
-POMDP and its baselines (`haptic_click.models`), ELBO training, offline deep
-Q-learning in the latent space (Algorithm 1), closed-loop evaluation and the
-paper's tables (`haptic-click reproduce`).
+A teaching reimplementation of Sung, Salisbury & Saxena (ICRA 2017). The
+subpackages are the pipeline's layers, each importing only those before it:
+the detent-knob tactile simulator (`sim`), datasets (`data`), the deep
+variational POMDP, its baselines and the Q-networks (`models`), persistence
+(`store`), ELBO training and offline deep Q-learning (`learn`), policies and
+the closed loop (`control`), evaluation (`evaluate`), the paper's tables
+(`reproduce`) and the command line (`cli`); the widgets (`haptic_click.widgets`)
+sit on top.
 
 Only the simulator (numpy) is imported with the package; the other names are
 imported on first use (PEP 562), so ``import haptic_click`` and the
@@ -14,31 +17,36 @@ from __future__ import annotations
 
 import importlib
 
-from . import sim  # numpy only; registers the Gymnasium ids (haptic_click/Stirrer-v0, ...)
+from . import _moved, sim  # sim: numpy only; registers the Gymnasium ids (haptic_click/Stirrer-v0, ...)
+
+_moved.install()  # the old module paths (haptic_click.qlearn, ...) import, with a DeprecationWarning
 
 __version__ = "0.1.0"
 
+_MODULES = {"data": "data", "evaluate": "evaluate", "latent": "evaluate.latent"}
+"""Public module name -> its home."""
+
 _EXPORTS = {
-    "evaluate": None, "latent": None,
-    "DatasetError": "data", "HapticDataset": "data",
+    "DatasetError": "data", "HapticDataset": "data", "collect": "data", "load_standard": "data",
     "HapticPOMDP": "models", "LSTMPredictor": "models", "NonRecurrent": "models", "ChancePredictor": "models",
-    "LatentQPolicy": "policy", "ThresholdPolicy": "policy",
-    "QConfig": "qlearn", "QNetwork": "qlearn", "train_q": "qlearn",
-    "load_standard": "standard",
-    "ELBOConfig": "train", "train_elbo": "train",
-    "CheckpointError": "checkpoint", "load_checkpoint": "checkpoint", "save_checkpoint": "checkpoint",
-    "load_q": "checkpoint", "save_q": "checkpoint",
+    "QNetwork": "models.qnetwork",
+    "ELBOConfig": "learn.train", "train_elbo": "learn.train", "QConfig": "learn.qlearn", "train_q": "learn.qlearn",
+    "LatentQPolicy": "control.policy", "ThresholdPolicy": "control.policy", "closed_loop": "control.closed_loop",
+    "ChanceController": "sim",
+    "CheckpointError": "store.checkpoint", "load_checkpoint": "store.checkpoint",
+    "save_checkpoint": "store.checkpoint", "load_q": "store.checkpoint", "save_q": "store.checkpoint",
 }
-__all__ = sorted(_EXPORTS) + ["__version__", "sim"]
+"""Public name -> the module of the package that holds it."""
+__all__ = sorted(_EXPORTS) + sorted(_MODULES) + ["__version__", "sim"]
 
 
 def __getattr__(name: str):
-    if name not in _EXPORTS:
+    if name in _MODULES:
+        value = importlib.import_module(f".{_MODULES[name]}", __name__)
+    elif name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    else:
         raise AttributeError(f"module 'haptic_click' has no attribute {name!r}")
-    where = _EXPORTS[name]
-    value = importlib.import_module(f".{where or name}", __name__)
-    if where is not None:
-        value = getattr(value, name)
     globals()[name] = value
     return value
 

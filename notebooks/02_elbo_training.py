@@ -37,7 +37,7 @@ import haptic_click as hc
 from haptic_click import latent
 from haptic_click.evaluate import prediction_error
 from haptic_click.models import ChancePredictor, HapticPOMDP, LastFramePredictor, LSTMPredictor, NonRecurrent
-from haptic_click.train import ELBOConfig, load_checkpoint, save_checkpoint, train_elbo
+from haptic_click.learn.train import ELBOConfig, load_checkpoint, save_checkpoint, train_elbo
 from haptic_click.widgets import figures
 
 SMOKE = "CI" in os.environ  # tests and CI: tiny budgets

@@ -37,7 +37,7 @@ import torch
 import haptic_click as hc
 from haptic_click import latent
 from haptic_click.models import HapticPOMDP
-from haptic_click.train import ELBOConfig, train_elbo
+from haptic_click.learn.train import ELBOConfig, train_elbo
 from haptic_click.widgets import figures
 from haptic_click.widgets.apps import LatentExplorer
 

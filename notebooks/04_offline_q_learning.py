@@ -43,10 +43,10 @@ import torch
 
 import haptic_click as hc
 from haptic_click.models.base import seeded_init
-from haptic_click.qlearn import (QNetwork, allowed_actions, bellman_targets, explore_transitions,
+from haptic_click.learn.qlearn import (QNetwork, allowed_actions, bellman_targets, explore_transitions,
                                  recorded_transitions, train_q)
 from haptic_click.reproduce import ReproduceConfig
-from haptic_click.train import train_elbo
+from haptic_click.learn.train import train_elbo
 from haptic_click.widgets import control_figures, figures
 
 SMOKE = "CI" in os.environ  # tests and CI: tiny budgets

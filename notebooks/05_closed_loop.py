@@ -60,13 +60,13 @@ import torch
 from IPython.display import Markdown, display
 
 import haptic_click as hc
-from haptic_click.closed_loop import closed_loop
-from haptic_click.policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
-from haptic_click.qlearn import QConfig
+from haptic_click.control.closed_loop import closed_loop
+from haptic_click.control.policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
+from haptic_click.learn.qlearn import QConfig
 from haptic_click.reproduce import KNOBS, PAPER, ROWS, ReproduceConfig, aggregate, load_policy, run_knob, tables_markdown
 from haptic_click.sim import ChanceController, ClickOracle, episode_seeds
-from haptic_click.standard import dataset_for_seed
-from haptic_click.train import ELBOConfig
+from haptic_click.data.standard import dataset_for_seed
+from haptic_click.learn.train import ELBOConfig
 from haptic_click.widgets import control_figures, episodes, figures
 from haptic_click.widgets.apps import PolicyStepper
 

@@ -47,10 +47,10 @@ import numpy as np
 import torch
 
 import haptic_click as hc
-from haptic_click.policy import LatentQPolicy, plan_hold_steps
-from haptic_click.qlearn import train_q
+from haptic_click.control.policy import LatentQPolicy, plan_hold_steps
+from haptic_click.learn.qlearn import train_q
 from haptic_click.reproduce import ReproduceConfig, checkpoint_dir, load_policy
-from haptic_click.train import train_elbo
+from haptic_click.learn.train import train_elbo
 from haptic_click.widgets import episodes, figures
 from haptic_click.widgets.viewer import KnobViewer, record
 

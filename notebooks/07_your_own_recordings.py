@@ -41,9 +41,9 @@ import torch
 import haptic_click as hc
 from haptic_click.evaluate import prediction_error
 from haptic_click.models import LastFramePredictor
-from haptic_click.normalise import GraspRelative, check_scale
+from haptic_click.data.normalise import GraspRelative, check_scale
 from haptic_click.reproduce import ReproduceConfig
-from haptic_click.train import train_elbo
+from haptic_click.learn.train import train_elbo
 from haptic_click.widgets import figures
 
 SMOKE = "CI" in os.environ  # tests and CI: tiny budgets

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import haptic_click as hc
-from haptic_click.policy import fit_timer
+from haptic_click.control.policy import fit_timer
 from haptic_click.sim import BatchSim, ClickOracle, NominalPlan, calibration_table, timer_sweep
 from haptic_click.sim.calibration import outcomes
 from haptic_click.sim.seeding import episode_seeds
@@ -84,14 +84,14 @@ def test_fit_timer_on_the_standard_data_is_still_blind():
 
 
 def test_episode_truth_records_the_variation():
-    ds = hc.sim.collect("speaker", 3, 3, seed=4, progress=False)
+    ds = hc.collect("speaker", 3, 3, seed=4, progress=False)
     for key, lo, hi in (("free_travel_deg", 0.0, 40.0), ("speed_dps", 30.0, 50.0), ("k_s", 0.5, 5.0)):
         v = ds.truth[key]
         assert v.shape == (6,) and v.dtype == np.float32 and np.all((v >= lo) & (v <= hi)), (key, v)
 
 
 def test_datasheet_calibration_table():
-    from haptic_click.sim.datasheet import calibration_lines
+    from haptic_click.data.datasheet import calibration_lines
 
     c = {"fan": calibration_table("fan", n_episodes=6, seed=1, holds=(5,), rotates=(20, 40))}
     c["fan"]["threshold"] = {"rate": 0.5, "ci95": [0.2, 0.8], "episodes": 6, "failures": {"stuck": 3}}

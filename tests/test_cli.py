@@ -23,7 +23,7 @@ import torch
 
 from haptic_click import cli
 from haptic_click.data import HapticDataset
-from haptic_click.stats import wilson_interval
+from haptic_click.sim.stats import wilson_interval
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
 ROWS = ("chance", "timer", "threshold", "non_recurrent", "lstm", "ours_paper", "ours_no_explore", "ours", "oracle")
@@ -237,7 +237,7 @@ def test_parser_errors_are_one_line(case, work, capsys):
 
 def test_train_writes_a_run(run_dir):
     from haptic_click.models import LSTMPredictor
-    from haptic_click.train import load_checkpoint
+    from haptic_click.learn.train import load_checkpoint
 
     run, proc = run_dir
     assert {"model.pt", "run.json", "history.json"} <= {p.name for p in run.iterdir()}
@@ -260,7 +260,7 @@ def test_train_refuses_to_overwrite(run_dir, dataset, capsys):
 
 def test_evaluate_prediction_prints_json_for_1_5_10(run_dir, dataset):
     from haptic_click.evaluate import prediction_error
-    from haptic_click.train import load_checkpoint
+    from haptic_click.learn.train import load_checkpoint
 
     run = run_dir[0]
     proc = run_cli("evaluate", "prediction", "--run", run)
@@ -278,8 +278,8 @@ def test_evaluate_prediction_prints_json_for_1_5_10(run_dir, dataset):
 
 
 def test_qlearn_writes_a_q_network(q_run, capsys):
-    from haptic_click.qlearn import load_q
-    from haptic_click.train import load_checkpoint
+    from haptic_click.learn.qlearn import load_q
+    from haptic_click.learn.train import load_checkpoint
 
     run, proc = q_run
     q = load_q(run / "q.pt")
@@ -474,8 +474,8 @@ def test_view_serves_a_reproduce_folder(tmp_path, monkeypatch, capsys):
     """`view --run DIR` reads DIR/seed_<s>/<knob>/policies.json and its checkpoints (as `reproduce` writes them)."""
     pytest.importorskip("viser")
     from haptic_click.models import HapticPOMDP
-    from haptic_click.qlearn import QNetwork, save_q
-    from haptic_click.train import save_checkpoint
+    from haptic_click.learn.qlearn import QNetwork, save_q
+    from haptic_click.learn.train import save_checkpoint
     from haptic_click.widgets import viewer
 
     model = HapticPOMDP(44, 3, latent_dim=4, hidden_dim=16, action_hidden_dim=4)
@@ -518,7 +518,7 @@ def imported(work):
 
 def test_import_then_train_normalised_with_val_and_group_split(imported, work, capsys):
     from haptic_click.reproduce import ReproduceConfig
-    from haptic_click.runs import read_manifest
+    from haptic_click.store.runs import read_manifest
 
     out = work / "rec.npz"
     rc, stdout, err = in_process(["import", imported, "--out", out, "--obs", "txl*", "--actions", "qd0,qd1",
@@ -556,7 +556,7 @@ def test_import_then_train_normalised_with_val_and_group_split(imported, work, c
 
 
 def test_train_with_val_data_records_it_and_checks_its_digest(dataset, work, capsys):
-    from haptic_click.runs import read_manifest
+    from haptic_click.store.runs import read_manifest
 
     val = work / "val.npz"
     HapticDataset.load(dataset[0]).subset([0, 1, 2]).save(val)

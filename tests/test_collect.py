@@ -5,7 +5,7 @@ import pytest
 
 from haptic_click.data import HapticDataset
 from haptic_click.sim.batch import TRUTH_STEP_KEYS, BatchSim
-from haptic_click.sim.collect import collect
+from haptic_click.data import collect
 from haptic_click.sim.knobs import KNOBS
 from haptic_click.sim.physics import FAILURES
 from haptic_click.sim.seeding import PURPOSES, episode_seeds

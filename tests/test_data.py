@@ -10,7 +10,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from haptic_click import npzfile
+from haptic_click.data import npzfile
 from haptic_click.data import SCHEMA_VERSION, DatasetError, HapticDataset
 
 
@@ -384,7 +384,7 @@ def test_atomic_writes_get_the_mode_of_a_plain_open(tmp_path):
     import os
     import stat
 
-    from haptic_click.fileio import atomic_write_text
+    from haptic_click.store.fileio import atomic_write_text
 
     old = os.umask(0o022)
     try:

@@ -10,7 +10,7 @@ import pytest
 
 from haptic_click.sim.controller import NominalPlan
 from haptic_click.sim.batch import BatchSim
-from haptic_click.sim.collect import rollout
+from haptic_click.sim.episodes import rollout
 from haptic_click.sim.controller import ChanceController
 from haptic_click.sim.env import KnobEnv
 from haptic_click.sim.knobs import KNOBS

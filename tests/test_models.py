@@ -414,7 +414,7 @@ def test_reward_weight_scales_only_the_reward_term():
 
 # -- continuous actions and model/data checks (issue #15) -----------------------------
 
-from haptic_click.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
+from haptic_click.store.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
 from haptic_click.data import HapticDataset  # noqa: E402
 from haptic_click.models import LastFramePredictor  # noqa: E402
 
@@ -508,15 +508,15 @@ def test_check_data_names_width_kind_and_count():
         m.check_data(vectors, "val")
     with pytest.raises(ValueError, match="field 'n_actions': 3, but LastFramePredictor was built for n_actions=4"):
         LastFramePredictor(D, 4).check_data(phases)
-    from haptic_click.train import ELBOConfig, train_elbo
+    from haptic_click.learn.train import ELBOConfig, train_elbo
     with pytest.raises(ValueError, match="field 'obs'"):
         train_elbo(HapticPOMDP(D + 1, 3, latent_dim=4, hidden_dim=8), phases, config=ELBOConfig(epochs=1),
                    progress=False)
 
 
 def test_train_elbo_warns_on_raw_counts():
-    from haptic_click.normalise import ScaleWarning
-    from haptic_click.train import ELBOConfig, train_elbo
+    from haptic_click.data.normalise import ScaleWarning
+    from haptic_click.learn.train import ELBOConfig, train_elbo
 
     rng = np.random.default_rng(0)
     raw = HapticDataset(rng.uniform(14000, 51000, (4, 6, D)), np.zeros((4, 6), int), np.zeros((4, 6), int),

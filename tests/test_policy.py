@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import numpy as np
@@ -9,15 +10,16 @@ import pytest
 import torch
 
 import haptic_click as hc
-from haptic_click import closed_loop as closed_loop_module
 from haptic_click.data import HapticDataset
 from haptic_click.evaluate import closed_loop
 from haptic_click.models import HapticPOMDP, LSTMPredictor, NonRecurrent
 from haptic_click.models.base import seeded_init
-from haptic_click.policy import LatentQPolicy, ThresholdPolicy, plan_hold_steps
-from haptic_click.qlearn import QNetwork
+from haptic_click.control.policy import LatentQPolicy, ThresholdPolicy, plan_hold_steps
+from haptic_click.learn.qlearn import QNetwork
 from haptic_click.sim.seeding import PURPOSES, episode_seeds
-from haptic_click.stats import wilson_interval
+from haptic_click.sim.stats import wilson_interval
+
+closed_loop_module = importlib.import_module("haptic_click.control.closed_loop")  # the module: its function shadows it
 
 D, A = 44, 3
 

@@ -16,12 +16,12 @@ import pytest
 import torch
 from stubs import StubRepresentation
 
-from haptic_click import qlearn
+from haptic_click.learn import qlearn
 from haptic_click.data import HapticDataset
 from haptic_click.models import HapticPOMDP
 from haptic_click.models.base import as_actions, as_obs, seeded_init
-from haptic_click.policy import LatentQPolicy
-from haptic_click.qlearn import (
+from haptic_click.control.policy import LatentQPolicy
+from haptic_click.learn.qlearn import (
     QConfig,
     QEnsemble,
     QNetwork,
@@ -34,7 +34,7 @@ from haptic_click.qlearn import (
     save_q,
     train_q,
 )
-from haptic_click.train import save_checkpoint
+from haptic_click.learn.train import save_checkpoint
 
 D, A = 4, 3
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from haptic_click.data import DatasetError, HapticDataset
-from haptic_click.normalise import GraspRelative, ZScore, check_scale, load_normaliser
-from haptic_click.recordings import load_recordings
+from haptic_click.data.normalise import GraspRelative, ZScore, check_scale, load_normaliser
+from haptic_click.data.recordings import load_recordings
 
 D = 5
 

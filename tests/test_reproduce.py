@@ -8,7 +8,7 @@ import pytest
 
 from haptic_click import cli
 from haptic_click.reproduce import PROBED, ROWS, ReproduceConfig, aggregate, tables_markdown
-from haptic_click.stats import wilson_interval
+from haptic_click.sim.stats import wilson_interval
 
 
 def fake_run(rate: float, n: int, delay: float, pred: float) -> dict:
@@ -46,10 +46,10 @@ def test_tables_show_the_spread_and_every_seed():
 
 
 def test_cli_seed_lists():
-    assert cli._seed_list("0,1,2") == (0, 1, 2)
+    assert cli.app._seed_list("0,1,2") == (0, 1, 2)
     for bad in ("", "1,1", "-1", "a"):
         with pytest.raises(argparse.ArgumentTypeError):
-            cli._seed_list(bad)
+            cli.app._seed_list(bad)
 
 
 def test_presets():

@@ -23,11 +23,11 @@ import pytest
 import torch
 
 from haptic_click import cli
-from haptic_click.checkpoint import CheckpointError, load_q, save_checkpoint
+from haptic_click.store.checkpoint import CheckpointError, load_q, save_checkpoint
 from haptic_click.data import HapticDataset
-from haptic_click.fileio import LOCK_NAME
+from haptic_click.store.fileio import LOCK_NAME
 from haptic_click.models import LSTMPredictor
-from haptic_click.runs import RUN_FILE
+from haptic_click.store.runs import RUN_FILE
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
 RNG = np.random.default_rng(12)
@@ -216,7 +216,7 @@ def test_a_crafted_pickle_never_runs(q_run, tmp_path, capsys):
         run_dir = copy_run(q_run, tmp_path / f"evil_{name}")
         torch.save({"format": "haptic_click.checkpoint", "payload": Exploit()}, run_dir / name)
         manifest = json.loads((run_dir / RUN_FILE).read_text())  # the attacker also fixes the digest
-        from haptic_click.fileio import sha256_file
+        from haptic_click.store.fileio import sha256_file
         manifest["files"]["q" if name == "q.pt" else "model"]["sha256"] = sha256_file(run_dir / name)
         (run_dir / RUN_FILE).write_text(json.dumps(manifest))
         rc, err = in_process(["evaluate", "closed-loop", "--run", run_dir, "--episodes", 2], capsys)
@@ -447,7 +447,7 @@ def test_env_rejects_a_bad_episode_length(steps):
 ])
 def test_model_constructors_name_the_bad_argument(build):
     from haptic_click import models
-    from haptic_click.qlearn import QNetwork
+    from haptic_click.learn.qlearn import QNetwork
 
     namespace = {**vars(models), "QNetwork": QNetwork}
     name = build.split("(")[0]

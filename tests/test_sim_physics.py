@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from haptic_click.sim.controller import NominalPlan
 from haptic_click.sim import physics
 from haptic_click.sim.batch import TRUTH_STEP_KEYS, BatchSim
-from haptic_click.sim.collect import rollout
+from haptic_click.sim.episodes import rollout
 from haptic_click.sim.controller import ChanceController
 from haptic_click.sim.fingertip import (LAYOUT, N_CELLS, N_TAXELS, FingertipLayout,
                                         contact_forces, load_layout)

@@ -5,7 +5,7 @@ import shutil
 import numpy as np
 import pytest
 
-import haptic_click.standard as std
+import haptic_click.data.standard as std
 from haptic_click import DatasetError, HapticDataset, load_standard
 
 REPO = std.REPO_DATASETS / "knobs-v2"  # the repository copy (captured before any monkeypatch)

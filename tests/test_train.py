@@ -17,7 +17,7 @@ from haptic_click.models import (
     LSTMPredictor,
     NonRecurrent,
 )
-from haptic_click.train import (
+from haptic_click.learn.train import (
     CheckpointError,
     ELBOConfig,
     TrainingError,

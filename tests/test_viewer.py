@@ -231,8 +231,8 @@ def test_episodes_for_cli_from_the_standard_dataset():
 def test_episodes_for_cli_under_a_policy_of_a_run(tmp_path):
     torch = pytest.importorskip("torch")
     from haptic_click.models.pomdp import HapticPOMDP
-    from haptic_click.qlearn import QNetwork, save_q
-    from haptic_click.train import save_checkpoint
+    from haptic_click.learn.qlearn import QNetwork, save_q
+    from haptic_click.learn.train import save_checkpoint
 
     torch.manual_seed(0)
     model = HapticPOMDP(44, 3, latent_dim=4, hidden_dim=16, seed=0)  # untrained is enough here

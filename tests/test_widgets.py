@@ -14,7 +14,7 @@ import haptic_click as hc
 from haptic_click import latent
 from haptic_click.models import HapticPOMDP, LSTMPredictor
 from haptic_click.sim import FAILURES, LAYOUT
-from haptic_click.stats import wilson_interval
+from haptic_click.sim.stats import wilson_interval
 from haptic_click.widgets import app_base, apps, episodes, explorer, figures
 from haptic_click.widgets.style import pressure_colors, traces_named
 
@@ -203,7 +203,7 @@ def test_normalisation_figure_shows_raw_and_normalised():
 
 
 def test_elbo_figure_from_a_real_history(small):
-    from haptic_click.train import ELBOConfig, train_elbo
+    from haptic_click.learn.train import ELBOConfig, train_elbo
 
     m = HapticPOMDP(44, 3, latent_dim=4, hidden_dim=16, action_hidden_dim=4, seed=0)
     history = train_elbo(m, small[:6], small[6:], ELBOConfig(epochs=2, batch_size=4), progress=False)
@@ -475,8 +475,8 @@ def test_knob_lab():
 
 
 def test_policy_stepper_with_a_latent_q_policy(model):
-    from haptic_click.policy import LatentQPolicy
-    from haptic_click.qlearn import QNetwork
+    from haptic_click.control.policy import LatentQPolicy
+    from haptic_click.learn.qlearn import QNetwork
 
     with torch.random.fork_rng():
         torch.manual_seed(0)

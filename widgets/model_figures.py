@@ -11,7 +11,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from haptic_click.stats import wilson_interval
+from haptic_click.sim.stats import wilson_interval
 
 from .style import (ACTION_COLORS, FAILURE_COLOR, MODEL_COLORS, PHASES, REWARD_COLORS, SUCCESS_COLOR,
                     TEMPLATE, add_cursor, add_phase_bands, vline_trace)

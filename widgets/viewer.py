@@ -56,7 +56,7 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
-from haptic_click.fileio import atomic_write_bytes
+from haptic_click.store.fileio import atomic_write_bytes
 
 from .viewer_scene import (MM, PHASES, add_gripper, add_knob, as_episodes, box_mm,
                            check_episode, diverging_rgb, episode_from_dataset, episodes_for_cli,

@@ -162,7 +162,7 @@ def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: i
 
     if run is None:
         ds = (hc.load_standard("knobs-v2", knob) if seed == 0
-              else hc.sim.collect(knob, (episode + n + 1) // 2, (episode + n + 1) // 2, seed=seed,
+              else hc.collect(knob, (episode + n + 1) // 2, (episode + n + 1) // 2, seed=seed,
                                    progress=False))
         if not 0 <= episode < len(ds):
             raise ValueError(f"--episode {episode}: the {knob} data has {len(ds)} episodes")
@@ -170,7 +170,7 @@ def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: i
                 for i in range(episode, min(episode + n, len(ds)))]
     from types import SimpleNamespace
 
-    from haptic_click.policy import QRecorder
+    from haptic_click.control.policy import QRecorder
 
     from haptic_click.reproduce import load_policy
 

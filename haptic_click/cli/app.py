@@ -11,8 +11,8 @@ import json
 import sys
 from pathlib import Path
 
-from .fileio import atomic_write_text
-from .sim import KNOBS
+from ..store.fileio import atomic_write_text
+from ..sim import KNOBS
 
 KNOB_NAMES = tuple(KNOBS)
 
@@ -66,19 +66,21 @@ def _fraction(text: str) -> float:
 
 def cmd_simulate(args) -> None:
     """Collect a dataset with the chance controller and print its summary."""
-    from .standard import build_standard
+    from ..data.standard import build_standard
 
     if args.standard:
         out = Path(args.out)
         if out.exists() and any(out.iterdir()) and not args.force:
             raise CLIError(f"{out} exists and is not empty; pass --force to overwrite")
-        from .fileio import output_folder
+        from ..evaluate.calibration import calibrate_standard
+        from ..store.fileio import output_folder
 
         with output_folder(out):
-            manifest = build_standard(args.standard, out, overwrite=args.force, progress=not args.quiet)
+            manifest = build_standard(args.standard, out, overwrite=args.force, progress=not args.quiet,
+                                      calibrate=calibrate_standard)
         print(json.dumps(manifest, indent=2))
         return
-    from .sim import collect
+    from ..data.collection import collect
 
     if args.knob is None:
         raise CLIError("--knob is required (or --standard NAME)")
@@ -89,7 +91,7 @@ def cmd_simulate(args) -> None:
         raise CLIError(f"{out} exists; pass --force to overwrite")
     if not out.parent.exists():
         raise CLIError(f"folder {out.parent} does not exist")
-    from .fileio import check_writable
+    from ..store.fileio import check_writable
 
     check_writable(out.parent)  # before the work, not after it
     ds = collect(args.knob, args.success, args.failure, seed=args.seed, progress=not args.quiet)
@@ -109,9 +111,9 @@ class _Parser(argparse.ArgumentParser):
 
 def _train_data(args):
     """The training data, its record for the manifest, and its knob (from the data when it says)."""
-    from .data import HapticDataset
-    from .runs import data_record
-    from .standard import load_standard
+    from ..data.dataset import HapticDataset
+    from ..store.runs import data_record
+    from ..data.standard import load_standard
 
     if not args.data:
         knob = args.knob or "stirrer"
@@ -125,8 +127,8 @@ def _train_data(args):
 
 def _splits(args, data):
     """``(train, val, manifest fields)``: ``--val`` data, a (group-aware) split, or no held-out data."""
-    from .data import HapticDataset
-    from .runs import data_record
+    from ..data.dataset import HapticDataset
+    from ..store.runs import data_record
 
     if args.val:
         if args.split_by:
@@ -144,9 +146,9 @@ def _model_and_elbo(args, data):
     """The model and its training, from the `reproduce` configuration (``ours`` as in the README)."""
     import dataclasses
 
-    from .reproduce import ReproduceConfig, build_models
+    from ..reproduce.pipeline import ReproduceConfig, build_models
 
-    from .train import ELBOConfig
+    from ..learn.train import ELBOConfig
 
     base = ReproduceConfig()
     elbo = ELBOConfig(epochs=args.epochs, optimizer=args.optimizer, lr=args.lr)  # patience 20 unless given
@@ -164,8 +166,8 @@ def cmd_train(args) -> None:
     """Train one representation; writes RUN/model.pt, history.json, normaliser.json and, last, run.json."""
     import dataclasses
 
-    from .fileio import output_folder
-    from .runs import FILES, RUN_FILE, invalidate, write_manifest
+    from ..store.fileio import output_folder
+    from ..store.runs import FILES, RUN_FILE, invalidate, write_manifest
 
     out = Path(args.out)
     with output_folder(out):  # writable and ours before any work
@@ -173,9 +175,9 @@ def cmd_train(args) -> None:
             for name in (RUN_FILE, *FILES.values()):
                 if (out / name).exists():
                     raise CLIError(f"{out / name} exists; pass --force to overwrite the run")
-        from .checkpoint import save_checkpoint
-        from .normalise import NORMALISERS, check_scale
-        from .train import train_elbo
+        from ..store.checkpoint import save_checkpoint
+        from ..data.normalise import NORMALISERS, check_scale
+        from ..learn.train import train_elbo
 
         data, record, knob = _train_data(args)
         train, val, split = _splits(args, data)
@@ -204,9 +206,9 @@ def cmd_train(args) -> None:
 
 def cmd_import(args) -> None:
     """Import CSV recordings into a HapticDataset .npz and print its summary."""
-    from .fileio import check_writable
-    from .normalise import check_scale
-    from .recordings import load_recordings
+    from ..store.fileio import check_writable
+    from ..data.normalise import check_scale
+    from ..data.recordings import load_recordings
 
     out = Path(args.out)
     if out.suffix != ".npz":
@@ -228,8 +230,8 @@ def cmd_import(args) -> None:
 
 def _load_run(run_dir: str, need=("model",), ignore=()):
     """A verified run: its manifest and its model (the data: `runs.load_splits`, where needed)."""
-    from .checkpoint import load_checkpoint
-    from .runs import FILES, read_manifest
+    from ..store.checkpoint import load_checkpoint
+    from ..store.runs import FILES, read_manifest
 
     info = read_manifest(run_dir, need=need, ignore=ignore)
     return info, load_checkpoint(Path(run_dir) / FILES["model"], expect_class=info["class"])
@@ -237,8 +239,8 @@ def _load_run(run_dir: str, need=("model",), ignore=()):
 
 def cmd_evaluate(args) -> None:
     """Evaluate a training run: prediction error on its held-out split, or closed loop."""
-    from .evaluate import closed_loop, prediction_error
-    from .runs import load_splits
+    from ..evaluate import closed_loop, prediction_error
+    from ..store.runs import load_splits
 
     if args.what == "prediction":
         info, model = _load_run(args.run)
@@ -249,9 +251,9 @@ def cmd_evaluate(args) -> None:
         err = prediction_error(model, val)
         print(json.dumps({str(h): list(v) for h, v in err.items()}))
         return
-    from .checkpoint import load_q
-    from .policy import LatentQPolicy
-    from .runs import FILES
+    from ..store.checkpoint import load_q
+    from ..control.policy import LatentQPolicy
+    from ..store.runs import FILES
 
     info, model = _load_run(args.run, need=("model", "q"))
     if info["knob"] not in KNOB_NAMES:
@@ -269,10 +271,10 @@ def cmd_qlearn(args) -> None:
     """Algorithm 1 on a training run's representation; writes RUN/q.pt, then updates run.json."""
     import dataclasses
 
-    from .checkpoint import save_q
-    from .fileio import output_folder
-    from .qlearn import QConfig, train_q
-    from .runs import FILES, load_splits, write_manifest
+    from ..store.checkpoint import save_q
+    from ..store.fileio import output_folder
+    from ..learn.qlearn import QConfig, train_q
+    from ..store.runs import FILES, load_splits, write_manifest
 
     run = Path(args.run)
     qpath = run / FILES["q"]
@@ -315,7 +317,7 @@ def cmd_reproduce(args) -> None:
     """Every row of Tables I and II on the three knobs."""
     import dataclasses
 
-    from .reproduce import ReproduceConfig, reproduce
+    from ..reproduce.pipeline import ReproduceConfig, reproduce
 
     if args.seed is not None and args.seeds is not None:
         raise CLIError("give --seed or --seeds, not both")
@@ -338,10 +340,10 @@ def cmd_reproduce(args) -> None:
 def cmd_view(args) -> None:
     """Serve the 3D viewer of recorded (or closed-loop) episodes on 127.0.0.1."""
     try:
-        from .widgets.viewer import serve
+        from ..widgets.viewer import serve
     except ImportError as e:  # the interactive layer is an extra
         raise CLIError(f"the viewer needs the [notebooks] extra ({e})") from None
-    from .widgets.viewer import episodes_for_cli
+    from ..widgets.viewer import episodes_for_cli
 
     episodes = episodes_for_cli(args.knob, run=args.run, episode=args.episode, seed=args.seed)
     serve(episodes, port=args.port, block=True)

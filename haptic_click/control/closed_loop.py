@@ -12,12 +12,12 @@ from typing import Any
 
 import numpy as np
 
-from .sim.batch import BatchSim
-from .sim.collect import rollout
-from .sim.knobs import KnobSpec, get_knob
-from .sim.physics import CONTROL_DT
-from .sim.seeding import episode_seeds
-from .stats import success_summary
+from ..sim.batch import BatchSim
+from ..sim.episodes import rollout
+from ..sim.knobs import KnobSpec, get_knob
+from ..sim.physics import CONTROL_DT
+from ..sim.seeding import episode_seeds
+from ..sim.stats import success_summary
 
 
 def closed_loop(policy, knob: str | KnobSpec, n_episodes: int = 200, seed: int = 0,

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .data import HapticDataset
-from .models.base import Representation
-from .qlearn import QNetwork
-from .sim.controller import NominalPlan
+from ..data.dataset import HapticDataset
+from ..models.base import Representation
+from ..learn.qlearn import QNetwork
+from ..sim.controller import NominalPlan
 
 
 def _as_frames(obs, n: int, obs_dim: int) -> tuple[np.ndarray, bool]:

@@ -5,8 +5,8 @@ import dataclasses
 
 import numpy as np
 
-from ..data import HapticDataset
-from .knobs import get_knob
+from .dataset import HapticDataset
+from ..sim.knobs import get_knob
 
 PAPER_CHANCE = {"stirrer": 0.32, "speaker": 0.38, "fan": 0.29}
 

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .fileio import atomic_write_text
+from ..store.fileio import atomic_write_text
 
 FORMAT = "haptic_click.normaliser"
 SCALE_LIMIT = 20.0

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .fileio import atomic_path
+from ..store.fileio import atomic_path
 
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 

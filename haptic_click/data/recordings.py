@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .data import DatasetError, HapticDataset
+from .dataset import DatasetError, HapticDataset
 
 Table = tuple[list[str], np.ndarray]
 """A CSV file: its header and its cells as text ``[rows, columns]``."""

@@ -7,19 +7,21 @@ files with the recorded recipe into a cache folder
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 
-from .data import DatasetError, HapticDataset
-from .fileio import atomic_write_text
+from ..sim.knobs import KNOBS
+from ..store.fileio import atomic_write_text, sha256_file
+from .collection import collect
+from .dataset import DatasetError, HapticDataset
 
 DEFAULT = "knobs-v2"
 """The standard dataset of `load_standard`, `reproduce` and the notebooks."""
 
 STANDARD = {
-    "knobs-v2": {"knobs": ("stirrer", "speaker", "fan"), "n_success": 200, "n_failure": 200,
+    "knobs-v2": {"knobs": tuple(KNOBS), "n_success": 200, "n_failure": 200,
                  "seed": 0, "batch_size": 256},
 }
 """Recipes of the standard datasets: `collect(knob, n_success, n_failure, seed, batch_size)`."""
@@ -27,16 +29,11 @@ STANDARD = {
 CALIBRATION_EPISODES = 400
 """Fresh evaluation episodes per knob of the datasheet's calibration table."""
 
-REPO_DATASETS = Path(__file__).resolve().parent.parent / "datasets"
+REPO_DATASETS = Path(__file__).resolve().parents[2] / "datasets"
 
 
-def sha256(path: Path) -> str:
-    """Hex SHA-256 of a file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+sha256 = sha256_file
+"""Hex SHA-256 of a file (`haptic_click.store.fileio.sha256_file`)."""
 
 
 def cache_dir() -> Path:
@@ -45,7 +42,7 @@ def cache_dir() -> Path:
 
 
 def build_standard(name: str, out: Path, overwrite: bool = False, progress: bool = True,
-                   calibrate: bool = True) -> dict:
+                   calibrate: Callable[[dict[str, HapticDataset]], dict] | None = None) -> dict:
     """Generate every file of a standard dataset into `out`, plus `manifest.json` and `README.md`.
 
     Args:
@@ -53,15 +50,15 @@ def build_standard(name: str, out: Path, overwrite: bool = False, progress: bool
         out: folder to write into.
         overwrite: replace existing files.
         progress: show progress bars.
-        calibrate: put the calibration table (blind timer, click oracle, chance and the
-            threshold detector on 400 fresh episodes per knob, a few minutes) into the
-            datasheet; without it the datasheet says where to find it.
+        calibrate: a function knob -> dataset ↦ calibration table whose result goes into the
+            datasheet (`haptic_click.evaluate.calibrate_standard`: blind timer, click oracle, chance
+            and the threshold detector on 400 fresh episodes per knob, a few minutes; the command
+            line passes it); None: the datasheet says where to find it. ``True`` (that function)
+            and ``False`` (None) are deprecated spellings.
 
     Returns:
         the manifest (file name -> sha256, and the recipe).
     """
-    from .sim import collect  # the simulator is needed only to regenerate
-
     recipe = _recipe(name)
     out.mkdir(parents=True, exist_ok=True)
     files, datasets = {}, {}
@@ -76,35 +73,15 @@ def build_standard(name: str, out: Path, overwrite: bool = False, progress: bool
     manifest = {"name": name, "recipe": {k: list(v) if isinstance(v, tuple) else v
                                          for k, v in recipe.items()}, "files": files}
     atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
-    from .sim.datasheet import datasheet
+    from .datasheet import datasheet
 
-    calibration = calibrate_standard(datasets) if calibrate else None
+    if isinstance(calibrate, bool):  # deprecated: the data layer does not run closed loops itself
+        from .._moved import moved_attribute
+
+        calibrate = moved_attribute(__name__, "calibrate_standard") if calibrate else None
+    calibration = calibrate(datasets) if calibrate is not None else None
     atomic_write_text(out / "README.md", datasheet(name, recipe, datasets, files, calibration))
     return manifest
-
-
-def calibrate_standard(datasets: dict[str, HapticDataset], n_episodes: int = CALIBRATION_EPISODES,
-                       seed: int = 0) -> dict[str, dict]:
-    """The datasheet's calibration: blind timer, click oracle, chance and the threshold detector.
-
-    Args:
-        datasets: knob -> the standard dataset of that knob (the threshold detector is tuned on it).
-        n_episodes: fresh evaluation-stream episodes per knob.
-        seed: seed of the evaluation stream.
-
-    Returns:
-        knob -> `sim.calibration_table` result with a `threshold` row added.
-    """
-    from .closed_loop import closed_loop
-    from .policy import ThresholdPolicy
-    from .sim.calibration import calibration_table
-
-    calibration = {}
-    for knob, ds in datasets.items():
-        calibration[knob] = calibration_table(knob, n_episodes=n_episodes, seed=seed)
-        r = closed_loop(ThresholdPolicy.fit(ds), knob, n_episodes, seed=seed)
-        calibration[knob]["threshold"] = {k: r[k] for k in ("rate", "ci95", "episodes", "failures")}
-    return calibration
 
 
 def _recipe(name: str) -> dict:
@@ -137,7 +114,7 @@ def load_standard(name: str = DEFAULT, knob: str = "stirrer", progress: bool = F
                                    f"`haptic-click simulate --standard {name} --out {folder} --force`")
             return HapticDataset.load(path)
     folder = cache_dir() / name
-    build_standard(name, folder, overwrite=True, progress=progress, calibrate=False)
+    build_standard(name, folder, overwrite=True, progress=progress)
     return HapticDataset.load(folder / f"{knob}.npz")
 
 
@@ -153,8 +130,12 @@ def dataset_for_seed(knob: str, seed: int, name: str = DEFAULT, progress: bool =
     """
     if seed == 0:
         return load_standard(name, knob, progress=progress)
-    from .sim import collect
-
     recipe = _recipe(name)
     return collect(knob, recipe["n_success"], recipe["n_failure"], seed=seed, batch_size=recipe["batch_size"],
                    progress=progress)
+
+
+def __getattr__(name: str):  # names that left this module (one release)
+    from .._moved import moved_attribute
+
+    return moved_attribute(__name__, name)

@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from .data import HapticDataset
-from .models import Representation
-from .models.base import future_actions
-from .models.latent_gaussian import LatentGaussianModel
+from ..data.dataset import HapticDataset
+from ..models import Representation
+from ..models.base import future_actions
+from ..models.latent_gaussian import LatentGaussianModel
 
 
 def latent_paths(model: Representation, dataset: HapticDataset, batch_size: int = 64,

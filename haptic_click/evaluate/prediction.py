@@ -1,10 +1,4 @@
-"""Evaluations of the paper (§IV): multi-step prediction, closed-loop success, stop timing.
-
-* prediction error (Table I, left): `prediction_error`, `prediction_errors`,
-  for any ``Representation`` (this module);
-* closed-loop success (Table I, right) and stop timing (Table II):
-  `closed_loop`, from `haptic_click.closed_loop`, also importable from here.
-"""
+"""Multi-step prediction error of any ``Representation`` (the paper's Table I, left; §IV)."""
 
 from __future__ import annotations
 
@@ -14,12 +8,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from .closed_loop import closed_loop
-from .data import iterate_batches
-from .models import Representation
-from .models.base import batch_mask, check_horizons
+from ..data.batches import iterate_batches
+from ..models import Representation
+from ..models.base import batch_mask, check_horizons
 
-__all__ = ["closed_loop", "prediction_error", "prediction_errors"]
+__all__ = ["prediction_error", "prediction_errors"]
+
 
 def prediction_errors(
     model: Representation,

@@ -27,12 +27,12 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch import nn
 from tqdm.auto import tqdm
 
-from .checkpoint import load_q, save_q  # noqa: F401  (re-exported)
-from .data import HapticDataset
-from .models.base import Representation, check_sizes, seeded_init
+from ..store.checkpoint import load_q, save_q  # noqa: F401  (re-exported)
+from ..data.dataset import HapticDataset
+from ..models.base import Representation, seeded_init
+from ..models.qnetwork import QEnsemble, QNetwork  # noqa: F401  (QEnsemble: re-exported)
 
 
 @dataclass
@@ -95,69 +95,6 @@ class QConfig:
             raise ValueError(f"QConfig.explore_from must be 'success' or 'all', got {self.explore_from!r}")
         if self.imagined_reward not in ("penalty", "model"):
             raise ValueError(f"QConfig.imagined_reward must be 'penalty' or 'model', got {self.imagined_reward!r}")
-
-
-class QNetwork(nn.Module):
-    """`Q(s_t, a)`: the value of choosing phase `a` as `a_{t+1}` in state `s_t`.
-
-    Two fully connected layers (the paper's), with a ReLU between.
-
-    Args:
-        feature_dim: size F of the state.
-        n_actions: number of phases.
-        hidden: hidden width.
-    """
-
-    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64):
-        super().__init__()
-        check_sizes("QNetwork", feature_dim=feature_dim, n_actions=n_actions, hidden=hidden)
-        self.feature_dim, self.n_actions, self.hidden = feature_dim, n_actions, hidden
-        self.net = nn.Sequential(nn.Linear(feature_dim, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
-
-    @property
-    def config(self) -> dict[str, int]:
-        """Constructor arguments."""
-        return {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden}
-
-    def forward(self, s: torch.Tensor) -> torch.Tensor:
-        """[..., F] states -> [..., A] action values."""
-        return self.net(s)
-
-
-class QEnsemble(nn.Module):
-    """The mean of `size` `QNetwork`s of one shape: ``Q(s, a) = mean_m Q_m(s, a)``.
-
-    Args:
-        feature_dim: size F of the state.
-        n_actions: number of phases.
-        hidden: hidden width of every member.
-        size: number of members (>= 2).
-    """
-
-    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64, size: int = 2):
-        super().__init__()
-        check_sizes("QEnsemble", size=size)
-        self.feature_dim, self.n_actions, self.hidden, self.size = feature_dim, n_actions, hidden, size
-        self.members = nn.ModuleList(QNetwork(feature_dim, n_actions, hidden) for _ in range(size))
-
-    @classmethod
-    def of(cls, members: list[QNetwork]) -> "QEnsemble":
-        """An ensemble holding (copies of) trained `members`."""
-        first = members[0]
-        ens = cls(first.feature_dim, first.n_actions, first.hidden, len(members))
-        for mine, theirs in zip(ens.members, members):
-            mine.load_state_dict(theirs.state_dict())
-        return ens.eval()
-
-    @property
-    def config(self) -> dict[str, int]:
-        """Constructor arguments."""
-        return {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden,
-                "size": self.size}
-
-    def forward(self, s: torch.Tensor) -> torch.Tensor:
-        """[..., F] states -> [..., A] mean action values."""
-        return torch.stack([m(s) for m in self.members]).mean(0)
 
 
 @dataclass

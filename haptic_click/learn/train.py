@@ -1,4 +1,4 @@
-"""Training of any `Representation` on its loss (checkpoints: `haptic_click.checkpoint`).
+"""Training of any `Representation` on its loss (checkpoints: `haptic_click.store.checkpoint`).
 
 For `HapticPOMDP` the loss is the negative ELBO
 (paper §III-C); the baselines bring their own losses through the same
@@ -22,17 +22,17 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from .checkpoint import (  # noqa: F401  (re-exported: the checkpoint API's former home)
+from ..store.checkpoint import (  # noqa: F401  (re-exported: the checkpoint API's former home)
     SCHEMA_VERSION,
     CheckpointError,
     load_checkpoint,
     read_checkpoint,
     save_checkpoint,
 )
-from .data import iterate_batches  # noqa: F401  (re-exported: its former home)
-from .models import LossOptions, Representation
-from .models.base import batch_mask
-from .normalise import ScaleWarning, check_scale
+from ..data.batches import iterate_batches  # noqa: F401  (re-exported: its former home)
+from ..models import LossOptions, Representation
+from ..models.base import batch_mask
+from ..data.normalise import ScaleWarning, check_scale
 
 OPTIMIZERS = ("adam", "adadelta")
 _DEFAULT_LR = {"adam": 1e-3, "adadelta": 1.0}

@@ -28,7 +28,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from ..data import batch_mask  # noqa: F401  (re-exported: the models' former home)
+from ..data.batches import batch_mask  # noqa: F401  (re-exported: the models' former home)
 
 Batch = Mapping[str, torch.Tensor]
 

@@ -23,27 +23,27 @@ from typing import Any
 
 import numpy as np
 
-from .checkpoint import load_checkpoint, load_q, save_checkpoint, save_q
-from .closed_loop import closed_loop
-from .evaluate import prediction_error
-from .fileio import atomic_write_text, output_folder, sha256_file
-from .latent import clicked_probe
-from .models import (
+from ..store.checkpoint import load_checkpoint, load_q, save_checkpoint, save_q
+from ..control.closed_loop import closed_loop
+from ..evaluate.prediction import prediction_error
+from ..store.fileio import atomic_write_text, output_folder, sha256_file
+from ..evaluate.latent import clicked_probe
+from ..models import (
     ChancePredictor,
     HapticPOMDP,
     LastFramePredictor,
     LSTMPredictor,
     NonRecurrent,
 )
-from .policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
-from .qlearn import QConfig, train_q
-from .runs import RunError, versions
-from . import sim
-from .sim import ChanceController, ClickOracle
-from .sim.seeding import episode_seeds
-from .standard import dataset_for_seed
-from .stats import wilson_interval
-from .train import ELBOConfig, train_elbo
+from ..control.policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
+from ..learn.qlearn import QConfig, train_q
+from ..store.runs import RunError, versions
+from .. import sim
+from ..sim import ChanceController, ClickOracle
+from ..sim.seeding import episode_seeds
+from ..data.standard import dataset_for_seed
+from ..sim.stats import wilson_interval
+from ..learn.train import ELBOConfig, train_elbo
 
 KNOBS = tuple(sim.KNOBS)
 ROWS = ("chance", "timer", "threshold", "non_recurrent", "lstm", "ours_paper", "ours_no_explore", "ours", "oracle")

@@ -6,15 +6,16 @@
 view of one episode, `KnobVectorEnv` of N episodes (a `BatchSim` with
 next-step autoreset, `gymnasium.make_vec(id, num_envs=N,
 vectorization_mode="vector_entry_point")`); `ChanceController` is the
-paper's chance baseline and data-collection controller; `collect` records a
-`HapticDataset` with it. `NominalPlan` (a blind timer) and `ClickOracle` (reads
+paper's chance baseline and data-collection controller; `collect_arrays` records
+episodes with it as numpy arrays (`haptic_click.data.collect` wraps them in a
+`HapticDataset`: the simulator imports nothing above it). `NominalPlan` (a blind timer) and `ClickOracle` (reads
 the simulator's click) bound the task from below and above;
 `calibration_table` measures both beside chance.
 """
 import gymnasium as _gym
 
 from .batch import TRUTH_STEP_KEYS, BatchSim
-from .collect import collect, rollout
+from .episodes import collect_arrays, rollout
 from .calibration import calibration_table, timer_sweep
 from .controller import ChanceController, ClickOracle, NominalPlan
 from .env import KnobEnv
@@ -34,5 +35,11 @@ for _name, _id in ENV_IDS.items():
 
 __all__ = ["BatchSim", "ChanceController", "ClickOracle", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOBS",
            "KnobEnv", "KnobSpec", "KnobVectorEnv", "LAYOUT", "N_TAXELS", "NominalPlan", "PHASES",
-           "TRUTH_STEP_KEYS", "calibration_table", "collect", "episode_seeds", "get_knob", "rollout",
+           "TRUTH_STEP_KEYS", "calibration_table", "collect_arrays", "episode_seeds", "get_knob", "rollout",
            "switch_torque", "timer_sweep", "wells_torque"]
+
+
+def __getattr__(name: str):  # `collect` moved to the data layer (one release)
+    from .._moved import moved_attribute
+
+    return moved_attribute(__name__, name)

@@ -18,9 +18,9 @@ from typing import Sequence
 
 import numpy as np
 
-from ..stats import success_summary
+from .stats import success_summary
 from .batch import BatchSim
-from .collect import start
+from .episodes import start
 from .controller import ChanceController, ClickOracle, NominalPlan
 from .knobs import KnobSpec, get_knob
 from .seeding import episode_seeds

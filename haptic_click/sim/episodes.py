@@ -1,10 +1,10 @@
-"""Collecting datasets with the chance controller, as the paper did."""
+"""Running episodes to their end: `rollout` (any policy) and `collect_arrays` (the chance controller, as the paper
+collected its data), as numpy arrays; the data layer wraps them (`haptic_click.data.collect`)."""
 from __future__ import annotations
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..data import HapticDataset
 from .batch import TRUTH_STEP_KEYS, BatchSim
 from .controller import ChanceController
 from .knobs import KnobSpec, get_knob
@@ -71,9 +71,9 @@ def rollout(sim: BatchSim, policy, progress: bool = False) -> dict[str, np.ndarr
     return out
 
 
-def collect(knob: str | KnobSpec, n_success: int, n_failure: int, seed: int = 0,
-            batch_size: int = 256, max_episodes: int = 20000, progress: bool = True) -> HapticDataset:
-    """Collect a dataset with the chance controller (the paper's procedure).
+def collect_arrays(knob: str | KnobSpec, n_success: int, n_failure: int, seed: int = 0,
+                   batch_size: int = 256, max_episodes: int = 20000, progress: bool = True) -> dict:
+    """Collect episodes with the chance controller (the paper's procedure), as the arrays of a dataset.
 
     Episodes run in batches; every episode (its physics and its plan) draws
     from its own seed, and the first `n_success` successes and the first
@@ -90,7 +90,8 @@ def collect(knob: str | KnobSpec, n_success: int, n_failure: int, seed: int = 0,
         progress: show a tqdm bar.
 
     Returns:
-        `HapticDataset` with ground truth (`truth`) and metadata (`meta`).
+        the keyword arguments of `HapticDataset`: ``obs`` float32 [N, T, 44], ``actions`` int64 [N, T],
+        ``rewards`` int8 [N, T], ``lengths`` [N], ``success`` bool [N], ``truth`` (name -> [N, ...]) and ``meta``.
     """
     spec = get_knob(knob)
     if n_success < 0 or n_failure < 0 or n_success + n_failure == 0:
@@ -115,10 +116,10 @@ def collect(knob: str | KnobSpec, n_success: int, n_failure: int, seed: int = 0,
                 bar.update(1)
         start = stop
     bar.close()
-    return _to_dataset(spec, keep, seed, start)
+    return _gather(spec, keep, seed, start)
 
 
-def _to_dataset(spec: KnobSpec, keep, seed: int, n_run: int) -> HapticDataset:
+def _gather(spec: KnobSpec, keep, seed: int, n_run: int) -> dict:
     t_max = max(int(out["lengths"][b]) for _, out, b in keep)
 
     def gather(key):
@@ -134,7 +135,6 @@ def _to_dataset(spec: KnobSpec, keep, seed: int, n_run: int) -> HapticDataset:
     truth["episode"] = np.array([i for i, _, _ in keep], dtype=np.int64)
     meta = {"knob": spec.name, "seed": seed, "episodes_run": n_run, "controller": "chance",
             "control_dt": CONTROL_DT, "phases": list(PHASES)}
-    return HapticDataset(obs=gather("obs").astype(np.float32), actions=gather("actions"),
-                         rewards=gather("rewards"), lengths=np.array([out["lengths"][b] for _, out, b in keep]),
-                         success=np.array([out["success"][b] for _, out, b in keep]),
-                         truth=truth, meta=meta)
+    return {"obs": gather("obs").astype(np.float32), "actions": gather("actions"), "rewards": gather("rewards"),
+            "lengths": np.array([out["lengths"][b] for _, out, b in keep]),
+            "success": np.array([out["success"][b] for _, out, b in keep]), "truth": truth, "meta": meta}

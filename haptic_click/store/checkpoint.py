@@ -26,8 +26,8 @@ import torch
 from .fileio import atomic_write_bytes
 
 if TYPE_CHECKING:
-    from .models import Representation
-    from .qlearn import QEnsemble, QNetwork
+    from ..models import Representation
+    from ..models.qnetwork import QEnsemble, QNetwork
 
 SCHEMA_VERSION = 1
 FORMAT = "haptic_click.checkpoint"
@@ -163,7 +163,7 @@ def load_checkpoint(path: str | os.PathLike, expect_class: type | str | None = N
         if diff:
             text = ", ".join(f"{k}={a!r} (expected {b!r})" for k, (a, b) in diff.items())
             raise CheckpointError(f"{path} has another configuration: {text}")
-    from .models import model_class
+    from ..models import model_class
 
     try:
         cls = model_class(name)
@@ -195,7 +195,7 @@ def load_q(path: str | os.PathLike) -> "QNetwork":
         FileNotFoundError: no such file.
         CheckpointError: unreadable, not a Q-network, or weights that do not fit.
     """
-    from .qlearn import QEnsemble, QNetwork
+    from ..models.qnetwork import QEnsemble, QNetwork
 
     path = Path(path)
     payload = read_checkpoint(path, kind="q_network")

@@ -49,7 +49,7 @@ def versions() -> dict[str, str]:
     import sklearn
     import torch
 
-    from . import __version__
+    from .. import __version__
     return {"haptic_click": __version__, "python": platform.python_version(), "numpy": np.__version__,
             "torch": torch.__version__, "gymnasium": gymnasium.__version__, "scikit-learn": sklearn.__version__}
 
@@ -153,8 +153,8 @@ def read_manifest(folder: str | os.PathLike, need: tuple[str, ...] = ("model",),
 
 def load_data(manifest: dict[str, Any], run: str | os.PathLike, key: str = "data"):
     """The dataset a run was trained on (or its held-out ``val_data``), checked against its digest."""
-    from .data import HapticDataset
-    from .standard import load_standard
+    from ..data.dataset import HapticDataset
+    from ..data.standard import load_standard
 
     rec = manifest[key]
     if not isinstance(rec, dict):
@@ -183,7 +183,7 @@ def load_splits(manifest: dict[str, Any], run: str | os.PathLike):
     else:
         train, val = data, None
     if "normaliser" in manifest["files"]:
-        from .normalise import load_normaliser
+        from ..data.normalise import load_normaliser
 
         norm = load_normaliser(Path(run) / FILES["normaliser"])
         train, val = norm(train), (None if val is None else norm(val))

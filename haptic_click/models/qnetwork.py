@@ -1,0 +1,74 @@
+"""Q-networks over a learned state: `QNetwork` (the paper's two layers) and `QEnsemble` (their mean).
+
+Trained by `haptic_click.learn.qlearn.train_q`; saved and loaded by `haptic_click.store.checkpoint`
+(`save_q`, `load_q`).
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from .base import check_sizes
+
+
+class QNetwork(nn.Module):
+    """`Q(s_t, a)`: the value of choosing phase `a` as `a_{t+1}` in state `s_t`.
+
+    Two fully connected layers (the paper's), with a ReLU between.
+
+    Args:
+        feature_dim: size F of the state.
+        n_actions: number of phases.
+        hidden: hidden width.
+    """
+
+    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64):
+        super().__init__()
+        check_sizes("QNetwork", feature_dim=feature_dim, n_actions=n_actions, hidden=hidden)
+        self.feature_dim, self.n_actions, self.hidden = feature_dim, n_actions, hidden
+        self.net = nn.Sequential(nn.Linear(feature_dim, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
+
+    @property
+    def config(self) -> dict[str, int]:
+        """Constructor arguments."""
+        return {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden}
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        """[..., F] states -> [..., A] action values."""
+        return self.net(s)
+
+
+class QEnsemble(nn.Module):
+    """The mean of `size` `QNetwork`s of one shape: ``Q(s, a) = mean_m Q_m(s, a)``.
+
+    Args:
+        feature_dim: size F of the state.
+        n_actions: number of phases.
+        hidden: hidden width of every member.
+        size: number of members (>= 2).
+    """
+
+    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64, size: int = 2):
+        super().__init__()
+        check_sizes("QEnsemble", size=size)
+        self.feature_dim, self.n_actions, self.hidden, self.size = feature_dim, n_actions, hidden, size
+        self.members = nn.ModuleList(QNetwork(feature_dim, n_actions, hidden) for _ in range(size))
+
+    @classmethod
+    def of(cls, members: list[QNetwork]) -> "QEnsemble":
+        """An ensemble holding (copies of) trained `members`."""
+        first = members[0]
+        ens = cls(first.feature_dim, first.n_actions, first.hidden, len(members))
+        for mine, theirs in zip(ens.members, members):
+            mine.load_state_dict(theirs.state_dict())
+        return ens.eval()
+
+    @property
+    def config(self) -> dict[str, int]:
+        """Constructor arguments."""
+        return {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden,
+                "size": self.size}
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        """[..., F] states -> [..., A] mean action values."""
+        return torch.stack([m(s) for m in self.members]).mean(0)

@@ -1,0 +1,29 @@
+"""`haptic-click reproduce`: every row of the paper's Tables I and II on all three knobs.
+
+* `pipeline.py`: `ReproduceConfig` and the steps of one knob (`build_models`, `train_models`,
+  `fit_policies`, `evaluate_rows`, together `run_knob`), and `reproduce` over knobs and seeds;
+* `tables.py`: `aggregate` over seeds and `tables_markdown`, beside the paper's numbers (`PAPER`);
+* `folders.py`: the layout of a reproduce folder (`checkpoint_dir`) and `load_policy` from it;
+* `workers.py`: the knob x seed jobs in parallel processes.
+"""
+from __future__ import annotations
+
+from .pipeline import (
+    KNOBS,
+    POLICIES,
+    PROBED,
+    ROWS,
+    ReproduceConfig,
+    best_oracle,
+    build_models,
+    evaluate_rows,
+    fit_policies,
+    reproduce,
+    run_knob,
+    train_models,
+)
+from .pipeline import aggregate, checkpoint_dir, load_policy, PAPER, tables_markdown  # split out next
+
+__all__ = ["KNOBS", "PAPER", "POLICIES", "PROBED", "ROWS", "ReproduceConfig", "aggregate", "best_oracle",
+           "build_models", "checkpoint_dir", "evaluate_rows", "fit_policies", "load_policy", "reproduce",
+           "run_knob", "tables_markdown", "train_models"]
