@@ -27,6 +27,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from haptic_click.sim.knobs import KNOB_NAMES
+
 Q_ROWS = {
     "paper": ({}, False),
     "+ fixed hold": ({}, True),
@@ -91,7 +93,7 @@ def job(args) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--knobs", nargs="+", default=["stirrer", "speaker", "fan"], help="knobs to run")
+    ap.add_argument("--knobs", nargs="+", default=list(KNOB_NAMES), help="knobs to run")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="seeds (new data, models, episodes)")
     ap.add_argument("--epochs", type=int, default=150, help="ELBO epochs (early stopping as in reproduce)")
     ap.add_argument("--episodes", type=int, default=200, help="evaluation episodes per cell")

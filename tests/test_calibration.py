@@ -15,7 +15,7 @@ from haptic_click.sim import BatchSim, ClickOracle, NominalPlan, calibration_tab
 from haptic_click.sim.calibration import outcomes
 from haptic_click.sim.seeding import episode_seeds
 
-KNOB_NAMES = ("stirrer", "speaker", "fan")
+KNOB_NAMES = hc.sim.KNOB_NAMES
 
 
 @pytest.mark.slow

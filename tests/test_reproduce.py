@@ -46,10 +46,10 @@ def test_tables_show_the_spread_and_every_seed():
 
 
 def test_cli_seed_lists():
-    assert cli.app._seed_list("0,1,2") == (0, 1, 2)
+    assert cli.types.seed_list("0,1,2") == (0, 1, 2)
     for bad in ("", "1,1", "-1", "a"):
         with pytest.raises(argparse.ArgumentTypeError):
-            cli.app._seed_list(bad)
+            cli.types.seed_list(bad)
 
 
 def test_presets():

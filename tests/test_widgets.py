@@ -30,7 +30,7 @@ def one_torch_thread():
 
 @pytest.fixture(scope="module")
 def data():
-    return {k: hc.load_standard("knobs-v2", knob=k) for k in ("stirrer", "speaker", "fan")}
+    return {k: hc.load_standard("knobs-v2", knob=k) for k in hc.sim.KNOB_NAMES}
 
 
 @pytest.fixture(scope="module")

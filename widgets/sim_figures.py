@@ -10,7 +10,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from haptic_click.sim import LAYOUT, KnobSpec, get_knob, switch_torque, wells_torque
+from haptic_click.sim import KNOB_NAMES, LAYOUT, KnobSpec, get_knob, switch_torque, wells_torque
 from haptic_click.sim.knobs import DEG
 from haptic_click.sim.physics import GRID_DEG, GRID_HI_DEG, GRID_LO_DEG, detent_table, draw_knob_params
 
@@ -72,7 +72,7 @@ def without_free_travel(params: Mapping[str, float]) -> dict[str, float]:
     return p
 
 
-def detent_torque_figure(knobs: Sequence[str | KnobSpec] = ("stirrer", "speaker", "fan"),
+def detent_torque_figure(knobs: Sequence[str | KnobSpec] = KNOB_NAMES,
                          n_episodes: int = 5, seed: int = 0) -> go.Figure:
     """Detent torque against knob travel, one row per knob.
 

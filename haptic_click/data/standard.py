@@ -12,7 +12,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from ..sim.knobs import KNOBS
+from ..sim.knobs import KNOB_NAMES
 from ..store.fileio import atomic_write_text, sha256_file
 from .collection import collect
 from .dataset import DatasetError, HapticDataset
@@ -21,7 +21,7 @@ DEFAULT = "knobs-v2"
 """The standard dataset of `load_standard`, `reproduce` and the notebooks."""
 
 STANDARD = {
-    "knobs-v2": {"knobs": tuple(KNOBS), "n_success": 200, "n_failure": 200,
+    "knobs-v2": {"knobs": KNOB_NAMES, "n_success": 200, "n_failure": 200,
                  "seed": 0, "batch_size": 256},
 }
 """Recipes of the standard datasets: `collect(knob, n_success, n_failure, seed, batch_size)`."""

@@ -8,11 +8,8 @@
 """
 from __future__ import annotations
 
+from .folders import POLICIES, checkpoint_dir, load_policy
 from .pipeline import (
-    KNOBS,
-    POLICIES,
-    PROBED,
-    ROWS,
     ReproduceConfig,
     best_oracle,
     build_models,
@@ -22,7 +19,7 @@ from .pipeline import (
     run_knob,
     train_models,
 )
-from .pipeline import aggregate, checkpoint_dir, load_policy, PAPER, tables_markdown  # split out next
+from .tables import KNOBS, PAPER, PROBED, ROWS, aggregate, tables_markdown
 
 __all__ = ["KNOBS", "PAPER", "POLICIES", "PROBED", "ROWS", "ReproduceConfig", "aggregate", "best_oracle",
            "build_models", "checkpoint_dir", "evaluate_rows", "fit_policies", "load_policy", "reproduce",

@@ -13,17 +13,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import multiprocessing
 import os
-import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
-from ..store.checkpoint import load_checkpoint, load_q, save_checkpoint, save_q
+from ..store.checkpoint import save_checkpoint, save_q
 from ..control.closed_loop import closed_loop
 from ..evaluate.prediction import prediction_error
 from ..store.fileio import atomic_write_text, output_folder, sha256_file
@@ -37,28 +34,14 @@ from ..models import (
 )
 from ..control.policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
 from ..learn.qlearn import QConfig, train_q
-from ..store.runs import RunError, versions
-from .. import sim
+from ..store.runs import versions
 from ..sim import ChanceController, ClickOracle
 from ..sim.seeding import episode_seeds
 from ..data.standard import dataset_for_seed
-from ..sim.stats import wilson_interval
 from ..learn.train import ELBOConfig, train_elbo
-
-KNOBS = tuple(sim.KNOBS)
-ROWS = ("chance", "timer", "threshold", "non_recurrent", "lstm", "ours_paper", "ours_no_explore", "ours", "oracle")
-"""Closed-loop rows: blind baselines first, the learned rows, then the oracle (an upper bound)."""
-PROBED = ("ours", "ours_paper", "lstm", "non_recurrent", "last_frame")
-"""Representations whose "clicked yet" probe is reported (`last_frame`: the raw frame)."""
-POLICIES = "policies.json"
-"""Per knob and seed: the learned rows' files with their digests (written last)."""
-PAPER = {
-    "prediction": {"ours": (0.72, 0.79, 0.78), "lstm": (0.33, 1.01, 1.76),
-                   "non_recurrent": (1.39, 5.0e5, 3.2e7), "chance": (6.68, 6.68, 6.68)},
-    "success": {"chance": (32.0, 38.0, 29.0), "ours": (80.0, 73.3, 86.7)},
-    "timing": {"stirrer": (0.18, 0.62), "speaker": (0.54, 1.47), "fan": (-0.41, 0.34)},
-}
-"""The paper's numbers (Table I left in its own units; success in %; Table II in s)."""
+from .folders import POLICIES
+from .tables import KNOBS, PROBED, ROWS, aggregate, tables_markdown
+from .workers import run_parallel
 
 
 @dataclass
@@ -252,93 +235,6 @@ def best_oracle(knob: str, episodes: int, seed: int, hold: int, delays=(0, 1, 2,
     return best
 
 
-def checkpoint_dir(run: str | os.PathLike, knob: str, seed: int | None = None) -> Path:
-    """Folder of one knob's checkpoints in a `reproduce` output (`ours.pt`, `q_ours.pt`, ...).
-
-    Args:
-        run: the `reproduce` output folder.
-        knob: knob name.
-        seed: which seed's models; None = the first seed of the run's `results.json`
-            (or the only `seed_*` folder).
-
-    Raises:
-        FileNotFoundError: the folder is not there.
-    """
-    run = Path(run)
-    if seed is None:
-        res = run / "results.json"
-        if res.exists():
-            seed = int(json.loads(res.read_text())["config"]["seeds"][0])
-        else:
-            found = sorted(run.glob("seed_*"))
-            if len(found) != 1:
-                raise FileNotFoundError(f"{run}: no results.json and {len(found)} seed_* folders; give the seed")
-            seed = int(found[0].name.split("_", 1)[1])
-    folder = run / f"seed_{seed}" / knob
-    if not folder.is_dir():
-        raise FileNotFoundError(f"{folder}: no checkpoints of {knob} for seed {seed} in this run")
-    return folder
-
-
-def load_policy(run: str | os.PathLike, knob: str, row: str = "ours", seed: int | None = None) -> LatentQPolicy:
-    """A learned closed-loop policy of a `reproduce` output, as it was evaluated.
-
-    Args:
-        run: the `reproduce` output folder.
-        knob: knob name.
-        row: a learned row (`ours`, `ours_paper`, `ours_no_explore`, `lstm`, `non_recurrent`).
-        seed: which seed's models (None: the run's first seed).
-    """
-    folder = checkpoint_dir(run, knob, seed)
-    path = folder / POLICIES
-    try:
-        spec = json.loads(path.read_text())
-        entry = spec[row] if isinstance(spec, dict) else None
-    except FileNotFoundError:
-        raise RunError(f"{path} is missing: an incomplete run (interrupted?); run reproduce again") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise RunError(f"{path}: not valid JSON ({err})") from None
-    except KeyError:
-        raise RunError(f"{path}: no learned row {row!r}; rows: {sorted(spec)}") from None
-    if not isinstance(entry, dict) or not {"model", "q", "hold_steps"} <= set(entry):
-        raise RunError(f"{path}: damaged entry for {row!r}")
-    for name, digest in entry.get("sha256", {}).items():
-        if not (folder / name).is_file() or sha256_file(folder / name) != digest:
-            raise RunError(f"{folder / name} is missing or does not match {path} (changed after the run)")
-    return LatentQPolicy(load_checkpoint(folder / entry["model"]), load_q(folder / entry["q"]), name=row,
-                         hold_steps=entry["hold_steps"])
-
-
-def _worker_init() -> None:
-    """Pool workers: Ctrl-C is the parent's to handle; SIGTERM (from `Pool.terminate`)
-    exits through ``finally`` blocks, so a worker never leaves a temp file."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _exit_143)
-
-
-def _exit_143(signum, frame) -> None:
-    raise SystemExit(143)
-
-
-def _run_parallel(jobs: list, workers: int) -> list:
-    """`_run_job` over `jobs` in spawned worker processes; Ctrl-C / SIGTERM stop them all quietly."""
-    ctx = multiprocessing.get_context("spawn")
-    sigint = signal.signal(signal.SIGINT, signal.SIG_IGN)  # workers are born ignoring Ctrl-C
-    try:
-        pool = ctx.Pool(processes=workers, initializer=_worker_init)
-    finally:
-        signal.signal(signal.SIGINT, sigint)
-    try:
-        done = pool.map(_run_job, jobs, chunksize=1)
-        pool.close()
-        return done
-    except BaseException:
-        pool.terminate()
-        raise
-    finally:
-        pool.join()
-
-
 def _run_job(job) -> dict[str, Any]:
     """One (knob, seed) in a worker process: one torch thread (small models; 2 cores)."""
     import torch
@@ -350,59 +246,6 @@ def _run_job(job) -> dict[str, Any]:
         return run_knob(knob, cfg, out, seed=seed, progress=progress)
     finally:
         torch.set_num_threads(threads)
-
-
-def _pooled_timing(parts: list[dict]) -> dict[str, Any]:
-    """Mean and std of the stop delay over the successes of all seeds (exact pooling)."""
-    parts = [p for p in parts if p["n"]]
-    n = sum(p["n"] for p in parts)
-    if not n:
-        return {"mean_s": None, "std_s": None, "n": 0}
-    mean = sum(p["n"] * p["mean_s"] for p in parts) / n
-    var = sum(p["n"] * (p["std_s"] ** 2 + (p["mean_s"] - mean) ** 2) for p in parts) / n
-    return {"mean_s": mean, "std_s": float(np.sqrt(var)), "n": n}
-
-
-def aggregate(per_seed: dict[int, dict[str, dict[str, Any]]]) -> dict[str, Any]:
-    """Across seeds: success mean / std / min with a pooled Wilson interval, pooled timing,
-    mean prediction errors (and their std across seeds), mean probes.
-
-    Args:
-        per_seed: seed -> knob -> the result of `run_knob`.
-    """
-    seeds = sorted(per_seed)
-    knobs = list(per_seed[seeds[0]])
-    out: dict[str, Any] = {"prediction": {}, "prediction_seed_std": {}, "success": {}, "timing": {},
-                           "timing_by_row": {}, "probe": {}}
-    for knob in knobs:
-        runs = [per_seed[s][knob] for s in seeds]
-        out["prediction"][knob], out["prediction_seed_std"][knob] = {}, {}
-        for m in runs[0]["prediction"]:
-            hs = runs[0]["prediction"][m]
-            out["prediction"][knob][m] = {h: [float(np.mean([r["prediction"][m][h][i] for r in runs])) for i in (0, 1)]
-                                          for h in hs}
-            out["prediction_seed_std"][knob][m] = {h: float(np.std([r["prediction"][m][h][0] for r in runs]))
-                                                   for h in hs}
-        out["success"][knob], out["timing_by_row"][knob] = {}, {}
-        for row in ROWS:
-            cells = [r["success"][row] for r in runs]
-            rates = [c["rate"] for c in cells]
-            k = sum(round(c["rate"] * c["episodes"]) for c in cells)
-            n = sum(c["episodes"] for c in cells)
-            fails: dict[str, int] = {}
-            for c in cells:
-                for reason, v in c["failures"].items():
-                    fails[reason] = fails.get(reason, 0) + v
-            out["success"][knob][row] = {"rate": float(np.mean(rates)), "rate_std": float(np.std(rates)),
-                                         "rate_min": float(np.min(rates)), "rates": rates,
-                                         "ci95": list(wilson_interval(k, n)), "episodes": n,
-                                         "failures": dict(sorted(fails.items(), key=lambda kv: -kv[1]))}
-            if "k" in cells[0]:  # the oracle's delay, per seed
-                out["success"][knob][row]["k"] = [c["k"] for c in cells]
-            out["timing_by_row"][knob][row] = _pooled_timing([r["timing"][row] for r in runs])
-        out["timing"][knob] = out["timing_by_row"][knob]["ours"]
-        out["probe"][knob] = {m: float(np.mean([r["probe"][m] for r in runs])) for m in runs[0]["probe"]}
-    return out
 
 
 def reproduce(cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False,
@@ -432,7 +275,7 @@ def _reproduce(cfg: ReproduceConfig, out: Path, progress: bool) -> dict[str, Any
     t0 = time.time()
     jobs = [(k, s, cfg, out / f"seed_{s}", False) for s in cfg.seeds for k in cfg.knobs]
     if cfg.workers > 1 and len(jobs) > 1:
-        done = _run_parallel(jobs, min(cfg.workers, len(jobs)))
+        done = run_parallel(_run_job, jobs, min(cfg.workers, len(jobs)))
     else:
         done = [_run_job(j[:4] + (progress,)) for j in jobs]
     per_seed: dict[int, dict[str, Any]] = {}
@@ -450,78 +293,3 @@ def _reproduce(cfg: ReproduceConfig, out: Path, progress: bool) -> dict[str, Any
     return results
 
 
-def _fmt(x, pct=False):
-    if x is None:
-        return "–"
-    return f"{100 * x:.1f}" if pct else (f"{x:.3g}" if abs(x) < 1e4 else f"{x:.1e}")
-
-
-def tables_markdown(results: dict[str, Any]) -> str:
-    """Tables I and II (mean across seeds, with the spread) beside the paper's numbers, the probe,
-    failure reasons, the configuration and versions."""
-    knobs = list(results["prediction"])
-    seeds = list(results["config"]["seeds"])
-    multi = len(seeds) > 1
-    lines = ["# Reproduction of Tables I and II", "",
-             f"Wall time: {results['wall_time_s']:.0f} s. Seeds {', '.join(map(str, seeds))} (each: new data, "
-             f"models and evaluation episodes), quick={results['config']['quick']}.", "",
-             "## Table I (left): multi-step haptic prediction error (L2 over 44 values, held-out sequences)", "",
-             "Mean ± std over held-out steps" + (" (averaged over seeds; ± across seeds in brackets)" if multi else "")
-             + ". `last_frame` repeats o_t (persistence); `chance` draws a random training frame.", "",
-             "| knob | model | 1 step | 5 steps | 10 steps | paper 1 / 5 / 10 |", "|---|---|---|---|---|---|"]
-    for knob in knobs:
-        for m, v in results["prediction"][knob].items():
-            p = PAPER["prediction"].get(m, (None,) * 3)
-            spread = results.get("prediction_seed_std", {}).get(knob, {}).get(m, {})
-            cells = [f"{_fmt(v[h][0])} ± {_fmt(v[h][1])}" + (f" [{_fmt(spread[h])}]" if multi and h in spread else "")
-                     for h in ("1", "5", "10")]
-            lines.append(f"| {knob} | {m} | " + " | ".join(cells) + " | " + " / ".join(_fmt(x) for x in p) + " |")
-    lines += ["", "The paper's units differ (its own normalisation); compare the shapes across horizons.", "",
-              "## Table I (right): closed-loop success rate, %", "",
-              ("Mean ± std across seeds, (minimum seed), [95 % Wilson interval of all episodes pooled]. "
-               if multi else "[95 % Wilson interval]. ")
-              + "Blind rows first (`chance`, `timer`: the best fixed plan tuned on the training split); "
-              "`oracle` stops k steps after the simulator's click: an upper bound, not a policy.", "",
-              "| row | " + " | ".join(knobs) + " | paper (" + " / ".join(KNOBS) + ") |",
-              "|---|" + "---|" * len(knobs) + "---|"]
-    for row in ROWS:
-        cells = []
-        for knob in knobs:
-            s = results["success"][knob][row]
-            lo, hi = s["ci95"]
-            if multi:
-                cells.append(f"{_fmt(s['rate'], True)} ± {_fmt(s['rate_std'], True)} ({_fmt(s['rate_min'], True)}) "
-                             f"[{_fmt(lo, True)}, {_fmt(hi, True)}]")
-            else:
-                cells.append(f"{_fmt(s['rate'], True)} [{_fmt(lo, True)}, {_fmt(hi, True)}] (n={s['episodes']})")
-        paper = " / ".join(_fmt(x) for x in PAPER["success"].get(row, (None,) * 3))
-        lines.append(f"| {row} | " + " | ".join(cells) + f" | {paper} |")
-    if multi:
-        lines += ["", "Per seed (%):", "", "| row | " + " | ".join(knobs) + " |", "|---|" + "---|" * len(knobs)]
-        for row in ROWS:
-            per_seed = (" / ".join(_fmt(r, True) for r in results["success"][k][row]["rates"]) for k in knobs)
-            lines.append(f"| {row} | " + " | ".join(per_seed) + " |")
-    lines += ["", "## Table II: stop time minus click time on successes, s (mean ± std, all seeds pooled)", "",
-              "| row | " + " | ".join(knobs) + " |", "|---|" + "---|" * len(knobs)]
-    for row in ROWS:
-        cells = []
-        for knob in knobs:
-            t = results["timing_by_row"][knob][row]
-            cells.append("–" if t["mean_s"] is None else f"{t['mean_s']:.2f} ± {t['std_s']:.2f} (n={t['n']})")
-        lines.append(f"| {row} | " + " | ".join(cells) + " |")
-    lines.append("| paper (ours) | " + " | ".join(f"{m:.2f} ± {s:.2f}" for m, s in
-                                                (PAPER["timing"][k] for k in knobs)) + " |")
-    lines += ["", "## Does the state keep the click? (linear probe, held-out rotating frames)", "",
-              "Accuracy of a logistic-regression probe of \"clicked yet\" (labels from the simulator, for "
-              "evaluation only) from each representation's state; `last_frame` probes the raw frame.", "",
-              "| knob | " + " | ".join(PROBED) + " |", "|---|" + "---|" * len(PROBED)]
-    for knob in knobs:
-        lines.append(f"| {knob} | " + " | ".join(f"{results['probe'][knob][m]:.3f}" for m in PROBED) + " |")
-    lines += ["", "## Failure reasons (closed loop, all seeds)", "", "| knob | row | failures |", "|---|---|---|"]
-    for knob in knobs:
-        for row in ROWS:
-            f = results["success"][knob][row]["failures"]
-            lines.append(f"| {knob} | {row} | " + (", ".join(f"{k} {v}" for k, v in f.items()) or "none") + " |")
-    lines += ["", "## Configuration", "", "```json", json.dumps(results["config"], indent=1, default=str), "```",
-              "", "## Versions", "", "```json", json.dumps(results["versions"], indent=1), "```", ""]
-    return "\n".join(lines)

@@ -20,7 +20,7 @@ from .calibration import calibration_table, timer_sweep
 from .controller import ChanceController, ClickOracle, NominalPlan
 from .env import KnobEnv
 from .fingertip import LAYOUT, N_TAXELS, FingertipLayout
-from .knobs import KNOBS, KnobSpec, get_knob, switch_torque, wells_torque
+from .knobs import KNOB_NAMES, KNOBS, KnobSpec, get_knob, switch_torque, wells_torque
 from .physics import FAILURES, PHASES
 from .seeding import episode_seeds
 from .vector import KnobVectorEnv
@@ -33,8 +33,8 @@ for _name, _id in ENV_IDS.items():
         _gym.register(id=_id, entry_point="haptic_click.sim.env:KnobEnv",
                       vector_entry_point="haptic_click.sim.vector:KnobVectorEnv", kwargs={"knob": _name})
 
-__all__ = ["BatchSim", "ChanceController", "ClickOracle", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOBS",
-           "KnobEnv", "KnobSpec", "KnobVectorEnv", "LAYOUT", "N_TAXELS", "NominalPlan", "PHASES",
+__all__ = ["BatchSim", "ChanceController", "ClickOracle", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOB_NAMES",
+           "KNOBS", "KnobEnv", "KnobSpec", "KnobVectorEnv", "LAYOUT", "N_TAXELS", "NominalPlan", "PHASES",
            "TRUTH_STEP_KEYS", "calibration_table", "collect_arrays", "episode_seeds", "get_knob", "rollout",
            "switch_torque", "timer_sweep", "wells_torque"]
 

@@ -117,6 +117,10 @@ KNOBS: dict[str, KnobSpec] = {
         chance_rotation_deg=(38.0, 153.0),
     ),
 }
+"""The paper's three knobs by name."""
+
+KNOB_NAMES: tuple[str, ...] = tuple(KNOBS)
+"""Their names, in the paper's order: the one knob tuple of the package."""
 
 
 def get_knob(knob: str | KnobSpec) -> KnobSpec:
