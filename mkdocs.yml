@@ -108,6 +108,8 @@ nav:
       - The POMDP: concepts/pomdp.md
       - The ELBO: concepts/elbo.md
       - Offline Q-learning: concepts/qlearning.md
+      - Time conventions: concepts/time.md
+      - Architecture: architecture.md
   - Tutorials:              # docs/hooks/tutorials.py appends every notebooks/NN_name.py
       - tutorials/index.md
   - Results: results/index.md
@@ -118,9 +120,9 @@ nav:
       - haptic_click.sim: api/sim.md
       - haptic_click.data: api/data.md
       - haptic_click.models: api/models.md
-      - haptic_click.train: api/train.md
+      - haptic_click.learn.train: api/train.md
       - checkpoints and runs: api/checkpoint.md
       - haptic_click.evaluate: api/evaluate.md
-      - haptic_click.qlearn: api/qlearn.md
-      - haptic_click.policy: api/policy.md
-      - haptic_click.latent: api/latent.md
+      - haptic_click.learn.qlearn: api/qlearn.md
+      - haptic_click.control.policy: api/policy.md
+      - haptic_click.evaluate.latent: api/latent.md

@@ -61,11 +61,11 @@ from IPython.display import Markdown, display
 
 import haptic_click as hc
 from haptic_click.control.closed_loop import closed_loop
-from haptic_click.control.policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
+from haptic_click.control.policy import LatentQPolicy, fit_timer, plan_hold_steps
 from haptic_click.learn.qlearn import QConfig
-from haptic_click.reproduce import KNOBS, PAPER, ROWS, ReproduceConfig, aggregate, load_policy, run_knob, tables_markdown
-from haptic_click.sim import ChanceController, ClickOracle, episode_seeds
-from haptic_click.data.standard import dataset_for_seed
+from haptic_click.reproduce import (KNOBS, PAPER, ROWS, ReproduceConfig, aggregate, blind_policies, knob_data, load_policy,
+                                    run_knob, tables_markdown)
+from haptic_click.sim import ClickOracle
 from haptic_click.learn.train import ELBOConfig
 from haptic_click.widgets import control_figures, episodes, figures
 from haptic_click.widgets.apps import PolicyStepper
@@ -181,8 +181,7 @@ for knob in results["prediction"]:
 
 # %%
 def training_split(knob):
-    data = dataset_for_seed(knob, SEED)
-    return data.split(cfg.val_fraction, seed=SEED)[0]
+    return knob_data(knob, cfg, SEED)[0]  # reproduce's step 0: the rows were fitted on this split
 
 
 def seed_result(knob):
@@ -192,12 +191,8 @@ def seed_result(knob):
 
 def make_policy(knob, row, train):
     """A fresh policy of a table row (the chance controller's random plans restart from its seed)."""
-    if row == "chance":
-        return ChanceController(knob, episode_seeds(SEED, "controller", 0, 1)[0])
-    if row == "threshold":
-        return ThresholdPolicy.fit(train)
-    if row == "timer":
-        return fit_timer(train)
+    if row in ("chance", "threshold", "timer"):
+        return blind_policies(train, knob, SEED)[row]  # reproduce's own step
     if row == "oracle":  # reads the simulator's click: an upper bound, not a policy
         return ClickOracle(seed_result(knob)["success"]["oracle"]["k"], hold=int(fit_timer(train).hold))
     return load_policy(run_dir, knob, row, seed=SEED)  # the learned rows, as evaluated

@@ -20,6 +20,7 @@ vtf = pytest.importorskip("viser.transforms")
 zstandard = pytest.importorskip("zstandard")
 msgspec = pytest.importorskip("msgspec")
 
+from haptic_click.cli.view import episodes_for_cli  # noqa: E402
 from haptic_click.widgets import viewer as hv  # noqa: E402
 from haptic_click.widgets.viewer_scene import N_CELLS  # noqa: E402
 
@@ -220,12 +221,12 @@ def test_record_writes_animation_and_refuses_overwrite(tmp_path):
 def test_episodes_for_cli_from_the_standard_dataset():
     import haptic_click as hc
 
-    eps = hv.episodes_for_cli("fan", episode=2, n=3)
+    eps = episodes_for_cli("fan", episode=2, n=3)
     assert [e["name"] for e in eps] == ["fan #2", "fan #3", "fan #4"]
     ref = hv.episode_from_dataset(hc.load_standard("knobs-v2", "fan"), 2)
     np.testing.assert_array_equal(eps[0]["obs"], ref["obs"])
     with pytest.raises(ValueError, match="episode"):
-        hv.episodes_for_cli("fan", episode=10_000)
+        episodes_for_cli("fan", episode=10_000)
 
 
 def test_episodes_for_cli_under_a_policy_of_a_run(tmp_path):
@@ -244,7 +245,7 @@ def test_episodes_for_cli_under_a_policy_of_a_run(tmp_path):
         q.net[2].bias.copy_(torch.tensor([0.0, 0.0, 1.0]))
     save_q(q, folder / "q_ours.pt")
     (folder / "policies.json").write_text('{"ours": {"model": "ours.pt", "q": "q_ours.pt", "hold_steps": 2}}')
-    eps = hv.episodes_for_cli("fan", run=tmp_path, episode=1, n=2)
+    eps = episodes_for_cli("fan", run=tmp_path, episode=1, n=2)
     assert [e["name"] for e in eps] == ["fan #1 ours", "fan #2 ours"]
     for ep in eps:
         assert ep["q_values"].shape == (len(ep["obs"]), 3) and np.isfinite(ep["q_values"]).all()

@@ -10,10 +10,11 @@ heavy: the names below load their submodule on first use.
   ``LatentExplorer``; ``app_base`` what they share (figure widgets as wide as the output);
 - ``haptic_click.widgets.episodes``: episode dicts from datasets, simulator
   runs and closed-loop policy runs (numpy only);
-- ``haptic_click.widgets.control_figures``: figures of Algorithm 1 and the
+- ``haptic_click.widgets.model_figures``, ``latent_figures``, ``sim_figures``: the figures
+  ``figures`` re-exports; ``control_figures``: figures of Algorithm 1; ``result_figures``: the
   closed-loop results;
 - ``haptic_click.widgets.viewer``: the viser 3D scene of the gripper turning a
-  knob (``KnobViewer``, ``serve``, ``record``).
+  knob (``KnobViewer`` of ``knob_viewer``, ``serve``, ``record``; its geometry in ``viewer_scene``).
 """
 from __future__ import annotations
 
@@ -30,10 +31,10 @@ _EXPORTS = {
     **{name: "apps" for name in ("TactileScrubber", "PolicyStepper", "KnobLab")},
     "LatentExplorer": "explorer", "pca_paths": "explorer",
     **{name: "episodes" for name in ("episode_from_dataset", "simulate_episode", "policy_episode",
-                                     "summary_signals")},
+                                     "summary_signals", "check_episode")},
     **{name: "control_figures" for name in (
-        "transition_mix_figure", "q_history_figure", "bellman_figure", "q_margin_figure",
-        "failure_reasons_figure", "stop_timing_figure", "paper_success_figure")},
+        "transition_mix_figure", "q_history_figure", "bellman_figure", "q_margin_figure")},
+    **{name: "result_figures" for name in ("failure_reasons_figure", "stop_timing_figure", "paper_success_figure")},
 }
 
 
@@ -42,8 +43,8 @@ def __getattr__(name: str):
         value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
         globals()[name] = value
         return value
-    if name in ("figures", "apps", "episodes", "style", "sim_figures", "model_figures", "control_figures",
-                "viewer", "viewer_scene", "explorer", "app_base"):
+    if name in ("figures", "apps", "episodes", "style", "sim_figures", "model_figures", "latent_figures",
+                "result_figures", "control_figures", "viewer", "knob_viewer", "viewer_scene", "explorer", "app_base"):
         return importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 

@@ -7,6 +7,7 @@ from pathlib import Path
 from ..sim.knobs import KNOB_NAMES
 from ..store.fileio import atomic_write_text
 from .types import CLIError
+from .view import cmd_view
 
 
 def cmd_simulate(args) -> None:
@@ -254,18 +255,6 @@ def cmd_reproduce(args) -> None:
     res = reproduce(cfg, args.out, force=args.force, progress=not args.quiet)
     print((Path(args.out) / "tables.md").read_text())
     print(f"wrote {Path(args.out) / 'results.json'} in {res['wall_time_s']:.0f} s")
-
-
-def cmd_view(args) -> None:
-    """Serve the 3D viewer of recorded (or closed-loop) episodes on 127.0.0.1."""
-    try:
-        from ..widgets.viewer import serve
-    except ImportError as e:  # the interactive layer is an extra
-        raise CLIError(f"the viewer needs the [notebooks] extra ({e})") from None
-    from ..widgets.viewer import episodes_for_cli
-
-    episodes = episodes_for_cli(args.knob, run=args.run, episode=args.episode, seed=args.seed)
-    serve(episodes, port=args.port, block=True)
 
 
 COMMANDS = {"simulate": cmd_simulate, "import": cmd_import, "train": cmd_train, "evaluate": cmd_evaluate,

@@ -4,8 +4,12 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 if TYPE_CHECKING:  # torch loads on the first batch
     import torch
+
+    from .dataset import HapticDataset
 
 
 def batch_mask(batch: Mapping[str, Any]) -> "torch.Tensor":
@@ -53,3 +57,17 @@ def iterate_batches(
         batch = {k: torch.as_tensor(data[k])[idx][:, :t] for k in ("obs", "actions", "rewards")}
         batch.update(mask=m[:, :t], lengths=m.sum(1))
         yield batch
+
+
+def dataset_batch(ds: "HapticDataset", sel: np.ndarray) -> dict[str, torch.Tensor]:
+    """Episodes ``sel`` of `ds` as fresh torch tensors trimmed to their longest length (`HapticDataset.to_batch`)."""
+    import torch
+
+    lengths = ds.lengths[sel]
+    L = int(lengths.max())
+
+    return {"obs": torch.from_numpy(ds.obs[sel, :L]),
+            "actions": torch.from_numpy(ds.actions[sel, :L]),
+            "rewards": torch.from_numpy(ds.rewards[sel, :L].astype(np.int64)),
+            "mask": torch.from_numpy(np.arange(L) < lengths[:, None]),
+            "lengths": torch.from_numpy(lengths)}

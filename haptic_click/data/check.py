@@ -1,15 +1,22 @@
 """Field checks of `HapticDataset`: every error is one line naming the source and the field.
 
-Split from ``data.py`` so that the dataset class stays readable; everything here is private to
-the data layer except `DatasetError` (re-exported by ``haptic_click.data``).
+Everything here is private to the data layer (`dataset.py`, `npzfile.py`, `splits.py`) except
+`DatasetError` (re-exported by ``haptic_click.data``).
 """
 
 from __future__ import annotations
 
 import json
+import warnings
+from collections.abc import Mapping
 from functools import reduce
 
 import numpy as np
+
+ARRAYS = ("obs", "actions", "rewards", "lengths", "success")
+"""The arrays every dataset has (the constructor's first arguments, the file's top-level keys)."""
+TRUTH_PREFIX = "truth/"
+"""Key prefix of the truth fields in error messages and files (``truth/click_step``)."""
 
 _TRUE = ("1", "true", "t", "yes", "y")
 _FALSE = ("0", "false", "f", "no", "n")
@@ -149,3 +156,66 @@ def json_meta(src, meta) -> dict:
     if not isinstance(out, dict):
         raise _err(src, "meta", f"expected a dict, got {type(meta).__name__}")
     return out
+
+
+def truth_field(src: str, truth, N: int, T: int, lens: np.ndarray) -> dict[str, np.ndarray]:
+    """The validated ``truth`` dict of a dataset: name -> ``[N]`` or ``[N, T]`` bools, numbers or strings."""
+    if not isinstance(truth, Mapping | None):
+        raise _err(src, "truth", f"expected a dict of arrays, got {type(truth).__name__}")
+    out = {}
+    for key, value in (truth or {}).items():
+        field = f"{TRUTH_PREFIX}{key}"
+        if not isinstance(key, str) or not key:
+            raise _err(src, field, "names must be non-empty strings")
+        try:
+            v = np.array(value)
+        except (ValueError, TypeError) as e:
+            raise _err(src, field, f"not a rectangular array ({e})") from e
+        if v.dtype.kind not in "biufU":
+            raise _err(src, field, f"expected bools, numbers or unicode strings, got dtype "
+                       f"{v.dtype} (object arrays are not allowed)")
+        if v.shape not in ((N,), (N, T)):
+            raise _err(src, field, f"expected shape [N] = [{N}] or [N, T] = [{N}, {T}], "
+                       f"got {list(v.shape)}")
+        if v.dtype.kind == "f":
+            _check_values(src, field, v, np.isfinite(v), "finite", lens)
+        out[key] = v
+    return out
+
+
+def pad_ragged(src: str, obs, actions, rewards, truth):
+    """Ragged episodes (lists of ``[T_i, ...]``) padded with zeros to the longest, for `from_arrays`.
+
+    Returns:
+        ``(obs [N, T, D], actions, rewards (or None), truth, lengths [N])``; per-episode truth passes through.
+    """
+    episodes = [np.asarray(o) for o in obs]
+    if not episodes:
+        raise _err(src, "obs", "expected at least one episode")
+    for i, o in enumerate(episodes):
+        if o.ndim != 2 or 0 in o.shape:
+            raise _err(src, "obs", f"episode {i}: expected [T_i, D], got {list(o.shape)}")
+    lengths = np.array([len(o) for o in episodes], np.int64)
+    T = int(lengths.max())
+    obs = _pad(src, "obs", episodes, lengths, T)
+    actions = _pad(src, "actions", actions, lengths, T)
+    if rewards is not None:
+        rewards = _pad(src, "rewards", rewards, lengths, T)
+    truth = {k: _pad(src, TRUTH_PREFIX + k, v, lengths, T)
+             if isinstance(v, list | tuple) and all(np.ndim(e) >= 1 for e in v) else v
+             for k, v in (truth or {}).items()}
+    return obs, actions, rewards, truth, lengths
+
+
+def guess_n_actions(actions) -> int | None:
+    """`from_arrays` without ``n_actions``: ``max(actions) + 1`` phases, said in a warning; None for
+    continuous actions ``[N, T, A]``; 1 for bad actions (their error comes from the checks)."""
+    a = np.asarray(actions)
+    if a.ndim == 3:
+        return None
+    ok = a.size and a.dtype.kind in "iuf" and np.isfinite(a).all()
+    n_actions = max(int(np.floor(a.max())) + 1, 1) if ok else 1
+    if ok:
+        warnings.warn(f"from_arrays: n_actions not given; using max(actions) + 1 = {n_actions} "
+                      "phases (pass n_actions= to state it)", stacklevel=3)
+    return n_actions

@@ -1,51 +1,45 @@
 """HapticDataset: padded tactile episodes, phases, expert labels and ground truth.
 
-Row ``t`` of an episode follows the package's time convention: phase ``a_t`` was executed for 50 ms, then ``o_t``
-was read and ``r_t`` is the expert label; row 0 is the reset frame with ``a_0 = 0``. Episodes
-are padded to a common length ``T`` and only the first ``lengths[i]`` rows of episode ``i`` are
-data: use `mask` (or a batch's ``"mask"``), never the padding. Padding is
-never "fixed" (nothing is zeroed, truncated or clipped behind your back), but it must still hold
-*valid* values (finite observations, actions in range, rewards in {-1, 0, 1}) so that a model
-that embeds padded actions cannot crash; `from_arrays` pads with zeros.
+Row ``t`` of an episode follows the package's time convention (the docs' "Time conventions" page):
+phase ``a_t`` was executed for 50 ms, then ``o_t`` was read and ``r_t`` is the expert label; row 0
+is the reset frame with ``a_0 = 0``. Episodes are padded to a common length ``T`` and only the first
+``lengths[i]`` rows of episode ``i`` are data: use `mask` (or a batch's ``"mask"``), never the
+padding. Padding is never "fixed" (nothing is zeroed, truncated or clipped behind your back), but it
+must still hold *valid* values (finite observations, actions in range, rewards in {-1, 0, 1}) so that
+a model that embeds padded actions cannot crash; `from_arrays` pads with zeros.
 
-File format: ``.npz`` without pickle, schema version :data:`SCHEMA_VERSION`, keys
-``schema_version`` (int64 []), ``n_actions`` (int64 []), ``meta`` (unicode [], JSON text),
-``obs actions rewards lengths success`` (as the attributes) and ``truth/<name>``. Zip entries
-carry a fixed timestamp, so saving the same dataset twice gives identical bytes.
+File format: ``.npz`` without pickle, schema version :data:`SCHEMA_VERSION` (see `npzfile.py`).
 """
 
 from __future__ import annotations
 
-import json
 import os
-import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .check import (  # noqa: F401  (DatasetError is re-exported: its home for users)
+    ARRAYS,
     DatasetError,
     _check_values,
     _err,
     _int_field,
-    _kind,
-    _pad,
-    _pad_time,
-    _scalar_int,
     action_field,
     bool_field,
+    guess_n_actions,
     json_meta,
+    pad_ragged,
+    truth_field,
 )
-from .npzfile import read_npz, save_npz
+from .npzfile import SCHEMA_VERSION, read_dataset, write_dataset  # noqa: F401  (SCHEMA_VERSION: re-exported)
+from .batches import dataset_batch
+from .splits import concat_fields, split_indices
 
 if TYPE_CHECKING:  # torch loads only when batches are asked for: the simulator needs numpy alone
     import torch
 
-SCHEMA_VERSION = 1
-_ARRAYS = ("obs", "actions", "rewards", "lengths", "success")
-_TRUTH = "truth/"
 
 
 class HapticDataset:
@@ -89,7 +83,7 @@ class HapticDataset:
                  n_actions=3, *, source: str = "<arrays>"):
         src = str(source)
         arr = {}
-        for name, value in zip(_ARRAYS, (obs, actions, rewards, lengths, success)):
+        for name, value in zip(ARRAYS, (obs, actions, rewards, lengths, success)):
             if value is None:
                 raise _err(src, name, "missing")
             try:
@@ -113,32 +107,8 @@ class HapticDataset:
         self.obs, self.lengths = x, lens
         self.rewards = r.astype(np.int8)
         self.success = bool_field(src, "success", arr["success"], (N,)).astype(bool)
-        self.truth = self._check_truth(src, truth, N, T, lens)
+        self.truth = truth_field(src, truth, N, T, lens)
         self.meta = json_meta(src, meta)
-
-    @staticmethod
-    def _check_truth(src, truth, N, T, lens) -> dict[str, np.ndarray]:
-        if not isinstance(truth, Mapping | None):
-            raise _err(src, "truth", f"expected a dict of arrays, got {type(truth).__name__}")
-        out = {}
-        for key, value in (truth or {}).items():
-            field = f"{_TRUTH}{key}"
-            if not isinstance(key, str) or not key:
-                raise _err(src, field, "names must be non-empty strings")
-            try:
-                v = np.array(value)
-            except (ValueError, TypeError) as e:
-                raise _err(src, field, f"not a rectangular array ({e})") from e
-            if v.dtype.kind not in "biufU":
-                raise _err(src, field, f"expected bools, numbers or unicode strings, got dtype "
-                           f"{v.dtype} (object arrays are not allowed)")
-            if v.shape not in ((N,), (N, T)):
-                raise _err(src, field, f"expected shape [N] = [{N}] or [N, T] = [{N}, {T}], "
-                           f"got {list(v.shape)}")
-            if v.dtype.kind == "f":
-                _check_values(src, field, v, np.isfinite(v), "finite", lens)
-            out[key] = v
-        return out
 
     @classmethod
     def from_arrays(cls, obs, actions, rewards=None, success=None, truth=None, meta=None,
@@ -164,21 +134,7 @@ class HapticDataset:
         """
         src = "<arrays>"
         if lengths is None and not (isinstance(obs, np.ndarray) and obs.ndim == 3):
-            episodes = [np.asarray(o) for o in obs]
-            if not episodes:
-                raise _err(src, "obs", "expected at least one episode")
-            for i, o in enumerate(episodes):
-                if o.ndim != 2 or 0 in o.shape:
-                    raise _err(src, "obs", f"episode {i}: expected [T_i, D], got {list(o.shape)}")
-            lengths = np.array([len(o) for o in episodes], np.int64)
-            T = int(lengths.max())
-            obs = _pad(src, "obs", episodes, lengths, T)
-            actions = _pad(src, "actions", actions, lengths, T)
-            if rewards is not None:
-                rewards = _pad(src, "rewards", rewards, lengths, T)
-            truth = {k: _pad(src, _TRUTH + k, v, lengths, T)
-                     if isinstance(v, list | tuple) and all(np.ndim(e) >= 1 for e in v) else v
-                     for k, v in (truth or {}).items()}
+            obs, actions, rewards, truth, lengths = pad_ragged(src, obs, actions, rewards, truth)
         obs = np.asarray(obs)
         if obs.ndim != 3:
             raise _err(src, "obs", f"expected shape [N, T, D], got {list(obs.shape)}")
@@ -186,13 +142,8 @@ class HapticDataset:
         lengths = np.full(N, T, np.int64) if lengths is None else lengths
         rewards = np.zeros((N, T), np.int8) if rewards is None else rewards
         success = np.zeros(N, bool) if success is None else success
-        a = np.asarray(actions)
-        if n_actions is None and a.ndim != 3:  # bad actions get n_actions=1 and a clear error below
-            ok = a.size and a.dtype.kind in "iuf" and np.isfinite(a).all()
-            n_actions = max(int(np.floor(a.max())) + 1, 1) if ok else 1
-            if ok:
-                warnings.warn(f"from_arrays: n_actions not given; using max(actions) + 1 = {n_actions} "
-                              "phases (pass n_actions= to state it)", stacklevel=2)
+        if n_actions is None:
+            n_actions = guess_n_actions(actions)
         return cls(obs, actions, rewards, lengths, success, truth, meta, n_actions)
 
     @classmethod
@@ -228,17 +179,7 @@ class HapticDataset:
         Raises:
             FileExistsError: ``path`` exists and ``overwrite`` is False.
         """
-        path = Path(path)
-        if path.exists() and not overwrite:
-            raise FileExistsError(f"{path}: already exists; pass overwrite=True to replace it")
-        if not path.parent.is_dir():
-            raise FileNotFoundError(f"{path}: directory {path.parent} does not exist")
-        arrays = {"schema_version": np.int64(SCHEMA_VERSION), "n_actions": np.int64(self.n_actions),
-                  "meta": np.array(json.dumps(self.meta, sort_keys=True)),
-                  **{name: getattr(self, name) for name in _ARRAYS},
-                  **{_TRUTH + k: self.truth[k] for k in sorted(self.truth)}}
-        save_npz(path, arrays, overwrite)
-        return path
+        return write_dataset(self, path, overwrite)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> HapticDataset:
@@ -248,32 +189,7 @@ class HapticDataset:
             FileNotFoundError: no such file.
             DatasetError: not an ``.npz``, corrupted, unknown schema version, or bad content.
         """
-        src = str(path)
-        if not Path(path).is_file():
-            raise FileNotFoundError(f"{src}: no such dataset file")
-        data = read_npz(path, DatasetError)
-        if "schema_version" not in data:
-            raise _err(src, "schema_version", "missing (not a haptic_click dataset?)")
-        version = _scalar_int(src, "schema_version", data.pop("schema_version"))
-        if version != SCHEMA_VERSION:
-            raise _err(src, "schema_version", f"unknown version {version} (this version of "
-                       f"haptic_click reads {SCHEMA_VERSION})")
-        for name in (*_ARRAYS, "n_actions"):
-            if name not in data:
-                raise _err(src, name, "missing")
-        n_actions = _scalar_int(src, "n_actions", data.pop("n_actions"))
-        meta = data.pop("meta", np.array("{}"))
-        if meta.shape != () or meta.dtype.kind != "U":
-            raise _err(src, "meta", f"expected a JSON string, got {meta.dtype} {list(meta.shape)}")
-        try:
-            meta = json.loads(meta.item())
-        except ValueError as e:
-            raise _err(src, "meta", f"invalid JSON ({e})") from e
-        truth = {k[len(_TRUTH):]: data.pop(k) for k in sorted(data) if k.startswith(_TRUTH)}
-        arrays = {name: data.pop(name) for name in _ARRAYS}
-        if data:
-            raise _err(src, sorted(data)[0], f"unknown field in schema version {SCHEMA_VERSION}")
-        return cls(**arrays, truth=truth, meta=meta, n_actions=n_actions, source=src)
+        return cls(**read_dataset(path))
 
     # ---------------------------------------------------------------------------- access
     def __len__(self) -> int:
@@ -346,35 +262,8 @@ class HapticDataset:
         Raises:
             ValueError: a bad fraction, fewer than 2 episodes (or groups), or an unknown field.
         """
-        n = len(self)
-        if not 0 < val_fraction < 1 or n < 2:
-            raise ValueError(f"split needs 0 < val_fraction < 1 and >= 2 episodes, got "
-                             f"{val_fraction} and {n}")
-        rng = np.random.default_rng(seed)
-        n_val = int(np.clip(round(val_fraction * n), 1, n - 1))
-        if by is not None:
-            val = self._group_val(by, n_val, rng)
-        else:
-            succ, fail = np.flatnonzero(self.success), np.flatnonzero(~self.success)
-            k = int(np.clip(round(n_val * len(succ) / n), n_val - min(len(fail), n_val),
-                            min(len(succ), n_val)))
-            val = np.sort(np.concatenate([rng.choice(succ, k, replace=False),
-                                          rng.choice(fail, n_val - k, replace=False)]))
-        return self.subset(np.setdiff1d(np.arange(n), val)), self.subset(val)
-
-    def _group_val(self, by: str, n_val: int, rng: np.random.Generator) -> np.ndarray:
-        """Episodes of whole groups of ``truth[by]`` for `split`, sorted."""
-        if by not in self.truth or self.truth[by].ndim != 1:
-            have = ", ".join(k for k, v in sorted(self.truth.items()) if v.ndim == 1) or "none"
-            raise ValueError(f"split(by={by!r}): no per-episode truth field {by!r} (per-episode fields: {have})")
-        groups, inverse = np.unique(self.truth[by], return_inverse=True)
-        if len(groups) < 2:
-            raise ValueError(f"split(by={by!r}): needs >= 2 groups, got {len(groups)}")
-        sizes = np.bincount(inverse, minlength=len(groups))
-        order = rng.permutation(len(groups))
-        take = np.searchsorted(np.cumsum(sizes[order]), n_val) + 1  # groups until val holds n_val
-        chosen = order[: int(np.clip(take, 1, len(groups) - 1))]
-        return np.flatnonzero(np.isin(inverse, chosen))
+        train, val = split_indices(self, val_fraction, seed, by)
+        return self.subset(train), self.subset(val)
 
     @classmethod
     def concat(cls, datasets: Sequence[HapticDataset]) -> HapticDataset:
@@ -382,32 +271,7 @@ class HapticDataset:
 
         ``meta`` is kept if all are equal, else it becomes ``{"parts": [meta, ...]}``.
         """
-        ds = list(datasets)
-        if not ds:
-            raise ValueError("concat needs at least one dataset")
-        src, first = "<concat>", ds[0]
-        for j, d in enumerate(ds[1:], 1):
-            for field, a, b in (("obs", d.obs_dim, first.obs_dim),
-                                ("actions", d.action_kind, first.action_kind),
-                                ("n_actions", d.n_actions, first.n_actions),
-                                ("truth", sorted(d.truth), sorted(first.truth))):
-                if a != b:
-                    raise _err(src, field, f"dataset {j} has {a}, dataset 0 has {b}")
-            for k, v in d.truth.items():
-                w = first.truth[k]
-                if v.ndim != w.ndim or _kind(v) != _kind(w):
-                    raise _err(src, _TRUTH + k, f"dataset {j} has {v.dtype} {list(v.shape)}, "
-                               f"dataset 0 has {w.dtype} {list(w.shape)}")
-        T = max(d.padded_length for d in ds)
-
-        def cat(arrays):
-            return np.concatenate([_pad_time(x, T) if x.ndim >= 2 else x for x in arrays])
-
-        truth = {k: cat([d.truth[k] for d in ds]) for k in first.truth}
-        meta = first.meta if all(d.meta == first.meta for d in ds) else {
-            "parts": [d.meta for d in ds]}
-        return cls(*(cat([getattr(d, name) for d in ds]) for name in _ARRAYS), truth, meta,
-                   first.n_actions)
+        return cls(**concat_fields(datasets))
 
     # --------------------------------------------------------------------------- batches
     def to_batch(self, idx=None) -> dict[str, torch.Tensor]:
@@ -419,16 +283,7 @@ class HapticDataset:
             "mask": bool [B, L], "lengths": int64 [B]}`` with ``L = max(lengths)``; the
             tensors own fresh memory (changing them never changes the dataset).
         """
-        sel = self._index(idx)
-        lengths = self.lengths[sel]
-        L = int(lengths.max())
-        import torch
-
-        return {"obs": torch.from_numpy(self.obs[sel, :L]),
-                "actions": torch.from_numpy(self.actions[sel, :L]),
-                "rewards": torch.from_numpy(self.rewards[sel, :L].astype(np.int64)),
-                "mask": torch.from_numpy(np.arange(L) < lengths[:, None]),
-                "lengths": torch.from_numpy(lengths)}
+        return dataset_batch(self, self._index(idx))
 
     def batches(self, batch_size: int, shuffle: bool = True,
                 seed: int | np.random.Generator | None = None,

@@ -8,7 +8,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from .base import check_sizes
+from .tensors import check_sizes
 
 
 class QNetwork(nn.Module):

@@ -1,7 +1,8 @@
 """`haptic-click reproduce`: every row of the paper's Tables I and II on all three knobs.
 
-* `pipeline.py`: `ReproduceConfig` and the steps of one knob (`build_models`, `train_models`,
-  `fit_policies`, `evaluate_rows`, together `run_knob`), and `reproduce` over knobs and seeds;
+* `pipeline.py`: `ReproduceConfig` and the steps of one knob (`knob_data`, `build_models`,
+  `train_models`, `fit_policies` with `blind_policies`, `evaluate_rows`, together `run_knob`), and
+  `reproduce` over knobs and seeds;
 * `tables.py`: `aggregate` over seeds and `tables_markdown`, beside the paper's numbers (`PAPER`);
 * `folders.py`: the layout of a reproduce folder (`checkpoint_dir`) and `load_policy` from it;
 * `workers.py`: the knob x seed jobs in parallel processes.
@@ -12,9 +13,11 @@ from .folders import POLICIES, checkpoint_dir, load_policy
 from .pipeline import (
     ReproduceConfig,
     best_oracle,
+    blind_policies,
     build_models,
     evaluate_rows,
     fit_policies,
+    knob_data,
     reproduce,
     run_knob,
     train_models,
@@ -22,5 +25,5 @@ from .pipeline import (
 from .tables import KNOBS, PAPER, PROBED, ROWS, aggregate, tables_markdown
 
 __all__ = ["KNOBS", "PAPER", "POLICIES", "PROBED", "ROWS", "ReproduceConfig", "aggregate", "best_oracle",
-           "build_models", "checkpoint_dir", "evaluate_rows", "fit_policies", "load_policy", "reproduce",
-           "run_knob", "tables_markdown", "train_models"]
+           "blind_policies", "build_models", "checkpoint_dir", "evaluate_rows", "fit_policies", "knob_data",
+           "load_policy", "reproduce", "run_knob", "tables_markdown", "train_models"]

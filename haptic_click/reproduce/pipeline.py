@@ -118,6 +118,12 @@ class ReproduceConfig:
         return dataclasses.replace(base, **overrides)
 
 
+def knob_data(knob: str, cfg: ReproduceConfig, seed: int):
+    """Step 0: one seed's data of a knob (`dataset_for_seed`: the standard set for seed 0, else a fresh
+    collection of its size), split into ``(train, val)`` as every row sees it."""
+    return dataset_for_seed(knob, seed).split(cfg.val_fraction, seed=seed)
+
+
 def build_models(cfg: ReproduceConfig, obs_dim: int, n_actions: int, seed: int,
                  continuous_actions: bool = False) -> dict[str, Any]:
     """Step 1 of `run_knob`: every representation of Table I, untrained, by row name.
@@ -162,6 +168,13 @@ def train_models(models: dict[str, Any], train, val, cfg: ReproduceConfig, seed:
     return res
 
 
+def blind_policies(train, knob: str, seed: int) -> dict[str, Any]:
+    """The rows that learn no representation: chance (its plans from the seed's controller stream), the
+    threshold detector and the blind timer (both fitted on the training split)."""
+    return {"chance": ChanceController(knob, episode_seeds(seed, "controller", 0, 1)[0]),
+            "threshold": ThresholdPolicy.fit(train), "timer": fit_timer(train)}
+
+
 def fit_policies(models: dict[str, Any], train, knob: str, cfg: ReproduceConfig, seed: int,
                  folder: Path | None = None, progress: bool = True) -> dict[str, Any]:
     """Step 3: the blind rows (chance, timer, threshold) and Algorithm 1 for every learned row.
@@ -173,11 +186,7 @@ def fit_policies(models: dict[str, Any], train, knob: str, cfg: ReproduceConfig,
         Row name -> policy, in `ROWS` order except the oracle.
     """
     hold = plan_hold_steps(train) if cfg.fixed_hold else None
-    policies: dict[str, Any] = {
-        "chance": ChanceController(knob, episode_seeds(seed, "controller", 0, 1)[0]),
-        "threshold": ThresholdPolicy.fit(train),
-        "timer": fit_timer(train),
-    }
+    policies: dict[str, Any] = blind_policies(train, knob, seed)
     q_ours = dataclasses.replace(cfg.q, seed=seed)
     learned = {"non_recurrent": ("non_recurrent", q_ours, True, hold), "lstm": ("lstm", q_ours, True, hold),
                "ours_no_explore": ("ours", q_ours, False, hold), "ours": ("ours", q_ours, True, hold),
@@ -215,9 +224,8 @@ def evaluate_rows(policies: dict[str, Any], knob: str, cfg: ReproduceConfig, see
 
 def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress: bool = True) -> dict[str, Any]:
     """Every row for one knob and one seed (steps 1-4 above); checkpoints go to `out/<knob>/`."""
-    data = dataset_for_seed(knob, seed)
-    train, val = data.split(cfg.val_fraction, seed=seed)
-    models = build_models(cfg, data.obs_dim, data.n_actions, seed)
+    train, val = knob_data(knob, cfg, seed)
+    models = build_models(cfg, train.obs_dim, train.n_actions, seed)
     scores = train_models(models, train, val, cfg, seed, out / knob, progress)
     policies = fit_policies(models, train, knob, cfg, seed, out / knob, progress)
     rows = evaluate_rows(policies, knob, cfg, seed)
