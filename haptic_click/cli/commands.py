@@ -10,6 +10,18 @@ from .types import CLIError
 from .view import cmd_view
 
 
+def _npz_out(args) -> Path:
+    """``--out`` of a command that writes one dataset: a new ``.npz`` (unless ``--force``) in an existing folder."""
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise CLIError(f"--out must end in .npz, got {out}")
+    if out.exists() and not args.force:
+        raise CLIError(f"{out} exists; pass --force to overwrite")
+    if not out.parent.exists():
+        raise CLIError(f"folder {out.parent} does not exist")
+    return out
+
+
 def cmd_simulate(args) -> None:
     """Collect a dataset with the chance controller and print its summary."""
     from ..data.standard import build_standard
@@ -30,13 +42,7 @@ def cmd_simulate(args) -> None:
 
     if args.knob is None:
         raise CLIError("--knob is required (or --standard NAME)")
-    out = Path(args.out)
-    if out.suffix != ".npz":
-        raise CLIError(f"--out must end in .npz, got {out}")
-    if out.exists() and not args.force:
-        raise CLIError(f"{out} exists; pass --force to overwrite")
-    if not out.parent.exists():
-        raise CLIError(f"folder {out.parent} does not exist")
+    out = _npz_out(args)
     from ..store.fileio import check_writable
 
     check_writable(out.parent)  # before the work, not after it
@@ -149,13 +155,7 @@ def cmd_import(args) -> None:
     from ..data.normalise import check_scale
     from ..data.recordings import load_recordings
 
-    out = Path(args.out)
-    if out.suffix != ".npz":
-        raise CLIError(f"--out must end in .npz, got {out}")
-    if out.exists() and not args.force:
-        raise CLIError(f"{out} exists; pass --force to overwrite")
-    if not out.parent.exists():
-        raise CLIError(f"folder {out.parent} does not exist")
+    out = _npz_out(args)
     check_writable(out.parent)
     ds = load_recordings(args.path, args.obs, args.actions, rewards=args.rewards, success=args.success,
                          fields=args.fields or (), time=args.time, rate=args.rate, dedupe=args.dedupe,

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import argparse
+import math
+from typing import Any
 
 
 class CLIError(Exception):
@@ -16,47 +18,42 @@ def parsed(text: str, cast: type, what: str):
         raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
 
 
-def nonneg_int(text: str) -> int:
-    v = parsed(text, int, "a non-negative integer")
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {v}")
+def _checked(text: str, cast: type, what: str, ok) -> Any:
+    """``cast(text)`` if ``ok`` of it, else a one-line error saying what was expected."""
+    v = parsed(text, cast, what)
+    if not ok(v):
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text}")
     return v
+
+
+def nonneg_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    return _checked(text, int, "a non-negative integer", lambda v: v >= 0)
 
 
 def pos_int(text: str) -> int:
-    v = nonneg_int(text)
-    if v == 0:
-        raise argparse.ArgumentTypeError("expected a positive integer, got 0")
-    return v
+    """argparse type: an integer > 0."""
+    return _checked(text, int, "a positive integer", lambda v: v > 0)
 
 
 def nonneg_float(text: str) -> float:
-    v = parsed(text, float, "a number >= 0")
-    if not v >= 0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text}")
-    return v
+    """argparse type: a finite number >= 0."""
+    return _checked(text, float, "a finite number >= 0", lambda v: 0 <= v < math.inf)
 
 
 def pos_float(text: str) -> float:
-    v = nonneg_float(text)
-    if v == 0:
-        raise argparse.ArgumentTypeError("expected a number > 0, got 0")
-    return v
+    """argparse type: a finite number > 0."""
+    return _checked(text, float, "a finite number > 0", lambda v: 0 < v < math.inf)
 
 
 def fraction(text: str) -> float:
-    v = nonneg_float(text)
-    if v >= 1:
-        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1), got {v}")
-    return v
+    """argparse type: a fraction in [0, 1)."""
+    return _checked(text, float, "a fraction in [0, 1)", lambda v: 0 <= v < 1)
 
 
 def port(text: str) -> int:
     """argparse type: a TCP port, 1..65535."""
-    v = parsed(text, int, "a port number 1..65535")
-    if not 1 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port number 1..65535, got {v}")
-    return v
+    return _checked(text, int, "a port number 1..65535", lambda v: 1 <= v <= 65535)
 
 
 def seed_list(text: str) -> tuple[int, ...]:

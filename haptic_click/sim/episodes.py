@@ -75,19 +75,9 @@ def collect_arrays(knob: str | KnobSpec, n_success: int, n_failure: int, seed: i
                    batch_size: int = 256, max_episodes: int = 20000, progress: bool = True) -> dict:
     """Collect episodes with the chance controller (the paper's procedure), as the arrays of a dataset.
 
-    Episodes run in batches; every episode (its physics and its plan) draws
-    from its own seed, and the first `n_success` successes and the first
-    `n_failure` failures in episode order are kept, so the result does not
-    depend on `batch_size`.
-
-    Args:
-        knob: knob name or spec.
-        n_success: successful episodes to keep.
-        n_failure: failed episodes to keep.
-        seed: the one seed of the dataset.
-        batch_size: episodes simulated together.
-        max_episodes: give up after this many episodes (RuntimeError).
-        progress: show a tqdm bar.
+    The procedure and the arguments are those of `haptic_click.data.collect`, which wraps the
+    result in a `HapticDataset`: the first `n_success` successes and `n_failure` failures in
+    episode order, every episode from its own seed (independent of `batch_size`).
 
     Returns:
         the keyword arguments of `HapticDataset`: ``obs`` float32 [N, T, 44], ``actions`` int64 [N, T],
