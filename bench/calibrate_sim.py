@@ -20,7 +20,8 @@ from pathlib import Path
 import haptic_click as hc
 from haptic_click.store.fileio import atomic_write_text
 from haptic_click.data.datasheet import calibration_lines
-from haptic_click.data.standard import CALIBRATION_EPISODES, DEFAULT, calibrate_standard
+from haptic_click.data.standard import CALIBRATION_EPISODES, DEFAULT
+from haptic_click.evaluate import calibrate_standard
 
 
 def summary(cal: dict[str, dict]) -> dict[str, dict[str, str]]:

@@ -120,7 +120,7 @@ def load_standard(name: str = DEFAULT, knob: str = "stirrer", progress: bool = F
 
 def dataset_for_seed(knob: str, seed: int, name: str = DEFAULT, progress: bool = False) -> HapticDataset:
     """The data of one seed of a multi-seed experiment: seed 0 is the standard dataset, any other
-    seed a fresh collection of the same size with that seed (`sim.collect`).
+    seed a fresh collection of the same size with that seed (`haptic_click.data.collect`).
 
     Args:
         knob: knob name.
