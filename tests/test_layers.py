@@ -140,3 +140,16 @@ def test_the_widgets_use_public_names_of_the_core_only():
 @pytest.mark.parametrize("path", [p for p in sources() if p.name != "__init__.py"], ids=lambda p: p.name)
 def test_every_module_belongs_to_a_layer(path):
     layer(module_name(path)[0])
+
+
+@pytest.mark.parametrize("module", ["haptic_click", "haptic_click.cli", "haptic_click.data",
+                                    "haptic_click.store.fileio", "haptic_click.sim"])
+def test_the_light_entry_points_load_no_torch(module):
+    """``import haptic_click`` and the command line start at once: torch loads only when a model is needed."""
+    import subprocess
+    import sys
+
+    code = f"import sys, {module}; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False", f"importing {module} loads torch"
