@@ -27,6 +27,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from haptic_click.sim.knobs import KNOB_NAMES
+
 Q_ROWS = {
     "paper": ({}, False),
     "+ fixed hold": ({}, True),
@@ -57,17 +59,17 @@ def job(args) -> dict:
 
     torch.set_num_threads(1)
     import haptic_click as hc
-    from haptic_click.latent import clicked_probe
-    from haptic_click.policy import LatentQPolicy, plan_hold_steps
-    from haptic_click.qlearn import QConfig, train_q
+    from haptic_click.evaluate.latent import clicked_probe
+    from haptic_click.control.policy import LatentQPolicy, plan_hold_steps
+    from haptic_click.learn.qlearn import QConfig, train_q
     from haptic_click.reproduce import ReproduceConfig
-    from haptic_click.train import train_elbo
+    from haptic_click.learn.train import train_elbo
 
     cfg = ReproduceConfig()
-    from haptic_click.standard import STANDARD, DEFAULT, dataset_for_seed
+    from haptic_click.data.standard import STANDARD, DEFAULT, dataset_for_seed
 
     data = (dataset_for_seed(knob, seed) if size in (None, STANDARD[DEFAULT]["n_success"])
-            else hc.sim.collect(knob, size, size, seed=seed, progress=False))
+            else hc.collect(knob, size, size, seed=seed, progress=False))
     train, val = data.split(cfg.val_fraction, seed=seed)
     t0 = time.time()
     model_kw, elbo_kw = REPRESENTATIONS[rep]
@@ -91,7 +93,7 @@ def job(args) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--knobs", nargs="+", default=["stirrer", "speaker", "fan"], help="knobs to run")
+    ap.add_argument("--knobs", nargs="+", default=list(KNOB_NAMES), help="knobs to run")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="seeds (new data, models, episodes)")
     ap.add_argument("--epochs", type=int, default=150, help="ELBO epochs (early stopping as in reproduce)")
     ap.add_argument("--episodes", type=int, default=200, help="evaluation episodes per cell")
@@ -102,7 +104,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2, help="parallel processes")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "ablation_control.json"))
     args = ap.parse_args()
-    from haptic_click.fileio import atomic_write_text
+    from haptic_click.store.fileio import atomic_write_text
 
     jobs = [(k, s, r, args.epochs, args.episodes, args.rows, args.size) for r in args.reps for k in args.knobs
             for s in args.seeds]

@@ -21,13 +21,13 @@ from pathlib import Path
 def run(knob: str, seed: int, lr: float, batch_size: int, episodes: int) -> dict:
     import torch
 
-    from haptic_click.closed_loop import closed_loop
-    from haptic_click.latent import clicked_probe
-    from haptic_click.policy import LatentQPolicy, plan_hold_steps
-    from haptic_click.qlearn import train_q
+    from haptic_click.control.closed_loop import closed_loop
+    from haptic_click.evaluate.latent import clicked_probe
+    from haptic_click.control.policy import LatentQPolicy, plan_hold_steps
+    from haptic_click.learn.qlearn import train_q
     from haptic_click.reproduce import ReproduceConfig
-    from haptic_click.standard import dataset_for_seed
-    from haptic_click.train import train_elbo
+    from haptic_click.data.standard import dataset_for_seed
+    from haptic_click.learn.train import train_elbo
 
     torch.set_num_threads(1)
     cfg = ReproduceConfig.preset(True)
@@ -55,7 +55,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "quick_lr.json"))
     args = ap.parse_args()
-    from haptic_click.fileio import atomic_write_text
+    from haptic_click.store.fileio import atomic_write_text
 
     runs = []
     for pair, lr, bs in itertools.product(args.pairs, args.lrs, args.batch_sizes):

@@ -37,7 +37,7 @@ def run(channels: int, continuous: bool, seed: int, epochs: int, hidden: int) ->
     import haptic_click as hc
     from haptic_click.evaluate import prediction_error
     from haptic_click.models import LastFramePredictor, LSTMPredictor
-    from haptic_click.normalise import ZScore
+    from haptic_click.data.normalise import ZScore
     from haptic_click.reproduce import ReproduceConfig
 
     data = real_like(60, channels, continuous, seed=seed)
@@ -69,7 +69,7 @@ def main() -> None:
     ap.add_argument("--channels", type=int, default=48)
     ap.add_argument("--continuous", action="store_true", help="continuous actions (default: 3 phases)")
     args = ap.parse_args()
-    from haptic_click.fileio import atomic_write_text
+    from haptic_click.store.fileio import atomic_write_text
 
     t0 = time.time()
     runs = {s: run(args.channels, args.continuous, s, args.epochs, args.hidden) for s in args.seeds}

@@ -139,12 +139,12 @@ class GRUDetector:
 def diagnose(run: Path, knob: str, seed: int, episodes: int) -> dict:
     import torch
 
-    from haptic_click.checkpoint import load_checkpoint, load_q
-    from haptic_click.closed_loop import closed_loop
-    from haptic_click.latent import clicked_state, fit_probe
-    from haptic_click.policy import LatentQPolicy, plan_hold_steps
+    from haptic_click.store.checkpoint import load_checkpoint, load_q
+    from haptic_click.control.closed_loop import closed_loop
+    from haptic_click.evaluate.latent import clicked_state, fit_probe
+    from haptic_click.control.policy import LatentQPolicy, plan_hold_steps
     from haptic_click.reproduce import ReproduceConfig
-    from haptic_click.standard import dataset_for_seed
+    from haptic_click.data.standard import dataset_for_seed
 
     torch.set_num_threads(1)
     folder = run / f"seed_{seed}" / knob
@@ -183,7 +183,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=400)
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "diagnose_click.json")
     args = ap.parse_args()
-    from haptic_click.fileio import atomic_write_text
+    from haptic_click.store.fileio import atomic_write_text
 
     t0 = time.time()
     out = {}

@@ -16,7 +16,7 @@ from real_like import real_like
 import haptic_click as hc
 from haptic_click.evaluate import prediction_error
 from haptic_click.models import LastFramePredictor
-from haptic_click.normalise import ZScore
+from haptic_click.data.normalise import ZScore
 from haptic_click.reproduce import ReproduceConfig
 
 #: the helpers this test trains ours with (ReproduceConfig fields; all off by default)

@@ -1,0 +1,159 @@
+"""The `haptic-click` command: simulate, import, train, evaluate, qlearn, reproduce, view.
+
+Every subcommand validates its arguments and prints a one-line error (no
+traceback) with a non-zero exit status on bad input. Outputs are never
+overwritten without `--force`.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..sim.knobs import KNOB_NAMES
+from .commands import COMMANDS
+from .types import CLIError, fraction, nonneg_float, nonneg_int, port, pos_float, pos_int, seed_list
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block), exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    p = _Parser(prog="haptic-click", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    s = sub.add_parser("simulate", help="collect a dataset with the chance controller")
+    s.add_argument("--knob", choices=KNOB_NAMES)
+    s.add_argument("--success", type=nonneg_int, default=100, help="successful episodes to keep")
+    s.add_argument("--failure", type=nonneg_int, default=100, help="failed episodes to keep")
+    s.add_argument("--seed", type=nonneg_int, default=0)
+    s.add_argument("--out", required=True, help="output .npz (or folder with --standard)")
+    s.add_argument("--standard", help="build a whole standard dataset (e.g. knobs-v2) into --out")
+    s.add_argument("--force", action="store_true", help="overwrite existing output")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    i = sub.add_parser("import", help="import CSV recordings (your own sensor) into a dataset .npz")
+    i.add_argument("path", help="a CSV file, a folder of CSV files, or a folder of recording folders")
+    i.add_argument("--out", required=True, help="output .npz")
+    i.add_argument("--obs", required=True, help="observation columns: comma-separated names or globs (txl*)")
+    i.add_argument("--actions", required=True, help="action columns (continuous unless --discrete-actions)")
+    i.add_argument("--rewards", help="column of per-step expert labels in {-1, 0, 1} (default all 0)")
+    i.add_argument("--success", help="column with one success flag per recording (1/0, true/false, yes/no)")
+    i.add_argument("--fields", help="per-recording columns kept as truth (comma-separated)")
+    i.add_argument("--time", help="time column (s) joining the files of a recording (default: by row, "
+                   "cut to the shortest)")
+    i.add_argument("--rate", type=pos_float, help="resample to this many Hz (needs --time)")
+    i.add_argument("--dedupe", action="store_true", help="drop rows whose observations repeat the previous row")
+    i.add_argument("--max-trim", type=nonneg_int, default=2, help="rows the files of a recording may differ by")
+    i.add_argument("--discrete-actions", action="store_true", help="the action column holds phases 0..n-1")
+    i.add_argument("--n-actions", type=pos_int, help="number of phases (with --discrete-actions)")
+    i.add_argument("--force", action="store_true", help="overwrite existing output")
+    t = sub.add_parser("train", help="train a representation (ours, lstm, non_recurrent)")
+    t.add_argument("--knob", choices=KNOB_NAMES, default=None,
+                   help="the knob (default: the data's own, or stirrer for knobs-v2); must match --data")
+    t.add_argument("--data", help="a HapticDataset .npz (default: knobs-v2 for --knob)")
+    t.add_argument("--model", choices=("ours", "lstm", "non_recurrent"), default="ours")
+    t.add_argument("--val", help="held-out .npz for early stopping and evaluation (no split of --data)")
+    t.add_argument("--val-fraction", type=fraction, default=None,
+                   help="share of --data held out (default 0.2; 0 = none, no early stopping)")
+    t.add_argument("--split-by", help="a per-episode truth field (e.g. recording): whole groups on one side")
+    t.add_argument("--normalise", choices=("none", "zscore", "grasp"), default="none",
+                   help="fit a normaliser on the training split, apply it to every split (normaliser.json)")
+    t.add_argument("--epochs", type=pos_int, default=40)
+    t.add_argument("--optimizer", choices=("adam", "adadelta"), default="adam")
+    t.add_argument("--lr", type=pos_float, default=None, help="learning rate (default 1e-3 for adam)")
+    t.add_argument("--batch-size", type=pos_int, default=None, help="sequences per batch (default 32)")
+    t.add_argument("--patience", type=pos_int, default=None, help="early-stopping patience (default 20)")
+    t.add_argument("--free-nats", type=nonneg_float, default=None, help="free nats (default: ours 3, else 0)")
+    t.add_argument("--latent-dim", type=pos_int, default=None, help="state size (default 16)")
+    t.add_argument("--hidden-dim", type=pos_int, default=None, help="network width (default 128)")
+    t.add_argument("--seed", type=nonneg_int, default=0)
+    t.add_argument("--out", required=True, help="run folder")
+    t.add_argument("--force", action="store_true")
+    t.add_argument("--quiet", action="store_true")
+    e = sub.add_parser("evaluate", help="evaluate a run: prediction error or closed-loop success")
+    e.add_argument("what", choices=("prediction", "closed-loop"))
+    e.add_argument("--run", required=True)
+    e.add_argument("--episodes", type=pos_int, default=200)
+    e.add_argument("--seed", type=nonneg_int, default=0)
+    q = sub.add_parser("qlearn", help="offline deep Q-learning (Algorithm 1) on a run's representation")
+    q.add_argument("--run", required=True)
+    q.add_argument("--iterations", type=pos_int, default=150)
+    q.add_argument("--no-explore", action="store_true", help="train on D_gt alone")
+    q.add_argument("--force", action="store_true")
+    q.add_argument("--quiet", action="store_true")
+    r = sub.add_parser("reproduce", help="train and evaluate every row of Tables I and II")
+    r.add_argument("--quick", action="store_true", help="small budgets (<= 3 min; seed 0 unless given)")
+    r.add_argument("--seed", type=nonneg_int, default=None, help="one seed (data, models, evaluation)")
+    r.add_argument("--seeds", type=seed_list, default=None,
+                   help="comma-separated seeds, one full run each (default: 0,1,2; --quick: 0)")
+    r.add_argument("--out", default="runs/reproduce")
+    r.add_argument("--knobs", nargs="+", choices=KNOB_NAMES)
+    r.add_argument("--episodes", type=pos_int, help="evaluation episodes per cell (override)")
+    r.add_argument("--epochs", type=pos_int, help="training epochs (override; for smoke tests)")
+    r.add_argument("--q-iterations", type=pos_int, help="Algorithm 1 iterations (override)")
+    r.add_argument("--force", action="store_true")
+    r.add_argument("--quiet", action="store_true")
+    v = sub.add_parser("view", help="3D viewer of episodes (viser, 127.0.0.1)")
+    v.add_argument("--knob", choices=KNOB_NAMES, default="fan")
+    v.add_argument("--run", help="a reproduce output folder: episodes under the learned policy")
+    v.add_argument("--episode", type=nonneg_int, default=0)
+    v.add_argument("--seed", type=nonneg_int, default=0)
+    v.add_argument("--port", type=port, default=None,
+                   help="serve on this port (an error if busy); default: any free port")
+    return p
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised like KeyboardInterrupt so that every ``finally`` (temp files, locks) runs."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _message(err: BaseException) -> str:
+    """One line for an error: an OSError we built carries its text without the ``[Errno N]`` prefix."""
+    if isinstance(err, OSError) and err.strerror and err.filename is None and len(err.args) == 2:
+        return err.strerror
+    return str(err).splitlines()[0] if str(err) else type(err).__name__
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `haptic-click` console script.
+
+    Exit status: 0 done, 2 bad input or a failed check (one line on stderr),
+    130 interrupted (Ctrl-C), 143 terminated (SIGTERM); temp files are removed
+    and output folders unlocked on every path.
+    """
+    import signal
+    import threading
+
+    in_main = threading.current_thread() is threading.main_thread()  # signals can only be set there
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
+    command = "?"
+    try:
+        parser = build_parser()
+        argv = list(sys.argv[1:] if argv is None else argv)
+        args = parser.parse_args(argv)
+        args.argv, command = argv, args.command
+        COMMANDS[args.command](args)
+    except (CLIError, ValueError, OSError, RuntimeError) as e:
+        print(f"haptic-click {command}: error: {_message(e)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"haptic-click {command}: interrupted", file=sys.stderr)
+        return 130
+    except Terminated:
+        print(f"haptic-click {command}: terminated", file=sys.stderr)
+        return 143
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
