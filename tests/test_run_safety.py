@@ -453,3 +453,26 @@ def test_model_constructors_name_the_bad_argument(build):
     name = build.split("(")[0]
     with pytest.raises(ValueError, match=rf"^{name}: \w+ must be a (positive|non-negative) integer, got"):
         eval(build, namespace)
+
+
+@pytest.mark.parametrize("signal_error, code, word", [(KeyboardInterrupt, 130, "interrupted"),
+                                                      (None, 143, "terminated")])
+def test_a_signal_wrapped_by_python_is_still_a_signal(monkeypatch, capsys, tmp_path, signal_error, code, word):
+    """Ctrl-C while Python builds a class (torch's lazy imports) surfaces as a RuntimeError caused by it."""
+    from haptic_click.cli import app
+
+    signal_error = signal_error or app.Terminated
+
+    def command(args):
+        try:
+            raise signal_error()
+        except BaseException as e:
+            raise RuntimeError("Error calling __set_name__ on 'cached_property' instance") from e
+
+    monkeypatch.setitem(app.COMMANDS, "simulate", command)
+    rc, err = in_process(["simulate", "--out", tmp_path / "x.npz"], capsys)
+    assert one_line_error(rc, err, code=code) == f"haptic-click simulate: {word}"
+    # a plain RuntimeError stays an error
+    monkeypatch.setitem(app.COMMANDS, "simulate", lambda args: (_ for _ in ()).throw(RuntimeError("boom")))
+    rc, err = in_process(["simulate", "--out", tmp_path / "x.npz"], capsys)
+    assert one_line_error(rc, err) == "haptic-click simulate: error: boom"

@@ -121,6 +121,21 @@ def _message(err: BaseException) -> str:
     return str(err).splitlines()[0] if str(err) else type(err).__name__
 
 
+def _signal_behind(err: BaseException) -> BaseException | None:
+    """The Ctrl-C or SIGTERM an error was raised from, if any.
+
+    A signal that lands while Python builds a class (e.g. during torch's lazy imports) comes out as
+    ``RuntimeError("Error calling __set_name__ ...")`` with the signal as its cause.
+    """
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, (KeyboardInterrupt, Terminated)):
+            return err
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `haptic-click` console script.
 
@@ -141,6 +156,11 @@ def main(argv: list[str] | None = None) -> int:
         args.argv, command = argv, args.command
         COMMANDS[args.command](args)
     except (CLIError, ValueError, OSError, RuntimeError) as e:
+        behind = _signal_behind(e)
+        if behind is not None:
+            interrupted = isinstance(behind, KeyboardInterrupt)
+            print(f"haptic-click {command}: {'interrupted' if interrupted else 'terminated'}", file=sys.stderr)
+            return 130 if interrupted else 143
         print(f"haptic-click {command}: error: {_message(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
