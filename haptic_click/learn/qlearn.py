@@ -32,7 +32,7 @@ from tqdm.auto import tqdm
 from ..store.checkpoint import load_q, save_q  # noqa: F401  (re-exported)
 from ..data.dataset import HapticDataset
 from ..models.base import Representation, seeded_init
-from ..models.qnetwork import QEnsemble, QNetwork  # noqa: F401  (QEnsemble: re-exported)
+from ..models.qnetwork import QEnsemble, QNetwork
 
 
 @dataclass
@@ -73,14 +73,14 @@ class QConfig:
     deviation_done: bool = False
     """End an imagined deviation there (no bootstrap from Q at a state no label ever reached)."""
     ensemble: int = 1
-    """Q-networks trained independently (member ``m`` with seed ``seed + 1000 m``) whose Q-values
-    are averaged (`QEnsemble`); 1 = the paper's single network. Offline DQN's result varies a lot
-    with its seed; the average of a few is far steadier."""
+    """Q-networks (member ``m`` with seed ``seed + 1000 m``) whose Q-values are averaged
+    (`QEnsemble`), trained as `ensemble_training` says; 1 = the paper's single network. Offline
+    DQN's result varies a lot with its seed; the average of a few is far steadier."""
     ensemble_training: str = "independent"
     """How an ensemble is trained: "independent" (``ensemble`` full runs of Algorithm 1, the members'
     own state samples, exploration and minibatches) or "joint" (one run: the state samples and
     `D_explore`, explored greedily on the members' mean, are shared; every member draws its own
-    minibatches and bootstraps from its own target network), which costs little more than one network."""
+    minibatches and bootstraps from its own target network): about half the time of separate runs."""
     seed: int = 0
     """Seed of every random choice (samples, actions, minibatches, init)."""
 
