@@ -18,6 +18,7 @@ Writes `bench/results/ablation_control.json`; asserts nothing.
 
     python bench/ablation_control.py [--knobs stirrer fan] [--seeds 0 1 2] [--epochs 150]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,20 +36,34 @@ Q_ROWS = {
     "+ gamma 0.98": ({"gamma": 0.98}, True),
     "+ deviation ends": ({"gamma": 0.98, "deviation_done": True}, True),
     "+ act on means": ({"gamma": 0.98, "deviation_done": True, "sample_states": False}, True),
-    "+ model reward, explore all": ({"gamma": 0.98, "deviation_done": True, "sample_states": False,
-                                     "imagined_reward": "model", "explore_from": "all"}, True),
+    "+ model reward, explore all": (
+        {
+            "gamma": 0.98,
+            "deviation_done": True,
+            "sample_states": False,
+            "imagined_reward": "model",
+            "explore_from": "all",
+        },
+        True,
+    ),
 }
 """Q-learning rows: (QConfig overrides, fixed hold)."""
 REPRESENTATIONS = {
     "reproduce ELBO": ({}, {}),
     "reward weight 50": ({}, {"reward_weight": 50.0}),
     "reward weight 50 + frame change": ({"recognition_change": True}, {"reward_weight": 50.0}),
-    "reward weight 50 + frame change + delta": ({"recognition_change": True, "observation_mode": "delta"},
-                                                {"reward_weight": 50.0}),
-    "reward weight 200 + frame change + delta": ({"recognition_change": True, "observation_mode": "delta"},
-                                                 {"reward_weight": 200.0}),
+    "reward weight 50 + frame change + delta": (
+        {"recognition_change": True, "observation_mode": "delta"},
+        {"reward_weight": 50.0},
+    ),
+    "reward weight 200 + frame change + delta": (
+        {"recognition_change": True, "observation_mode": "delta"},
+        {"reward_weight": 200.0},
+    ),
     "reward weight 50 + frame change + delta + latent 32": (
-        {"recognition_change": True, "observation_mode": "delta", "latent_dim": 32}, {"reward_weight": 50.0}),
+        {"recognition_change": True, "observation_mode": "delta", "latent_dim": 32},
+        {"reward_weight": 50.0},
+    ),
 }
 """Representation variants of ours: (HapticPOMDP keyword overrides, ELBO overrides) of `reproduce`'s."""
 
@@ -68,25 +83,44 @@ def job(args) -> dict:
     cfg = ReproduceConfig()
     from haptic_click.data.standard import STANDARD, DEFAULT, dataset_for_seed
 
-    data = (dataset_for_seed(knob, seed) if size in (None, STANDARD[DEFAULT]["n_success"])
-            else hc.collect(knob, size, size, seed=seed, progress=False))
+    data = (
+        dataset_for_seed(knob, seed)
+        if size in (None, STANDARD[DEFAULT]["n_success"])
+        else hc.collect(knob, size, size, seed=seed, progress=False)
+    )
     train, val = data.split(cfg.val_fraction, seed=seed)
     t0 = time.time()
     model_kw, elbo_kw = REPRESENTATIONS[rep]
-    model = hc.HapticPOMDP(data.obs_dim, data.n_actions, **{
-        "latent_dim": cfg.latent_dim, "hidden_dim": cfg.hidden_dim,
-        "identity_init_transition": cfg.ours_identity_init, "seed": seed, **model_kw})
-    elbo = hc.ELBOConfig(**{**vars(cfg.elbo), "epochs": epochs, "seed": seed, "free_nats": cfg.ours_free_nats,
-                            **elbo_kw})
+    model = hc.HapticPOMDP(
+        data.obs_dim,
+        data.n_actions,
+        **{
+            "latent_dim": cfg.latent_dim,
+            "hidden_dim": cfg.hidden_dim,
+            "identity_init_transition": cfg.ours_identity_init,
+            "seed": seed,
+            **model_kw,
+        },
+    )
+    elbo = hc.ELBOConfig(
+        **{**vars(cfg.elbo), "epochs": epochs, "seed": seed, "free_nats": cfg.ours_free_nats, **elbo_kw}
+    )
     train_elbo(model, train, val, elbo, progress=False)
-    out = {"knob": knob, "seed": seed, "representation": rep, "probe": clicked_probe(model, train, val, seed=seed),
-           "train_s": time.time() - t0, "rows": {}}
+    out = {
+        "knob": knob,
+        "seed": seed,
+        "representation": rep,
+        "probe": clicked_probe(model, train, val, seed=seed),
+        "train_s": time.time() - t0,
+        "rows": {},
+    }
     hold = plan_hold_steps(train)
     for row in rows:
         over, fixed = Q_ROWS[row]
         q, _ = train_q(model, train, explore=True, config=QConfig(seed=seed, **over), progress=False)
-        r = hc.evaluate.closed_loop(LatentQPolicy(model, q, hold_steps=hold if fixed else None), knob, episodes,
-                                    seed=seed)
+        r = hc.evaluate.closed_loop(
+            LatentQPolicy(model, q, hold_steps=hold if fixed else None), knob, episodes, seed=seed
+        )
         out["rows"][row] = {"rate": r["rate"], "failures": r["failures"], "timing": r["timing"]}
     return out
 
@@ -99,15 +133,23 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=200, help="evaluation episodes per cell")
     ap.add_argument("--reps", nargs="+", default=list(REPRESENTATIONS), help="representation variants")
     ap.add_argument("--rows", nargs="+", default=list(Q_ROWS), help="Q-learning rows")
-    ap.add_argument("--size", type=int, default=None,
-                    help="successes (and as many failures) per dataset (default: the standard dataset's)")
+    ap.add_argument(
+        "--size",
+        type=int,
+        default=None,
+        help="successes (and as many failures) per dataset (default: the standard dataset's)",
+    )
     ap.add_argument("--workers", type=int, default=2, help="parallel processes")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "ablation_control.json"))
     args = ap.parse_args()
     from haptic_click.store.fileio import atomic_write_text
 
-    jobs = [(k, s, r, args.epochs, args.episodes, args.rows, args.size) for r in args.reps for k in args.knobs
-            for s in args.seeds]
+    jobs = [
+        (k, s, r, args.epochs, args.episodes, args.rows, args.size)
+        for r in args.reps
+        for k in args.knobs
+        for s in args.seeds
+    ]
     t0 = time.time()
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         done = list(pool.map(job, jobs))
@@ -116,28 +158,53 @@ def main() -> None:
         for row in ["probe"] + list(args.rows):
             cells = []
             for k in args.knobs:
-                vals = [d["probe"] if row == "probe" else d["rows"][row]["rate"] for d in done
-                        if d["knob"] == k and d["representation"] == rep]
+                vals = [
+                    d["probe"] if row == "probe" else d["rows"][row]["rate"]
+                    for d in done
+                    if d["knob"] == k and d["representation"] == rep
+                ]
                 mean = sum(vals) / len(vals)
-                cells.append(f"{100 * mean:5.1f} (min {100 * min(vals):5.1f})" if row != "probe"
-                             else f"{mean:.3f} (min {min(vals):.3f})")
+                cells.append(
+                    f"{100 * mean:5.1f} (min {100 * min(vals):5.1f})"
+                    if row != "probe"
+                    else f"{mean:.3f} (min {min(vals):.3f})"
+                )
             print(f"{rep:40s} {row:30s} " + " ".join(f"{c:>22s}" for c in cells))
     print(f"wall time {time.time() - t0:.0f} s")
-    atomic_write_text(Path(args.out), json.dumps({"script": "bench/ablation_control.py", "args": vars(args),
-                                                  "summary": summary(done), "runs": done,
-                                                  "wall_time_s": time.time() - t0}, indent=1, default=float))
+    atomic_write_text(
+        Path(args.out),
+        json.dumps(
+            {
+                "script": "bench/ablation_control.py",
+                "args": vars(args),
+                "summary": summary(done),
+                "runs": done,
+                "wall_time_s": time.time() - t0,
+            },
+            indent=1,
+            default=float,
+        ),
+    )
 
 
 def summary(runs: list[dict]) -> dict[str, dict[str, str]]:
-    """"representation / row" -> knob -> "mean % (min %)" over seeds (and the probe)."""
+    """ "representation / row" -> knob -> "mean % (min %)" over seeds (and the probe)."""
     out: dict[str, dict[str, str]] = {}
     for r in runs:
         cells = {"probe": r["probe"], **{row: v["rate"] for row, v in r["rows"].items()}}
         for row, v in cells.items():
             out.setdefault(f"{r['representation']} / {row}", {}).setdefault(r["knob"], []).append(v)
-    return {k: {knob: (f"{sum(v) / len(v):.3f} (min {min(v):.3f})" if k.endswith("/ probe")
-                       else f"{100 * sum(v) / len(v):.1f} (min {100 * min(v):.1f})") for knob, v in d.items()}
-            for k, d in out.items()}
+    return {
+        k: {
+            knob: (
+                f"{sum(v) / len(v):.3f} (min {min(v):.3f})"
+                if k.endswith("/ probe")
+                else f"{100 * sum(v) / len(v):.1f} (min {100 * min(v):.1f})"
+            )
+            for knob, v in d.items()
+        }
+        for k, d in out.items()
+    }
 
 
 if __name__ == "__main__":

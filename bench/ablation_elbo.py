@@ -11,6 +11,7 @@ rotating frames) and the training time. Means over seeds; every run is kept in
     python bench/ablation_elbo.py --variants "paper ELBO (none)" "delta decoder"
     python bench/ablation_elbo.py --sizes     # latent and hidden sizes
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,35 +32,54 @@ VARIANTS = {
     "free nats + identity init": ({"identity_init_transition": True}, {"free_nats": 3.0}),
     "AdaDelta (the paper's optimiser)": ({}, {"optimizer": "adadelta"}),
     "delta decoder": ({"observation_mode": "delta"}, {}),
-    "free nats + identity init + delta decoder": ({"identity_init_transition": True, "observation_mode": "delta"},
-                                                  {"free_nats": 3.0}),
-    "free nats + identity init + reward weight 50": ({"identity_init_transition": True},
-                                                     {"free_nats": 3.0, "reward_weight": 50.0}),
-    "free nats + identity init + delta + latent 32": ({"identity_init_transition": True, "observation_mode": "delta",
-                                       "latent_dim": 32}, {"free_nats": 3.0}),
+    "free nats + identity init + delta decoder": (
+        {"identity_init_transition": True, "observation_mode": "delta"},
+        {"free_nats": 3.0},
+    ),
+    "free nats + identity init + reward weight 50": (
+        {"identity_init_transition": True},
+        {"free_nats": 3.0, "reward_weight": 50.0},
+    ),
+    "free nats + identity init + delta + latent 32": (
+        {"identity_init_transition": True, "observation_mode": "delta", "latent_dim": 32},
+        {"free_nats": 3.0},
+    ),
     "ours (reproduce: + delta, frame change, reward weight 50)": (
         {"identity_init_transition": True, "observation_mode": "delta", "recognition_change": True},
-        {"free_nats": 3.0, "reward_weight": 50.0}),
+        {"free_nats": 3.0, "reward_weight": 50.0},
+    ),
 }
-_OURS = ({"identity_init_transition": True, "observation_mode": "delta", "recognition_change": True},
-         {"free_nats": 3.0, "reward_weight": 50.0})
+_OURS = (
+    {"identity_init_transition": True, "observation_mode": "delta", "recognition_change": True},
+    {"free_nats": 3.0, "reward_weight": 50.0},
+)
 _READS = {"decoder_reads_frame": True, "persistence_init": True}
 _FRAME5 = {"overshooting": 5, "overshooting_target": "frame"}
-VARIANTS.update({
-    "ours + free nats 0": (_OURS[0], {**_OURS[1], "free_nats": 0.0}),
-    "ours + KL balance 0.8": (_OURS[0], {**_OURS[1], "kl_balance": 0.8}),
-    "ours + frame overshooting 10 (std with gradient)": (_OURS[0], {**_OURS[1], "overshooting": 10,
-                                                                    "overshooting_target": "frame"}),
-    "ours + decoder reads o_t-1": ({**_OURS[0], "decoder_reads_frame": True}, _OURS[1]),
-    "ours + decoder reads o_t-1 + free nats 0": ({**_OURS[0], "decoder_reads_frame": True},
-                                                 {**_OURS[1], "free_nats": 0.0}),
-    "ours + reads o_t-1 + persistence init + frame overshooting 5": ({**_OURS[0], **_READS}, {**_OURS[1], **_FRAME5}),
-    "ours + reads o_t-1 + persistence init + L2 frame overshooting 5": (
-        {**_OURS[0], **_READS}, {**_OURS[1], **_FRAME5, "overshooting_loss": "l2"}),
-})
+VARIANTS.update(
+    {
+        "ours + free nats 0": (_OURS[0], {**_OURS[1], "free_nats": 0.0}),
+        "ours + KL balance 0.8": (_OURS[0], {**_OURS[1], "kl_balance": 0.8}),
+        "ours + frame overshooting 10 (std with gradient)": (
+            _OURS[0],
+            {**_OURS[1], "overshooting": 10, "overshooting_target": "frame"},
+        ),
+        "ours + decoder reads o_t-1": ({**_OURS[0], "decoder_reads_frame": True}, _OURS[1]),
+        "ours + decoder reads o_t-1 + free nats 0": (
+            {**_OURS[0], "decoder_reads_frame": True},
+            {**_OURS[1], "free_nats": 0.0},
+        ),
+        "ours + reads o_t-1 + persistence init + frame overshooting 5": (
+            {**_OURS[0], **_READS},
+            {**_OURS[1], **_FRAME5},
+        ),
+        "ours + reads o_t-1 + persistence init + L2 frame overshooting 5": (
+            {**_OURS[0], **_READS},
+            {**_OURS[1], **_FRAME5, "overshooting_loss": "l2"},
+        ),
+    }
+)
 """Variants: (HapticPOMDP keyword arguments, ELBOConfig overrides)."""
-SIZES = {f"latent {s}, hidden {h}": ({"latent_dim": s, "hidden_dim": h}, {})
-         for s in (8, 16, 32) for h in (64, 128)}
+SIZES = {f"latent {s}, hidden {h}": ({"latent_dim": s, "hidden_dim": h}, {}) for s in (8, 16, 32) for h in (64, 128)}
 REFERENCES = ("last_frame", "lstm")
 """Baseline predictors printed beside the variants."""
 
@@ -92,18 +112,22 @@ def rollout_diagnostics(model, data, horizons=(1, 5, 10)) -> dict:
             if k not in horizons:
                 continue
             v = mask[:, k:].reshape(-1)
+
             def cut(x, k=k, v=v):
                 return x.reshape(n, t, -1)[:, : t - k].reshape(-1, x.shape[-1])[v]
 
             o0, tgt, pred = cut(base), obs[:, k:].reshape(-1, obs.shape[-1])[v], cut(preds[k].reshape(n * t, -1))
             pc, tc = pred - o0, tgt - o0
             gap = ((cut(z) - mu[:, k:].reshape(-1, s)[v]) / sd[:, k:].reshape(-1, s)[v]).norm(dim=-1)
-            out[str(k)] = {"err_model": float((pred - tgt).norm(dim=-1).mean()),
-                           "err_zero": float(tc.norm(dim=-1).mean()),
-                           "pred_change": float(pc.norm(dim=-1).mean()), "true_change": float(tc.norm(dim=-1).mean()),
-                           "shrink": float((pc * tc).sum() / (pc * pc).sum().clamp(min=1e-12)),
-                           "cos": float(torch.nn.functional.cosine_similarity(pc, tc, dim=-1).mean()),
-                           "gap": float(gap.mean())}
+            out[str(k)] = {
+                "err_model": float((pred - tgt).norm(dim=-1).mean()),
+                "err_zero": float(tc.norm(dim=-1).mean()),
+                "pred_change": float(pc.norm(dim=-1).mean()),
+                "true_change": float(tc.norm(dim=-1).mean()),
+                "shrink": float((pc * tc).sum() / (pc * pc).sum().clamp(min=1e-12)),
+                "cos": float(torch.nn.functional.cosine_similarity(pc, tc, dim=-1).mean()),
+                "gap": float(gap.mean()),
+            }
     return out
 
 
@@ -124,18 +148,31 @@ def job(args) -> dict:
     if name == "last_frame":
         model, hist = LastFramePredictor(data.obs_dim, data.n_actions), None
     else:
-        model = (LSTMPredictor(data.obs_dim, data.n_actions, seed=seed) if name == "lstm"
-                 else hc.HapticPOMDP(data.obs_dim, data.n_actions, seed=seed, **model_kw))
+        model = (
+            LSTMPredictor(data.obs_dim, data.n_actions, seed=seed)
+            if name == "lstm"
+            else hc.HapticPOMDP(data.obs_dim, data.n_actions, seed=seed, **model_kw)
+        )
         t0 = time.perf_counter()
-        hist = hc.train_elbo(model, train, val, hc.ELBOConfig(epochs=epochs, patience=None, seed=seed, **cfg_kw),
-                             progress=False)
+        hist = hc.train_elbo(
+            model, train, val, hc.ELBOConfig(epochs=epochs, patience=None, seed=seed, **cfg_kw), progress=False
+        )
     t = 0.0 if hist is None else time.perf_counter() - t0
     err = prediction_error(model, val)
     elbo = hist["val"]["elbo"][-1] if hist and "elbo" in hist["val"] else None
     diag = rollout_diagnostics(model, val) if isinstance(model, hc.HapticPOMDP) else None
-    return {"knob": knob, "seed": seed, "variant": name, "prediction": {str(h): list(v) for h, v in err.items()},
-            "val_elbo": elbo, "probe": clicked_probe(model, train, val, seed=seed), "time_s": t,
-            "model": model_kw, "config": cfg_kw, "diagnostics": diag}
+    return {
+        "knob": knob,
+        "seed": seed,
+        "variant": name,
+        "prediction": {str(h): list(v) for h, v in err.items()},
+        "val_elbo": elbo,
+        "probe": clicked_probe(model, train, val, seed=seed),
+        "time_s": t,
+        "model": model_kw,
+        "config": cfg_kw,
+        "diagnostics": diag,
+    }
 
 
 def main() -> None:
@@ -156,18 +193,34 @@ def main() -> None:
     if unknown:
         raise SystemExit(f"unknown variants {sorted(unknown)}; choose from {list(table)}")
     # seed by seed, so that a run cut short still has every row for its first seeds
-    jobs = [(k, s, n, *((table[n]) if n in table else ({}, {})), args.epochs)
-            for s in args.seeds for k in args.knobs for n in list(REFERENCES) + names]
+    jobs = [
+        (k, s, n, *((table[n]) if n in table else ({}, {})), args.epochs)
+        for s in args.seeds
+        for k in args.knobs
+        for n in list(REFERENCES) + names
+    ]
     out = Path(__file__).parent / "results" / (args.out or ("sizes.json" if args.sizes else "ablation.json"))
     t0 = time.time()
     runs: list[dict] = []
 
     def save(partial: bool) -> dict:
         summary = summarise(runs, list(REFERENCES) + names, args.knobs)
-        atomic_write_text(out, json.dumps({"benchmark": "elbo_sizes" if args.sizes else "elbo_ablation",
-                                           "script": "bench/ablation_elbo.py", "args": vars(args), "summary": summary,
-                                           "partial": partial, "runs": runs, "wall_time_s": time.time() - t0},
-                                          indent=1, default=float))
+        atomic_write_text(
+            out,
+            json.dumps(
+                {
+                    "benchmark": "elbo_sizes" if args.sizes else "elbo_ablation",
+                    "script": "bench/ablation_elbo.py",
+                    "args": vars(args),
+                    "summary": summary,
+                    "partial": partial,
+                    "runs": runs,
+                    "wall_time_s": time.time() - t0,
+                },
+                indent=1,
+                default=float,
+            ),
+        )
         return summary
 
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
@@ -178,8 +231,11 @@ def main() -> None:
     print(f"{'variant':40s} " + " ".join(f"{k + ' 1/5/10, probe':>32s}" for k in args.knobs) + "   time")
     for name, cells in summary.items():
         times = [r["time_s"] for r in runs if r["variant"] == name]
-        print(f"{name:40s} " + " ".join(f"{cells.get(k, '-'):>32s}" for k in args.knobs)
-              + f"  {sum(times) / max(len(times), 1):5.1f}s")
+        print(
+            f"{name:40s} "
+            + " ".join(f"{cells.get(k, '-'):>32s}" for k in args.knobs)
+            + f"  {sum(times) / max(len(times), 1):5.1f}s"
+        )
     print(f"wall time {time.time() - t0:.0f} s (means over seeds {args.seeds})")
 
 
@@ -197,6 +253,7 @@ def summarise(runs: list[dict], names: list[str], knobs: list[str]) -> dict:
             cells[k] = f"{e[0]:.3f} / {e[1]:.3f} / {e[2]:.3f}, {p:.3f} ({len(rs)} seeds)"
         summary[name] = cells
     return summary
+
 
 if __name__ == "__main__":
     main()

@@ -10,6 +10,7 @@ episodes `reproduce` reports), with the Q-learning time of each. Writes
 
     python bench/ablation_q_seeds.py [--pairs fan:1 speaker:0 stirrer:1] [--members 5] [--quick]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -45,14 +46,28 @@ def run_pair(knob: str, seed: int, members: int, episodes: int, quick: bool, str
         qs.append(train_q(model, train, config=dataclasses.replace(single, seed=seed + 1000 * m), progress=False)[0])
         t_single.append(time.time() - t)
     t = time.time()
-    joint = train_q(model, train, config=dataclasses.replace(single, ensemble=members, ensemble_training="joint"),
-                    progress=False)[0]
+    joint = train_q(
+        model, train, config=dataclasses.replace(single, ensemble=members, ensemble_training="joint"), progress=False
+    )[0]
     t_joint = time.time() - t
-    rate = lambda q: closed_loop(LatentQPolicy(model, q, hold_steps=hold), knob, episodes, seed=seed,  # noqa: E731
-                                 stream=stream)["rate"]
-    return {"knob": knob, "seed": seed, "quick": quick, "stream": stream, "single": [rate(q) for q in qs],
-            "ensemble": rate(QEnsemble.of(qs)), "joint": rate(joint), "elbo_s": t_elbo,
-            "q_single_s": t_single, "q_joint_s": t_joint, "time_s": time.time() - t0}
+
+    def rate(q):
+        policy = LatentQPolicy(model, q, hold_steps=hold)
+        return closed_loop(policy, knob, episodes, seed=seed, stream=stream)["rate"]
+
+    return {
+        "knob": knob,
+        "seed": seed,
+        "quick": quick,
+        "stream": stream,
+        "single": [rate(q) for q in qs],
+        "ensemble": rate(QEnsemble.of(qs)),
+        "joint": rate(joint),
+        "elbo_s": t_elbo,
+        "q_single_s": t_single,
+        "q_joint_s": t_joint,
+        "time_s": time.time() - t0,
+    }
 
 
 def main() -> None:
@@ -61,8 +76,12 @@ def main() -> None:
     ap.add_argument("--members", type=int, default=5)
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--quick", action="store_true", help="the quick run's ELBO and Q budgets")
-    ap.add_argument("--stream", default="tune", choices=["tune", "evaluate"],
-                    help="episodes to score on (tune: never the ones reproduce reports)")
+    ap.add_argument(
+        "--stream",
+        default="tune",
+        choices=["tune", "evaluate"],
+        help="episodes to score on (tune: never the ones reproduce reports)",
+    )
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "q_seeds.json"))
     args = ap.parse_args()
     from haptic_click.store.fileio import atomic_write_text
@@ -73,12 +92,20 @@ def main() -> None:
         knob, seed = pair.split(":")
         r = run_pair(knob, int(seed), args.members, args.episodes, args.quick, args.stream)
         singles = " ".join(f"{100 * x:.1f}" for x in r["single"])
-        print(f"{knob} seed {seed}: single Q-networks {singles} % ({sum(r['q_single_s']):.0f} s in all); their "
-              f"average {100 * r['ensemble']:.1f} %; joint ensemble {100 * r['joint']:.1f} % "
-              f"({r['q_joint_s']:.0f} s)", flush=True)
+        print(
+            f"{knob} seed {seed}: single Q-networks {singles} % ({sum(r['q_single_s']):.0f} s in all); their "
+            f"average {100 * r['ensemble']:.1f} %; joint ensemble {100 * r['joint']:.1f} % "
+            f"({r['q_joint_s']:.0f} s)",
+            flush=True,
+        )
         runs.append(r)
-    atomic_write_text(Path(args.out), json.dumps({"script": "bench/ablation_q_seeds.py", "args": vars(args),
-                                                  "runs": runs, "wall_time_s": time.time() - t0}, indent=1))
+    atomic_write_text(
+        Path(args.out),
+        json.dumps(
+            {"script": "bench/ablation_q_seeds.py", "args": vars(args), "runs": runs, "wall_time_s": time.time() - t0},
+            indent=1,
+        ),
+    )
     print(f"wrote {args.out}")
 
 

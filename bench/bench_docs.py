@@ -33,11 +33,19 @@ def timed_build(site: Path, cache: Path) -> dict:
     """One strict build; returns its wall time, per-notebook times and the log."""
     env = {k: v for k, v in os.environ.items() if k not in ("CI", "HC_DOCS_NOTEBOOKS")}
     env.update(HC_DOCS_CACHE=str(cache), NO_MKDOCS_2_WARNING="1")
-    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "--config-file",
-           str(REPO / "mkdocs.yml"), "--site-dir", str(site)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "mkdocs",
+        "build",
+        "--strict",
+        "--config-file",
+        str(REPO / "mkdocs.yml"),
+        "--site-dir",
+        str(site),
+    ]
     start = time.monotonic()
-    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines: list[tuple[float, str]] = []
 
     def read() -> None:
@@ -55,23 +63,28 @@ def timed_build(site: Path, cache: Path) -> dict:
             began[m.group(1)] = t
         elif (m := _DONE.search(line)) and m.group(1) in began:
             notebooks[Path(m.group(1)).stem] = round(t - began[m.group(1)], 2)
-    return {"returncode": returncode, "wall_s": wall, "notebooks": notebooks,
-            "log": "\n".join(line for _, line in lines)}
+    return {
+        "returncode": returncode,
+        "wall_s": wall,
+        "notebooks": notebooks,
+        "log": "\n".join(line for _, line in lines),
+    }
 
 
 def site_figures(site: Path) -> dict:
     pages = sorted(site.rglob("*.html"), key=lambda p: p.stat().st_size, reverse=True)
     size = sum(p.stat().st_size for p in site.rglob("*") if p.is_file())
-    return {"site_mib": round(size / 2**20, 2), "html_pages": len(pages),
-            "largest_pages_mib": {str(p.relative_to(site).parent): round(p.stat().st_size / 2**20, 2)
-                                  for p in pages[:5]}}
+    return {
+        "site_mib": round(size / 2**20, 2),
+        "html_pages": len(pages),
+        "largest_pages_mib": {str(p.relative_to(site).parent): round(p.stat().st_size / 2**20, 2) for p in pages[:5]},
+    }
 
 
 def versions() -> dict:
     from importlib.metadata import version
 
-    names = ("mkdocs", "mkdocs-material", "mkdocs-jupyter", "mkdocstrings-python", "plotly",
-             "nbclient", "torch")
+    names = ("mkdocs", "mkdocs-material", "mkdocs-jupyter", "mkdocstrings-python", "plotly", "nbclient", "torch")
     out = {}
     for name in names:
         try:
@@ -89,8 +102,7 @@ def main() -> int:
         cold = timed_build(site, cache)
         if cold["returncode"] != 0:
             print(cold["log"][-4000:], file=sys.stderr)
-            print(f"error: the docs build failed ({cold['returncode']}); nothing written",
-                  file=sys.stderr)
+            print(f"error: the docs build failed ({cold['returncode']}); nothing written", file=sys.stderr)
             return 1
         figures = site_figures(site)
         print("cached rebuild...", flush=True)

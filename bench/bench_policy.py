@@ -58,8 +58,7 @@ def reproduce_models(obs_dim: int, n_actions: int) -> dict[str, torch.nn.Module]
     return {
         "ours": cfg.ours_model(obs_dim, n_actions, seed=0),
         "lstm": LSTMPredictor(obs_dim, n_actions, hidden_dim=cfg.hidden_dim, seed=0),
-        "non_recurrent": NonRecurrent(obs_dim, n_actions, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim,
-                                      seed=0),
+        "non_recurrent": NonRecurrent(obs_dim, n_actions, latent_dim=cfg.latent_dim, hidden_dim=cfg.hidden_dim, seed=0),
     }
 
 
@@ -93,9 +92,15 @@ def time_batch(policy: LatentQPolicy, data, batch: int, repeats: int) -> np.ndar
 
 def summarise(times: np.ndarray, batch: int) -> dict[str, float]:
     ms = 1e3 * times
-    return {"median_ms": float(np.median(ms)), "p10_ms": float(np.percentile(ms, 10)),
-            "p90_ms": float(np.percentile(ms, 90)), "mean_ms": float(ms.mean()), "steps": int(len(ms)),
-            "batch": batch, "median_us_per_episode_step": float(1e3 * np.median(ms) / batch)}
+    return {
+        "median_ms": float(np.median(ms)),
+        "p10_ms": float(np.percentile(ms, 10)),
+        "p90_ms": float(np.percentile(ms, 90)),
+        "mean_ms": float(ms.mean()),
+        "steps": int(len(ms)),
+        "batch": batch,
+        "median_us_per_episode_step": float(1e3 * np.median(ms) / batch),
+    }
 
 
 def bench_policy_step(episodes: int, batch: int, repeats: int) -> dict:
@@ -110,13 +115,18 @@ def bench_policy_step(episodes: int, batch: int, repeats: int) -> dict:
             time_single(policy, data, 2)  # warm-up
             single = summarise(time_single(policy, data, episodes), 1)
             many = summarise(time_batch(policy, data, batch, repeats), batch)
-            out[name] = {"single": single, f"batch_{batch}": many,
-                         "n_params": sum(p.numel() for p in model.parameters()) +
-                         sum(p.numel() for p in policy.q.parameters())}
-            print(f"policy step {name:14s} one episode: median {single['median_ms']:.3f} ms "
-                  f"(p90 {single['p90_ms']:.3f}, {single['steps']} steps)   batch {batch}: median "
-                  f"{many['median_ms']:.3f} ms per step = {many['median_us_per_episode_step']:.1f} us per "
-                  f"episode-step", flush=True)
+            out[name] = {
+                "single": single,
+                f"batch_{batch}": many,
+                "n_params": sum(p.numel() for p in model.parameters()) + sum(p.numel() for p in policy.q.parameters()),
+            }
+            print(
+                f"policy step {name:14s} one episode: median {single['median_ms']:.3f} ms "
+                f"(p90 {single['p90_ms']:.3f}, {single['steps']} steps)   batch {batch}: median "
+                f"{many['median_ms']:.3f} ms per step = {many['median_us_per_episode_step']:.1f} us per "
+                f"episode-step",
+                flush=True,
+            )
         return out
     finally:
         torch.set_num_threads(threads)
@@ -175,20 +185,27 @@ def bench_reproduce(quick: bool, timeout: float) -> dict:
         stop.set()
         sampler.join()
         children_max_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        result = {"command": " ".join(["haptic-click", *cmd[1:-3], "--out", "TMP", "--quiet"]),
-                  "returncode": proc.returncode, "wall_s": wall,
-                  "peak_rss_mb_children_max": children_max_kib / 1024,
-                  "peak_rss_mb_tree_sampled": peak["tree_kib"] / 1024}
+        result = {
+            "command": " ".join(["haptic-click", *cmd[1:-3], "--out", "TMP", "--quiet"]),
+            "returncode": proc.returncode,
+            "wall_s": wall,
+            "peak_rss_mb_children_max": children_max_kib / 1024,
+            "peak_rss_mb_tree_sampled": peak["tree_kib"] / 1024,
+        }
         if proc.returncode != 0:
             result["stderr_tail"] = stderr[-2000:]
         elif (out / "results.json").exists():
             res = json.loads((out / "results.json").read_text())
             result["reported_wall_time_s"] = res["wall_time_s"]
             result["config"] = {k: res["config"][k] for k in ("quick", "episodes", "knobs", "workers", "seeds")}
-            result["success_rate"] = {knob: {row: s["rate"] for row, s in rows.items()}
-                                      for knob, rows in res["success"].items()}
-        print(f"{label}: exit {proc.returncode}, wall {wall:.1f} s, peak RSS {result['peak_rss_mb_children_max']:.0f} "
-              f"MB (largest process) / {result['peak_rss_mb_tree_sampled']:.0f} MB (whole tree, sampled)", flush=True)
+            result["success_rate"] = {
+                knob: {row: s["rate"] for row, s in rows.items()} for knob, rows in res["success"].items()
+            }
+        print(
+            f"{label}: exit {proc.returncode}, wall {wall:.1f} s, peak RSS {result['peak_rss_mb_children_max']:.0f} "
+            f"MB (largest process) / {result['peak_rss_mb_tree_sampled']:.0f} MB (whole tree, sampled)",
+            flush=True,
+        )
         return result
 
 
@@ -205,8 +222,12 @@ def main(argv: list[str] | None = None) -> dict:
     t0 = time.perf_counter()
     report = {
         "benchmark": "policy",
-        "targets": {"policy_step_ms": TARGET_STEP_MS, "reproduce_quick_s": TARGET_QUICK_S,
-                    "reproduce_full_s": TARGET_FULL_S, "peak_memory_mb": TARGET_PEAK_MB},
+        "targets": {
+            "policy_step_ms": TARGET_STEP_MS,
+            "reproduce_quick_s": TARGET_QUICK_S,
+            "reproduce_full_s": TARGET_FULL_S,
+            "peak_memory_mb": TARGET_PEAK_MB,
+        },
         "policy_step": bench_policy_step(args.episodes, args.batch, args.repeats),
         "torch_threads_policy": 1,
     }
@@ -214,11 +235,18 @@ def main(argv: list[str] | None = None) -> dict:
         report["reproduce_quick"] = bench_reproduce(quick=True, timeout=3600)
         if args.full:
             report["reproduce_full"] = bench_reproduce(quick=False, timeout=4 * 3600)
-    report.update({
-        "load_average": list(os.getloadavg()), "cpu_count": os.cpu_count(), "torch": torch.__version__,
-        "numpy": np.__version__, "python": sys.version.split()[0], "platform": platform.platform(),
-        "haptic_click": hc.__version__, "bench_wall_s": time.perf_counter() - t0,
-    })
+    report.update(
+        {
+            "load_average": list(os.getloadavg()),
+            "cpu_count": os.cpu_count(),
+            "torch": torch.__version__,
+            "numpy": np.__version__,
+            "python": sys.version.split()[0],
+            "platform": platform.platform(),
+            "haptic_click": hc.__version__,
+            "bench_wall_s": time.perf_counter() - t0,
+        }
+    )
     out = Path(args.out)
     atomic_write_text(out, json.dumps(report, indent=2) + "\n")
     print(f"load average {report['load_average']}; wrote {out}")

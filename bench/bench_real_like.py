@@ -9,6 +9,7 @@ the prediction helpers (`ReproduceConfig` fields), means over seeds, and saves e
 
     python bench/bench_real_like.py [--seeds 0 1 2] [--epochs 100] [--channels 48 --continuous]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,8 +22,8 @@ from pathlib import Path
 HELPERS = {
     "ours (today)": {},
     "ours + reads o_t-1 + persistence init + frame overshooting 5": dict(
-        ours_decoder_reads_frame=True, ours_persistence_init=True, ours_overshooting=5,
-        ours_overshooting_target="frame"),
+        ours_decoder_reads_frame=True, ours_persistence_init=True, ours_overshooting=5, ours_overshooting_target="frame"
+    ),
 }
 """Rows of ours: ReproduceConfig overrides."""
 
@@ -45,8 +46,10 @@ def run(channels: int, continuous: bool, seed: int, epochs: int, hidden: int) ->
     norm = ZScore().fit(train)
     train, val = norm(train), norm(val)
     d, a, c = data.obs_dim, data.n_actions, {"continuous_actions": continuous}
-    rows = {"last_frame": (LastFramePredictor(d, a, **c), None),
-            "lstm": (LSTMPredictor(d, a, hidden_dim=hidden, seed=seed, **c), None)}
+    rows = {
+        "last_frame": (LastFramePredictor(d, a, **c), None),
+        "lstm": (LSTMPredictor(d, a, hidden_dim=hidden, seed=seed, **c), None),
+    }
     for name, over in HELPERS.items():
         cfg = ReproduceConfig(hidden_dim=hidden, elbo=hc.ELBOConfig(epochs=epochs, patience=15), **over)
         rows[name] = (cfg.ours_model(d, a, seed, **c), cfg.ours_elbo(seed))
@@ -74,8 +77,10 @@ def main() -> None:
     t0 = time.time()
     runs = {s: run(args.channels, args.continuous, s, args.epochs, args.hidden) for s in args.seeds}
     names = list(runs[args.seeds[0]])
-    print(f"real-like, {args.channels} channels, {'continuous' if args.continuous else '3-phase'} actions, "
-          f"60 recordings, held-out L2 at 1 / 5 / 10 steps, means over seeds {args.seeds}")
+    print(
+        f"real-like, {args.channels} channels, {'continuous' if args.continuous else '3-phase'} actions, "
+        f"60 recordings, held-out L2 at 1 / 5 / 10 steps, means over seeds {args.seeds}"
+    )
     summary = {}
     for name in names:
         e = [sum(runs[s][name]["prediction"][h] for s in args.seeds) / len(args.seeds) for h in ("1", "5", "10")]
@@ -83,10 +88,21 @@ def main() -> None:
         print(f"  {name:62s} {e[0]:6.3f} / {e[1]:6.3f} / {e[2]:6.3f}")
     print(f"wall time {time.time() - t0:.0f} s")
     tag = f"real_like_{args.channels}{'_continuous' if args.continuous else ''}.json"
-    atomic_write_text(Path(__file__).parent / "results" / tag,
-                      json.dumps({"benchmark": "real_like", "script": "bench/bench_real_like.py", "args": vars(args),
-                                  "summary": summary, "runs": runs, "wall_time_s": time.time() - t0},
-                                 indent=1, default=float))
+    atomic_write_text(
+        Path(__file__).parent / "results" / tag,
+        json.dumps(
+            {
+                "benchmark": "real_like",
+                "script": "bench/bench_real_like.py",
+                "args": vars(args),
+                "summary": summary,
+                "runs": runs,
+                "wall_time_s": time.time() - t0,
+            },
+            indent=1,
+            default=float,
+        ),
+    )
 
 
 if __name__ == "__main__":

@@ -71,8 +71,13 @@ def time_env_step(knob: str, steps: int, kernel: str) -> dict[str, float]:
             seed, t = seed + 1, 0
             env.reset(seed=seed)
     us = 1e6 * np.asarray(times)
-    return {"median_us": float(np.median(us)), "p10_us": float(np.percentile(us, 10)),
-            "p90_us": float(np.percentile(us, 90)), "steps": steps, "episodes": seed + 1}
+    return {
+        "median_us": float(np.median(us)),
+        "p10_us": float(np.percentile(us, 10)),
+        "p90_us": float(np.percentile(us, 90)),
+        "steps": steps,
+        "episodes": seed + 1,
+    }
 
 
 def time_batch_step(knob: str, kernel: str, batch: int = 256, steps: int = 40) -> dict[str, float]:
@@ -86,8 +91,13 @@ def time_batch_step(knob: str, kernel: str, batch: int = 256, steps: int = 40) -
         times.append(time.perf_counter() - start)
     ms, mean = 1e3 * float(np.median(times)), 1e3 * float(np.mean(times))
     # the median step draws no noise block (private generators draw 16 reads at once); the mean does
-    return {"batch": batch, "median_ms": ms, "mean_ms": mean, "us_per_episode_step": 1e3 * ms / batch,
-            "mean_us_per_episode_step": 1e3 * mean / batch}
+    return {
+        "batch": batch,
+        "median_ms": ms,
+        "mean_ms": mean,
+        "us_per_episode_step": 1e3 * ms / batch,
+        "mean_us_per_episode_step": 1e3 * mean / batch,
+    }
 
 
 def time_collect(knob: str, n_success: int, n_failure: int, kernel: str, repeats: int = 1) -> dict[str, float]:
@@ -106,9 +116,14 @@ def time_collect(knob: str, n_success: int, n_failure: int, kernel: str, repeats
         else:
             os.environ["HAPTIC_CLICK_KERNEL"] = old
     run = int(ds.meta["episodes_run"])
-    return {"seconds": best, "episodes_run": run, "episodes_kept": len(ds),
-            "simulated_episodes_per_s": run / best, "kept_episodes_per_s": len(ds) / best,
-            "mean_length": float(ds.lengths.mean())}
+    return {
+        "seconds": best,
+        "episodes_run": run,
+        "episodes_kept": len(ds),
+        "simulated_episodes_per_s": run / best,
+        "kept_episodes_per_s": len(ds) / best,
+        "mean_length": float(ds.lengths.mean()),
+    }
 
 
 def time_vector_env(knob: str, kernel: str, num_envs: int = 256, steps: int = 200) -> dict[str, float]:
@@ -136,13 +151,18 @@ def time_first_call(repeats: int = 2) -> dict[str, float]:
         with tempfile.TemporaryDirectory() as cache:
             env = {**os.environ, "NUMBA_CACHE_DIR": cache}
             for out in (cold, cached):
-                res = subprocess.run([sys.executable, "-c", FIRST_CALL], env=env, capture_output=True,
-                                     text=True, check=True)
+                res = subprocess.run(
+                    [sys.executable, "-c", FIRST_CALL], env=env, capture_output=True, text=True, check=True
+                )
                 first, imp = map(float, res.stdout.split())
                 out.append(first)
                 imports.append(imp)
-    return {"compile_s": float(np.median(cold)), "cached_s": float(np.median(cached)),
-            "import_s": float(np.median(imports)), "repeats": repeats}
+    return {
+        "compile_s": float(np.median(cold)),
+        "cached_s": float(np.median(cached)),
+        "import_s": float(np.median(imports)),
+        "repeats": repeats,
+    }
 
 
 class SimClock:
@@ -165,6 +185,7 @@ class SimClock:
                 self.seconds += time.perf_counter() - start
                 self.calls += 1
                 self._depth -= 1
+
         return timed
 
     def __enter__(self):
@@ -200,8 +221,10 @@ def reproduce_share(knobs: list[str]) -> dict:
     def report_running(clock, start):  # a running total, so a stopped run still tells its share so far
         while not finished.wait(60.0):
             wall = time.perf_counter() - start
-            print(f"  ... {wall:.0f} s, {clock.seconds:.1f} s in the simulator ({100 * clock.seconds / wall:.2f} %)",
-                  flush=True)
+            print(
+                f"  ... {wall:.0f} s, {clock.seconds:.1f} s in the simulator ({100 * clock.seconds / wall:.2f} %)",
+                flush=True,
+            )
 
     with tempfile.TemporaryDirectory() as out, SimClock() as clock:
         start = time.perf_counter()
@@ -211,9 +234,17 @@ def reproduce_share(knobs: list[str]) -> dict:
         finally:
             finished.set()
         wall = time.perf_counter() - start
-    return {"knobs": knobs, "quick": True, "workers": 1, "wall_s": wall, "simulator_s": clock.seconds,
-            "simulator_calls": clock.calls, "simulator_share": clock.seconds / wall,
-            "kernel": os.environ.get("HAPTIC_CLICK_KERNEL", "numba"), "load_before": os.getloadavg()}
+    return {
+        "knobs": knobs,
+        "quick": True,
+        "workers": 1,
+        "wall_s": wall,
+        "simulator_s": clock.seconds,
+        "simulator_calls": clock.calls,
+        "simulator_share": clock.seconds / wall,
+        "kernel": os.environ.get("HAPTIC_CLICK_KERNEL", "numba"),
+        "load_before": os.getloadavg(),
+    }
 
 
 def policy_step(episodes: int = 20) -> dict[str, float]:
@@ -237,33 +268,44 @@ def measure(kernel: str, knobs: list[str], steps: int) -> dict:
     vector = {k: time_vector_env(k, kernel) for k in knobs}
     run = sum(c["episodes_run"] for c in per_knob.values())
     kept = sum(c["episodes_kept"] for c in per_knob.values())
-    return {"env_step_median_us": float(np.median([env_step[k]["median_us"] for k in knobs])),
-            "env_step": env_step, "batch_step": batch_step,
-            "batch_step_us_per_episode_step": float(np.median([b["us_per_episode_step"]
-                                                               for b in batch_step.values()])),
-            "batch_step_mean_us_per_episode_step": float(np.median([b["mean_us_per_episode_step"]
-                                                                    for b in batch_step.values()])),
-            "collect_simulated_episodes_per_s": run / dataset_s, "collect_kept_episodes_per_s": kept / dataset_s,
-            "dataset_3x200_s": dataset_s, "collect": per_knob,
-            "collect_100_100": {k: {"seconds": c["seconds"], "episodes_run": c["episodes_run"]}
-                                for k, c in small.items()},
-            "collect_100_100_max_s": max(c["seconds"] for c in small.values()),
-            "vector_env": vector,
-            "vector_env_steps_per_s": float(np.median([v["env_steps_per_s"] for v in vector.values()]))}
+    return {
+        "env_step_median_us": float(np.median([env_step[k]["median_us"] for k in knobs])),
+        "env_step": env_step,
+        "batch_step": batch_step,
+        "batch_step_us_per_episode_step": float(np.median([b["us_per_episode_step"] for b in batch_step.values()])),
+        "batch_step_mean_us_per_episode_step": float(
+            np.median([b["mean_us_per_episode_step"] for b in batch_step.values()])
+        ),
+        "collect_simulated_episodes_per_s": run / dataset_s,
+        "collect_kept_episodes_per_s": kept / dataset_s,
+        "dataset_3x200_s": dataset_s,
+        "collect": per_knob,
+        "collect_100_100": {k: {"seconds": c["seconds"], "episodes_run": c["episodes_run"]} for k, c in small.items()},
+        "collect_100_100_max_s": max(c["seconds"] for c in small.values()),
+        "vector_env": vector,
+        "vector_env_steps_per_s": float(np.median([v["env_steps_per_s"] for v in vector.values()])),
+    }
 
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000, help="KnobEnv steps timed per knob")
     parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "sim.json"))
-    parser.add_argument("--reproduce-share", nargs="*", metavar="KNOB", choices=sorted(KNOBS),
-                        help="instead: time the simulator's share of `reproduce --quick` for these knobs "
-                             "(default all; one process) and add it to the results file")
+    parser.add_argument(
+        "--reproduce-share",
+        nargs="*",
+        metavar="KNOB",
+        choices=sorted(KNOBS),
+        help="instead: time the simulator's share of `reproduce --quick` for these knobs "
+        "(default all; one process) and add it to the results file",
+    )
     args = parser.parse_args(argv)
     if args.reproduce_share is not None:
         share = reproduce_share(args.reproduce_share or sorted(KNOBS))
-        print(f"reproduce --quick {share['knobs']} in one process: {share['wall_s']:.1f} s, "
-              f"{share['simulator_s']:.1f} s in the simulator ({100 * share['simulator_share']:.1f} %)")
+        print(
+            f"reproduce --quick {share['knobs']} in one process: {share['wall_s']:.1f} s, "
+            f"{share['simulator_s']:.1f} s in the simulator ({100 * share['simulator_share']:.1f} %)"
+        )
         out = Path(args.out)
         report = json.loads(out.read_text()) if out.exists() else {}
         report["reproduce_share"] = share
@@ -282,38 +324,50 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"--- kernel {kernel}")
         for k in knobs:
             e, b = r["env_step"][k], r["batch_step"][k]
-            print(f"{k:8s} KnobEnv.step median {e['median_us']:.0f} µs (p10 {e['p10_us']:.0f})  "
-                  f"BatchSim.step B={b['batch']} {b['median_ms']:.2f} ms "
-                  f"({b['us_per_episode_step']:.2f} µs per episode-step)")
+            print(
+                f"{k:8s} KnobEnv.step median {e['median_us']:.0f} µs (p10 {e['p10_us']:.0f})  "
+                f"BatchSim.step B={b['batch']} {b['median_ms']:.2f} ms "
+                f"({b['us_per_episode_step']:.2f} µs per episode-step)"
+            )
         for k in knobs:
             c, s = r["collect"][k], r["collect_100_100"][k]
-            print(f"{k:8s} collect({ns}, {nf}) {c['seconds']:.2f} s: {c['episodes_run']} episodes run "
-                  f"({c['simulated_episodes_per_s']:.0f}/s), {c['kept_episodes_per_s']:.0f} kept/s; "
-                  f"collect(100, 100) {s['seconds']:.3f} s; vector env 256: "
-                  f"{r['vector_env'][k]['env_steps_per_s']:.0f} env-steps/s")
+            print(
+                f"{k:8s} collect({ns}, {nf}) {c['seconds']:.2f} s: {c['episodes_run']} episodes run "
+                f"({c['simulated_episodes_per_s']:.0f}/s), {c['kept_episodes_per_s']:.0f} kept/s; "
+                f"collect(100, 100) {s['seconds']:.3f} s; vector env 256: "
+                f"{r['vector_env'][k]['env_steps_per_s']:.0f} env-steps/s"
+            )
         print(f"KnobEnv.step median over knobs {r['env_step_median_us']:.0f} µs (target <= 50 µs)")
         print(f"BatchSim.step B=256 {r['batch_step_us_per_episode_step']:.2f} µs per episode-step (target <= 2)")
         print(f"vector env 256 envs {r['vector_env_steps_per_s']:.0f} env-steps/s (target >= 100000)")
         print(f"collect(100, 100) slowest knob {r['collect_100_100_max_s']:.3f} s (target <= 0.1 s)")
-        print(f"collect: {r['collect_simulated_episodes_per_s']:.0f} simulated episodes/s, "
-              f"{r['collect_kept_episodes_per_s']:.0f} kept/s")
+        print(
+            f"collect: {r['collect_simulated_episodes_per_s']:.0f} simulated episodes/s, "
+            f"{r['collect_kept_episodes_per_s']:.0f} kept/s"
+        )
         print(f"standard dataset {DEFAULT} 3 x ({ns} + {nf}): {r['dataset_3x200_s']:.2f} s (target <= 10 s)")
-    print(f"kernel first call in a fresh process: {first['compile_s']:.2f} s compiling (target <= 10 s), "
-          f"{first['cached_s']:.2f} s from numba's cache (imports {first['import_s']:.2f} s)")
+    print(
+        f"kernel first call in a fresh process: {first['compile_s']:.2f} s compiling (target <= 10 s), "
+        f"{first['cached_s']:.2f} s from numba's cache (imports {first['import_s']:.2f} s)"
+    )
     policy = policy_step()
     load_end = os.getloadavg()
     nb, npy = res["numba"], res["numpy"]
-    rows = [("KnobEnv.step median (µs)", "<= 50", "env_step_median_us", "{:.1f}"),
-            ("BatchSim.step B=256, median (µs per episode-step)", "<= 2", "batch_step_us_per_episode_step", "{:.2f}"),
-            ("BatchSim.step B=256, mean (µs per episode-step)", "", "batch_step_mean_us_per_episode_step", "{:.2f}"),
-            ("vector env, 256 envs (env-steps/s)", ">= 100000", "vector_env_steps_per_s", "{:.0f}"),
-            ("collect(100, 100), slowest knob (s)", "<= 0.1", "collect_100_100_max_s", "{:.3f}"),
-            (f"standard dataset 3 x ({ns} + {nf}) (s)", "<= 10", "dataset_3x200_s", "{:.2f}")]
+    rows = [
+        ("KnobEnv.step median (µs)", "<= 50", "env_step_median_us", "{:.1f}"),
+        ("BatchSim.step B=256, median (µs per episode-step)", "<= 2", "batch_step_us_per_episode_step", "{:.2f}"),
+        ("BatchSim.step B=256, mean (µs per episode-step)", "", "batch_step_mean_us_per_episode_step", "{:.2f}"),
+        ("vector env, 256 envs (env-steps/s)", ">= 100000", "vector_env_steps_per_s", "{:.0f}"),
+        ("collect(100, 100), slowest knob (s)", "<= 0.1", "collect_100_100_max_s", "{:.3f}"),
+        (f"standard dataset 3 x ({ns} + {nf}) (s)", "<= 10", "dataset_3x200_s", "{:.2f}"),
+    ]
     print(f"\n{'figure':52s} {'target':>10s} {'numba':>10s} {'numpy':>10s}")
     for label, target, key, fmt in rows:
         print(f"{label:52s} {target:>10s} {fmt.format(nb[key]):>10s} {fmt.format(npy[key]):>10s}")
-    print(f"{'first call: compile / cached (s)':52s} {'<= 10':>10s} "
-          f"{first['compile_s']:>5.2f}/{first['cached_s']:.2f} {'-':>10s}")
+    print(
+        f"{'first call: compile / cached (s)':52s} {'<= 10':>10s} "
+        f"{first['compile_s']:>5.2f}/{first['cached_s']:.2f} {'-':>10s}"
+    )
     print(f"{'policy step, one episode, median (ms; ours)':52s} {'<= 1':>10s} {policy['median_ms']:>10.3f} {'-':>10s}")
     print(f"load average (1, 5, 15 min) at start {load_start}, at end {load_end} on {os.cpu_count()} cores")
     report = {
@@ -321,10 +375,12 @@ def main(argv: list[str] | None = None) -> dict:
         "kernel": "numba",
         **nb,
         **{f"numpy_{k}": v for k, v in npy.items()},
-        "speedup": {"env_step": npy["env_step_median_us"] / nb["env_step_median_us"],
-                    "batch_step": npy["batch_step_us_per_episode_step"] / nb["batch_step_us_per_episode_step"],
-                    "collect": nb["collect_simulated_episodes_per_s"] / npy["collect_simulated_episodes_per_s"],
-                    "vector_env": nb["vector_env_steps_per_s"] / npy["vector_env_steps_per_s"]},
+        "speedup": {
+            "env_step": npy["env_step_median_us"] / nb["env_step_median_us"],
+            "batch_step": npy["batch_step_us_per_episode_step"] / nb["batch_step_us_per_episode_step"],
+            "collect": nb["collect_simulated_episodes_per_s"] / npy["collect_simulated_episodes_per_s"],
+            "vector_env": nb["vector_env_steps_per_s"] / npy["vector_env_steps_per_s"],
+        },
         "first_call": first,
         "policy_step_ours_single": policy,
         "load_average_start": load_start,

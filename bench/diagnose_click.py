@@ -22,6 +22,7 @@ the representation's. Prints a table and writes JSON (`--out`); asserts nothing.
 
     python bench/diagnose_click.py RUN [--knobs speaker] [--seed 0] [--episodes 400]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -113,7 +114,7 @@ class GRUDetector:
         for _ in range(epochs):
             perm = torch.randperm(len(x), generator=gen)
             for i in range(0, len(x), 64):
-                b = perm[i:i + 64]
+                b = perm[i : i + 64]
                 lg, _ = self.logits(x[b])
                 bce = torch.nn.functional.binary_cross_entropy_with_logits(lg, y[b], reduction="none")
                 loss = (bce * m[b]).sum() / m[b].sum().clamp(min=1)
@@ -190,11 +191,24 @@ def main() -> None:
     for knob in args.knobs:
         out[knob] = diagnose(args.run, knob, args.seed, args.episodes)
         for name, r in out[knob].items():
-            print(f"{knob:8s} {name:52s} {100 * r['rate']:5.1f} %  [{100 * r['ci95'][0]:.1f}, "
-                  f"{100 * r['ci95'][1]:.1f}]  {r['failures']}", flush=True)
-    atomic_write_text(args.out, json.dumps({"script": "bench/diagnose_click.py", "run": str(args.run),
-                                            "args": {k: str(v) for k, v in vars(args).items()},
-                                            "results": out, "wall_time_s": time.time() - t0}, indent=1))
+            print(
+                f"{knob:8s} {name:52s} {100 * r['rate']:5.1f} %  [{100 * r['ci95'][0]:.1f}, "
+                f"{100 * r['ci95'][1]:.1f}]  {r['failures']}",
+                flush=True,
+            )
+    atomic_write_text(
+        args.out,
+        json.dumps(
+            {
+                "script": "bench/diagnose_click.py",
+                "run": str(args.run),
+                "args": {k: str(v) for k, v in vars(args).items()},
+                "results": out,
+                "wall_time_s": time.time() - t0,
+            },
+            indent=1,
+        ),
+    )
     print(f"wrote {args.out}")
 
 

@@ -28,6 +28,7 @@ Every file is written atomically; nothing is overwritten without ``--force``
 by a previous ``index.json`` and not written again are removed, so the folder
 never shows stale replays.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -83,13 +84,24 @@ def policy_episodes(run: Path, knob: str, n: int, seed: int) -> list[dict[str, A
     q = np.full((n, T, 3), np.nan)
     q[:, : len(policy.q)] = np.stack(policy.q, axis=1)  # row t: Q(s_t, .), which chose a_{t+1}
     q[np.arange(n), out["lengths"] - 1] = np.nan  # the last row of an episode has no decision
-    ds = SimpleNamespace(obs=out["obs"], actions=out["actions"], lengths=out["lengths"], success=out["success"],
-                         truth=out, meta={"knob": knob})
+    ds = SimpleNamespace(
+        obs=out["obs"],
+        actions=out["actions"],
+        lengths=out["lengths"],
+        success=out["success"],
+        truth=out,
+        meta={"knob": knob},
+    )
     eps = []
     for b in range(n):
         ep = episode_from_dataset(ds, b, q_values=q[b], name=f"{knob} #{b} ours")
-        ep.update(episode=b, click_step=int(out["click_step"][b]), stop_step=int(out["stop_step"][b]),
-                  failure=str(out["failure"][b]), rate=float(res["rate"]))
+        ep.update(
+            episode=b,
+            click_step=int(out["click_step"][b]),
+            stop_step=int(out["stop_step"][b]),
+            failure=str(out["failure"][b]),
+            rate=float(res["rate"]),
+        )
         eps.append(ep)
     return eps
 
@@ -149,8 +161,12 @@ def write_json(path: Path, data: Any, overwrite: bool) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--run", required=True, type=Path, help="a `haptic-click reproduce` output folder")
-    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "replays",
-                        help="output folder (default: docs/replays)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path(__file__).resolve().parent / "replays",
+        help="output folder (default: docs/replays)",
+    )
     parser.add_argument("--knobs", nargs="+", choices=KNOBS, help="default: the run's knobs")
     parser.add_argument("--episodes", type=int, default=50, help="closed-loop episodes to choose from, per knob")
     parser.add_argument("--seed", type=int, help="evaluation seed (default: the run's first seed, else 0)")
@@ -172,8 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     targets = [out / INDEX] + [out / f"ours_{k}_{t}.viser" for k in knobs for t in tags]
     existing = [p for p in targets if p.exists()]
     if existing and not args.force:
-        raise SystemExit(f"error: {existing[0]} exists ({len(existing)} output file(s) would be overwritten); "
-                         "pass --force")
+        raise SystemExit(
+            f"error: {existing[0]} exists ({len(existing)} output file(s) would be overwritten); pass --force"
+        )
     out.mkdir(parents=True, exist_ok=True)
 
     import torch
@@ -188,19 +205,36 @@ def main(argv: list[str] | None = None) -> int:
         chosen = pick(eps)
         rate = eps[0]["rate"]
         if not any(tag == "success" for tag, _ in chosen):
-            print(f"{knob}: the policy succeeded in none of {len(eps)} episodes; recording the best failure",
-                  file=sys.stderr)
+            print(
+                f"{knob}: the policy succeeded in none of {len(eps)} episodes; recording the best failure",
+                file=sys.stderr,
+            )
         for tag, ep in chosen:
             path = record(ep, out / f"ours_{knob}_{tag}.viser", fps=args.fps, overwrite=args.force)
             readable(path)
-            entries.append({"knob": knob, "outcome": "success" if tag == "success" else ep["failure"],
-                            "file": path.name, "kind": tag, "episode": ep["episode"],
-                            "best_available": tag == "no_success_best", "policy": "ours",
-                            "success_rate": rate, "episodes_run": len(eps), "click_step": ep["click_step"],
-                            "stop_step": ep["stop_step"]})
+            entries.append(
+                {
+                    "knob": knob,
+                    "outcome": "success" if tag == "success" else ep["failure"],
+                    "file": path.name,
+                    "kind": tag,
+                    "episode": ep["episode"],
+                    "best_available": tag == "no_success_best",
+                    "policy": "ours",
+                    "success_rate": rate,
+                    "episodes_run": len(eps),
+                    "click_step": ep["click_step"],
+                    "stop_step": ep["stop_step"],
+                }
+            )
             print(f"{knob:8s} {tag:16s} episode {ep['episode']:3d} ({entries[-1]['outcome']}) -> {path}")
-    index = {"run": str(run), "policy": "ours of the run's first seed (reproduce.load_policy)", "seed": seed,
-             "seed_stream": "evaluate", "recordings": entries}
+    index = {
+        "run": str(run),
+        "policy": "ours of the run's first seed (reproduce.load_policy)",
+        "seed": seed,
+        "seed_stream": "evaluate",
+        "recordings": entries,
+    }
     previous = out / INDEX
     if previous.exists():  # with --force: drop recordings of the previous index that were not rewritten
         try:

@@ -13,6 +13,7 @@ Only the simulator (numpy) is imported with the package; the other names are
 imported on first use (PEP 562), so ``import haptic_click`` and the
 ``haptic-click`` command start at once and torch loads only when needed.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -27,14 +28,28 @@ _MODULES = {"data": "data", "evaluate": "evaluate", "latent": "evaluate.latent"}
 """Public module name -> its home."""
 
 _EXPORTS = {
-    "DatasetError": "data", "HapticDataset": "data", "collect": "data", "load_standard": "data",
-    "HapticPOMDP": "models", "LSTMPredictor": "models", "NonRecurrent": "models", "ChancePredictor": "models",
+    "DatasetError": "data",
+    "HapticDataset": "data",
+    "collect": "data",
+    "load_standard": "data",
+    "HapticPOMDP": "models",
+    "LSTMPredictor": "models",
+    "NonRecurrent": "models",
+    "ChancePredictor": "models",
     "QNetwork": "models.qnetwork",
-    "ELBOConfig": "learn.train", "train_elbo": "learn.train", "QConfig": "learn.qlearn", "train_q": "learn.qlearn",
-    "LatentQPolicy": "control.policy", "ThresholdPolicy": "control.policy", "closed_loop": "control.closed_loop",
+    "ELBOConfig": "learn.train",
+    "train_elbo": "learn.train",
+    "QConfig": "learn.qlearn",
+    "train_q": "learn.qlearn",
+    "LatentQPolicy": "control.policy",
+    "ThresholdPolicy": "control.policy",
+    "closed_loop": "control.closed_loop",
     "ChanceController": "sim",
-    "CheckpointError": "store.checkpoint", "load_checkpoint": "store.checkpoint",
-    "save_checkpoint": "store.checkpoint", "load_q": "store.checkpoint", "save_q": "store.checkpoint",
+    "CheckpointError": "store.checkpoint",
+    "load_checkpoint": "store.checkpoint",
+    "save_checkpoint": "store.checkpoint",
+    "load_q": "store.checkpoint",
+    "save_q": "store.checkpoint",
 }
 """Public name -> the module of the package that holds it."""
 __all__ = sorted(_EXPORTS) + sorted(_MODULES) + ["__version__", "sim"]

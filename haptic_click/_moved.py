@@ -7,6 +7,7 @@ few names that left their module (``haptic_click.train.save_checkpoint``, ...) a
 found in their new one. Nothing here is imported at module level: the targets load
 only when an old path is used.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -71,8 +72,11 @@ def _stacklevel() -> int:
 
 
 def _warn(old: str, new: str) -> None:
-    warnings.warn(f"{old} is deprecated and will be removed in the next release; use {new}",
-                  DeprecationWarning, stacklevel=_stacklevel())
+    warnings.warn(
+        f"{old} is deprecated and will be removed in the next release; use {new}",
+        DeprecationWarning,
+        stacklevel=_stacklevel(),
+    )
 
 
 def moved_attribute(module: str, name: str):

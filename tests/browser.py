@@ -33,9 +33,16 @@ from typing import Any
 from websockets.sync.client import connect
 
 FLAGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-    "--disable-quic", "--no-first-run", "--disable-background-networking",
-    "--disable-component-update", "--disable-sync", "--disable-extensions",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-extensions",
     "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
     "--remote-debugging-address=127.0.0.1",
 ]
@@ -57,8 +64,11 @@ def free_port() -> int:
 
 
 class _QuietHandler(http.server.SimpleHTTPRequestHandler):
-    extensions_map = {**http.server.SimpleHTTPRequestHandler.extensions_map,
-                      ".js": "text/javascript", ".viser": "application/octet-stream"}
+    extensions_map = {
+        **http.server.SimpleHTTPRequestHandler.extensions_map,
+        ".js": "text/javascript",
+        ".viser": "application/octet-stream",
+    }
 
     def log_message(self, format: str, *args: Any) -> None:  # noqa: A002
         pass
@@ -111,8 +121,7 @@ class PageReport:
 class Chromium:
     """One headless Chromium with one tab, loaded page after page."""
 
-    def __init__(self, executable: str | None = None, size: tuple[int, int] = (1280, 900),
-                 timeout: float = 30.0):
+    def __init__(self, executable: str | None = None, size: tuple[int, int] = (1280, 900), timeout: float = 30.0):
         self.executable = executable or chromium_path()
         if self.executable is None:
             raise FileNotFoundError("chromium is not installed")
@@ -126,16 +135,28 @@ class Chromium:
         self._profile = tempfile.mkdtemp(prefix="hc_chromium_")
         port = free_port()
         self._proc = subprocess.Popen(
-            [self.executable, *FLAGS, f"--remote-debugging-port={port}",
-             f"--user-data-dir={self._profile}", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            [
+                self.executable,
+                *FLAGS,
+                f"--remote-debugging-port={port}",
+                f"--user-data-dir={self._profile}",
+                "about:blank",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         try:
             ws_url = self._page_ws_url(port)
             self._ws = connect(ws_url, max_size=None, open_timeout=self.timeout)
             for domain in ("Page", "Runtime", "Network"):
                 self.send(f"{domain}.enable")
-            self.send("Emulation.setDeviceMetricsOverride", width=self.size[0],
-                      height=self.size[1], deviceScaleFactor=1, mobile=False)
+            self.send(
+                "Emulation.setDeviceMetricsOverride",
+                width=self.size[0],
+                height=self.size[1],
+                deviceScaleFactor=1,
+                mobile=False,
+            )
         except BaseException:
             self._stop()
             raise
@@ -193,8 +214,7 @@ class Chromium:
                 break
 
     def evaluate(self, expression: str) -> Any:
-        result = self.send("Runtime.evaluate", expression=expression, returnByValue=True,
-                           awaitPromise=True)
+        result = self.send("Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=True)
         if "exceptionDetails" in result:
             raise RuntimeError(f"{expression!r} threw: {result['exceptionDetails'].get('text')}")
         return result.get("result", {}).get("value")
@@ -228,8 +248,15 @@ class Chromium:
     def press_key(self, key: str, code: str, key_code: int, modifiers: int = 0) -> None:
         """Press and release one key (e.g. ``"Enter", "Enter", 13``; ``modifiers`` 2 = Ctrl)."""
         for kind in ("rawKeyDown", "keyUp"):
-            self.send("Input.dispatchKeyEvent", type=kind, key=key, code=code, modifiers=modifiers,
-                      windowsVirtualKeyCode=key_code, nativeVirtualKeyCode=key_code)
+            self.send(
+                "Input.dispatchKeyEvent",
+                type=kind,
+                key=key,
+                code=code,
+                modifiers=modifiers,
+                windowsVirtualKeyCode=key_code,
+                nativeVirtualKeyCode=key_code,
+            )
 
     def screenshot(self, path: str | Path) -> Path:
         """Save a PNG of the viewport."""
@@ -251,9 +278,15 @@ class Chromium:
 
     # -- pages ------------------------------------------------------------------------------------
 
-    def load(self, url: str, ready: str = "document.readyState === 'complete'",
-             expr: str = "document.title", timeout: float | None = None, settle: float = 1.0,
-             screenshot: str | Path | None = None) -> PageReport:
+    def load(
+        self,
+        url: str,
+        ready: str = "document.readyState === 'complete'",
+        expr: str = "document.title",
+        timeout: float | None = None,
+        settle: float = 1.0,
+        screenshot: str | Path | None = None,
+    ) -> PageReport:
         """Open ``url``, wait until ``ready`` is true, let it run ``settle`` s more, report.
 
         Args:
@@ -304,8 +337,7 @@ class Chromium:
                 d = p["exceptionDetails"]
                 exceptions.append(str(d.get("exception", {}).get("description") or d.get("text")))
             elif method == "Runtime.consoleAPICalled" and p.get("type") == "error":
-                console.append(" ".join(str(a.get("value", a.get("description", "")))
-                                        for a in p.get("args", [])))
+                console.append(" ".join(str(a.get("value", a.get("description", ""))) for a in p.get("args", [])))
         return PageReport(url, ready, value, failed, exceptions, console, responses, shot)
 
 
@@ -323,8 +355,13 @@ class JupyterLab:
         timeout: seconds to wait for the server to answer.
     """
 
-    def __init__(self, root: str | Path, env: dict[str, str] | None = None,
-                 settings: dict[str, dict] | None = None, timeout: float = 60.0):
+    def __init__(
+        self,
+        root: str | Path,
+        env: dict[str, str] | None = None,
+        settings: dict[str, dict] | None = None,
+        timeout: float = 60.0,
+    ):
         import os
         import secrets
         import sys
@@ -340,20 +377,30 @@ class JupyterLab:
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(json.dumps(values))
         self._env = {**os.environ, "JUPYTER_RUNTIME_DIR": str(self._state / "runtime"), **(env or {})}
-        self._cmd = [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--expose-app-in-browser",
-                     "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={self.port}",
-                     "--ServerApp.port_retries=0", f"--IdentityProvider.token={self.token}",
-                     f"--ServerApp.root_dir={self.root}",
-                     "--LabApp.check_for_updates_class=jupyterlab.handlers.announcements.NeverCheckForUpdate",
-                     f"--LabApp.user_settings_dir={self._state / 'settings'}",
-                     f"--LabApp.workspaces_dir={self._state / 'workspaces'}"]
+        self._cmd = [
+            sys.executable,
+            "-m",
+            "jupyter",
+            "lab",
+            "--no-browser",
+            "--expose-app-in-browser",
+            "--ServerApp.ip=127.0.0.1",
+            f"--ServerApp.port={self.port}",
+            "--ServerApp.port_retries=0",
+            f"--IdentityProvider.token={self.token}",
+            f"--ServerApp.root_dir={self.root}",
+            "--LabApp.check_for_updates_class=jupyterlab.handlers.announcements.NeverCheckForUpdate",
+            f"--LabApp.user_settings_dir={self._state / 'settings'}",
+            f"--LabApp.workspaces_dir={self._state / 'workspaces'}",
+        ]
         if hasattr(os, "geteuid") and os.geteuid() == 0:
             self._cmd.append("--allow-root")  # containers and CI runners often run as root
 
     def __enter__(self) -> "JupyterLab":
         self._log = tempfile.TemporaryFile()
-        self._proc = subprocess.Popen(self._cmd, cwd=self.root, env=self._env, stdout=self._log,
-                                      stderr=subprocess.STDOUT)
+        self._proc = subprocess.Popen(
+            self._cmd, cwd=self.root, env=self._env, stdout=self._log, stderr=subprocess.STDOUT
+        )
         deadline = time.monotonic() + self.timeout
         while time.monotonic() < deadline:
             if self._proc.poll() is not None:

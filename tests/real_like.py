@@ -23,8 +23,9 @@ from haptic_click.data import HapticDataset
 PHASES = ("grasp", "move", "place")
 
 
-def real_like(n_sequences: int = 60, channels: int = 48, continuous: bool = False, seed: int = 0,
-              counts_per_unit: float = 40.0) -> HapticDataset:
+def real_like(
+    n_sequences: int = 60, channels: int = 48, continuous: bool = False, seed: int = 0, counts_per_unit: float = 40.0
+) -> HapticDataset:
     """Recordings of grasping, moving and placing boxes, as a raw-count `HapticDataset`.
 
     Args:
@@ -42,8 +43,9 @@ def real_like(n_sequences: int = 60, channels: int = 48, continuous: bool = Fals
         ValueError: ``channels`` not a positive multiple of 3, or ``n_sequences < 1``.
     """
     if channels < 3 or channels % 3 or n_sequences < 1:
-        raise ValueError(f"channels must be a positive multiple of 3 and n_sequences >= 1, "
-                         f"got {channels}, {n_sequences}")
+        raise ValueError(
+            f"channels must be a positive multiple of 3 and n_sequences >= 1, got {channels}, {n_sequences}"
+        )
     rng = np.random.default_rng(seed)
     taxels = channels // 3
     gain = 10.0 ** rng.uniform(0.0, 1.0, channels)  # one decade of per-channel sensitivity
@@ -53,8 +55,7 @@ def real_like(n_sequences: int = 60, channels: int = 48, continuous: bool = Fals
     shear = rng.normal(0.0, 0.5, (2, taxels))
     obs, actions = [], []
     for _ in range(n_sequences):
-        t_grasp, t_move, t_place = (int(rng.integers(4, 9)), int(rng.integers(20, 30)),
-                                    int(rng.integers(8, 16)))
+        t_grasp, t_move, t_place = (int(rng.integers(4, 9)), int(rng.integers(20, 30)), int(rng.integers(8, 16)))
         length = t_grasp + t_move + t_place
         phase = np.repeat([0, 1, 2], [t_grasp, t_move, t_place])
         mass = rng.uniform(0.5, 2.0)  # the box: sets the load and the shear while moving
@@ -84,6 +85,14 @@ def real_like(n_sequences: int = 60, channels: int = 48, continuous: bool = Fals
             actions.append(np.stack([lift, lateral], axis=1).astype(np.float32))
         else:
             actions.append(phase.astype(np.int64))
-    return HapticDataset.from_arrays(obs, actions, n_actions=None if continuous else len(PHASES),
-                                     meta={"source": "tests/real_like.py", "seed": int(seed),
-                                           "channels": int(channels), "continuous": bool(continuous)})
+    return HapticDataset.from_arrays(
+        obs,
+        actions,
+        n_actions=None if continuous else len(PHASES),
+        meta={
+            "source": "tests/real_like.py",
+            "seed": int(seed),
+            "channels": int(channels),
+            "continuous": bool(continuous),
+        },
+    )

@@ -3,6 +3,7 @@
 `Representation` is abstract; a test model implements the methods its test
 needs by subclassing `StubRepresentation`, and any other call fails loudly.
 """
+
 from __future__ import annotations
 
 from haptic_click.models import Representation

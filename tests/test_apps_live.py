@@ -33,9 +33,13 @@ LIVE_NOTEBOOKS = ("01_simulator_and_data", "03_latent_space", "05_closed_loop")
 RUN_TIMEOUT = 420  # s for a whole notebook at its smoke budget (they take well under a minute alone)
 ACT_TIMEOUT = 30  # s for the page to show the effect of one action
 
-pytestmark = [pytest.mark.slow, pytest.mark.browser,
-              pytest.mark.skipif(chromium_path() is None,
-                                 reason="chromium is not installed (apt-get install chromium); CI installs it")]
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.browser,
+    pytest.mark.skipif(
+        chromium_path() is None, reason="chromium is not installed (apt-get install chromium); CI installs it"
+    ),
+]
 
 HELPERS = r"""
 window.hc = {
@@ -142,27 +146,34 @@ def lab(tmp_path_factory):
     root.mkdir()
     for nb in NOTEBOOKS.glob("0*.ipynb"):
         shutil.copy(nb, root / nb.name)
-    env = {"CI": "1", "PYDEVD_DISABLE_FILE_VALIDATION": "1", "OMP_NUM_THREADS": "1",
-           "HC_REPRODUCE_RUN": str(root / "no-reproduce-run")}
-    settings = {"@jupyterlab/notebook-extension:tracker": {"windowingMode": "none"},
-                "@jupyterlab/apputils-extension:notification": {"fetchNews": "false",
-                                                                "checkForUpdates": False}}
+    env = {
+        "CI": "1",
+        "PYDEVD_DISABLE_FILE_VALIDATION": "1",
+        "OMP_NUM_THREADS": "1",
+        "HC_REPRODUCE_RUN": str(root / "no-reproduce-run"),
+    }
+    settings = {
+        "@jupyterlab/notebook-extension:tracker": {"windowingMode": "none"},
+        "@jupyterlab/apputils-extension:notification": {"fetchNews": "false", "checkForUpdates": False},
+    }
     with JupyterLab(root, env=env, settings=settings) as server:
         yield server
 
 
 def run_notebook(lab: JupyterLab, browser: Chromium, name: str) -> None:
     """Open ``name`` in JupyterLab, run every cell, and check that none failed."""
-    report = browser.load(lab.url(name, workspace=Path(name).stem), ready="!!window.jupyterapp", timeout=60,
-                          settle=0.5)
+    report = browser.load(lab.url(name, workspace=Path(name).stem), ready="!!window.jupyterapp", timeout=60, settle=0.5)
     assert report.ready, report.problems()
     browser.evaluate(HELPERS + f"; window.hcPath = {js(name)}; true")
     assert browser.wait_for("hc.ready()", 90), "the kernel never became idle"
-    browser.evaluate("window.jupyterapp.shell.activateById(hc.panel().id),"
-                     " window.jupyterapp.commands.execute('notebook:run-all-cells'), true")
+    browser.evaluate(
+        "window.jupyterapp.shell.activateById(hc.panel().id),"
+        " window.jupyterapp.commands.execute('notebook:run-all-cells'), true"
+    )
     browser.pump(1.0)
-    assert browser.wait_for("hc.finished()", RUN_TIMEOUT), \
+    assert browser.wait_for("hc.finished()", RUN_TIMEOUT), (
         f"{name} did not finish in {RUN_TIMEOUT} s: {browser.evaluate('hc.progress()')}"
+    )
     errors = browser.evaluate("hc.errors()")
     assert not errors, f"{name}: {errors}"
     assert browser.evaluate("hc.shown()") > 0, "figures are shown with fig.show() through the offline renderer"
@@ -177,12 +188,20 @@ def sigs(browser: Chromium, cell: str) -> list[str]:
     return [browser.evaluate(f"hc.sig({js(cell)}, {k})") for k in range(n)]
 
 
-def changed(browser: Chromium, cell: str, before: list[str], which: list[int], text_before: str,
-            selector: str = ".widget-html-content") -> str:
+def changed(
+    browser: Chromium,
+    cell: str,
+    before: list[str],
+    which: list[int],
+    text_before: str,
+    selector: str = ".widget-html-content",
+) -> str:
     """Wait until the plots ``which`` and the app's text differ from ``before``; the new text."""
     ok = browser.wait_for(
         f"(() => {{ const b = {before!r}; return {which!r}.every(k => hc.sig({js(cell)}, k) !== b[k])"
-        f" && hc.text({js(cell)}, {js(selector)}) !== {js(text_before)}; }})()", ACT_TIMEOUT)
+        f" && hc.text({js(cell)}, {js(selector)}) !== {js(text_before)}; }})()",
+        ACT_TIMEOUT,
+    )
     after = sigs(browser, cell)
     assert ok, f"nothing changed in the page: plots {[k for k in which if after[k] == before[k]]} unchanged"
     return browser.evaluate(f"hc.text({js(cell)}, {js(selector)})")
@@ -191,8 +210,9 @@ def changed(browser: Chromium, cell: str, before: list[str], which: list[int], t
 def check_widths(browser: Chromium, cell: str) -> None:
     """Every figure of the app is as wide as its place (it resizes once the kernel answers its first frame)."""
     fits = f"hc.widths({js(cell)}).every(([w, room]) => Math.abs(w - room) <= 0.05 * room)"
-    assert browser.wait_for(f"hc.widths({js(cell)}).length > 0 && {fits}", ACT_TIMEOUT), \
+    assert browser.wait_for(f"hc.widths({js(cell)}).length > 0 && {fits}", ACT_TIMEOUT), (
         f"figures not as wide as their place in the output: {browser.evaluate(f'hc.widths({js(cell)})')}"
+    )
 
 
 def drag_slider(browser: Chromium, cell: str, label: str, dx: float) -> None:
@@ -257,24 +277,28 @@ def test_notebook_03_latent_explorer(lab):
             hovered = browser.wait_for(
                 f"(() => {{ const s = hc.text({js(cell)}, '.widget-html-content'); if (s === {js(shown)}) return null;"
                 f" const m = /hover: episode (\\d+) \\(.*?\\) · step (\\d+)/.exec(s); return m && [m[1], m[2]]; }})()",
-                ACT_TIMEOUT)
+                ACT_TIMEOUT,
+            )
             assert hovered, f"hovering {target} previewed nothing"
             browser.pump(0.5)  # the last hover event wins: read the hover line again
             episode, step = browser.evaluate(
                 f"/hover: episode (\\d+) \\(.*?\\) · step (\\d+)/.exec(hc.text({js(cell)}, "
-                f"'.widget-html-content')).slice(1)")
+                f"'.widget-html-content')).slice(1)"
+            )
             browser.click(x, y)
             selected = browser.wait_for(
                 f"hc.text({js(cell)}, '.widget-html-content').includes('episode {episode} (')"
-                f" && hc.text({js(cell)}, '.widget-html-content').includes('step {step} (')", ACT_TIMEOUT)
+                f" && hc.text({js(cell)}, '.widget-html-content').includes('step {step} (')",
+                ACT_TIMEOUT,
+            )
             assert selected, f"clicking {target} did not select episode {episode} at step {step}"
         assert sigs(browser, cell)[0] != before[0]
         shoot(browser, cell, "03_latent_explorer")
         before = sigs(browser, cell)
         click_button(browser, cell, "PCA")
-        assert browser.wait_for(f"hc.plots({js(cell)})[0].querySelector('.xtitle').textContent === 'PC 1'",
-                                ACT_TIMEOUT), \
-            "the PCA projection was not drawn"
+        assert browser.wait_for(
+            f"hc.plots({js(cell)})[0].querySelector('.xtitle').textContent === 'PC 1'", ACT_TIMEOUT
+        ), "the PCA projection was not drawn"
         assert sigs(browser, cell)[0] != before[0]
 
 
@@ -302,6 +326,7 @@ def test_notebook_05_policy_stepper(lab):
         assert browser.evaluate(f"{seed}.value") == "7"
         before = sigs(browser, cell)
         click_button(browser, cell, "run episode")
-        assert browser.wait_for(f"hc.text({js(cell)}, '.gtitle').includes('seed 7')", ACT_TIMEOUT), \
+        assert browser.wait_for(f"hc.text({js(cell)}, '.gtitle').includes('seed 7')", ACT_TIMEOUT), (
             f"run episode did not re-run with the typed seed: {text_of(browser, cell, '.gtitle')!r}"
+        )
         changed(browser, cell, before, [0], info)

@@ -4,6 +4,7 @@ Loose bounds on a few episodes (the datasheet's calibration on 400 episodes per
 knob comes from `bench/calibrate_sim.py`); plus the oracle's and the timer's
 own contracts.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -66,11 +67,16 @@ def test_fit_timer_reads_only_plans_and_outcomes():
     rotate = rng.integers(3, 15, n)
     actions = np.zeros((n, t), np.int64)
     for i, r in enumerate(rotate):
-        actions[i, 5:5 + r] = 1
-        actions[i, 5 + r:] = 2
+        actions[i, 5 : 5 + r] = 1
+        actions[i, 5 + r :] = 2
     success = np.abs(rotate - 9) <= 1
-    data = hc.HapticDataset(obs=rng.uniform(-1, 1, (n, t, 44)).astype(np.float32), actions=actions,
-                            rewards=np.zeros((n, t), np.int8), lengths=np.full(n, t), success=success)
+    data = hc.HapticDataset(
+        obs=rng.uniform(-1, 1, (n, t, 44)).astype(np.float32),
+        actions=actions,
+        rewards=np.zeros((n, t), np.int8),
+        lengths=np.full(n, t),
+        success=success,
+    )
     plan = fit_timer(data, smooth=0)
     assert isinstance(plan, NominalPlan) and plan.name == "timer"
     assert int(plan.hold) == 4 and int(plan.rotate) in (8, 9, 10)

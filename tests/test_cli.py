@@ -35,8 +35,7 @@ def run_cli(*args, cwd=None, timeout=600) -> subprocess.CompletedProcess:
     """Run the installed console script."""
     exe = shutil.which("haptic-click")
     assert exe, "the haptic-click console script is not installed"
-    return subprocess.run([exe, *map(str, args)], capture_output=True, text=True, env=ENV, cwd=cwd,
-                          timeout=timeout)
+    return subprocess.run([exe, *map(str, args)], capture_output=True, text=True, env=ENV, cwd=cwd, timeout=timeout)
 
 
 def in_process(argv, capsys) -> tuple[int, str, str]:
@@ -77,8 +76,9 @@ class Background:
 
     def __init__(self, args, cwd):
         exe = shutil.which("haptic-click")
-        self.proc = subprocess.Popen([exe, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, env=ENV, cwd=cwd)
+        self.proc = subprocess.Popen(
+            [exe, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=cwd
+        )
         self.result = None
 
     def wait(self, timeout=600):
@@ -93,8 +93,19 @@ class Background:
             self.proc.communicate()
 
 
-REPRO_ARGS = ("reproduce", "--quick", "--knobs", "stirrer", "--episodes", "5", "--epochs", "1",
-              "--q-iterations", "2", "--quiet")
+REPRO_ARGS = (
+    "reproduce",
+    "--quick",
+    "--knobs",
+    "stirrer",
+    "--episodes",
+    "5",
+    "--epochs",
+    "1",
+    "--q-iterations",
+    "2",
+    "--quiet",
+)
 
 
 @pytest.fixture(scope="module")
@@ -110,8 +121,9 @@ def dataset(work, request):
     if "PYTEST_XDIST_WORKER" not in os.environ:  # serial run: start reproduce now, it runs alongside
         request.getfixturevalue("reproduce_job")  # (under xdist the other worker gives the overlap)
     path = work / "d.npz"
-    proc = run_cli("simulate", "--knob", "stirrer", "--success", 6, "--failure", 4, "--seed", 3, "--quiet",
-                   "--out", path, cwd=work)
+    proc = run_cli(
+        "simulate", "--knob", "stirrer", "--success", 6, "--failure", 4, "--seed", 3, "--quiet", "--out", path, cwd=work
+    )
     assert proc.returncode == 0, proc.stderr
     return path, proc
 
@@ -119,8 +131,7 @@ def dataset(work, request):
 @pytest.fixture(scope="module")
 def run_dir(work, dataset):
     run = work / "run"
-    proc = run_cli("train", "--model", "lstm", "--epochs", 1, "--data", dataset[0], "--out", run, "--quiet",
-                   cwd=work)
+    proc = run_cli("train", "--model", "lstm", "--epochs", 1, "--data", dataset[0], "--out", run, "--quiet", cwd=work)
     assert proc.returncode == 0, proc.stderr
     return run, proc
 
@@ -158,8 +169,24 @@ def test_simulate_refuses_to_overwrite_without_force(dataset, work, capsys):
     # --force rewrites it, and the same seed gives the same episodes
     copy = work / "again.npz"
     shutil.copy(path, copy)
-    rc, _, err = in_process(["simulate", "--knob", "stirrer", "--success", 6, "--failure", 4, "--seed", 3,
-                             "--quiet", "--out", copy, "--force"], capsys)
+    rc, _, err = in_process(
+        [
+            "simulate",
+            "--knob",
+            "stirrer",
+            "--success",
+            6,
+            "--failure",
+            4,
+            "--seed",
+            3,
+            "--quiet",
+            "--out",
+            copy,
+            "--force",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     a, b = HapticDataset.load(path), HapticDataset.load(copy)
     for name in ("obs", "actions", "rewards", "lengths", "success"):
@@ -252,8 +279,9 @@ def test_train_writes_a_run(run_dir):
 def test_train_refuses_to_overwrite(run_dir, dataset, capsys):
     run = run_dir[0]
     before = (run / "model.pt").read_bytes()
-    rc, _, err = in_process(["train", "--model", "lstm", "--epochs", 1, "--data", dataset[0], "--out", run,
-                             "--quiet"], capsys)
+    rc, _, err = in_process(
+        ["train", "--model", "lstm", "--epochs", 1, "--data", dataset[0], "--out", run, "--quiet"], capsys
+    )
     assert_clean_error(rc, err)
     assert (run / "model.pt").read_bytes() == before
 
@@ -321,8 +349,11 @@ def test_evaluate_closed_loop_without_q_is_a_one_line_error(run_dir, tmp_path, c
 @pytest.mark.parametrize("what", ["prediction", "closed-loop"])
 def test_folder_that_is_not_a_run(tmp_path, capsys, what):
     (tmp_path / "stuff.txt").write_text("hello")
-    for cmd in (["evaluate", what, "--run", tmp_path], ["qlearn", "--run", tmp_path],
-                ["evaluate", what, "--run", tmp_path / "missing"]):
+    for cmd in (
+        ["evaluate", what, "--run", tmp_path],
+        ["qlearn", "--run", tmp_path],
+        ["evaluate", what, "--run", tmp_path / "missing"],
+    ):
         rc, _, err = in_process(cmd, capsys)
         assert_clean_error(rc, err)
         assert "not a training run" in err
@@ -346,10 +377,13 @@ def test_run_with_a_corrupted_model_is_a_one_line_error(run_dir, tmp_path, capsy
         assert "model.pt" in err
 
 
-@pytest.mark.parametrize("damage", [
-    "truncated",
-    "garbage",
-])
+@pytest.mark.parametrize(
+    "damage",
+    [
+        "truncated",
+        "garbage",
+    ],
+)
 def test_run_with_a_corrupted_q_is_a_one_line_error(q_run, tmp_path, capsys, damage):
     run = _copy_run(q_run[0], tmp_path / "badq", with_q=True)
     blob = (run / "q.pt").read_bytes()
@@ -362,8 +396,9 @@ def test_run_with_a_corrupted_q_is_a_one_line_error(q_run, tmp_path, capsys, dam
 def test_run_trained_with_a_relative_data_path_works_from_elsewhere(dataset, tmp_path, monkeypatch, capsys):
     shutil.copy(dataset[0], tmp_path / "d.npz")
     monkeypatch.chdir(tmp_path)
-    rc, _, err = in_process(["train", "--model", "lstm", "--epochs", 1, "--data", "d.npz", "--out", "run",
-                             "--quiet"], capsys)
+    rc, _, err = in_process(
+        ["train", "--model", "lstm", "--epochs", 1, "--data", "d.npz", "--out", "run", "--quiet"], capsys
+    )
     assert rc == 0, err
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -420,16 +455,22 @@ def check_results_schema(res: dict, knobs) -> None:
 
 
 def test_schema_check_rejects_broken_results():
-    good = {"prediction": {"fan": {m: {h: [1.0, 0.1] for h in HORIZONS} for m in PRED_MODELS}},
-            "success": {"fan": {r: {"rate": 0.5, "ci95": list(wilson_interval(1, 2)), "episodes": 2} for r in ROWS}},
-            "timing": {"fan": {"mean_s": 0.1, "std_s": 0.0, "n": 1}},
-            "config": {"seeds": [0]}, "versions": {"haptic_click": "0", "python": "3", "numpy": "1", "torch": "2"},
-            "wall_time_s": 1.0}
+    good = {
+        "prediction": {"fan": {m: {h: [1.0, 0.1] for h in HORIZONS} for m in PRED_MODELS}},
+        "success": {"fan": {r: {"rate": 0.5, "ci95": list(wilson_interval(1, 2)), "episodes": 2} for r in ROWS}},
+        "timing": {"fan": {"mean_s": 0.1, "std_s": 0.0, "n": 1}},
+        "config": {"seeds": [0]},
+        "versions": {"haptic_click": "0", "python": "3", "numpy": "1", "torch": "2"},
+        "wall_time_s": 1.0,
+    }
     check_results_schema(good, ["fan"])
-    for breakage in (lambda r: r.pop("versions"), lambda r: r["prediction"]["fan"]["lstm"].pop("5"),
-                     lambda r: r["success"]["fan"].pop("threshold"),
-                     lambda r: r["success"]["fan"]["ours"].update(rate=0.9),
-                     lambda r: r["timing"]["fan"].update(n=2)):
+    for breakage in (
+        lambda r: r.pop("versions"),
+        lambda r: r["prediction"]["fan"]["lstm"].pop("5"),
+        lambda r: r["success"]["fan"].pop("threshold"),
+        lambda r: r["success"]["fan"]["ours"].update(rate=0.9),
+        lambda r: r["timing"]["fan"].update(n=2),
+    ):
         broken = json.loads(json.dumps(good))
         breakage(broken)
         with pytest.raises(AssertionError):
@@ -482,14 +523,14 @@ def test_view_serves_a_reproduce_folder(tmp_path, monkeypatch, capsys):
     folder = tmp_path / "seed_0" / "stirrer"
     save_checkpoint(model, folder / "ours.pt")
     save_q(QNetwork(model.feature_dim, 3, 8), folder / "q_ours.pt")
-    (folder / "policies.json").write_text(json.dumps({"ours": {"model": "ours.pt", "q": "q_ours.pt",
-                                                               "hold_steps": 5}}))
+    (folder / "policies.json").write_text(json.dumps({"ours": {"model": "ours.pt", "q": "q_ours.pt", "hold_steps": 5}}))
     calls = []
-    monkeypatch.setattr(viewer, "serve", lambda episodes, port=None, block=True, **kw: calls.append(
-        (episodes, port, block)))
+    monkeypatch.setattr(
+        viewer, "serve", lambda episodes, port=None, block=True, **kw: calls.append((episodes, port, block))
+    )
     rc, _, err = in_process(["view", "--knob", "stirrer", "--run", tmp_path, "--episode", 2], capsys)
     assert rc == 0, err
-    (episodes, port, block), = calls
+    ((episodes, port, block),) = calls
     assert port is None and block is True and len(episodes) >= 1
     assert all(ep.get("q_values") is not None for ep in episodes)
     rc, _, err = in_process(["view", "--knob", "stirrer", "--run", tmp_path / "missing"], capsys)
@@ -499,9 +540,18 @@ def test_view_serves_a_reproduce_folder(tmp_path, monkeypatch, capsys):
 
 
 def test_console_script_is_the_cli_main():
-    proc = subprocess.run([sys.executable, "-c", "import importlib.metadata as m; "
-                           "print([e.value for e in m.entry_points(group='console_scripts') "
-                           "if e.name == 'haptic-click'])"], capture_output=True, text=True, env=ENV)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import importlib.metadata as m; "
+            "print([e.value for e in m.entry_points(group='console_scripts') "
+            "if e.name == 'haptic-click'])",
+        ],
+        capture_output=True,
+        text=True,
+        env=ENV,
+    )
     assert proc.stdout.strip() == "['haptic_click.cli:main']"
 
 
@@ -521,8 +571,24 @@ def test_import_then_train_normalised_with_val_and_group_split(imported, work, c
     from haptic_click.store.runs import read_manifest
 
     out = work / "rec.npz"
-    rc, stdout, err = in_process(["import", imported, "--out", out, "--obs", "txl*", "--actions", "qd0,qd1",
-                                  "--success", "ok", "--fields", "dropped", "--dedupe"], capsys)
+    rc, stdout, err = in_process(
+        [
+            "import",
+            imported,
+            "--out",
+            out,
+            "--obs",
+            "txl*",
+            "--actions",
+            "qd0,qd1",
+            "--success",
+            "ok",
+            "--fields",
+            "dropped",
+            "--dedupe",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     summary = json.loads(stdout)
     assert summary["actions"] == "continuous" and summary["n_actions"] == 2 and summary["min_length"] == 16
@@ -533,9 +599,31 @@ def test_import_then_train_normalised_with_val_and_group_split(imported, work, c
     assert_clean_error(rc, err)
     assert "field 'obs': 99th percentile" in err and "--normalise" in err
     run = work / "rec_run"
-    rc, _, err = in_process(["train", "--data", out, "--out", run, "--epochs", 1, "--quiet", "--normalise", "grasp",
-                             "--split-by", "recording", "--hidden-dim", 16, "--latent-dim", 4, "--batch-size", 4,
-                             "--patience", 3], capsys)
+    rc, _, err = in_process(
+        [
+            "train",
+            "--data",
+            out,
+            "--out",
+            run,
+            "--epochs",
+            1,
+            "--quiet",
+            "--normalise",
+            "grasp",
+            "--split-by",
+            "recording",
+            "--hidden-dim",
+            16,
+            "--latent-dim",
+            4,
+            "--batch-size",
+            4,
+            "--patience",
+            3,
+        ],
+        capsys,
+    )
     assert rc == 0, err
     info = read_manifest(run)
     assert info["normalise"] == "grasp" and "normaliser" in info["files"] and info["split_by"] == "recording"
@@ -561,8 +649,25 @@ def test_train_with_val_data_records_it_and_checks_its_digest(dataset, work, cap
     val = work / "val.npz"
     HapticDataset.load(dataset[0]).subset([0, 1, 2]).save(val)
     run = work / "val_run"
-    rc, _, err = in_process(["train", "--model", "lstm", "--data", dataset[0], "--val", val, "--out", run,
-                             "--epochs", 1, "--hidden-dim", 8, "--quiet"], capsys)
+    rc, _, err = in_process(
+        [
+            "train",
+            "--model",
+            "lstm",
+            "--data",
+            dataset[0],
+            "--val",
+            val,
+            "--out",
+            run,
+            "--epochs",
+            1,
+            "--hidden-dim",
+            8,
+            "--quiet",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     info = read_manifest(run)
     assert info["val_fraction"] == 0 and info["val_data"]["path"] == str(val.resolve())
@@ -573,8 +678,25 @@ def test_train_with_val_data_records_it_and_checks_its_digest(dataset, work, cap
     rc, _, err = in_process(["evaluate", "prediction", "--run", run], capsys)
     assert_clean_error(rc, err)
     assert "val.npz changed since the run" in err
-    rc, _, err = in_process(["train", "--model", "lstm", "--data", dataset[0], "--val-fraction", 0, "--out",
-                             work / "noval", "--epochs", 1, "--hidden-dim", 8, "--quiet"], capsys)
+    rc, _, err = in_process(
+        [
+            "train",
+            "--model",
+            "lstm",
+            "--data",
+            dataset[0],
+            "--val-fraction",
+            0,
+            "--out",
+            work / "noval",
+            "--epochs",
+            1,
+            "--hidden-dim",
+            8,
+            "--quiet",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     rc, _, err = in_process(["evaluate", "prediction", "--run", work / "noval"], capsys)
     assert_clean_error(rc, err)

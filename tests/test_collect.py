@@ -11,9 +11,14 @@ from haptic_click.sim.physics import FAILURES
 from haptic_click.sim.seeding import PURPOSES, episode_seeds
 
 KNOB_NAMES = sorted(KNOBS)
-STEP_DTYPES = {"knob_angle": np.float32, "gripper_angle": np.float32,
-               "contact_torque": np.float32, "click": np.bool_, "slip": np.bool_,
-               "wall": np.bool_}
+STEP_DTYPES = {
+    "knob_angle": np.float32,
+    "gripper_angle": np.float32,
+    "contact_torque": np.float32,
+    "click": np.bool_,
+    "slip": np.bool_,
+    "wall": np.bool_,
+}
 
 _CACHE = {}
 
@@ -77,8 +82,7 @@ def test_truth_keys_and_shapes(knob):
     # the click event of the per-step truth sits at click_step
     for i in range(N):
         clicks = np.flatnonzero(ds.truth["click"][i])
-        assert clicks.tolist() == ([ds.truth["click_step"][i]] if ds.truth["click_step"][i] >= 0
-                                   else [])
+        assert clicks.tolist() == ([ds.truth["click_step"][i]] if ds.truth["click_step"][i] >= 0 else [])
     assert np.all(ds.truth["click_step"][ds.success] >= 0)
 
 
@@ -92,7 +96,7 @@ def test_episodes_replay_from_their_seed_stream(knob):
         obs = [sim.reset()[0]]
         rew = [0]
         for t in range(1, L):
-            o, r, term, trunc = sim.step(ds.actions[i, t:t + 1])
+            o, r, term, trunc = sim.step(ds.actions[i, t : t + 1])
             obs.append(o[0]), rew.append(int(r[0]))
             assert bool(term[0] or trunc[0]) == (t == L - 1)
         assert np.stack(obs).tobytes() == ds.obs[i, :L].tobytes()

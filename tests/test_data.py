@@ -24,12 +24,15 @@ def make_dataset(n=12, T=9, D=44, seed=0, n_success=None):
     actions = np.minimum(np.arange(T) // 3, 2)[None].repeat(n, 0) * mask
     rewards = rng.integers(-1, 2, (n, T)) * mask
     success = np.arange(n) < (n // 2 if n_success is None else n_success)
-    truth = {"knob_angle": rng.normal(size=(n, T)).astype(np.float32) * mask,
-             "click": rng.random((n, T)) < 0.1,
-             "click_step": rng.integers(-1, T, n),
-             "failure": np.array(["" if s else "slip" for s in success])}
-    return HapticDataset(obs, actions, rewards, lengths, success, truth,
-                         {"knob": "fan", "seed": 0, "command": "test"}, n_actions=3)
+    truth = {
+        "knob_angle": rng.normal(size=(n, T)).astype(np.float32) * mask,
+        "click": rng.random((n, T)) < 0.1,
+        "click_step": rng.integers(-1, T, n),
+        "failure": np.array(["" if s else "slip" for s in success]),
+    }
+    return HapticDataset(
+        obs, actions, rewards, lengths, success, truth, {"knob": "fan", "seed": 0, "command": "test"}, n_actions=3
+    )
 
 
 def assert_same(a, b):
@@ -46,10 +49,12 @@ def assert_same(a, b):
 
 def file_arrays(ds):
     """The raw arrays of a dataset file, to be corrupted one field at a time."""
-    out = {"schema_version": np.int64(SCHEMA_VERSION), "n_actions": np.int64(ds.n_actions),
-           "meta": np.array(json.dumps(ds.meta))}
-    out.update({name: getattr(ds, name).copy() for name in ("obs", "actions", "rewards", "lengths",
-                                                              "success")})
+    out = {
+        "schema_version": np.int64(SCHEMA_VERSION),
+        "n_actions": np.int64(ds.n_actions),
+        "meta": np.array(json.dumps(ds.meta)),
+    }
+    out.update({name: getattr(ds, name).copy() for name in ("obs", "actions", "rewards", "lengths", "success")})
     out.update({f"truth/{k}": v.copy() for k, v in ds.truth.items()})
     return out
 
@@ -138,12 +143,10 @@ BAD_FILES = {
     "obs 2-d": (_set("obs", lambda f: f["obs"][:, :, 0]), "obs"),
     "obs strings": (_set("obs", lambda f: f["obs"].astype("U8")), "obs"),
     "obs nan": (_set("obs", lambda f: np.where(np.arange(44) == 3, np.nan, f["obs"])), "obs"),
-    "obs inf in padding": (_set("obs", lambda f: np.where(_valid(f)[..., None], f["obs"], np.inf)),
-                           "obs"),
+    "obs inf in padding": (_set("obs", lambda f: np.where(_valid(f)[..., None], f["obs"], np.inf)), "obs"),
     "obs overflows float32": (_set("obs", lambda f: f["obs"].astype(np.float64) * 1e300), "obs"),
     "actions shape": (_set("actions", lambda f: f["actions"][:, :-1]), "actions"),
-    "actions range": (_set("actions", lambda f: np.where(np.arange(T) == 2, 5, f["actions"])),
-                      "actions"),
+    "actions range": (_set("actions", lambda f: np.where(np.arange(T) == 2, 5, f["actions"])), "actions"),
     "actions negative": (_set("actions", lambda f: f["actions"] - 1), "actions"),
     "actions fractional": (_set("actions", lambda f: f["actions"] + 0.5), "actions"),
     "actions strings": (_set("actions", lambda f: f["actions"].astype("U2")), "actions"),
@@ -158,14 +161,10 @@ BAD_FILES = {
     "success strings": (_set("success", lambda f: np.where(f["success"], "yes", "maybe")), "success"),
     "n_actions zero": (_set("n_actions", np.int64(0)), "n_actions"),
     "n_actions array": (_set("n_actions", np.array([3])), "n_actions"),
-    "truth shape": (_set("truth/knob_angle", lambda f: f["truth/knob_angle"][:, :-1]),
-                    "truth/knob_angle"),
-    "truth nan": (_set("truth/knob_angle", lambda f: f["truth/knob_angle"] * np.nan),
-                  "truth/knob_angle"),
-    "truth complex": (_set("truth/click_step", lambda f: f["truth/click_step"] + 1j),
-                      "truth/click_step"),
-    "truth object": (_set("truth/failure", lambda f: f["truth/failure"].astype(object)),
-                     "truth/failure"),
+    "truth shape": (_set("truth/knob_angle", lambda f: f["truth/knob_angle"][:, :-1]), "truth/knob_angle"),
+    "truth nan": (_set("truth/knob_angle", lambda f: f["truth/knob_angle"] * np.nan), "truth/knob_angle"),
+    "truth complex": (_set("truth/click_step", lambda f: f["truth/click_step"] + 1j), "truth/click_step"),
+    "truth object": (_set("truth/failure", lambda f: f["truth/failure"].astype(object)), "truth/failure"),
     "meta not json": (_set("meta", np.array("{not json")), "meta"),
     "meta not a dict": (_set("meta", np.array("[1, 2]")), "meta"),
     "meta bytes": (_set("meta", np.array(b"{}")), "meta"),
@@ -197,8 +196,7 @@ def test_bad_file_message_format(tmp_path):
         HapticDataset.load(tmp_path / "fan.npz")
 
 
-@pytest.mark.parametrize("content", [b"", b"hello, not a dataset", b"PK\x03\x04truncated", "npy",
-                                     100, 5000])
+@pytest.mark.parametrize("content", [b"", b"hello, not a dataset", b"PK\x03\x04truncated", "npy", 100, 5000])
 def test_not_an_npz_or_corrupted(tmp_path, content):
     path = tmp_path / "broken.npz"
     if content == "npy":
@@ -209,9 +207,9 @@ def test_not_an_npz_or_corrupted(tmp_path, content):
         raw = bytearray(path.read_bytes())
         with zipfile.ZipFile(path) as zf:
             offset = zf.getinfo("obs.npy").header_offset
-        name_len, extra_len = struct.unpack("<HH", raw[offset + 26: offset + 30])
+        name_len, extra_len = struct.unpack("<HH", raw[offset + 26 : offset + 30])
         start = offset + 30 + name_len + extra_len  # first byte of obs's compressed data
-        raw[start + content: start + content + 40] = bytes(40)
+        raw[start + content : start + content + 40] = bytes(40)
         path.write_bytes(bytes(raw))
     else:
         path.write_bytes(content)
@@ -222,11 +220,14 @@ def test_not_an_npz_or_corrupted(tmp_path, content):
 # ------------------------------------------------------------------------ construction
 def test_constructor_errors_name_arrays_and_field():
     ds = make_dataset()
-    args = dict(obs=ds.obs, actions=ds.actions, rewards=ds.rewards, lengths=ds.lengths,
-                success=ds.success)
-    for field, value in [("obs", ds.obs[:0]), ("actions", ds.actions.astype(np.float64) + 0.5),
-                         ("rewards", None), ("lengths", ds.lengths + 100),
-                         ("success", ds.success[:3])]:
+    args = dict(obs=ds.obs, actions=ds.actions, rewards=ds.rewards, lengths=ds.lengths, success=ds.success)
+    for field, value in [
+        ("obs", ds.obs[:0]),
+        ("actions", ds.actions.astype(np.float64) + 0.5),
+        ("rewards", None),
+        ("lengths", ds.lengths + 100),
+        ("success", ds.success[:3]),
+    ]:
         with pytest.raises(DatasetError, match=f"<arrays>: field '{field}'"):
             HapticDataset(**{**args, field: value})
     with pytest.raises(DatasetError, match="<arrays>: field 'meta'"):
@@ -239,9 +240,15 @@ def test_constructor_errors_name_arrays_and_field():
 
 def test_castable_dtypes_are_accepted():
     ds = make_dataset()
-    back = HapticDataset(ds.obs.astype(np.float64), ds.actions.astype(np.float32),
-                         ds.rewards.astype(np.int64), ds.lengths.astype(np.int16),
-                         ds.success.astype(np.uint8), ds.truth, ds.meta)
+    back = HapticDataset(
+        ds.obs.astype(np.float64),
+        ds.actions.astype(np.float32),
+        ds.rewards.astype(np.int64),
+        ds.lengths.astype(np.int16),
+        ds.success.astype(np.uint8),
+        ds.truth,
+        ds.meta,
+    )
     assert_same(ds, back)
 
 
@@ -272,8 +279,9 @@ def test_from_arrays_ragged_any_width():
 
 def test_from_arrays_padded_with_lengths():
     ds = make_dataset(D=3)
-    back = HapticDataset.from_arrays(ds.obs, ds.actions, ds.rewards, ds.success, ds.truth, ds.meta,
-                                     n_actions=3, lengths=ds.lengths)
+    back = HapticDataset.from_arrays(
+        ds.obs, ds.actions, ds.rewards, ds.success, ds.truth, ds.meta, n_actions=3, lengths=ds.lengths
+    )
     assert_same(ds, back)
     full = HapticDataset.from_arrays(ds.obs, ds.actions)
     assert (full.lengths == ds.padded_length).all() and full.n_actions == 3
@@ -283,8 +291,7 @@ def test_from_arrays_padded_with_lengths():
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.lists(st.integers(1, 20), min_size=1, max_size=6), st.integers(1, 5),
-       st.integers(0, 2**31))
+@given(st.lists(st.integers(1, 20), min_size=1, max_size=6), st.integers(1, 5), st.integers(0, 2**31))
 def test_ragged_round_trip_property(tmp_path_factory, lens, D, seed):
     rng = np.random.default_rng(seed)
     obs = [rng.normal(size=(n, D)).astype(np.float32) for n in lens]
@@ -417,8 +424,7 @@ def test_continuous_actions_are_float_vectors(tmp_path):
         HapticDataset(**{**_arrays(ds), "actions": vec[..., 0]})  # floats [N, T]: phases expected
     with pytest.raises(DatasetError, match="<concat>: field 'actions'"):
         HapticDataset.concat([ds, c])
-    ragged = HapticDataset.from_arrays([np.zeros((4, 2)), np.zeros((6, 2))],
-                                       [np.ones((4, 3)) * 0.5, np.ones((6, 3))])
+    ragged = HapticDataset.from_arrays([np.zeros((4, 2)), np.zeros((6, 2))], [np.ones((4, 3)) * 0.5, np.ones((6, 3))])
     assert ragged.actions.shape == (2, 6, 3) and ragged.n_actions == 3
 
 
@@ -439,9 +445,10 @@ def test_rewards_error_points_to_truth_for_other_flags():
 
 
 def test_meta_takes_numpy_scalars_and_arrays_alike():
-    ds = HapticDataset(**_arrays(make_dataset()),
-                       meta={"seed": np.int64(1), "rate": np.float64(40.0), "ok": np.bool_(True),
-                             "cols": np.arange(2)})
+    ds = HapticDataset(
+        **_arrays(make_dataset()),
+        meta={"seed": np.int64(1), "rate": np.float64(40.0), "ok": np.bool_(True), "cols": np.arange(2)},
+    )
     assert ds.meta == {"seed": 1, "rate": 40.0, "ok": True, "cols": [0, 1]}
     assert type(ds.meta["seed"]) is int
 
@@ -451,6 +458,7 @@ def test_from_arrays_reports_a_guessed_n_actions():
     with pytest.warns(UserWarning, match=r"n_actions not given; using max\(actions\) \+ 1 = 2"):
         assert HapticDataset.from_arrays(obs, actions).n_actions == 2
     import warnings
+
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert HapticDataset.from_arrays(obs, actions, n_actions=3).n_actions == 3

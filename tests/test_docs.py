@@ -52,8 +52,11 @@ def test_offline_guard_finds_loads_from_other_hosts():
         <iframe src="../viser-client/?playbackPath=../replays/a.viser"></iframe>
         <style>@font-face { src: url(https://fonts.example.org/f.woff2) }</style>
     """
-    assert external_loads(page) == ["https://cdn.example.org/mathjax.js",
-                                    "//fonts.example.org/css", "https://fonts.example.org/f.woff2"]
+    assert external_loads(page) == [
+        "https://cdn.example.org/mathjax.js",
+        "//fonts.example.org/css",
+        "https://fonts.example.org/f.woff2",
+    ]
 
 
 def test_notebook_html_is_cleaned_of_cdn_and_widget_scripts():
@@ -87,9 +90,16 @@ def test_widget_without_static_figure_is_found():
 def test_benchmark_json_renders_as_tables(tmp_path):
     pages = _hook("pages")
     path = tmp_path / "demo.json"
-    path.write_text(json.dumps({"benchmark": "demo", "wall_s": 1.23456, "ok": True,
-                                "models": {"ours": {"epoch_s": 0.4, "n": 3},
-                                           "lstm": {"epoch_s": 0.1}}}))
+    path.write_text(
+        json.dumps(
+            {
+                "benchmark": "demo",
+                "wall_s": 1.23456,
+                "ok": True,
+                "models": {"ours": {"epoch_s": 0.4, "n": 3}, "lstm": {"epoch_s": 0.1}},
+            }
+        )
+    )
     md = pages.benchmark_section(path)
     assert "| `wall_s` | 1.235 |" in md and "| `ok` | True |" in md
     assert "| models | `epoch_s` | `n` |" in md and "| `lstm` | 0.1 |  |" in md
@@ -137,28 +147,62 @@ def built_site(tmp_path_factory) -> Path:
             env.update(CI="1", HC_DOCS_CACHE="off", NO_MKDOCS_2_WARNING="1")
             start = time.monotonic()
             proc = subprocess.run(
-                [sys.executable, "-m", "mkdocs", "build", "--strict",
-                 "--config-file", str(REPO / "mkdocs.yml"), "--site-dir", str(site)],
-                cwd=REPO, env=env, capture_output=True, text=True, timeout=BUILD_TIMEOUT)
-            record.write_text(json.dumps({"returncode": proc.returncode,
-                                          "seconds": time.monotonic() - start,
-                                          "log": proc.stdout + proc.stderr}))
+                [
+                    sys.executable,
+                    "-m",
+                    "mkdocs",
+                    "build",
+                    "--strict",
+                    "--config-file",
+                    str(REPO / "mkdocs.yml"),
+                    "--site-dir",
+                    str(site),
+                ],
+                cwd=REPO,
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=BUILD_TIMEOUT,
+            )
+            record.write_text(
+                json.dumps(
+                    {
+                        "returncode": proc.returncode,
+                        "seconds": time.monotonic() - start,
+                        "log": proc.stdout + proc.stderr,
+                    }
+                )
+            )
     built = json.loads(record.read_text())
     if built["returncode"] != 0:
         log = built["log"]
         problems = re.findall(r"^(?:WARNING|ERROR)\b.*(?:\n[ \t]+\S.*)*", log, re.M)
-        pytest.fail(f"mkdocs build --strict failed ({built['returncode']}):\n"
-                    + "\n".join(problems[:30]) + "\n--- log tail ---\n" + log[-4000:])
+        pytest.fail(
+            f"mkdocs build --strict failed ({built['returncode']}):\n"
+            + "\n".join(problems[:30])
+            + "\n--- log tail ---\n"
+            + log[-4000:]
+        )
     return site
 
 
 def test_docs_build_strict(built_site):
-    expected = ["index.html", "getting-started/index.html", "dataset/index.html",
-                "concepts/pomdp/index.html", "concepts/elbo/index.html",
-                "concepts/qlearning/index.html", "tutorials/index.html", "results/index.html",
-                "benchmarks/index.html", "replays/index.html", "api/index.html",
-                "assets/mathjax/tex-chtml.js", "assets/javascripts/plotly.min.js",
-                "viser-client/index.html"]
+    expected = [
+        "index.html",
+        "getting-started/index.html",
+        "dataset/index.html",
+        "concepts/pomdp/index.html",
+        "concepts/elbo/index.html",
+        "concepts/qlearning/index.html",
+        "tutorials/index.html",
+        "results/index.html",
+        "benchmarks/index.html",
+        "replays/index.html",
+        "api/index.html",
+        "assets/mathjax/tex-chtml.js",
+        "assets/javascripts/plotly.min.js",
+        "viser-client/index.html",
+    ]
     missing = [p for p in expected if not (built_site / p).is_file()]
     assert not missing, f"missing from the site: {missing}"
     assert list((built_site / "assets/mathjax/output/chtml/fonts/woff-v2").glob("*.woff"))
@@ -173,8 +217,11 @@ def test_docs_build_strict(built_site):
     for result in (REPO / "bench" / "results").glob("*.json"):
         assert f'id="{result.stem}"' in bench, f"bench/results/{result.name} is not shown"
     external_loads = _hook("offline").external_loads
-    loads = {str(p.relative_to(built_site)): external_loads(p.read_text())
-             for p in built_site.rglob("*.html") if p.parent.name != "viser-client"}
+    loads = {
+        str(p.relative_to(built_site)): external_loads(p.read_text())
+        for p in built_site.rglob("*.html")
+        if p.parent.name != "viser-client"
+    }
     assert not {k: v for k, v in loads.items() if v}, "pages load from the internet"
 
 
@@ -182,17 +229,20 @@ def test_docs_build_strict(built_site):
 
 PLOTS = "document.querySelectorAll('.js-plotly-plot').length"
 MATH = "document.querySelectorAll('mjx-container').length"
-REPLAY = ("(() => { const f = document.querySelector('iframe.hc-replay');"
-          " const d = f && f.contentDocument; if (!d || !d.querySelector('canvas')) return false;"
-          " return f.contentWindow.performance.getEntriesByType('resource')"
-          ".some(e => e.name.endsWith('.viser')); })()")
-PAGES = [pytest.param("", f"{PLOTS} > 0 && {MATH} > 0", id="home"),
-         pytest.param("concepts/elbo/", f"{MATH} > 10", id="concepts-elbo"),
-         pytest.param("replays/", REPLAY, id="replays")]
-PAGES += [pytest.param(f"tutorials/{nb.stem}/", f"{PLOTS} > 0", id=f"tutorial-{nb.stem}")
-          for nb in NOTEBOOKS] or [
-    pytest.param("tutorials/", "true", id="tutorials",
-                 marks=pytest.mark.skip(reason="no notebooks in notebooks/ yet"))]
+REPLAY = (
+    "(() => { const f = document.querySelector('iframe.hc-replay');"
+    " const d = f && f.contentDocument; if (!d || !d.querySelector('canvas')) return false;"
+    " return f.contentWindow.performance.getEntriesByType('resource')"
+    ".some(e => e.name.endsWith('.viser')); })()"
+)
+PAGES = [
+    pytest.param("", f"{PLOTS} > 0 && {MATH} > 0", id="home"),
+    pytest.param("concepts/elbo/", f"{MATH} > 10", id="concepts-elbo"),
+    pytest.param("replays/", REPLAY, id="replays"),
+]
+PAGES += [pytest.param(f"tutorials/{nb.stem}/", f"{PLOTS} > 0", id=f"tutorial-{nb.stem}") for nb in NOTEBOOKS] or [
+    pytest.param("tutorials/", "true", id="tutorials", marks=pytest.mark.skip(reason="no notebooks in notebooks/ yet"))
+]
 
 
 @pytest.fixture(scope="session")
@@ -210,14 +260,18 @@ def chromium():
 
 
 @pytest.mark.browser
-@pytest.mark.skipif(chromium_path() is None, reason="chromium is not installed "
-                    "(apt-get install chromium)")
+@pytest.mark.skipif(chromium_path() is None, reason="chromium is not installed (apt-get install chromium)")
 @pytest.mark.parametrize(("path", "ready"), PAGES)
 def test_page_renders_offline_in_chromium(site_server, chromium, tmp_path, path, ready):
     shot = tmp_path / "page.png"
-    report = chromium.load(site_server.url + path, ready=ready, expr=f"[{PLOTS}, {MATH}]",
-                           timeout=60, settle=1.5 if path == "replays/" else 0.5,
-                           screenshot=shot)
+    report = chromium.load(
+        site_server.url + path,
+        ready=ready,
+        expr=f"[{PLOTS}, {MATH}]",
+        timeout=60,
+        settle=1.5 if path == "replays/" else 0.5,
+        screenshot=shot,
+    )
     assert not report.problems(), f"{path}: {report.problems()} (screenshot {shot})"
     if path == "replays/":
         fetched = {u: s for u, s in report.responses.items() if u.endswith(".viser")}

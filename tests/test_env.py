@@ -14,8 +14,7 @@ from haptic_click.sim.env import KnobEnv
 from haptic_click.sim.knobs import KNOBS
 from haptic_click.sim.physics import FAILURES
 
-IDS = {"stirrer": "haptic_click/Stirrer-v0", "speaker": "haptic_click/Speaker-v0",
-       "fan": "haptic_click/Fan-v0"}
+IDS = {"stirrer": "haptic_click/Stirrer-v0", "speaker": "haptic_click/Speaker-v0", "fan": "haptic_click/Fan-v0"}
 KNOB_NAMES = sorted(KNOBS)
 INFO_KEYS = {"success", "failure", "t", "click_step", *TRUTH_STEP_KEYS}
 
@@ -41,8 +40,7 @@ def run_env(env, seed, actions):
     rec = {"obs": [obs], "reward": [], "terminated": [], "truncated": [], "info": [info]}
     for a in actions:
         obs, r, term, trunc, info = env.step(a)
-        for k, v in zip(("obs", "reward", "terminated", "truncated", "info"),
-                        (obs, r, term, trunc, info)):
+        for k, v in zip(("obs", "reward", "terminated", "truncated", "info"), (obs, r, term, trunc, info)):
             rec[k].append(v)
         if term or trunc:
             break
@@ -273,8 +271,12 @@ def test_step_after_truncation_raises():
 def test_info_carries_success_failure_and_truth(knob):
     spec = KNOBS[knob]
     outcomes = set()
-    for seed, deg in [(0, 0.2 * spec.wall_deg), (1, success_deg(knob)), (2, 1.6 * spec.wall_deg),
-                      (3, success_deg(knob))]:
+    for seed, deg in [
+        (0, 0.2 * spec.wall_deg),
+        (1, success_deg(knob)),
+        (2, 1.6 * spec.wall_deg),
+        (3, success_deg(knob)),
+    ]:
         rec = run_env(KnobEnv(knob), seed, plan(5, rotate_steps(knob, deg)))
         for k, info in enumerate(rec["info"]):
             assert set(info) >= INFO_KEYS

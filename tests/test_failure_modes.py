@@ -16,10 +16,8 @@ from haptic_click.sim.env import KnobEnv
 from haptic_click.sim.knobs import KNOBS
 from haptic_click.sim.seeding import episode_seeds
 
-SWITCH_FAILURES = ["insufficient_rotation", "excessive_rotation", "wall_push", "near_breaking",
-                   "slip"]
-EXPECTED = {"stirrer": SWITCH_FAILURES, "speaker": SWITCH_FAILURES,
-            "fan": SWITCH_FAILURES + ["second_click", "stuck"]}
+SWITCH_FAILURES = ["insufficient_rotation", "excessive_rotation", "wall_push", "near_breaking", "slip"]
+EXPECTED = {"stirrer": SWITCH_FAILURES, "speaker": SWITCH_FAILURES, "fan": SWITCH_FAILURES + ["second_click", "stuck"]}
 CASES = [(k, r) for k in sorted(EXPECTED) for r in EXPECTED[k]]
 IMMEDIATE = ("slip", "near_breaking")  # these end the episode at once
 HOLD = 5
@@ -41,8 +39,12 @@ def run(knob, seeds, policy):
     policy.reset(sim.n)
     th_max = [sim.dyn.th.copy()]
     keys = ("knob_angle", "click", "slip", "wall")
-    rec = {"reward": [np.zeros(sim.n, np.int8)], "action": [np.zeros(sim.n, np.int64)],
-           "code": [sim.code.copy()], **{k: [sim.truth[k]] for k in keys}}
+    rec = {
+        "reward": [np.zeros(sim.n, np.int8)],
+        "action": [np.zeros(sim.n, np.int64)],
+        "code": [sim.code.copy()],
+        **{k: [sim.truth[k]] for k in keys},
+    }
     lengths = np.ones(sim.n, dtype=np.int64)
     while not sim.done.all():
         live = ~sim.done
@@ -55,9 +57,14 @@ def run(knob, seeds, policy):
             rec[k].append(sim.truth[k])
     out = {k: np.stack(v, axis=1) for k, v in rec.items()}
     out["th_max"] = np.stack(th_max, axis=1)
-    out.update(sim=sim, lengths=lengths, failure=[f or "" for f in sim.failure],
-               success=sim.success.copy(), click_step=sim.click_step.copy(),
-               stop_step=sim.stop_step.copy())
+    out.update(
+        sim=sim,
+        lengths=lengths,
+        failure=[f or "" for f in sim.failure],
+        success=sim.success.copy(),
+        click_step=sim.click_step.copy(),
+        stop_step=sim.stop_step.copy(),
+    )
     return out
 
 
@@ -171,7 +178,7 @@ def test_chance_controller_reaches_success_and_failures(knob):
 def test_positive_labels_only_after_the_click(knob):
     g = grid_of(knob)
     for b in range(len(g["success"])):
-        pos = np.flatnonzero(g["reward"][b, :g["lengths"][b]] == 1)
+        pos = np.flatnonzero(g["reward"][b, : g["lengths"][b]] == 1)
         if len(pos):
             assert g["click_step"][b] >= 0 and pos[0] >= g["click_step"][b]
             assert np.all(g["action"][b, pos] == 2)  # +1 marks stopped frames
@@ -187,7 +194,7 @@ def test_negative_labels_from_the_failure_on(knob):
         assert set(np.unique(r).tolist()) <= {-1, 0, 1}
         failed = np.flatnonzero(code > 0)
         if len(failed):
-            assert np.all(r[failed[0]:] == -1)  # once failed, always -1
+            assert np.all(r[failed[0] :] == -1)  # once failed, always -1
         # -1 before a failure only at stopped frames (stopped outside the window)
         early = (r == -1) & (code == 0)
         assert np.all(act[early] == 2)
@@ -206,7 +213,7 @@ def test_successful_episodes_end_with_positive_frames(knob):
     g = grid_of(knob)
     settle = g["sim"].settle_steps
     for b in np.flatnonzero(g["success"]):
-        r = g["reward"][b, :g["lengths"][b]]
+        r = g["reward"][b, : g["lengths"][b]]
         first = np.flatnonzero(r == 1)[0]
         assert np.all(r[first:] == 1)  # a block of +1 up to the end
         # a knob that stops in the fan's dead zone can still be pulled into the well while it

@@ -1,4 +1,5 @@
 """The compiled kernel (numba) against the numpy reference, and the kernel's choice and validation."""
+
 import numpy as np
 import pytest
 
@@ -185,9 +186,16 @@ def test_failure_codes_follow_the_failure_names():
     from haptic_click.sim import kernel
     from haptic_click.sim.physics import FAILURES
 
-    names = {"slip": "SLIP", "near_breaking": "NEAR_BREAKING", "wall_push": "WALL_PUSH",
-             "excessive_rotation": "EXCESSIVE", "second_click": "SECOND_CLICK", "stuck": "STUCK",
-             "insufficient_rotation": "INSUFFICIENT", "timeout": "TIMEOUT"}
+    names = {
+        "slip": "SLIP",
+        "near_breaking": "NEAR_BREAKING",
+        "wall_push": "WALL_PUSH",
+        "excessive_rotation": "EXCESSIVE",
+        "second_click": "SECOND_CLICK",
+        "stuck": "STUCK",
+        "insufficient_rotation": "INSUFFICIENT",
+        "timeout": "TIMEOUT",
+    }
     assert [getattr(kernel, names[f]) for f in FAILURES] == list(range(1, len(FAILURES) + 1))
 
 
@@ -201,9 +209,11 @@ def test_detent_tables_are_the_full_evaluation():
         params = [draw_knob_params(spec, np.random.default_rng(s)) for s in range(300)]
         for p, table in zip(params, detent_tables(spec, params)):
             if spec.mechanism == "switch":
-                full = switch_torque(_GRID, p["click_start"], p["click_width"], p["peak_fraction"],
-                                     p["detent_peak"], p["snap"])
+                full = switch_torque(
+                    _GRID, p["click_start"], p["click_width"], p["peak_fraction"], p["detent_peak"], p["snap"]
+                )
             else:
-                full = wells_torque(_GRID - p["free_travel"], p["spacing"], p["capture"], p["detent_peak"],
-                                    p["snap"], spec.n_wells)
+                full = wells_torque(
+                    _GRID - p["free_travel"], p["spacing"], p["capture"], p["detent_peak"], p["snap"], spec.n_wells
+                )
             np.testing.assert_array_equal(table.view(np.int64), full.view(np.int64))

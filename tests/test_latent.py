@@ -3,6 +3,7 @@
 A representation whose state *is* the label must be probed perfectly; one whose state is noise
 must score the base rate (the share of the majority class) and no more.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -26,7 +27,7 @@ def clicking_data(n: int = 40, T: int = 30, seed: int = 0, labelled: bool = True
     actions = np.zeros((n, T), np.int64)
     click = np.full(n, -1)
     for i, L in enumerate(lengths):
-        actions[i, 3:L - 2], actions[i, L - 2:L] = 1, 2
+        actions[i, 3 : L - 2], actions[i, L - 2 : L] = 1, 2
         if rng.random() < 0.8:
             click[i] = rng.integers(4, L - 3)
     clicked = (click[:, None] >= 0) & (np.arange(T)[None] >= click[:, None])
@@ -35,8 +36,9 @@ def clicking_data(n: int = 40, T: int = 30, seed: int = 0, labelled: bool = True
     if labelled:
         obs[..., 0] = clicked
     obs *= mask[..., None]
-    return HapticDataset(obs, actions * mask, np.zeros((n, T)), lengths, click >= 0,
-                         {"click_step": click}, {"knob": "fan"}, n_actions=A)
+    return HapticDataset(
+        obs, actions * mask, np.zeros((n, T)), lengths, click >= 0, {"click_step": click}, {"knob": "fan"}, n_actions=A
+    )
 
 
 class FrameState(StubRepresentation):

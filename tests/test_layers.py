@@ -5,6 +5,7 @@ A module may import the modules of its own layer and of the layers below it, nev
 exempt). The widgets sit above the core and use its public names only; the command line sits
 on top (``haptic-click view`` serves the viewer).
 """
+
 from __future__ import annotations
 
 import ast
@@ -74,7 +75,7 @@ def imports(path: Path) -> list[tuple[int, str, list[str]]]:
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = here.split(".") if is_pkg else here.split(".")[:-1]
-                base = base[:len(base) - node.level + 1]
+                base = base[: len(base) - node.level + 1]
                 mod = ".".join(base + ([node.module] if node.module else []))
             else:
                 mod = node.module or ""
@@ -86,8 +87,12 @@ def _internal(module: str, names: list[str]) -> list[str]:
     """The package modules an import statement reaches (``from pkg import sub`` reaches ``pkg.sub``)."""
     if module != "haptic_click" and not module.startswith("haptic_click."):
         return []
-    subs = [f"{module}.{n}" for n in names if (REPO / (f"{module}.{n}".replace(".", "/") + ".py")).exists()
-            or (REPO / f"{module}.{n}".replace(".", "/")).is_dir()]
+    subs = [
+        f"{module}.{n}"
+        for n in names
+        if (REPO / (f"{module}.{n}".replace(".", "/") + ".py")).exists()
+        or (REPO / f"{module}.{n}".replace(".", "/")).is_dir()
+    ]
     return subs or [module]
 
 
@@ -98,12 +103,15 @@ def test_every_import_runs_down_the_layers():
         mine = layer(here)
         for line, module, names in imports(path):
             for target in _internal(module, names):
-                if target == "haptic_click" and ((names and set(names) <= {"__version__"})
-                                                 or here.startswith("haptic_click.widgets")):
+                if target == "haptic_click" and (
+                    (names and set(names) <= {"__version__"}) or here.startswith("haptic_click.widgets")
+                ):
                     continue  # the version string; the widgets are users of the public front
                 if layer(target) > mine:
-                    wrong.append(f"{path.relative_to(REPO)}:{line} ({LAYERS[mine]}) imports {target} "
-                                 f"({LAYERS[layer(target)]}), a layer above")
+                    wrong.append(
+                        f"{path.relative_to(REPO)}:{line} ({LAYERS[mine]}) imports {target} "
+                        f"({LAYERS[layer(target)]}), a layer above"
+                    )
     assert not wrong, "imports against the layers:\n" + "\n".join(wrong)
 
 
@@ -112,7 +120,8 @@ def test_the_simulator_imports_nothing_of_the_package_above_it():
         for line, module, names in imports(path):
             for target in _internal(module, names):
                 assert target.startswith(("haptic_click.sim", "haptic_click._moved")), (
-                    f"{path.relative_to(REPO)}:{line} imports {target}")
+                    f"{path.relative_to(REPO)}:{line} imports {target}"
+                )
 
 
 def test_the_widgets_use_public_names_of_the_core_only():
@@ -127,12 +136,22 @@ def test_the_widgets_use_public_names_of_the_core_only():
                 if private:
                     wrong.append(f"{path.relative_to(REPO)}:{line} imports {private} from {module}")
         tree = ast.parse(path.read_text())
-        core_aliases = {a.asname or a.name for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))
-                        for a in n.names if (getattr(n, "module", None) or a.name).startswith("haptic_click")
-                        and not (getattr(n, "module", None) or a.name).startswith("haptic_click.widgets")}
+        core_aliases = {
+            a.asname or a.name
+            for n in ast.walk(tree)
+            if isinstance(n, (ast.Import, ast.ImportFrom))
+            for a in n.names
+            if (getattr(n, "module", None) or a.name).startswith("haptic_click")
+            and not (getattr(n, "module", None) or a.name).startswith("haptic_click.widgets")
+        }
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
-                    and isinstance(node.value, ast.Name) and node.value.id in core_aliases):
+            if (
+                isinstance(node, ast.Attribute)
+                and node.attr.startswith("_")
+                and not node.attr.startswith("__")
+                and isinstance(node.value, ast.Name)
+                and node.value.id in core_aliases
+            ):
                 wrong.append(f"{path.relative_to(REPO)}:{node.lineno} reads {node.value.id}.{node.attr}")
     assert not wrong, "\n".join(wrong)
 
@@ -142,8 +161,9 @@ def test_every_module_belongs_to_a_layer(path):
     layer(module_name(path)[0])
 
 
-@pytest.mark.parametrize("module", ["haptic_click", "haptic_click.cli", "haptic_click.data",
-                                    "haptic_click.store.fileio", "haptic_click.sim"])
+@pytest.mark.parametrize(
+    "module", ["haptic_click", "haptic_click.cli", "haptic_click.data", "haptic_click.store.fileio", "haptic_click.sim"]
+)
 def test_the_light_entry_points_load_no_torch(module):
     """``import haptic_click`` and the command line start at once: torch loads only when a model is needed."""
     import subprocess

@@ -162,9 +162,7 @@ def lg_elbo(q_mean, q_std, obs, act1h, a_mat, b_mat, c_mat, q_std_t, r_std, n=40
 
     mask = torch.ones(n, len(obs), dtype=torch.bool)
     gen = torch.Generator().manual_seed(seed)
-    terms = sequence_elbo(
-        rep(q_mean), rep(q_std), rep(obs), rep(act1h), mask, transition, obs_log_prob, generator=gen
-    )
+    terms = sequence_elbo(rep(q_mean), rep(q_std), rep(obs), rep(act1h), mask, transition, obs_log_prob, generator=gen)
     e = terms["elbo"].numpy()
     return e.mean(), e.std() / np.sqrt(n)
 
@@ -206,9 +204,7 @@ def test_elbo_exact_for_exact_posterior_single_step():
     c_orth = np.linalg.qr(c_mat)[0] * np.array([1.5, 0.7])
     ll, ms, ps = kalman(obs, act1h, a_mat, b_mat, c_orth, np.diag(q_std**2), np.diag(r_std**2))
     assert abs(ps[0][0, 1]) < 1e-12
-    elbo, sem = lg_elbo(
-        ms, np.sqrt(np.diag(ps[0]))[None], obs, act1h, a_mat, b_mat, c_orth, q_std, r_std, n=20000
-    )
+    elbo, sem = lg_elbo(ms, np.sqrt(np.diag(ps[0]))[None], obs, act1h, a_mat, b_mat, c_orth, q_std, r_std, n=20000)
     assert abs(elbo - ll) < 4 * sem + 1e-6
 
 
@@ -327,10 +323,7 @@ def test_future_actions_and_seeded_randomness():
     for p1, p2 in zip(m1.parameters(), m2.parameters()):
         assert torch.equal(p1, p2)
     batch = make_batch()
-    f = [
-        m1.features(batch["obs"], batch["actions"], True, torch.Generator().manual_seed(5))
-        for _ in range(2)
-    ]
+    f = [m1.features(batch["obs"], batch["actions"], True, torch.Generator().manual_seed(5)) for _ in range(2)]
     assert torch.equal(f[0], f[1])
     x = standard_normal((2, 3, 4), torch.Generator().manual_seed(0), torch.zeros(()))
     y = standard_normal((2, 5, 4), torch.Generator().manual_seed(0), torch.zeros(()))
@@ -422,8 +415,16 @@ from haptic_click.models import LastFramePredictor  # noqa: E402
 def continuous_models(width=2):
     kw = {"continuous_actions": True}
     return [
-        HapticPOMDP(D, width, latent_dim=4, hidden_dim=16, action_hidden_dim=4, observation_mode="delta",
-                    recognition_change=True, **kw),
+        HapticPOMDP(
+            D,
+            width,
+            latent_dim=4,
+            hidden_dim=16,
+            action_hidden_dim=4,
+            observation_mode="delta",
+            recognition_change=True,
+            **kw,
+        ),
         HapticPOMDP(D, width, latent_dim=4, hidden_dim=16, action_hidden_dim=4, **kw),
         NonRecurrent(D, width, latent_dim=4, hidden_dim=16, **kw),
         LSTMPredictor(D, width, hidden_dim=8, **kw),
@@ -496,22 +497,27 @@ def test_check_data_names_width_kind_and_count():
     obs = rng.normal(size=(3, 5, D)).astype(np.float32)
     phases = HapticDataset(obs, np.zeros((3, 5), int), np.zeros((3, 5), int), [5, 5, 5], [1, 0, 1], n_actions=3)
     vectors = phases.with_obs(obs)
-    vectors = HapticDataset(obs, rng.normal(size=(3, 5, 2)), vectors.rewards, vectors.lengths, vectors.success,
-                            n_actions=None)
+    vectors = HapticDataset(
+        obs, rng.normal(size=(3, 5, 2)), vectors.rewards, vectors.lengths, vectors.success, n_actions=None
+    )
     m = HapticPOMDP(D, 3, latent_dim=4, hidden_dim=8)
     m.check_data(phases, "train")
-    with pytest.raises(ValueError, match=f"train data: field 'obs': {D + 1} channels, but HapticPOMDP was built "
-                                         f"for obs_dim={D}"):
+    with pytest.raises(
+        ValueError, match=f"train data: field 'obs': {D + 1} channels, but HapticPOMDP was built for obs_dim={D}"
+    ):
         m.check_data(phases.with_obs(np.zeros((3, 5, D + 1))), "train")
-    with pytest.raises(ValueError, match="val data: field 'actions': continuous actions, but HapticPOMDP was built "
-                                         "for discrete"):
+    with pytest.raises(
+        ValueError, match="val data: field 'actions': continuous actions, but HapticPOMDP was built for discrete"
+    ):
         m.check_data(vectors, "val")
     with pytest.raises(ValueError, match="field 'n_actions': 3, but LastFramePredictor was built for n_actions=4"):
         LastFramePredictor(D, 4).check_data(phases)
     from haptic_click.learn.train import ELBOConfig, train_elbo
+
     with pytest.raises(ValueError, match="field 'obs'"):
-        train_elbo(HapticPOMDP(D + 1, 3, latent_dim=4, hidden_dim=8), phases, config=ELBOConfig(epochs=1),
-                   progress=False)
+        train_elbo(
+            HapticPOMDP(D + 1, 3, latent_dim=4, hidden_dim=8), phases, config=ELBOConfig(epochs=1), progress=False
+        )
 
 
 def test_train_elbo_warns_on_raw_counts():
@@ -519,7 +525,8 @@ def test_train_elbo_warns_on_raw_counts():
     from haptic_click.learn.train import ELBOConfig, train_elbo
 
     rng = np.random.default_rng(0)
-    raw = HapticDataset(rng.uniform(14000, 51000, (4, 6, D)), np.zeros((4, 6), int), np.zeros((4, 6), int),
-                        [6] * 4, [1, 0, 1, 0])
+    raw = HapticDataset(
+        rng.uniform(14000, 51000, (4, 6, D)), np.zeros((4, 6), int), np.zeros((4, 6), int), [6] * 4, [1, 0, 1, 0]
+    )
     with pytest.warns(ScaleWarning, match="train data: field 'obs': 99th percentile of |value| is"):
         train_elbo(LSTMPredictor(D, 3, hidden_dim=4), raw, config=ELBOConfig(epochs=1), progress=False)

@@ -1,4 +1,5 @@
 """The old import paths of the flat package keep working for one release, each with a DeprecationWarning."""
+
 from __future__ import annotations
 
 import json

@@ -100,10 +100,9 @@ def test_online_states_equal_offline_features_on_the_recorded_actions(stirrer, n
     model = MODELS[name]().eval()
     i = 3
     n_i = int(stirrer.lengths[i])
-    obs, acts = stirrer.obs[i:i + 1], stirrer.actions[i:i + 1]
+    obs, acts = stirrer.obs[i : i + 1], stirrer.actions[i : i + 1]
     filt = model.filter(1)
-    online = torch.stack([filt.step(torch.from_numpy(obs[:, t]), torch.from_numpy(acts[:, t]))
-                          for t in range(n_i)], 1)
+    online = torch.stack([filt.step(torch.from_numpy(obs[:, t]), torch.from_numpy(acts[:, t])) for t in range(n_i)], 1)
     with torch.no_grad():
         offline = model.features(torch.from_numpy(obs), torch.from_numpy(acts))[:, :n_i]
     np.testing.assert_allclose(online.numpy(), offline.numpy(), atol=2e-5, rtol=1e-4)
@@ -112,9 +111,16 @@ def test_online_states_equal_offline_features_on_the_recorded_actions(stirrer, n
 # -- act(): validation, phases, hold -------------------------------------------------------
 
 
-@pytest.mark.parametrize("bad", [
-    np.zeros(43), np.zeros((2, D)), np.zeros((1, 1, D)), np.zeros(()), np.zeros((1, D + 1)),
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        np.zeros(43),
+        np.zeros((2, D)),
+        np.zeros((1, 1, D)),
+        np.zeros(()),
+        np.zeros((1, D + 1)),
+    ],
+)
 def test_act_rejects_wrong_shapes(bad):
     policy = tiny_policy()
     with pytest.raises(ValueError, match="shape"):
@@ -184,8 +190,9 @@ def test_hold_steps_are_honoured(hold):
     stop_first = LatentQPolicy(model, constant_q(model.feature_dim, [0.0, 1.0, 5.0]), hold_steps=hold)
     assert [stop_first.act(f) for f in frames] == [0] * hold + [2] * (10 - hold)
     hold_forever = LatentQPolicy(model, constant_q(model.feature_dim, [5.0, 1.0, 0.0]), hold_steps=hold)
-    assert [hold_forever.act(f) for f in frames] == [0] * hold + [1] * (10 - hold), \
+    assert [hold_forever.act(f) for f in frames] == [0] * hold + [1] * (10 - hold), (
         "after the nominal hold the policy must rotate (it may not hold on)"
+    )
     free = LatentQPolicy(model, constant_q(model.feature_dim, [5.0, 1.0, 0.0]))
     assert [free.act(f) for f in frames] == [0] * 10  # hold_steps=None: Q chooses every phase
 

@@ -13,8 +13,12 @@ from haptic_click.models.generative import ObservationModel
 
 def _batch(b=3, t=9, d=5, seed=0):
     g = torch.Generator().manual_seed(seed)
-    return {"obs": torch.randn(b, t, d, generator=g), "actions": torch.randint(0, 3, (b, t), generator=g),
-            "rewards": torch.randint(-1, 2, (b, t), generator=g), "mask": torch.ones(b, t, dtype=torch.bool)}
+    return {
+        "obs": torch.randn(b, t, d, generator=g),
+        "actions": torch.randint(0, 3, (b, t), generator=g),
+        "rewards": torch.randint(-1, 2, (b, t), generator=g),
+        "mask": torch.ones(b, t, dtype=torch.bool),
+    }
 
 
 def _model(**kw):
@@ -63,8 +67,11 @@ def test_decoder_reading_frames_refuses_step_overshooting():
     m = _model(decoder_reads_frame=True)
     with pytest.raises(ValueError, match="frame"):
         m.loss(_batch(), torch.Generator().manual_seed(0), hc.ELBOConfig(overshooting=2).loss_options(0))
-    loss, _ = m.loss(_batch(), torch.Generator().manual_seed(0),
-                     hc.ELBOConfig(overshooting=2, overshooting_target="frame").loss_options(0))
+    loss, _ = m.loss(
+        _batch(),
+        torch.Generator().manual_seed(0),
+        hc.ELBOConfig(overshooting=2, overshooting_target="frame").loss_options(0),
+    )
     assert torch.isfinite(loss)
 
 
@@ -115,8 +122,12 @@ def test_frame_overshooting_scores_the_frames_predict_gives(loss_kind):
 
 
 def test_new_settings_are_validated():
-    for bad in (dict(overshooting_target="frames"), dict(overshooting_loss="l1"), dict(kl_balance=1.0),
-                dict(kl_balance=-0.1)):
+    for bad in (
+        dict(overshooting_target="frames"),
+        dict(overshooting_loss="l1"),
+        dict(kl_balance=1.0),
+        dict(kl_balance=-0.1),
+    ):
         with pytest.raises(ValueError):
             dataclasses.replace(hc.ELBOConfig(), **bad).validate()
     with pytest.raises(ValueError, match="context"):

@@ -50,8 +50,9 @@ REWARDS = [[0, 0, 0, 0, 1], [0, 0, -1], [0], [0, 0, 0, 1]]
 def hand_data(seed: int = 0) -> HapticDataset:
     rng = np.random.default_rng(seed)
     obs = [rng.uniform(-1, 1, (n, D)).astype(np.float32) for n in LENGTHS]
-    return HapticDataset.from_arrays(obs, [np.array(a) for a in ACTIONS], [np.array(r) for r in REWARDS],
-                                     success=np.array(SUCCESS), n_actions=A)
+    return HapticDataset.from_arrays(
+        obs, [np.array(a) for a in ACTIONS], [np.array(r) for r in REWARDS], success=np.array(SUCCESS), n_actions=A
+    )
 
 
 def index_states(data: HapticDataset) -> torch.Tensor:
@@ -126,7 +127,7 @@ def test_recorded_transitions_dtypes():
     assert tr.a.dtype == torch.long and tr.phase.dtype == torch.long
     assert tr.r.dtype == torch.float32 and tr.done.dtype == torch.float32
     cat = Transitions.cat([tr, tr])
-    assert len(cat) == 2 * len(tr) and torch.equal(cat.s[len(tr):], tr.s)
+    assert len(cat) == 2 * len(tr) and torch.equal(cat.s[len(tr) :], tr.s)
 
 
 # -- allowed actions -----------------------------------------------------------------
@@ -224,8 +225,14 @@ def test_bellman_target_by_hand(forward_only):
     r = [0.0, -1.0, 1.0, 0.0, -1.0, 0.5, 1.0, 0.0]
     done = [0, 0, 1, 0, 0, 0, 1, 0]
     s2 = rng.normal(size=(len(a), 3)).astype(np.float32)
-    tr = Transitions(s=torch.zeros(len(a), 3), a=torch.tensor(a), r=torch.tensor(r), s2=torch.from_numpy(s2),
-                     done=torch.tensor(done, dtype=torch.float32), phase=torch.tensor(phase))
+    tr = Transitions(
+        s=torch.zeros(len(a), 3),
+        a=torch.tensor(a),
+        r=torch.tensor(r),
+        s2=torch.from_numpy(s2),
+        done=torch.tensor(done, dtype=torch.float32),
+        phase=torch.tensor(phase),
+    )
     got = bellman_targets(q_target, tr, gamma, forward_only=forward_only)
     qv = _q_by_hand(q_target, s2.astype(np.float64))
     for k in range(len(a)):
@@ -239,8 +246,14 @@ def test_bellman_target_by_hand(forward_only):
 
 def test_bellman_target_of_a_terminal_transition_is_its_reward():
     q = constant_q([7.0, 8.0, 9.0], feature_dim=1)
-    tr = Transitions(s=torch.zeros(2, 1), a=torch.tensor([2, 0]), r=torch.tensor([1.0, -1.0]),
-                     s2=torch.zeros(2, 1), done=torch.tensor([1.0, 0.0]), phase=torch.tensor([1, 0]))
+    tr = Transitions(
+        s=torch.zeros(2, 1),
+        a=torch.tensor([2, 0]),
+        r=torch.tensor([1.0, -1.0]),
+        s2=torch.zeros(2, 1),
+        done=torch.tensor([1.0, 0.0]),
+        phase=torch.tensor([1, 0]),
+    )
     assert bellman_targets(q, tr, 0.5).tolist() == [1.0, -1.0 + 0.5 * 9.0]
 
 
@@ -270,8 +283,9 @@ def tiny_pomdp(seed: int = 0) -> HapticPOMDP:
     return HapticPOMDP(D, A, latent_dim=3, hidden_dim=8, action_hidden_dim=2, seed=seed)
 
 
-SMALL = QConfig(iterations=4, updates_per_iteration=2, batch_size=16, hidden=8, resample_every=2,
-                target_every=2, seed=0)
+SMALL = QConfig(
+    iterations=4, updates_per_iteration=2, batch_size=16, hidden=8, resample_every=2, target_every=2, seed=0
+)
 
 
 def test_train_q_is_deterministic_for_a_seed_and_differs_for_another():
@@ -342,8 +356,13 @@ def test_train_q_explore_needs_a_successful_sequence():
 def test_train_q_regresses_q_of_the_taken_action_to_the_terminal_reward():
     """One-step episodes: Q(s_0, a_1) must converge to r_1 (done), the other actions are untouched targets."""
     obs = [np.array([[1, 0, 0, 0], [0, 0, 0, 0]], np.float32), np.array([[-1, 0, 0, 0], [0, 0, 0, 0]], np.float32)]
-    data = HapticDataset.from_arrays(obs, [np.array([0, 2]), np.array([0, 1])], [np.array([0, 1]), np.array([0, -1])],
-                                     success=np.array([True, False]), n_actions=A)
+    data = HapticDataset.from_arrays(
+        obs,
+        [np.array([0, 2]), np.array([0, 1])],
+        [np.array([0, 1]), np.array([0, -1])],
+        success=np.array([True, False]),
+        n_actions=A,
+    )
     cfg = QConfig(iterations=100, updates_per_iteration=4, batch_size=2, hidden=16, lr=1e-2, seed=0)
     q, hist = train_q(StubRep(), data, explore=False, config=cfg, progress=False)
     with torch.no_grad():
@@ -352,12 +371,24 @@ def test_train_q_regresses_q_of_the_taken_action_to_the_terminal_reward():
     assert hist["loss"][-1] < 1e-2
 
 
-@pytest.mark.parametrize("field,value", [
-    ("iterations", 0), ("updates_per_iteration", 0), ("batch_size", 0), ("hidden", 0),
-    ("target_every", 0), ("resample_every", 0), ("iterations", -3),
-    ("gamma", 1.0), ("gamma", -0.1), ("gamma", float("nan")),
-    ("epsilon", 1.5), ("epsilon", -0.1), ("epsilon", float("nan")),
-])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("iterations", 0),
+        ("updates_per_iteration", 0),
+        ("batch_size", 0),
+        ("hidden", 0),
+        ("target_every", 0),
+        ("resample_every", 0),
+        ("iterations", -3),
+        ("gamma", 1.0),
+        ("gamma", -0.1),
+        ("gamma", float("nan")),
+        ("epsilon", 1.5),
+        ("epsilon", -0.1),
+        ("epsilon", float("nan")),
+    ],
+)
 def test_qconfig_validate_rejects_bad_values(field, value):
     cfg = dataclasses.replace(QConfig(), **{field: value})
     with pytest.raises(ValueError, match=field):
@@ -426,14 +457,21 @@ def _write_bad(path, kind):
         save_checkpoint(tiny_pomdp(), path)
     elif kind == "wrong_shapes":
         q = tiny_q(hidden=5)
-        torch.save({"kind": "QNetwork", "config": {"feature_dim": 2, "n_actions": 3, "hidden": 9},
-                    "state_dict": q.state_dict()}, path)
+        torch.save(
+            {
+                "kind": "QNetwork",
+                "config": {"feature_dim": 2, "n_actions": 3, "hidden": 9},
+                "state_dict": q.state_dict(),
+            },
+            path,
+        )
     else:
         raise ValueError(kind)
 
 
-@pytest.mark.parametrize("kind", ["truncated", "garbage", "text", "foreign_dict", "list", "model_checkpoint",
-                                  "wrong_shapes"])
+@pytest.mark.parametrize(
+    "kind", ["truncated", "garbage", "text", "foreign_dict", "list", "model_checkpoint", "wrong_shapes"]
+)
 def test_load_q_gives_a_clear_error_on_a_bad_file(tmp_path, kind):
     path = tmp_path / "q.pt"
     _write_bad(path, kind)
@@ -443,11 +481,15 @@ def test_load_q_gives_a_clear_error_on_a_bad_file(tmp_path, kind):
     assert str(path) in msg and "Q-network" in msg
 
 
-@pytest.mark.parametrize("kind", [
-    "truncated", "foreign_dict",
-    "garbage",
-    "text",
-])
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "truncated",
+        "foreign_dict",
+        "garbage",
+        "text",
+    ],
+)
 def test_load_q_error_is_one_line_without_unsafe_advice(tmp_path, kind):
     path = tmp_path / "q.pt"
     _write_bad(path, kind)
@@ -464,8 +506,12 @@ def test_load_q_missing_file(tmp_path):
 
 
 def test_train_q_without_any_transition_gives_a_clear_error():
-    ds = HapticDataset.from_arrays([np.zeros((1, D), np.float32)] * 3, [np.zeros(1, np.int64)] * 3,
-                                   success=np.array([True, True, False]), n_actions=A)
+    ds = HapticDataset.from_arrays(
+        [np.zeros((1, D), np.float32)] * 3,
+        [np.zeros(1, np.int64)] * 3,
+        success=np.array([True, True, False]),
+        n_actions=A,
+    )
     with pytest.raises(ValueError, match="transition"):
         train_q(StubRep(), ds, config=SMALL, progress=False)
 
@@ -502,8 +548,16 @@ def test_model_reward_and_terminal_deviations():
     model = RewardStub()
     n_diff = 0
     for seed in range(8):
-        ex = explore_transitions(model, tiny_q(seed=seed), d_gt, succ, 1.0, torch.Generator().manual_seed(seed),
-                                 imagined_reward="model", deviation_done=True)
+        ex = explore_transitions(
+            model,
+            tiny_q(seed=seed),
+            d_gt,
+            succ,
+            1.0,
+            torch.Generator().manual_seed(seed),
+            imagined_reward="model",
+            deviation_done=True,
+        )
         rec_a, rec_r, rec_done = d_gt.a[succ], d_gt.r[succ], d_gt.done[succ]
         dev = ex.a != rec_a
         n_diff += int(dev.sum())
@@ -534,8 +588,10 @@ def test_an_ensemble_averages_members_trained_with_their_own_seeds(tmp_path):
     model, data = tiny_pomdp(), hand_data()
     ens, hist = train_q(model, data, config=dataclasses.replace(SMALL, ensemble=3), progress=False)
     assert isinstance(ens, QEnsemble) and ens.size == 3 and len(hist["members"]) == 3
-    singles = [train_q(model, data, config=dataclasses.replace(SMALL, seed=SMALL.seed + 1000 * m), progress=False)[0]
-               for m in range(3)]
+    singles = [
+        train_q(model, data, config=dataclasses.replace(SMALL, seed=SMALL.seed + 1000 * m), progress=False)[0]
+        for m in range(3)
+    ]
     s = torch.randn(7, model.feature_dim)
     with torch.no_grad():
         for member, single in zip(ens.members, singles):
@@ -564,10 +620,23 @@ def test_bad_ensemble_sizes_are_refused(size):
 def test_a_jointly_trained_ensemble_regresses_every_member_to_the_terminal_reward():
     """Joint training: every member (its own init, minibatches, target) converges on the one-step problem."""
     obs = [np.array([[1, 0, 0, 0], [0, 0, 0, 0]], np.float32), np.array([[-1, 0, 0, 0], [0, 0, 0, 0]], np.float32)]
-    data = HapticDataset.from_arrays(obs, [np.array([0, 2]), np.array([0, 1])], [np.array([0, 1]), np.array([0, -1])],
-                                     success=np.array([True, False]), n_actions=A)
-    cfg = QConfig(iterations=100, updates_per_iteration=4, batch_size=2, hidden=16, lr=1e-2, seed=0, ensemble=3,
-                  ensemble_training="joint")
+    data = HapticDataset.from_arrays(
+        obs,
+        [np.array([0, 2]), np.array([0, 1])],
+        [np.array([0, 1]), np.array([0, -1])],
+        success=np.array([True, False]),
+        n_actions=A,
+    )
+    cfg = QConfig(
+        iterations=100,
+        updates_per_iteration=4,
+        batch_size=2,
+        hidden=16,
+        lr=1e-2,
+        seed=0,
+        ensemble=3,
+        ensemble_training="joint",
+    )
     q, hist = train_q(StubRep(), data, explore=False, config=cfg, progress=False)
     assert isinstance(q, QEnsemble) and q.size == 3 and "members" not in hist
     with torch.no_grad():
@@ -583,9 +652,15 @@ def test_joint_ensemble_members_start_as_the_independent_ones_and_differ_after()
     joint = dataclasses.replace(SMALL, ensemble=3, ensemble_training="joint")
     untrained = dataclasses.replace(joint, iterations=1, lr=1e-12)
     q0, _ = train_q(model, data, config=untrained, progress=False)
-    singles = [train_q(model, data, config=dataclasses.replace(SMALL, iterations=1, lr=1e-12,
-                                                               seed=SMALL.seed + 1000 * m), progress=False)[0]
-               for m in range(3)]
+    singles = [
+        train_q(
+            model,
+            data,
+            config=dataclasses.replace(SMALL, iterations=1, lr=1e-12, seed=SMALL.seed + 1000 * m),
+            progress=False,
+        )[0]
+        for m in range(3)
+    ]
     s = torch.randn(7, model.feature_dim)
     with torch.no_grad():
         for member, single in zip(q0.members, singles):

@@ -20,8 +20,9 @@ from haptic_click.data.normalise import ZScore
 from haptic_click.reproduce import ReproduceConfig
 
 #: the helpers this test trains ours with (ReproduceConfig fields; all off by default)
-PREDICTION_HELPERS = dict(ours_decoder_reads_frame=True, ours_persistence_init=True,
-                          ours_overshooting=5, ours_overshooting_target="frame")
+PREDICTION_HELPERS = dict(
+    ours_decoder_reads_frame=True, ours_persistence_init=True, ours_overshooting=5, ours_overshooting_target="frame"
+)
 
 
 @pytest.mark.parametrize("channels,continuous", [(48, False), (96, True)])
@@ -44,17 +45,21 @@ def _held_out_errors(channels, continuous, seed=0):
     train, val = data.split(0.2, seed=seed)
     norm = ZScore().fit(train)
     train, val = norm(train), norm(val)
-    cfg = ReproduceConfig(hidden_dim=32, elbo=hc.ELBOConfig(epochs=25, patience=10, batch_size=16),
-                          **PREDICTION_HELPERS)
+    cfg = ReproduceConfig(
+        hidden_dim=32, elbo=hc.ELBOConfig(epochs=25, patience=10, batch_size=16), **PREDICTION_HELPERS
+    )
     model = cfg.ours_model(data.obs_dim, data.n_actions, seed, continuous_actions=continuous)
     hc.train_elbo(model, train, val, dataclasses.replace(cfg.ours_elbo(seed)), progress=False)
     last = LastFramePredictor(data.obs_dim, data.n_actions, continuous_actions=continuous)
     return prediction_error(model, val), prediction_error(last, val)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 11 target not met: 1-step 1.48-1.58 vs persistence 1.33 (5 and 10 "
-                   "steps are below it); ours' RMS error is below persistence's, but on plateaus the frame does "
-                   "not change and any predicted change costs L2 (median error 0.13 vs 0)")
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 11 target not met: 1-step 1.48-1.58 vs persistence 1.33 (5 and 10 "
+    "steps are below it); ours' RMS error is below persistence's, but on plateaus the frame does "
+    "not change and any predicted change costs L2 (median error 0.13 vs 0)",
+)
 @pytest.mark.parametrize("channels,continuous", [(48, False)])
 def test_ours_at_or_below_persistence_on_real_like_data(channels, continuous):
     ours, last = _held_out_errors(channels, continuous)

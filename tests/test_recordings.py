@@ -33,11 +33,15 @@ def robot_log(root, n=4, T=12, repeat=1, off_by_one=True, seed=0):
         tact = np.repeat(reads, repeat, 0)
         t = np.arange(len(tact)) / (10.0 * repeat)
         vel = rng.normal(size=(len(tact), 2))
-        write_csv(root / f"rec{i:02d}" / "tactile.csv", ["t", *(f"txl{j}" for j in range(D))],
-                  np.column_stack([t, tact]))
+        write_csv(
+            root / f"rec{i:02d}" / "tactile.csv", ["t", *(f"txl{j}" for j in range(D))], np.column_stack([t, tact])
+        )
         m = len(tact) - (1 if off_by_one and i % 2 else 0)  # the robot log is one row short
-        write_csv(root / f"rec{i:02d}" / "robot.csv", ["time", "qd0", "qd1", "grip", "ok", "dropped"],
-                  [[t[k], *vel[k], 0.08, "True" if i % 2 else "False", i == 3] for k in range(m)])
+        write_csv(
+            root / f"rec{i:02d}" / "robot.csv",
+            ["time", "qd0", "qd1", "grip", "ok", "dropped"],
+            [[t[k], *vel[k], 0.08, "True" if i % 2 else "False", i == 3] for k in range(m)],
+        )
         truth.append((reads, vel, m))
     return truth
 
@@ -79,8 +83,11 @@ def test_time_join_and_resampling(tmp_path):
 
 def test_one_csv_per_recording_and_discrete_phases(tmp_path):
     for i in range(3):
-        write_csv(tmp_path / f"ep{i}.csv", ["o1", "o2", "phase", "r"],
-                  [[k, -k, min(k // 3, 2), 1 if k == 5 and i else 0] for k in range(6 + i)])
+        write_csv(
+            tmp_path / f"ep{i}.csv",
+            ["o1", "o2", "phase", "r"],
+            [[k, -k, min(k // 3, 2), 1 if k == 5 and i else 0] for k in range(6 + i)],
+        )
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         ds = load_recordings(tmp_path, "o1,o2", "phase", rewards="r", discrete_actions=True, n_actions=3)
@@ -90,8 +97,10 @@ def test_one_csv_per_recording_and_discrete_phases(tmp_path):
     assert len(single) == 1 and single.truth["recording"].tolist() == ["ep1"]
 
 
-@pytest.mark.parametrize("case", ["pattern", "number", "rows apart", "success varies", "rate without time",
-                                  "duplicate column", "reward range"])
+@pytest.mark.parametrize(
+    "case",
+    ["pattern", "number", "rows apart", "success varies", "rate without time", "duplicate column", "reward range"],
+)
 def test_errors_are_one_line_naming_file_and_field(tmp_path, case):
     robot_log(tmp_path, n=2)
     rec = tmp_path / "rec00"
@@ -161,7 +170,8 @@ def test_normaliser_errors(tmp_path):
     with pytest.raises(ValueError, match="ZScore: field 'obs': fitted on 5 channels, got 3"):
         ZScore().fit(ds).transform(np.zeros((2, 4, 3)))
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"format": "haptic_click.normaliser", "kind": "zscore", "min_std": 1e-6,
-                               "mean": [0, 1], "std": [1]}))
+    bad.write_text(
+        json.dumps({"format": "haptic_click.normaliser", "kind": "zscore", "min_std": 1e-6, "mean": [0, 1], "std": [1]})
+    )
     with pytest.raises(ValueError, match="bad.json: field 'std': expected a finite list of 2 numbers"):
         load_normaliser(bad)

@@ -1,4 +1,5 @@
 """`reproduce` across seeds: aggregation of per-seed results, the tables, the seed list of the CLI."""
+
 from __future__ import annotations
 
 import argparse
@@ -13,11 +14,20 @@ from haptic_click.sim.stats import wilson_interval
 
 def fake_run(rate: float, n: int, delay: float, pred: float) -> dict:
     k = round(rate * n)
-    return {"prediction": {m: {h: [pred * int(h), 0.1] for h in ("1", "5", "10")} for m in ("ours", "last_frame")},
-            "success": {row: {"rate": k / n, "ci95": list(wilson_interval(k, n)), "episodes": n,
-                              "failures": {"slip": n - k} if k < n else {}} for row in ROWS},
-            "timing": {row: {"mean_s": delay if k else None, "std_s": 0.0 if k else None, "n": k} for row in ROWS},
-            "probe": {m: rate for m in PROBED}}
+    return {
+        "prediction": {m: {h: [pred * int(h), 0.1] for h in ("1", "5", "10")} for m in ("ours", "last_frame")},
+        "success": {
+            row: {
+                "rate": k / n,
+                "ci95": list(wilson_interval(k, n)),
+                "episodes": n,
+                "failures": {"slip": n - k} if k < n else {},
+            }
+            for row in ROWS
+        },
+        "timing": {row: {"mean_s": delay if k else None, "std_s": 0.0 if k else None, "n": k} for row in ROWS},
+        "probe": {m: rate for m in PROBED},
+    }
 
 
 def test_aggregate_pools_seeds_exactly():

@@ -6,6 +6,7 @@ file faults (a stale or foreign ``q.pt``, a replaced model, a damaged
 manifest, a crafted pickle) run through ``cli.main`` in-process. Kill moments
 come from a seeded generator, so a failure replays.
 """
+
 from __future__ import annotations
 
 import json
@@ -41,8 +42,9 @@ def exe() -> str:
 
 
 def start(*args, cwd=None) -> subprocess.Popen:
-    return subprocess.Popen([exe(), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=ENV, cwd=cwd)
+    return subprocess.Popen(
+        [exe(), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=cwd
+    )
 
 
 def finish(proc: subprocess.Popen, timeout=300) -> tuple[int, str, str]:
@@ -99,8 +101,22 @@ def data(work):
     paths = {}
     for knob in ("stirrer", "fan"):
         paths[knob] = work / f"{knob}.npz"
-        rc = cli.main(["simulate", "--knob", knob, "--success", "4", "--failure", "4", "--seed", "3", "--quiet",
-                       "--out", str(paths[knob])])
+        rc = cli.main(
+            [
+                "simulate",
+                "--knob",
+                knob,
+                "--success",
+                "4",
+                "--failure",
+                "4",
+                "--seed",
+                "3",
+                "--quiet",
+                "--out",
+                str(paths[knob]),
+            ]
+        )
         assert rc == 0
     return paths
 
@@ -109,8 +125,23 @@ def data(work):
 def q_run(work, data):
     """A complete stirrer run: lstm, one epoch, with its Q-network."""
     run_dir = work / "run_ours"
-    assert cli.main(["train", "--model", "lstm", "--epochs", "1", "--data", str(data["stirrer"]), "--out",
-                     str(run_dir), "--quiet"]) == 0
+    assert (
+        cli.main(
+            [
+                "train",
+                "--model",
+                "lstm",
+                "--epochs",
+                "1",
+                "--data",
+                str(data["stirrer"]),
+                "--out",
+                str(run_dir),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert cli.main(["qlearn", "--run", str(run_dir), "--iterations", "2", "--quiet"]) == 0
     return run_dir
 
@@ -125,8 +156,24 @@ def copy_run(src: Path, dst: Path) -> Path:
 
 def test_a_stale_q_network_is_refused(q_run, data, tmp_path, capsys):
     stale = copy_run(q_run, tmp_path / "run_stale")
-    rc, err = in_process(["train", "--data", data["fan"], "--model", "lstm", "--seed", 3, "--epochs", 1, "--out",
-                          stale, "--force", "--quiet"], capsys)
+    rc, err = in_process(
+        [
+            "train",
+            "--data",
+            data["fan"],
+            "--model",
+            "lstm",
+            "--seed",
+            3,
+            "--epochs",
+            1,
+            "--out",
+            stale,
+            "--force",
+            "--quiet",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     assert not (stale / "q.pt").exists()  # retraining removes the old run's Q-network
     shutil.copy(q_run / "q.pt", stale / "q.pt")  # ... and a copied-in one is foreign
@@ -142,15 +189,15 @@ def test_a_stale_q_network_is_refused(q_run, data, tmp_path, capsys):
 
 def test_the_run_takes_its_knob_from_the_data(data, tmp_path, capsys):
     out = tmp_path / "fan_run"
-    rc, err = in_process(["train", "--data", data["fan"], "--model", "lstm", "--epochs", 1, "--out", out,
-                          "--quiet"], capsys)
+    rc, err = in_process(
+        ["train", "--data", data["fan"], "--model", "lstm", "--epochs", 1, "--out", out, "--quiet"], capsys
+    )
     assert rc == 0, err
     manifest = json.loads((out / RUN_FILE).read_text())
     assert manifest["knob"] == "fan" and manifest["class"] == "LSTMPredictor"
     assert manifest["data"]["sha256"] and manifest["files"]["model"]["sha256"]
     wrong = tmp_path / "wrong"
-    rc, err = in_process(["train", "--data", data["fan"], "--knob", "speaker", "--epochs", 1, "--out", wrong],
-                         capsys)
+    rc, err = in_process(["train", "--data", data["fan"], "--knob", "speaker", "--epochs", 1, "--out", wrong], capsys)
     line = one_line_error(rc, err)
     assert "--knob speaker" in line and "fan" in line
     assert not wrong.exists()  # a failed command leaves no empty run folder
@@ -187,8 +234,11 @@ def test_a_run_interrupted_after_its_checkpoint_is_refused(q_run, tmp_path, caps
 def test_a_damaged_manifest_is_a_one_line_error_naming_it(q_run, tmp_path, capsys, content):
     run_dir = copy_run(q_run, tmp_path / "damaged")
     (run_dir / RUN_FILE).write_bytes(content.encode("latin-1"))
-    for cmd in (["evaluate", "prediction", "--run", run_dir], ["evaluate", "closed-loop", "--run", run_dir],
-                ["qlearn", "--run", run_dir, "--force"]):
+    for cmd in (
+        ["evaluate", "prediction", "--run", run_dir],
+        ["evaluate", "closed-loop", "--run", run_dir],
+        ["qlearn", "--run", run_dir, "--force"],
+    ):
         rc, err = in_process(cmd, capsys)
         assert str(run_dir / RUN_FILE) in one_line_error(rc, err)
 
@@ -217,6 +267,7 @@ def test_a_crafted_pickle_never_runs(q_run, tmp_path, capsys):
         torch.save({"format": "haptic_click.checkpoint", "payload": Exploit()}, run_dir / name)
         manifest = json.loads((run_dir / RUN_FILE).read_text())  # the attacker also fixes the digest
         from haptic_click.store.fileio import sha256_file
+
         manifest["files"]["q" if name == "q.pt" else "model"]["sha256"] = sha256_file(run_dir / name)
         (run_dir / RUN_FILE).write_text(json.dumps(manifest))
         rc, err = in_process(["evaluate", "closed-loop", "--run", run_dir, "--episodes", 2], capsys)
@@ -310,11 +361,20 @@ def test_every_written_file_follows_the_umask(data, tmp_path, capsys, umask, mod
     old = os.umask(umask)
     try:
         out = tmp_path / "modes"
-        assert in_process(["train", "--data", data["stirrer"], "--model", "lstm", "--epochs", 1, "--out", out,
-                           "--quiet"], capsys)[0] == 0
+        assert (
+            in_process(
+                ["train", "--data", data["stirrer"], "--model", "lstm", "--epochs", 1, "--out", out, "--quiet"], capsys
+            )[0]
+            == 0
+        )
         assert in_process(["qlearn", "--run", out, "--iterations", 1, "--quiet"], capsys)[0] == 0
-        assert in_process(["simulate", "--knob", "fan", "--success", 1, "--failure", 1, "--quiet",
-                           "--out", tmp_path / "d.npz"], capsys)[0] == 0
+        assert (
+            in_process(
+                ["simulate", "--knob", "fan", "--success", 1, "--failure", 1, "--quiet", "--out", tmp_path / "d.npz"],
+                capsys,
+            )[0]
+            == 0
+        )
     finally:
         os.umask(old)
     written = [out / n for n in ("model.pt", "history.json", "q.pt", RUN_FILE)] + [tmp_path / "d.npz"]
@@ -345,23 +405,27 @@ def small_mount(tmp_path):
 
 def test_a_full_disk_is_one_clear_line_and_leaves_nothing(data, small_mount):
     disk = small_mount("size=64k")
-    rc, out, err = run("train", "--data", data["stirrer"], "--model", "lstm", "--epochs", 1, "--out",
-                       disk / "run", "--quiet")
+    rc, out, err = run(
+        "train", "--data", data["stirrer"], "--model", "lstm", "--epochs", 1, "--out", disk / "run", "--quiet"
+    )
     line = one_line_error(rc, err)
     assert "no space left on device" in line and "model.pt" in line
     assert "trained" not in out
     assert list(disk.iterdir()) == []  # no half file, no temp file, no empty run folder
-    rc, _, err = run("simulate", "--knob", "fan", "--success", 20, "--failure", 20, "--quiet", "--out",
-                     disk / "big.npz")
+    rc, _, err = run(
+        "simulate", "--knob", "fan", "--success", 20, "--failure", 20, "--quiet", "--out", disk / "big.npz"
+    )
     assert "no space left on device" in one_line_error(rc, err)
     assert list(disk.iterdir()) == []
 
 
 def test_a_read_only_folder_fails_before_any_work(data, small_mount, tmp_path):
     disk = small_mount("size=64k,ro")
-    for args in (["train", "--data", data["stirrer"], "--epochs", 1, "--out", disk / "run"],
-                 ["simulate", "--knob", "fan", "--out", disk / "x.npz"],
-                 [*TINY_REPRO, "--knobs", "stirrer", "--out", disk / "repro"]):
+    for args in (
+        ["train", "--data", data["stirrer"], "--epochs", 1, "--out", disk / "run"],
+        ["simulate", "--knob", "fan", "--out", disk / "x.npz"],
+        [*TINY_REPRO, "--knobs", "stirrer", "--out", disk / "repro"],
+    ):
         rc, out, err = run(*args)
         assert "not writable" in one_line_error(rc, err)
         assert "trained" not in out and "wrote" not in out
@@ -373,15 +437,17 @@ def test_a_read_only_folder_fails_before_any_work(data, small_mount, tmp_path):
 def test_sigkill_during_simulate_leaves_the_output_absent_or_whole(tmp_path):
     out = tmp_path / "killed.npz"
     for delay in RNG.uniform(0.5, 4.0, size=3):
-        proc = start("simulate", "--knob", "speaker", "--success", 300, "--failure", 300, "--quiet", "--out", out,
-                     "--force")
+        proc = start(
+            "simulate", "--knob", "speaker", "--success", 300, "--failure", 300, "--quiet", "--out", out, "--force"
+        )
         time.sleep(float(delay))
         proc.kill()
         proc.communicate()
         if out.exists():
             assert len(HapticDataset.load(out)) == 600
-    rc, _, err = run("simulate", "--knob", "speaker", "--success", 2, "--failure", 2, "--quiet", "--out", out,
-                     "--force")
+    rc, _, err = run(
+        "simulate", "--knob", "speaker", "--success", 2, "--failure", 2, "--quiet", "--out", out, "--force"
+    )
     assert rc == 0, err
     assert len(HapticDataset.load(out)) == 4
     assert not temps(tmp_path), temps(tmp_path)  # the re-run removed what the killed writers left
@@ -390,23 +456,24 @@ def test_sigkill_during_simulate_leaves_the_output_absent_or_whole(tmp_path):
 def test_sigkill_during_train_leaves_a_run_that_is_whole_or_refused(data, tmp_path, capsys):
     out = tmp_path / "killed_run"
     for delay in RNG.uniform(1.0, 5.0, size=3):
-        proc = start("train", "--data", data["stirrer"], "--model", "lstm", "--epochs", 40, "--out", out,
-                     "--force", "--quiet")
+        proc = start(
+            "train", "--data", data["stirrer"], "--model", "lstm", "--epochs", 40, "--out", out, "--force", "--quiet"
+        )
         time.sleep(float(delay))
         proc.kill()
         proc.communicate()
         if out.exists():
             rc, err = in_process(["evaluate", "prediction", "--run", out], capsys)
             assert rc == 0 or "Traceback" not in err and len(err.strip().splitlines()) == 1, err
-    rc, _, err = run("train", "--data", data["stirrer"], "--model", "lstm", "--epochs", 1, "--out", out,
-                     "--force", "--quiet")
+    rc, _, err = run(
+        "train", "--data", data["stirrer"], "--model", "lstm", "--epochs", 1, "--out", out, "--force", "--quiet"
+    )
     assert rc == 0, err
     assert in_process(["evaluate", "prediction", "--run", out], capsys)[0] == 0
     assert not temps(out)
 
 
-@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"),
-                                             (signal.SIGTERM, 143, "terminated")])
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
 def test_signals_during_train_exit_cleanly(tmp_path, sig, code, word):
     out = tmp_path / "signalled"
     proc = start("train", "--model", "lstm", "--epochs", 50, "--out", out, "--quiet")
@@ -439,12 +506,23 @@ def test_env_rejects_a_bad_episode_length(steps):
         KnobEnv("stirrer", max_steps=steps)
 
 
-@pytest.mark.parametrize("build", [
-    "HapticPOMDP(44, 3, latent_dim=-1)", "HapticPOMDP(0, 3)", "HapticPOMDP(44, 3, hidden_dim=2.5)",
-    "NonRecurrent(44, 3, latent_dim=0)", "NonRecurrent(44, 3, window=0)", "LSTMPredictor(44, 3, hidden_dim=0)",
-    "LSTMPredictor(44, True)", "ChancePredictor(0, 3)", "ChancePredictor(44, 3, n_frames=-1)",
-    "LastFramePredictor(-44, 3)", "QNetwork(-1)", "QNetwork(4, hidden=0)",
-])
+@pytest.mark.parametrize(
+    "build",
+    [
+        "HapticPOMDP(44, 3, latent_dim=-1)",
+        "HapticPOMDP(0, 3)",
+        "HapticPOMDP(44, 3, hidden_dim=2.5)",
+        "NonRecurrent(44, 3, latent_dim=0)",
+        "NonRecurrent(44, 3, window=0)",
+        "LSTMPredictor(44, 3, hidden_dim=0)",
+        "LSTMPredictor(44, True)",
+        "ChancePredictor(0, 3)",
+        "ChancePredictor(44, 3, n_frames=-1)",
+        "LastFramePredictor(-44, 3)",
+        "QNetwork(-1)",
+        "QNetwork(4, hidden=0)",
+    ],
+)
 def test_model_constructors_name_the_bad_argument(build):
     from haptic_click import models
     from haptic_click.learn.qlearn import QNetwork
@@ -455,8 +533,9 @@ def test_model_constructors_name_the_bad_argument(build):
         eval(build, namespace)
 
 
-@pytest.mark.parametrize("signal_error, code, word", [(KeyboardInterrupt, 130, "interrupted"),
-                                                      (None, 143, "terminated")])
+@pytest.mark.parametrize(
+    "signal_error, code, word", [(KeyboardInterrupt, 130, "interrupted"), (None, 143, "terminated")]
+)
 def test_a_signal_wrapped_by_python_is_still_a_signal(monkeypatch, capsys, tmp_path, signal_error, code, word):
     """Ctrl-C while Python builds a class (torch's lazy imports) surfaces as a RuntimeError caused by it."""
     from haptic_click.cli import app

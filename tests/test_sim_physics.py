@@ -12,11 +12,9 @@ from haptic_click.sim import physics
 from haptic_click.sim.batch import TRUTH_STEP_KEYS, BatchSim
 from haptic_click.sim.episodes import rollout
 from haptic_click.sim.controller import ChanceController
-from haptic_click.sim.fingertip import (LAYOUT, N_CELLS, N_TAXELS, FingertipLayout,
-                                        contact_forces, load_layout)
+from haptic_click.sim.fingertip import LAYOUT, N_CELLS, N_TAXELS, FingertipLayout, contact_forces, load_layout
 from haptic_click.sim.knobs import DEG, KNOBS, switch_torque, wells_torque
-from haptic_click.sim.physics import (FAILURES, GRID_DEG, KnobDynamics, _GRID, detent_table,
-                                      draw_knob_params)
+from haptic_click.sim.physics import FAILURES, GRID_DEG, KnobDynamics, _GRID, detent_table, draw_knob_params
 from haptic_click.sim.sensor import COUNTS_MAX
 from haptic_click.sim.tactile import Tactile, draw_grasp_params
 
@@ -42,14 +40,29 @@ def run_recorded(knob, episode_seeds, hold, rotate):
     obs = sim.reset()
     policy.reset(sim.n)
     periods = []
-    rec = {"obs": [obs], "raw": [sim.raw.copy()], "truth": [sim.truth], "reward": [],
-           "code": [sim.code.copy()], "live": [], "term": [], "trunc": []}
+    rec = {
+        "obs": [obs],
+        "raw": [sim.raw.copy()],
+        "truth": [sim.truth],
+        "reward": [],
+        "code": [sim.code.copy()],
+        "live": [],
+        "term": [],
+        "trunc": [],
+    }
     while not sim.done.all():
         rec["live"].append(~sim.done)
         obs, r, te, tr = sim.step(policy.act(obs))
         periods.append(sim.period)
-        for k, v in (("obs", obs), ("raw", sim.raw.copy()), ("truth", sim.truth), ("reward", r),
-                     ("code", sim.code.copy()), ("term", te), ("trunc", tr)):
+        for k, v in (
+            ("obs", obs),
+            ("raw", sim.raw.copy()),
+            ("truth", sim.truth),
+            ("reward", r),
+            ("code", sim.code.copy()),
+            ("term", te),
+            ("trunc", tr),
+        ):
             rec[k].append(v)
     rec["periods"] = periods
     return sim, rec
@@ -184,8 +197,10 @@ def test_detent_tables(knob, seed):
         sp, cap, free = p["spacing"], p["capture"], p["free_travel"]
         assert np.all(table[_GRID < free] == 0.0)  # nothing in the OFF dwell before the first well
         for k in range(spec.n_wells):
-            at = lambda u: float(wells_torque(u, sp, cap, p["detent_peak"], p["snap"],  # noqa: E731
-                                              spec.n_wells))
+
+            def at(u):
+                return float(wells_torque(u, sp, cap, p["detent_peak"], p["snap"], spec.n_wells))
+
             assert at(k * sp) == 0.0  # a well is an equilibrium
             assert at(k * sp + 0.5 * cap) > 0.0  # pushes back on the forward side
             if k > 0:
@@ -266,17 +281,26 @@ _COLS = LAYOUT.center[_PAD, 2].reshape(5, 3)[0]  # +5.6, 0, -5.6 mm
 _PLUS, _MINUS = int(np.argmax(_COLS)), int(np.argmin(_COLS))
 _SIDE_P, _SIDE_N = LAYOUT.region.index("side(+z)"), LAYOUT.region.index("side(-z)")
 
-contact = st.fixed_dictionaries({
-    "normal": st.floats(0.2, 40.0), "z_c": st.floats(-8.0, 8.0), "x_b": st.floats(5.0, 29.5),
-    "length": st.floats(1.0, 20.0), "tilt": st.floats(-0.12, 0.12),
-    "torque": st.floats(-0.5, 0.5), "sigma": st.floats(1.8, 2.4), "axial": st.floats(0.0, 1.0)})
+contact = st.fixed_dictionaries(
+    {
+        "normal": st.floats(0.2, 40.0),
+        "z_c": st.floats(-8.0, 8.0),
+        "x_b": st.floats(5.0, 29.5),
+        "length": st.floats(1.0, 20.0),
+        "tilt": st.floats(-0.12, 0.12),
+        "torque": st.floats(-0.5, 0.5),
+        "sigma": st.floats(1.8, 2.4),
+        "axial": st.floats(0.0, 1.0),
+    }
+)
 
 
 def forces_of(shape, c, **over):
     c = {**c, **over}
     a = lambda k: np.array([c[k]], dtype=np.float64)  # noqa: E731
-    return contact_forces(shape, a("normal"), a("z_c"), a("x_b") - a("length"), a("x_b"),
-                          a("tilt"), a("torque"), a("sigma"), a("axial"))[0]
+    return contact_forces(
+        shape, a("normal"), a("z_c"), a("x_b") - a("length"), a("x_b"), a("tilt"), a("torque"), a("sigma"), a("axial")
+    )[0]
 
 
 @SETTINGS
@@ -314,7 +338,7 @@ def test_fan_both_fingers_feel_the_moment_on_the_same_local_side(seed, ring, thg
         f = tac.forces(np.array([thg]), np.array([r]))[0]
         assert np.all(f >= 0.0) and np.all(np.isfinite(f))
         for finger in (0, 1):
-            pad = f[finger * N_CELLS:(finger + 1) * N_CELLS][_PAD].reshape(5, 3).sum(axis=0)
+            pad = f[finger * N_CELLS : (finger + 1) * N_CELLS][_PAD].reshape(5, 3).sum(axis=0)
             assert (pad[_PLUS] > pad[_MINUS]) == (r > 0)
 
 
@@ -397,12 +421,19 @@ def test_episode_lengths_consistent_with_termination(knob, seed, n):
     for k in TRUTH_STEP_KEYS:
         assert not out[k][pad].any()
     for b in range(n):
-        a = out["actions"][b, :out["lengths"][b]]
+        a = out["actions"][b, : out["lengths"][b]]
         assert a[0] == 0 and np.all(np.diff(a) >= 0)
         if out["failure"][b] not in ("slip", "near_breaking"):
-            assert np.all(a[-sim.settle_steps:] == 2) and 1 in a  # hold, rotate, stop
+            assert np.all(a[-sim.settle_steps :] == 2) and 1 in a  # hold, rotate, stop
 
 
 def test_failure_names():
-    assert set(FAILURES) >= {"slip", "near_breaking", "wall_push", "excessive_rotation",
-                             "second_click", "stuck", "insufficient_rotation"}
+    assert set(FAILURES) >= {
+        "slip",
+        "near_breaking",
+        "wall_push",
+        "excessive_rotation",
+        "second_click",
+        "stuck",
+        "insufficient_rotation",
+    }

@@ -1,4 +1,5 @@
 """The standard dataset knobs-v2: repository copy, checksums, regeneration into the cache."""
+
 import json
 import shutil
 

@@ -56,9 +56,7 @@ def tiny_pomdp(**kw):
 # -- training -----------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(
-    "model", [tiny_pomdp(), LSTMPredictor(D, A, hidden_dim=16)], ids=lambda m: type(m).__name__
-)
+@pytest.mark.parametrize("model", [tiny_pomdp(), LSTMPredictor(D, A, hidden_dim=16)], ids=lambda m: type(m).__name__)
 def test_tiny_dataset_is_overfit(model):
     data = make_data(n=4, min_len=16)
     cfg = ELBOConfig(epochs=80, batch_size=4, lr=1e-2, seed=0)
@@ -70,9 +68,7 @@ def test_tiny_dataset_is_overfit(model):
 
 def test_same_seed_same_curve_and_options_are_honoured():
     train, val = make_data(seed=0), make_data(n=4, seed=1)
-    cfg = ELBOConfig(
-        epochs=3, batch_size=3, seed=7, kl_anneal_epochs=3, free_nats=0.1, overshooting=2, grad_clip=5.0
-    )
+    cfg = ELBOConfig(epochs=3, batch_size=3, seed=7, kl_anneal_epochs=3, free_nats=0.1, overshooting=2, grad_clip=5.0)
     runs = [train_elbo(tiny_pomdp(seed=1), train, val, cfg, progress=False) for _ in range(2)]
     assert runs[0]["train"] == runs[1]["train"] and runs[0]["val"] == runs[1]["val"]
     other_cfg = dataclasses.replace(cfg, seed=8)

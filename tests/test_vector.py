@@ -1,4 +1,5 @@
 """`KnobVectorEnv` against Gymnasium's own vector env of `KnobEnv`s and against independent `KnobEnv`s."""
+
 import gymnasium
 import numpy as np
 import pytest
@@ -69,14 +70,17 @@ def test_reset_seeds_list_and_none():
         vec.reset(seed=[1, 2])
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"num_envs": 0}, "num_envs must be an integer >= 1, got 0"),
-    ({"num_envs": 2.5}, "num_envs must be an integer >= 1, got 2.5"),
-    ({"num_envs": True}, "num_envs must be an integer >= 1, got True"),
-    ({"num_envs": 2, "max_steps": 0}, "max_steps must be an integer >= 1, got 0"),
-    ({"num_envs": 2, "kernel": "gpu"}, "kernel must be 'numba' or 'numpy', got 'gpu'"),
-    ({"num_envs": 2, "knob": "toaster"}, "toaster"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"num_envs": 0}, "num_envs must be an integer >= 1, got 0"),
+        ({"num_envs": 2.5}, "num_envs must be an integer >= 1, got 2.5"),
+        ({"num_envs": True}, "num_envs must be an integer >= 1, got True"),
+        ({"num_envs": 2, "max_steps": 0}, "max_steps must be an integer >= 1, got 0"),
+        ({"num_envs": 2, "kernel": "gpu"}, "kernel must be 'numba' or 'numpy', got 'gpu'"),
+        ({"num_envs": 2, "knob": "toaster"}, "toaster"),
+    ],
+)
 def test_constructor_arguments_are_validated(kwargs, match):
     with pytest.raises(ValueError, match=match):
         KnobVectorEnv(**kwargs)

@@ -34,17 +34,29 @@ def synthetic_episode(knob: str = "fan", n_steps: int = 60, seed: int = 0) -> di
     knob_angle = grip - 0.03 * (phase == 1)
     click = np.zeros(n_steps, bool)
     click[[2 * n_steps // 3, 2 * n_steps // 3 + 1]] = True
-    obs = np.clip(0.4 * np.sin(t[:, None] / 7.0 + np.arange(2 * N_CELLS)[None] / 5.0)
-                  * (phase[:, None] > 0) + rng.normal(0, 0.01, (n_steps, 2 * N_CELLS)), -1, 1)
+    obs = np.clip(
+        0.4 * np.sin(t[:, None] / 7.0 + np.arange(2 * N_CELLS)[None] / 5.0) * (phase[:, None] > 0)
+        + rng.normal(0, 0.01, (n_steps, 2 * N_CELLS)),
+        -1,
+        1,
+    )
     q = np.stack([np.zeros(n_steps), 0.5 - t / n_steps, -0.5 + t / n_steps], 1)
-    return {"knob": knob, "obs": obs, "phase": phase, "knob_angle": knob_angle,
-            "gripper_angle": grip, "click": click, "q_values": q, "outcome": "success", "dt": 0.05}
+    return {
+        "knob": knob,
+        "obs": obs,
+        "phase": phase,
+        "knob_angle": knob_angle,
+        "gripper_angle": grip,
+        "click": click,
+        "q_values": q,
+        "outcome": "success",
+        "dt": 0.05,
+    }
 
 
 @pytest.fixture(scope="module")
 def viewer():
-    with hv.KnobViewer([synthetic_episode("fan"), synthetic_episode("stirrer", 40, seed=1)],
-                       port=0) as v:
+    with hv.KnobViewer([synthetic_episode("fan"), synthetic_episode("stirrer", 40, seed=1)], port=0) as v:
         yield v
 
 
@@ -97,8 +109,9 @@ def test_time_slider_rotates_knob_and_recolours_cells(viewer):
     wxyz = np.array(viewer.nodes["knob"].wxyz)
     assert not np.allclose(wxyz, wxyz0)
     np.testing.assert_allclose(wxyz, vtf.SO3.from_z_radians(ep["knob_angle"][45]).wxyz, atol=1e-9)
-    np.testing.assert_allclose(viewer.nodes["gripper"].wxyz,
-                               vtf.SO3.from_z_radians(ep["gripper_angle"][45]).wxyz, atol=1e-9)
+    np.testing.assert_allclose(
+        viewer.nodes["gripper"].wxyz, vtf.SO3.from_z_radians(ep["gripper_angle"][45]).wxyz, atol=1e-9
+    )
     colors = np.array([c.color for c in viewer.nodes["cells"]])
     np.testing.assert_array_equal(colors, hv.diverging_rgb(ep["obs"][45]))
     assert (colors != colors0).any()
@@ -179,10 +192,13 @@ def test_episode_from_dataset_trims_to_length():
     pad = lambda x, T: np.concatenate([x, np.zeros((T - len(x),) + x.shape[1:], x.dtype)])  # noqa: E731
     ds = SimpleNamespace(
         obs=np.stack([a["obs"], pad(b["obs"], 30)]).astype(np.float32),
-        actions=np.stack([a["phase"], pad(b["phase"], 30)]), lengths=np.array([30, 20]),
-        success=np.array([True, False]), meta={"knob": "fan", "seed": 0},
+        actions=np.stack([a["phase"], pad(b["phase"], 30)]),
+        lengths=np.array([30, 20]),
+        success=np.array([True, False]),
+        meta={"knob": "fan", "seed": 0},
         truth={k: np.stack([a[k], pad(b[k], 30)]) for k in ("knob_angle", "gripper_angle", "click")}
-        | {"failure": np.array(["", "slip"])})
+        | {"failure": np.array(["", "slip"])},
+    )
     ep = hv.episode_from_dataset(ds, 1)
     assert ep["knob"] == "fan" and ep["obs"].shape == (20, 44) and ep["outcome"] == "slip"
     np.testing.assert_array_equal(ep["phase"], b["phase"])
@@ -192,10 +208,9 @@ def test_episode_from_dataset_trims_to_length():
 
 def _decode_viser(data: bytes) -> dict:
     """Undo viser's recording format: u64 size + zstd(u64 length + msgpack + buffers)."""
-    inner = zstandard.ZstdDecompressor().decompress(
-        data[8:], max_output_size=int.from_bytes(data[:8], "little"))
+    inner = zstandard.ZstdDecompressor().decompress(data[8:], max_output_size=int.from_bytes(data[:8], "little"))
     n = int.from_bytes(inner[:8], "little")
-    return msgspec.msgpack.decode(inner[8:8 + n])
+    return msgspec.msgpack.decode(inner[8 : 8 + n])
 
 
 def test_record_writes_animation_and_refuses_overwrite(tmp_path):
@@ -205,8 +220,7 @@ def test_record_writes_animation_and_refuses_overwrite(tmp_path):
     assert len(data) > 1000
     rec = _decode_viser(data)
     assert rec["durationSeconds"] == pytest.approx(30 * 0.05)
-    knob_turns = [t for t, m in rec["messages"]
-                  if m["type"] == "SetOrientationMessage" and m["name"] == "/rig/knob"]
+    knob_turns = [t for t, m in rec["messages"] if m["type"] == "SetOrientationMessage" and m["name"] == "/rig/knob"]
     assert len(knob_turns) > 10 and max(knob_turns) > 1.0  # animated across the episode
     assert any(m["type"] == "SetCameraPositionMessage" for _, m in rec["messages"])
 

@@ -84,8 +84,14 @@ def test_setup_notebook_plotly_uses_the_offline_renderer():
 
 def test_detent_torque_figure_traces_and_peak():
     fig = figures.detent_torque_figure(["stirrer", "fan"], n_episodes=2, seed=0)
-    assert names(fig) == ["stirrer episode 0", "stirrer episode 1", "stirrer nominal",
-                          "fan episode 0", "fan episode 1", "fan nominal"]
+    assert names(fig) == [
+        "stirrer episode 0",
+        "stirrer episode 1",
+        "stirrer nominal",
+        "fan episode 0",
+        "fan episode 1",
+        "fan nominal",
+    ]
     nominal = traces_named(fig, "stirrer nominal")[0]
     assert max(nominal.y) == pytest.approx(1e3 * hc.sim.KNOBS["stirrer"].detent_peak_nm, rel=0.02)
     assert min(traces_named(fig, "fan nominal")[0].y) < 0  # the wells pull forward on their back side
@@ -104,8 +110,10 @@ def test_fingertip_figure_draws_44_cells_at_the_layout_positions():
     pad = LAYOUT.pad
     np.testing.assert_allclose(g["u"][pad], LAYOUT.center[pad, 2])  # real across-pad positions
     np.testing.assert_allclose(g["v"][pad], LAYOUT.center[pad, 0])  # real along-finger positions
-    boxes = [(g["u"][k] - g["w"][k] / 2, g["u"][k] + g["w"][k] / 2, g["v"][k] - g["h"][k] / 2,
-              g["v"][k] + g["h"][k] / 2) for k in range(22)]
+    boxes = [
+        (g["u"][k] - g["w"][k] / 2, g["u"][k] + g["w"][k] / 2, g["v"][k] - g["h"][k] / 2, g["v"][k] + g["h"][k] / 2)
+        for k in range(22)
+    ]
     for i in range(22):  # no two cells of a finger overlap
         for j in range(i):
             a, b = boxes[i], boxes[j]
@@ -124,8 +132,19 @@ def test_tactile_figure_traces(data, model):
     ep = episodes.episode_from_dataset(ds, i)
     fig = figures.tactile_figure(ds, i, cursor=5)
     n = set(names(fig))
-    assert {"finger 1 pad", "finger 2 pad", "column asymmetry", "reward +1", "reward -1", "click",
-            "cells", "knob angle", "gripper angle", "phase: hold", "phase: rotate"} <= n
+    assert {
+        "finger 1 pad",
+        "finger 2 pad",
+        "column asymmetry",
+        "reward +1",
+        "reward -1",
+        "click",
+        "cells",
+        "knob angle",
+        "gripper angle",
+        "phase: hold",
+        "phase: rotate",
+    } <= n
     heat = traces_named(fig, "cells")[0]
     assert np.asarray(heat.z).shape == (44, ds.lengths[i])
     assert len(traces_named(fig, "reward +1")[0].x) == int((ep["rewards"] == 1).sum())
@@ -171,6 +190,7 @@ def test_failure_gallery_covers_every_outcome(data):
 
 def test_math_in_figure_text_is_plain():
     from haptic_click.widgets import control_figures
+
     sets = {"D_gt": dict(phase=np.array([0, 1]), a=np.array([1, 2]), r=np.array([0, 1]))}
     fig = control_figures.transition_mix_figure(sets)
     fig2 = control_figures.bellman_figure([0, 1], [0.5, 1], [0.4, 0.9])
@@ -181,9 +201,13 @@ def test_math_in_figure_text_is_plain():
 
 def test_stop_timing_says_why_a_panel_is_empty():
     from haptic_click.widgets import control_figures
-    fig = control_figures.stop_timing_figure({
-        "timer": dict(stop_step=[5, 6], click_step=[3, 2], success=[True, False]),
-        "early": dict(stop_step=[5, 6], click_step=[-1, -1], success=[False, False])})
+
+    fig = control_figures.stop_timing_figure(
+        {
+            "timer": dict(stop_step=[5, 6], click_step=[3, 2], success=[True, False]),
+            "early": dict(stop_step=[5, 6], click_step=[-1, -1], success=[False, False]),
+        }
+    )
     empty = [a for a in fig.layout.annotations if a.name == "empty"]
     assert len(empty) == 1 and "stopped before any click" in empty[0].text and empty[0].yref == "y2 domain"
 
@@ -208,8 +232,7 @@ def test_elbo_figure_from_a_real_history(small):
     m = HapticPOMDP(44, 3, latent_dim=4, hidden_dim=16, action_hidden_dim=4, seed=0)
     history = train_elbo(m, small[:6], small[6:], ELBOConfig(epochs=2, batch_size=4), progress=False)
     fig = figures.elbo_figure(history)
-    assert names(fig) == [f"{s} {k}" for k in ("loss", "obs_loglik", "reward_loglik", "kl")
-                          for s in ("train", "val")]
+    assert names(fig) == [f"{s} {k}" for k in ("loss", "obs_loglik", "reward_loglik", "kl") for s in ("train", "val")]
     np.testing.assert_allclose(traces_named(fig, "val loss")[0].y, history["val"]["loss"])
     lstm = figures.elbo_figure({"epoch": [1, 2], "train": {"pred_sse": [3.0, 2.0]}, "val": {}})
     assert names(lstm) == ["train pred_sse"]
@@ -241,20 +264,32 @@ def test_tsne_figure_traces():
     paths = [rng.normal(size=(n, 2)) for n in (5, 7, 6)]
     rewards = [np.r_[np.zeros(4), 1], np.r_[np.zeros(5), -1, -1], np.zeros(6)]
     fig = figures.tsne_figure(paths, [True, False, True], rewards, highlight=1)
-    assert names(fig) == ["success paths", "failure paths", "episode 0", "episode 1", "episode 2",
-                          "start", "reward +1", "reward -1", "selected"]
+    assert names(fig) == [
+        "success paths",
+        "failure paths",
+        "episode 0",
+        "episode 1",
+        "episode 2",
+        "start",
+        "reward +1",
+        "reward -1",
+        "selected",
+    ]
     ep1 = traces_named(fig, "episode 1")[0]
     assert ep1.legendgroup == "failure" and set(np.asarray(ep1.customdata)[:, 0]) == {1}
     np.testing.assert_array_equal(np.asarray(ep1.customdata)[:, 1], np.arange(7))
-    assert ep1.hoverinfo == "text" and ep1.hovertext[5] == "episode 1 · step 5<br>phase hold · label -1" \
-        "<br>outcome: failure"  # what the point is, not its t-SNE coordinates
+    assert (
+        ep1.hoverinfo == "text"
+        and ep1.hovertext[5] == "episode 1 · step 5<br>phase hold · label -1<br>outcome: failure"
+    )  # what the point is, not its t-SNE coordinates
     minus = traces_named(fig, "reward -1")[0]
     assert len(minus.x) == 2 and np.asarray(minus.customdata).tolist() == [[1, 5], [1, 6]]
     assert "step 6" in minus.hovertext[1] and "step 4" in traces_named(fig, "reward +1")[0].hovertext[0]
     assert fig.data[-1].hovertext[0].startswith("episode 1 · step 0")
     np.testing.assert_allclose(fig.data[-1].x, paths[1][:, 0])
-    panels = figures.tsne_panels({"a": dict(paths=paths, success=[1, 0, 1]),
-                                  "b": dict(paths=paths, success=[1, 1, 0], rewards=rewards)})
+    panels = figures.tsne_panels(
+        {"a": dict(paths=paths, success=[1, 0, 1]), "b": dict(paths=paths, success=[1, 1, 0], rewards=rewards)}
+    )
     assert {t.meta for t in panels.data} == {"a", "b"}
 
 
@@ -264,19 +299,24 @@ def test_q_values_figure_and_policy_episode():
     assert ep["q_values"].shape == (T, 3) and np.isnan(ep["q_values"][-1]).all()
     assert ep["chosen"][-1] == -1
     np.testing.assert_array_equal(np.argmax(ep["q_values"][:-1], 1), ep["chosen"][:-1])
-    fig = figures.q_values_figure(ep["q_values"], ep["phase"], ep["chosen"], knob_angle=ep["knob_angle"],
-                                  click_step=ep["click_step"], cursor=3)
-    assert {"Q(hold)", "Q(rotate)", "Q(stop)", "chosen", "executed phase", "chosen phase",
-            "knob angle"} <= set(names(fig))
+    fig = figures.q_values_figure(
+        ep["q_values"], ep["phase"], ep["chosen"], knob_angle=ep["knob_angle"], click_step=ep["click_step"], cursor=3
+    )
+    assert {"Q(hold)", "Q(rotate)", "Q(stop)", "chosen", "executed phase", "chosen phase", "knob angle"} <= set(
+        names(fig)
+    )
     assert len(traces_named(fig, "chosen")[0].x) == T - 1
     np.testing.assert_allclose(traces_named(fig, "Q(stop)")[0].y, ep["q_values"][:, 2])
     assert shape(fig, "cursor").x0 == pytest.approx(0.15)
 
 
 def test_success_rate_figure_uses_wilson_intervals():
-    fig = figures.success_rate_figure({"stirrer": {"chance": (35, 100),
-                                                   "ours": {"rate": 0.8, "ci95": [0.7, 0.87], "episodes": 100}},
-                                       "fan": {"chance": (29, 100)}})
+    fig = figures.success_rate_figure(
+        {
+            "stirrer": {"chance": (35, 100), "ours": {"rate": 0.8, "ci95": [0.7, 0.87], "episodes": 100}},
+            "fan": {"chance": (29, 100)},
+        }
+    )
     assert names(fig) == ["chance", "ours"]
     chance = fig.data[0]
     lo, hi = wilson_interval(35, 100)
@@ -360,8 +400,10 @@ def test_latent_explorer(small, model):
     np.testing.assert_allclose(traces_named(app.fig_map, "selected")[0].y, paths[4][:, 1])
     assert app.step.value == 0 and app.step.max == small.lengths[4] - 1
     assert "predicted finger 1 pad" in names(app.fig_signals)
-    np.testing.assert_allclose(traces_named(app.fig_signals, "finger 1 pad")[0].y,
-                               episodes.summary_signals(small.obs[4, : small.lengths[4]])["finger 1 pad"])
+    np.testing.assert_allclose(
+        traces_named(app.fig_signals, "finger 1 pad")[0].y,
+        episodes.summary_signals(small.obs[4, : small.lengths[4]])["finger 1 pad"],
+    )
     # the time slider moves the marker on the path, the cursors, the frames and the probe together
     app.step.value = 9
     now = traces_named(app.fig_map, "now")[0]
@@ -430,11 +472,11 @@ def test_figure_widgets_follow_the_output_width(monkeypatch):
 
 def test_cursor_stays_inside_each_panel():
     ep = episodes.policy_episode("stirrer", QPolicy(), seed=2)
-    fig = figures.q_values_figure(ep["q_values"], ep["phase"], ep["chosen"], knob_angle=ep["knob_angle"],
-                                  cursor=3)
+    fig = figures.q_values_figure(ep["q_values"], ep["phase"], ep["chosen"], knob_angle=ep["knob_angle"], cursor=3)
     cursors = [s for s in fig.layout.shapes if s.name == "cursor"]
     assert [(s.xref, s.yref) for s in cursors] == [("x", "y domain"), ("x2", "y2 domain"), ("x3", "y3 domain")]
     from haptic_click.widgets.style import move_cursor
+
     move_cursor(fig, 0.5)
     assert {s.x0 for s in fig.layout.shapes if s.name == "cursor"} == {0.5}
 

@@ -16,24 +16,49 @@ heavy: the names below load their submodule on first use.
 - ``haptic_click.widgets.viewer``: the viser 3D scene of the gripper turning a
   knob (``KnobViewer`` of ``knob_viewer``, ``serve``, ``record``; its geometry in ``viewer_scene``).
 """
+
 from __future__ import annotations
 
 import importlib
 
 _EXPORTS = {
     # figures (figures.py re-exports sim_figures and model_figures)
-    **{name: "figures" for name in (
-        "setup_notebook_plotly", "detent_torque_figure", "fingertip_figure", "fingertip_geometry",
-        "update_fingertip_figure", "tactile_figure", "failure_examples", "failure_gallery_figure",
-        "normalisation_figure", "elbo_figure", "prediction_figure", "prediction_error_bars",
-        "prediction_error_table", "probe_figure", "tsne_figure", "tsne_panels", "q_values_figure",
-        "success_rate_figure", "clicked_probe_figure", "path_hover")},
+    **{
+        name: "figures"
+        for name in (
+            "setup_notebook_plotly",
+            "detent_torque_figure",
+            "fingertip_figure",
+            "fingertip_geometry",
+            "update_fingertip_figure",
+            "tactile_figure",
+            "failure_examples",
+            "failure_gallery_figure",
+            "normalisation_figure",
+            "elbo_figure",
+            "prediction_figure",
+            "prediction_error_bars",
+            "prediction_error_table",
+            "probe_figure",
+            "tsne_figure",
+            "tsne_panels",
+            "q_values_figure",
+            "success_rate_figure",
+            "clicked_probe_figure",
+            "path_hover",
+        )
+    },
     **{name: "apps" for name in ("TactileScrubber", "PolicyStepper", "KnobLab")},
-    "LatentExplorer": "explorer", "pca_paths": "explorer",
-    **{name: "episodes" for name in ("episode_from_dataset", "simulate_episode", "policy_episode",
-                                     "summary_signals", "check_episode")},
-    **{name: "control_figures" for name in (
-        "transition_mix_figure", "q_history_figure", "bellman_figure", "q_margin_figure")},
+    "LatentExplorer": "explorer",
+    "pca_paths": "explorer",
+    **{
+        name: "episodes"
+        for name in ("episode_from_dataset", "simulate_episode", "policy_episode", "summary_signals", "check_episode")
+    },
+    **{
+        name: "control_figures"
+        for name in ("transition_mix_figure", "q_history_figure", "bellman_figure", "q_margin_figure")
+    },
     **{name: "result_figures" for name in ("failure_reasons_figure", "stop_timing_figure", "paper_success_figure")},
 }
 
@@ -43,8 +68,22 @@ def __getattr__(name: str):
         value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
         globals()[name] = value
         return value
-    if name in ("figures", "apps", "episodes", "style", "sim_figures", "model_figures", "latent_figures",
-                "result_figures", "control_figures", "viewer", "knob_viewer", "viewer_scene", "explorer", "app_base"):
+    if name in (
+        "figures",
+        "apps",
+        "episodes",
+        "style",
+        "sim_figures",
+        "model_figures",
+        "latent_figures",
+        "result_figures",
+        "control_figures",
+        "viewer",
+        "knob_viewer",
+        "viewer_scene",
+        "explorer",
+        "app_base",
+    ):
         return importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 

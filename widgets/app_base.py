@@ -2,6 +2,7 @@
 
 Used by `apps` and `explorer`.
 """
+
 from __future__ import annotations
 
 import threading

@@ -15,6 +15,7 @@ The callbacks run in Python, so tests drive them by setting ``.value``
 without a browser. Widgets do not render in a static page: the notebooks
 show a static figure after each app (the ``static_figure()`` method).
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -55,19 +56,20 @@ class TactileScrubber(App):
     def __init__(self, dataset, episode: int = 0):
         self.dataset = dataset
         n = len(dataset)
-        self.episode = W.IntSlider(value=int(episode), min=0, max=n - 1, description="episode",
-                                   continuous_update=False)
+        self.episode = W.IntSlider(value=int(episode), min=0, max=n - 1, description="episode", continuous_update=False)
         self.slider = W.IntSlider(value=0, min=0, max=1, description="step t")
         self.play = W.Play(value=0, min=0, max=1, interval=100, description="play")
         W.jslink((self.play, "value"), (self.slider, "value"))
         self.info = W.HTML()
-        self.fig_fingertips = figure_widget(fingertip_figure(np.zeros(44), show_ids=False), height=430,
-                                            margin=dict(t=60, b=40))
+        self.fig_fingertips = figure_widget(
+            fingertip_figure(np.zeros(44), show_ids=False), height=430, margin=dict(t=60, b=40)
+        )
         self.fig_signals = figure_widget()
         self.episode.observe(lambda ch: self.show_episode(ch["new"]), names="value")
         self.slider.observe(lambda ch: self.show_step(ch["new"]), names="value")
-        self.widget = W.VBox([W.HBox([self.episode, self.play, self.slider]), self.info,
-                              self.fig_fingertips, self.fig_signals])
+        self.widget = W.VBox(
+            [W.HBox([self.episode, self.play, self.slider]), self.info, self.fig_fingertips, self.fig_signals]
+        )
         self.show_episode(int(episode))
 
     def _get(self, i: int) -> dict[str, Any]:
@@ -79,8 +81,9 @@ class TactileScrubber(App):
         """Load episode ``i``: redraw the signals and go back to step 0."""
         self.current = self._get(int(i))
         T = len(self.current["obs"])
-        replace_figure(self.fig_signals, tactile_figure(self.current, cursor=0,
-                                                        title=f"episode {i}: {self.current['outcome']}"))
+        replace_figure(
+            self.fig_signals, tactile_figure(self.current, cursor=0, title=f"episode {i}: {self.current['outcome']}")
+        )
         self.slider.max = self.play.max = T - 1
         if self.slider.value != 0:
             self.slider.value = 0  # triggers show_step
@@ -97,8 +100,10 @@ class TactileScrubber(App):
         with self.fig_signals.batch_update():
             move_cursor(self.fig_signals, t * ep["dt"])
         click = " · <b>click</b>" if t == ep.get("click_step", -1) else ""
-        self.info.value = (f"t = {t * ep['dt']:.2f} s · phase <b>{PHASES[int(ep['phase'][t])]}</b> · "
-                           f"reward {int(ep['rewards'][t]):+d}{click}")
+        self.info.value = (
+            f"t = {t * ep['dt']:.2f} s · phase <b>{PHASES[int(ep['phase'][t])]}</b> · "
+            f"reward {int(ep['rewards'][t]):+d}{click}"
+        )
 
     def static_figure(self) -> go.Figure:
         """The static equivalent for a page: the signals and the fingertips at the click (or the middle)."""
@@ -145,8 +150,9 @@ class PolicyStepper(App):
         self.next.on_click(lambda _: self._nudge(+1))
         self.run.on_click(lambda _: self.rerun())
         self.slider.observe(lambda ch: self.show_step(ch["new"]), names="value")
-        self.widget = W.VBox([W.HBox([self.seed, self.run]),
-                              W.HBox([self.prev, self.next, self.play, self.slider]), self.info, self.fig])
+        self.widget = W.VBox(
+            [W.HBox([self.seed, self.run]), W.HBox([self.prev, self.next, self.play, self.slider]), self.info, self.fig]
+        )
         self.rerun()
 
     def _nudge(self, d: int) -> None:
@@ -165,9 +171,16 @@ class PolicyStepper(App):
     def static_figure(self, cursor: int | None = None) -> go.Figure:
         """The static equivalent: Q-values, phases and knob angle of the whole episode."""
         ep = self.episode
-        return q_values_figure(ep["q_values"], ep["phase"], ep["chosen"], ep["dt"], ep["knob_angle"],
-                               ep["click_step"], cursor=cursor,
-                               title=f"{self.knob.name}, seed {self.seed.value}: {ep['outcome']}")
+        return q_values_figure(
+            ep["q_values"],
+            ep["phase"],
+            ep["chosen"],
+            ep["dt"],
+            ep["knob_angle"],
+            ep["click_step"],
+            cursor=cursor,
+            title=f"{self.knob.name}, seed {self.seed.value}: {ep['outcome']}",
+        )
 
     def show_step(self, t: int) -> None:
         """Move the cursor to step ``t`` and describe the decision taken there."""
@@ -176,15 +189,20 @@ class PolicyStepper(App):
         with self.fig.batch_update():
             move_cursor(self.fig, t * ep["dt"])
         q = ep["q_values"]
-        q_text = "no Q-values" if q is None or np.isnan(q[t]).all() else "Q = " + ", ".join(
-            f"{PHASES[a]} {q[t, a]:+.2f}" for a in range(3))
+        q_text = (
+            "no Q-values"
+            if q is None or np.isnan(q[t]).all()
+            else "Q = " + ", ".join(f"{PHASES[a]} {q[t, a]:+.2f}" for a in range(3))
+        )
         last = t == len(ep["obs"]) - 1
         chosen = "— (episode over)" if last else PHASES[int(ep["chosen"][t])]
         clicked = ep["click_step"] >= 0 and t >= ep["click_step"]
-        self.info.value = (f"step {t} ({t * ep['dt']:.2f} s) · executed <b>{PHASES[int(ep['phase'][t])]}</b>"
-                           f" · next: <b>{chosen}</b> · {q_text}"
-                           f" · knob {np.degrees(ep['knob_angle'][t]):.1f}°"
-                           f" · {'clicked' if clicked else 'no click yet'} · outcome {ep['outcome']}")
+        self.info.value = (
+            f"step {t} ({t * ep['dt']:.2f} s) · executed <b>{PHASES[int(ep['phase'][t])]}</b>"
+            f" · next: <b>{chosen}</b> · {q_text}"
+            f" · knob {np.degrees(ep['knob_angle'][t]):.1f}°"
+            f" · {'clicked' if clicked else 'no click yet'} · outcome {ep['outcome']}"
+        )
 
 
 class KnobLab(App):
@@ -218,12 +236,21 @@ class KnobLab(App):
         click0 = base.click_start_deg if switch else base.capture_deg
         g0 = 0.5 * sum(base.grasp_force_n)
         slider = lambda v, lo, hi, step, d: W.FloatSlider(  # noqa: E731
-            value=v, min=lo, max=hi, step=step, description=d, continuous_update=False,
-            style={"description_width": "120px"}, layout=W.Layout(width="420px"))
-        self.detent = slider(1e3 * base.detent_peak_nm, 0.0, 4e3 * base.detent_peak_nm,
-                             base.detent_peak_nm * 20, "detent (mN·m)")
-        self.click_angle = slider(click0, 1.0, 3.0 * click0 if switch else 30.0, 0.5,
-                                  "click start (°)" if switch else "well capture (°)")
+            value=v,
+            min=lo,
+            max=hi,
+            step=step,
+            description=d,
+            continuous_update=False,
+            style={"description_width": "120px"},
+            layout=W.Layout(width="420px"),
+        )
+        self.detent = slider(
+            1e3 * base.detent_peak_nm, 0.0, 4e3 * base.detent_peak_nm, base.detent_peak_nm * 20, "detent (mN·m)"
+        )
+        self.click_angle = slider(
+            click0, 1.0, 3.0 * click0 if switch else 30.0, 0.5, "click start (°)" if switch else "well capture (°)"
+        )
         self.friction = slider(1e3 * base.friction_nm, 0.0, 5e3 * base.friction_nm, 0.5, "friction (mN·m)")
         self.grasp = slider(g0, 1.0, 2.0 * base.grasp_force_n[1], 0.5, "grasp force (N)")
         lo, hi = base.chance_rotation_deg
@@ -234,17 +261,18 @@ class KnobLab(App):
         self.fig_detent = figure_widget()
         for w in (self.detent, self.click_angle, self.friction, self.grasp, self.rotation, self.seed):
             w.observe(lambda _: self.regenerate(), names="value")
-        controls = W.VBox([self.detent, self.click_angle, self.friction, self.grasp, self.rotation,
-                           self.seed])
+        controls = W.VBox([self.detent, self.click_angle, self.friction, self.grasp, self.rotation, self.seed])
         self.widget = W.VBox([W.HBox([controls, self.info]), self.fig_detent, self.fig])
         self.regenerate()
 
     @property
     def spec(self) -> KnobSpec:
         """The knob as the sliders set it."""
-        change: dict[str, Any] = {"detent_peak_nm": self.detent.value / 1e3,
-                                  "friction_nm": self.friction.value / 1e3,
-                                  "grasp_force_n": (self.grasp.value, self.grasp.value)}
+        change: dict[str, Any] = {
+            "detent_peak_nm": self.detent.value / 1e3,
+            "friction_nm": self.friction.value / 1e3,
+            "grasp_force_n": (self.grasp.value, self.grasp.value),
+        }
         key = "click_start_deg" if self.base.mechanism == "switch" else "capture_deg"
         change[key] = self.click_angle.value
         return self.base.replace(**change)
@@ -258,12 +286,18 @@ class KnobLab(App):
         detent.update_layout(height=300, title=f"detent torque of the modified {spec.name}")
         replace_figure(self.fig_detent, detent)
         color = "#2ca02c" if ep["success"] else "#d62728"
-        self.info.value = (f"<b style='color:{color}'>{ep['outcome']}</b><br>click at step {ep['click_step']}"
-                           f"<br>stopped at step {ep['stop_step']}<br>{len(ep['obs'])} steps")
+        self.info.value = (
+            f"<b style='color:{color}'>{ep['outcome']}</b><br>click at step {ep['click_step']}"
+            f"<br>stopped at step {ep['stop_step']}<br>{len(ep['obs'])} steps"
+        )
 
     def static_figure(self) -> go.Figure:
         """The static equivalent: the current episode's signals."""
         s = self.spec
-        return tactile_figure(self.episode, title=(
-            f"{s.name}: detent {1e3 * s.detent_peak_nm:.0f} mN·m, friction {1e3 * s.friction_nm:.1f} mN·m, "
-            f"grasp {s.grasp_force_n[0]:.1f} N → {self.episode['outcome']}"))
+        return tactile_figure(
+            self.episode,
+            title=(
+                f"{s.name}: detent {1e3 * s.detent_peak_nm:.0f} mN·m, friction {1e3 * s.friction_nm:.1f} mN·m, "
+                f"grasp {s.grasp_force_n[0]:.1f} N → {self.episode['outcome']}"
+            ),
+        )

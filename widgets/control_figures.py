@@ -13,6 +13,7 @@ Pure functions (data in, ``go.Figure`` out), used by notebooks 04 and 05:
 
 Traces are named as each docstring says, so tests can find them.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
@@ -22,9 +23,13 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from .result_figures import (OUTCOME_COLORS, failure_reasons_figure,  # noqa: F401  (re-exported)
-                             paper_success_figure, stop_timing_figure)
-from .style import (ACTION_COLORS, FAILURE_COLOR, MODEL_COLORS, PHASES, REWARD_COLORS, SUCCESS_COLOR, TEMPLATE)
+from .result_figures import (
+    OUTCOME_COLORS,  # noqa: F401  (re-exported)
+    failure_reasons_figure,  # noqa: F401  (re-exported)
+    paper_success_figure,  # noqa: F401  (re-exported)
+    stop_timing_figure,  # noqa: F401  (re-exported)
+)
+from .style import ACTION_COLORS, FAILURE_COLOR, MODEL_COLORS, PHASES, REWARD_COLORS, SUCCESS_COLOR, TEMPLATE
 
 SET_COLORS = ("#1f5fbf", "#ff7f0e", "#2ca02c", "#9467bd")
 
@@ -48,31 +53,57 @@ def transition_mix_figure(sets: Mapping[str, Any], title: str | None = None) -> 
     ``"<phase> → <action>"`` pairs and the rewards ``"-1"``, ``"0"``, ``"+1"``.
     """
     pairs = [(p, a) for p in range(3) for a in range(3)]
-    fig = make_subplots(rows=1, cols=2, column_widths=[0.68, 0.32], horizontal_spacing=0.08,
-                        subplot_titles=["action a<sub>t+1</sub> chosen in phase a<sub>t</sub> (share of the set)",
-                                        "reward r<sub>t+1</sub> (share of the set)"])
+    fig = make_subplots(
+        rows=1,
+        cols=2,
+        column_widths=[0.68, 0.32],
+        horizontal_spacing=0.08,
+        subplot_titles=[
+            "action a<sub>t+1</sub> chosen in phase a<sub>t</sub> (share of the set)",
+            "reward r<sub>t+1</sub> (share of the set)",
+        ],
+    )
     for k, (name, tr) in enumerate(sets.items()):
         phase, a, r = (_field(tr, f).astype(int) for f in ("phase", "a", "r"))
         n = max(len(a), 1)
         color = SET_COLORS[k % len(SET_COLORS)]
         counts = [int(np.sum((phase == p) & (a == b))) for p, b in pairs]
-        fig.add_trace(go.Bar(name=name, meta="actions", x=[f"{PHASES[p]} → {PHASES[b]}" for p, b in pairs],
-                             y=np.array(counts) / n, customdata=counts, marker_color=color, legendgroup=name,
-                             hovertemplate=f"{name}: %{{y:.1%}} (%{{customdata}})<extra>%{{x}}</extra>"),
-                      row=1, col=1)
+        fig.add_trace(
+            go.Bar(
+                name=name,
+                meta="actions",
+                x=[f"{PHASES[p]} → {PHASES[b]}" for p, b in pairs],
+                y=np.array(counts) / n,
+                customdata=counts,
+                marker_color=color,
+                legendgroup=name,
+                hovertemplate=f"{name}: %{{y:.1%}} (%{{customdata}})<extra>%{{x}}</extra>",
+            ),
+            row=1,
+            col=1,
+        )
         rc = [int(np.sum(r == v)) for v in (-1, 0, 1)]
-        fig.add_trace(go.Bar(name=name, meta="rewards", x=["-1", "0", "+1"], y=np.array(rc) / n, customdata=rc,
-                             marker_color=color, legendgroup=name, showlegend=False,
-                             hovertemplate=f"{name}: %{{y:.1%}} (%{{customdata}})<extra>r = %{{x}}</extra>"),
-                      row=1, col=2)
+        fig.add_trace(
+            go.Bar(
+                name=name,
+                meta="rewards",
+                x=["-1", "0", "+1"],
+                y=np.array(rc) / n,
+                customdata=rc,
+                marker_color=color,
+                legendgroup=name,
+                showlegend=False,
+                hovertemplate=f"{name}: %{{y:.1%}} (%{{customdata}})<extra>r = %{{x}}</extra>",
+            ),
+            row=1,
+            col=2,
+        )
     fig.update_yaxes(tickformat=".0%", rangemode="tozero")
-    fig.update_layout(template=TEMPLATE, barmode="group", height=420,
-                      title=title or "What the transition sets hold")
+    fig.update_layout(template=TEMPLATE, barmode="group", height=420, title=title or "What the transition sets hold")
     return fig
 
 
-def q_history_figure(histories: Mapping[str, Mapping[str, Sequence[float]]],
-                     title: str | None = None) -> go.Figure:
+def q_history_figure(histories: Mapping[str, Mapping[str, Sequence[float]]], title: str | None = None) -> go.Figure:
     """``train_q`` histories: TD loss, mean ``max_a Q`` on ``D_gt``, and transitions per iteration.
 
     Args:
@@ -83,18 +114,35 @@ def q_history_figure(histories: Mapping[str, Mapping[str, Sequence[float]]],
     Traces: per history, ``go.Scatter`` named by it with ``meta`` ``"loss"``,
     ``"mean_q"`` and ``"size"`` (``n_gt + n_explore``).
     """
-    fig = make_subplots(rows=1, cols=3, horizontal_spacing=0.08,
-                        subplot_titles=["TD loss (minibatch mean, log scale)",
-                                        "mean max<sub>a</sub> Q(s<sub>t</sub>, a) on D<sub>gt</sub>",
-                                        "transitions per iteration (D<sub>gt</sub> ∪ D<sub>explore</sub>)"])
+    fig = make_subplots(
+        rows=1,
+        cols=3,
+        horizontal_spacing=0.08,
+        subplot_titles=[
+            "TD loss (minibatch mean, log scale)",
+            "mean max<sub>a</sub> Q(s<sub>t</sub>, a) on D<sub>gt</sub>",
+            "transitions per iteration (D<sub>gt</sub> ∪ D<sub>explore</sub>)",
+        ],
+    )
     for k, (name, h) in enumerate(histories.items()):
         it = np.arange(1, len(h["loss"]) + 1)
         color = MODEL_COLORS.get(name, SET_COLORS[k % len(SET_COLORS)])
         size = np.asarray(h["n_gt"]) + np.asarray(h["n_explore"])
         for col, (meta, y) in enumerate((("loss", h["loss"]), ("mean_q", h["mean_q"]), ("size", size)), 1):
-            fig.add_trace(go.Scatter(x=it, y=np.asarray(y, float), mode="lines", name=name, meta=meta,
-                                     line=dict(color=color), legendgroup=name, showlegend=col == 1),
-                          row=1, col=col)
+            fig.add_trace(
+                go.Scatter(
+                    x=it,
+                    y=np.asarray(y, float),
+                    mode="lines",
+                    name=name,
+                    meta=meta,
+                    line=dict(color=color),
+                    legendgroup=name,
+                    showlegend=col == 1,
+                ),
+                row=1,
+                col=col,
+            )
     fig.update_yaxes(type="log", row=1, col=1)
     fig.update_yaxes(rangemode="tozero", row=1, col=3)
     fig.update_xaxes(title_text="iteration")
@@ -102,8 +150,9 @@ def q_history_figure(histories: Mapping[str, Mapping[str, Sequence[float]]],
     return fig
 
 
-def bellman_figure(reward, target, q_taken, dt: float = 0.05, click_step: int = -1, stop_step: int = -1,
-                   title: str | None = None) -> go.Figure:
+def bellman_figure(
+    reward, target, q_taken, dt: float = 0.05, click_step: int = -1, stop_step: int = -1, title: str | None = None
+) -> go.Figure:
     """Rewards, Bellman targets and ``Q(s_t, a_{t+1})`` along the transitions of one sequence.
 
     Transition ``t`` is ``<s_t, a_{t+1}, r_{t+1}, s_{t+1}>``, drawn at ``t * dt``.
@@ -123,25 +172,66 @@ def bellman_figure(reward, target, q_taken, dt: float = 0.05, click_step: int = 
     """
     t = np.arange(len(reward)) * dt
     fig = go.Figure()
-    fig.add_trace(go.Bar(x=t, y=np.asarray(reward, float), name="reward r<sub>t+1</sub>", opacity=0.45,
-                         marker_color=[REWARD_COLORS.get(int(v), "#bbbbbb") for v in np.asarray(reward)]))
-    fig.add_trace(go.Scatter(x=t, y=np.asarray(target, float), name="Bellman target", mode="lines+markers",
-                             line=dict(color="#333333"), marker=dict(size=5)))
-    fig.add_trace(go.Scatter(x=t, y=np.asarray(q_taken, float), name="Q(s<sub>t</sub>, a<sub>t+1</sub>)", mode="lines",
-                             line=dict(color=ACTION_COLORS[2], dash="dash")))
+    fig.add_trace(
+        go.Bar(
+            x=t,
+            y=np.asarray(reward, float),
+            name="reward r<sub>t+1</sub>",
+            opacity=0.45,
+            marker_color=[REWARD_COLORS.get(int(v), "#bbbbbb") for v in np.asarray(reward)],
+        )
+    )
+    fig.add_trace(
+        go.Scatter(
+            x=t,
+            y=np.asarray(target, float),
+            name="Bellman target",
+            mode="lines+markers",
+            line=dict(color="#333333"),
+            marker=dict(size=5),
+        )
+    )
+    fig.add_trace(
+        go.Scatter(
+            x=t,
+            y=np.asarray(q_taken, float),
+            name="Q(s<sub>t</sub>, a<sub>t+1</sub>)",
+            mode="lines",
+            line=dict(color=ACTION_COLORS[2], dash="dash"),
+        )
+    )
     for step, name, color in ((click_step, "click (truth)", FAILURE_COLOR), (stop_step, "stop", "#1f77b4")):
         if step is not None and step >= 0:
             fig.add_vline(x=step * dt, line=dict(color=color, dash="dot"))
-            fig.add_trace(go.Scatter(x=[step * dt, step * dt], y=[None, None], name=name, mode="lines",
-                                     line=dict(color=color, dash="dot")))
-    fig.update_layout(template=TEMPLATE, height=380, xaxis_title="time of s<sub>t</sub> (s)", yaxis_title="value",
-                      title=title or "Bellman targets along one sequence")
+            fig.add_trace(
+                go.Scatter(
+                    x=[step * dt, step * dt],
+                    y=[None, None],
+                    name=name,
+                    mode="lines",
+                    line=dict(color=color, dash="dot"),
+                )
+            )
+    fig.update_layout(
+        template=TEMPLATE,
+        height=380,
+        xaxis_title="time of s<sub>t</sub> (s)",
+        yaxis_title="value",
+        title=title or "Bellman targets along one sequence",
+    )
     return fig
 
 
-def q_margin_figure(panels: Mapping[str, Sequence[np.ndarray]], success, align, dt: float = 0.05,
-                    marks=None, mark_name: str = "recorded stop", x_title: str = "time from the click (s)",
-                    title: str | None = None) -> go.Figure:
+def q_margin_figure(
+    panels: Mapping[str, Sequence[np.ndarray]],
+    success,
+    align,
+    dt: float = 0.05,
+    marks=None,
+    mark_name: str = "recorded stop",
+    x_title: str = "time from the click (s)",
+    title: str | None = None,
+) -> go.Figure:
     """``Q(stop) - Q(rotate)`` along many sequences, aligned at one step of each, one panel per Q-function.
 
     Above zero, a greedy policy rotating at that step would stop.
@@ -161,8 +251,9 @@ def q_margin_figure(panels: Mapping[str, Sequence[np.ndarray]], success, align, 
     index), and one ``mark_name`` marker trace per panel.
     """
     success, align = np.asarray(success, bool), np.asarray(align, int)
-    fig = make_subplots(rows=1, cols=len(panels), subplot_titles=list(panels), shared_yaxes=True,
-                        horizontal_spacing=0.05)
+    fig = make_subplots(
+        rows=1, cols=len(panels), subplot_titles=list(panels), shared_yaxes=True, horizontal_spacing=0.05
+    )
     shown: set[str] = set()
     for c, (panel, margins) in enumerate(panels.items(), 1):
         mx, my = [], []
@@ -170,24 +261,44 @@ def q_margin_figure(panels: Mapping[str, Sequence[np.ndarray]], success, align, 
             m = np.asarray(m, float)
             x = (np.arange(len(m)) - align[i]) * dt
             name = "success" if success[i] else "failure"
-            fig.add_trace(go.Scatter(x=x, y=m, mode="lines", name=name, meta=panel, customdata=[i] * len(m),
-                                     line=dict(color=SUCCESS_COLOR if success[i] else FAILURE_COLOR, width=1),
-                                     opacity=0.6, legendgroup=name, showlegend=name not in shown,
-                                     hovertemplate=f"sequence {i}: %{{y:.2f}} at %{{x:.2f}} s<extra>{panel}</extra>"),
-                          row=1, col=c)
+            fig.add_trace(
+                go.Scatter(
+                    x=x,
+                    y=m,
+                    mode="lines",
+                    name=name,
+                    meta=panel,
+                    customdata=[i] * len(m),
+                    line=dict(color=SUCCESS_COLOR if success[i] else FAILURE_COLOR, width=1),
+                    opacity=0.6,
+                    legendgroup=name,
+                    showlegend=name not in shown,
+                    hovertemplate=f"sequence {i}: %{{y:.2f}} at %{{x:.2f}} s<extra>{panel}</extra>",
+                ),
+                row=1,
+                col=c,
+            )
             shown.add(name)
             if marks is not None and 0 <= int(marks[i]) < len(m):
                 mx.append(x[int(marks[i])]), my.append(m[int(marks[i])])
         if marks is not None:
-            fig.add_trace(go.Scatter(x=mx, y=my, mode="markers", name=mark_name, meta=panel,
-                                     marker=dict(symbol="x", size=7, color="black"), legendgroup=mark_name,
-                                     showlegend=c == 1), row=1, col=c)
+            fig.add_trace(
+                go.Scatter(
+                    x=mx,
+                    y=my,
+                    mode="markers",
+                    name=mark_name,
+                    meta=panel,
+                    marker=dict(symbol="x", size=7, color="black"),
+                    legendgroup=mark_name,
+                    showlegend=c == 1,
+                ),
+                row=1,
+                col=c,
+            )
         fig.add_hline(y=0, line=dict(color="black", width=1), row=1, col=c)
         fig.add_vline(x=0, line=dict(color="#999999", dash="dot"), row=1, col=c)
         fig.update_xaxes(title_text=x_title, row=1, col=c)
     fig.update_yaxes(title_text="Q(stop) − Q(rotate)", row=1, col=1)
-    fig.update_layout(template=TEMPLATE, height=430,
-                      title=title or "Q(stop) − Q(rotate) along held-out sequences")
+    fig.update_layout(template=TEMPLATE, height=430, title=title or "Q(stop) − Q(rotate) along held-out sequences")
     return fig
-
-

@@ -27,6 +27,7 @@ follows the package's time convention (the docs' "Time conventions" page; phase 
 
 Numpy only (no plotly), so tests and scripts can build episodes cheaply.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -46,17 +47,29 @@ _COLS = LAYOUT.center[_PAD, 2]  # across-pad position (mm) of every pad cell
 
 def _empty(obs: np.ndarray, knob: str | None) -> dict[str, Any]:
     t = obs.shape[0]
-    out: dict[str, Any] = {"knob": knob, "obs": obs, "phase": np.zeros(t, np.int64),
-                           "rewards": np.zeros(t, np.int8), "click_step": -1, "stop_step": -1,
-                           "success": False, "outcome": "", "dt": CONTROL_DT, "raw": None,
-                           "q_values": None, "chosen": None, "name": ""}
+    out: dict[str, Any] = {
+        "knob": knob,
+        "obs": obs,
+        "phase": np.zeros(t, np.int64),
+        "rewards": np.zeros(t, np.int8),
+        "click_step": -1,
+        "stop_step": -1,
+        "success": False,
+        "outcome": "",
+        "dt": CONTROL_DT,
+        "raw": None,
+        "q_values": None,
+        "chosen": None,
+        "name": "",
+    }
     for key in TRUTH_STEP_KEYS:
         out[key] = None
     return out
 
 
-def episode_from_dataset(dataset, i: int, *, q_values: np.ndarray | None = None, knob: str | None = None,
-                         name: str = "") -> dict[str, Any]:
+def episode_from_dataset(
+    dataset, i: int, *, q_values: np.ndarray | None = None, knob: str | None = None, name: str = ""
+) -> dict[str, Any]:
     """Episode ``i`` of a ``HapticDataset`` as an episode dict (its first ``lengths[i]`` rows).
 
     Ground truth (``dataset.truth``) is copied when present; a dataset of your
@@ -135,15 +148,19 @@ def check_episode(episode: Mapping[str, Any]) -> dict[str, Any]:
             raise ValueError(f"episode[{key!r}]: contains {'inf' if key == 'q_values' else 'NaN or inf'}")
         return arr
 
-    out = {**episode, "knob": knob, "obs": field("obs", np.float32, (T, sim.N_TAXELS), 0.0),
-           "phase": field("phase", np.int64, (T,), 0),
-           "knob_angle": field("knob_angle", np.float64, (T,), 0.0),
-           "gripper_angle": field("gripper_angle", np.float64, (T,), 0.0),
-           "click": field("click", bool, (T,), False),
-           "q_values": None if episode.get("q_values") is None
-           else field("q_values", np.float64, (T, 3), 0.0),
-           "outcome": str(episode.get("outcome") or ""), "dt": float(episode.get("dt") or 0.05),
-           "name": str(episode.get("name") or "")}
+    out = {
+        **episode,
+        "knob": knob,
+        "obs": field("obs", np.float32, (T, sim.N_TAXELS), 0.0),
+        "phase": field("phase", np.int64, (T,), 0),
+        "knob_angle": field("knob_angle", np.float64, (T,), 0.0),
+        "gripper_angle": field("gripper_angle", np.float64, (T,), 0.0),
+        "click": field("click", bool, (T,), False),
+        "q_values": None if episode.get("q_values") is None else field("q_values", np.float64, (T, 3), 0.0),
+        "outcome": str(episode.get("outcome") or ""),
+        "dt": float(episode.get("dt") or 0.05),
+        "name": str(episode.get("name") or ""),
+    }
     if np.any((out["phase"] < 0) | (out["phase"] >= len(PHASES))):
         raise ValueError("episode['phase']: values must be 0 (hold), 1 (rotate) or 2 (stop)")
     if out["dt"] <= 0 or not np.isfinite(out["dt"]):
@@ -170,8 +187,9 @@ def as_episodes(episodes: Any) -> list[dict[str, Any]]:
     return out
 
 
-def simulate_episode(knob: str | KnobSpec, seed: int = 0, hold_steps: int = 6,
-                     rotation_deg: float | None = None, max_steps: int = 160) -> dict[str, Any]:
+def simulate_episode(
+    knob: str | KnobSpec, seed: int = 0, hold_steps: int = 6, rotation_deg: float | None = None, max_steps: int = 160
+) -> dict[str, Any]:
     """Run one simulator episode with a fixed plan: hold, rotate, stop.
 
     The plan is the chance controller's, with the rotation amount given
@@ -207,9 +225,15 @@ def simulate_episode(knob: str | KnobSpec, seed: int = 0, hold_steps: int = 6,
         for k in TRUTH_STEP_KEYS:
             truth[k].append(sim.truth[k][0])
     ep = _empty(np.stack(frames).astype(np.float32), spec.name)
-    ep.update(phase=np.array(phases, np.int64), rewards=np.array(rewards, np.int8),
-              raw=np.stack(raws), click_step=int(sim.click_step[0]), stop_step=int(sim.stop_step[0]),
-              success=bool(sim.success[0]), outcome=sim.failure[0] or "success")
+    ep.update(
+        phase=np.array(phases, np.int64),
+        rewards=np.array(rewards, np.int8),
+        raw=np.stack(raws),
+        click_step=int(sim.click_step[0]),
+        stop_step=int(sim.stop_step[0]),
+        success=bool(sim.success[0]),
+        outcome=sim.failure[0] or "success",
+    )
     for k in TRUTH_STEP_KEYS:
         ep[k] = np.array(truth[k])
     return ep
@@ -252,11 +276,16 @@ def policy_episode(knob: str | KnobSpec, policy, seed: int = 0, max_steps: int =
             truth[k].append(info[k])
     ep = _empty(np.stack(frames).astype(np.float32), env.knob.name)
     q_values = np.vstack(qs + [np.full(3, np.nan)])
-    ep.update(phase=np.array(phases, np.int64), rewards=np.array(rewards, np.int8),
-              chosen=np.array(chosen + [-1], np.int64),
-              q_values=None if np.isnan(q_values).all() else q_values,
-              click_step=int(env.sim.click_step[0]), stop_step=int(env.sim.stop_step[0]),
-              success=bool(info["success"]), outcome=info["failure"] or "success")
+    ep.update(
+        phase=np.array(phases, np.int64),
+        rewards=np.array(rewards, np.int8),
+        chosen=np.array(chosen + [-1], np.int64),
+        q_values=None if np.isnan(q_values).all() else q_values,
+        click_step=int(env.sim.click_step[0]),
+        stop_step=int(env.sim.stop_step[0]),
+        success=bool(info["success"]),
+        outcome=info["failure"] or "success",
+    )
     for k in TRUTH_STEP_KEYS:
         ep[k] = np.array(truth[k])
     return ep
@@ -281,5 +310,8 @@ def summary_signals(obs) -> dict[str, np.ndarray]:
         raise ValueError(f"summary_signals needs [T, 44] PR2 frames, got {list(obs.shape)}")
     plus, minus = _PAD[_COLS > 0], _PAD[_COLS < 0]
     asym = [obs[:, o + plus].mean(1) - obs[:, o + minus].mean(1) for o in (0, 22)]
-    return {"finger 1 pad": obs[:, _PAD].mean(1), "finger 2 pad": obs[:, 22 + _PAD].mean(1),
-            "column asymmetry": 0.5 * (asym[0] + asym[1])}
+    return {
+        "finger 1 pad": obs[:, _PAD].mean(1),
+        "finger 2 pad": obs[:, 22 + _PAD].mean(1),
+        "column asymmetry": 0.5 * (asym[0] + asym[1]),
+    }

@@ -8,6 +8,7 @@ it (at the step clicked), and a time slider (with play) moves a marker along
 the selected path, the cursor in the signals, the frames and the probe
 together.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
@@ -80,8 +81,15 @@ class LatentExplorer(App):
         widget: the whole app.
     """
 
-    def __init__(self, paths: Sequence[np.ndarray], dataset, model=None, states=None, probe=None,
-                 projections: Mapping[str, Sequence[np.ndarray]] | None = None):
+    def __init__(
+        self,
+        paths: Sequence[np.ndarray],
+        dataset,
+        model=None,
+        states=None,
+        probe=None,
+        projections: Mapping[str, Sequence[np.ndarray]] | None = None,
+    ):
         n = len(dataset)
         if len(paths) != n:
             raise ValueError(f"{len(paths)} paths for a dataset of {n} episodes")
@@ -95,8 +103,9 @@ class LatentExplorer(App):
         self._predictions: dict[int, np.ndarray | None] = {}
         self.current = 0
         labels = [f"{i}: {ep['outcome']}" for i, ep in enumerate(self.episodes)]
-        self.projection = W.ToggleButtons(options=list(self.projections), description="projection",
-                                          style={"button_width": "70px"})
+        self.projection = W.ToggleButtons(
+            options=list(self.projections), description="projection", style={"button_width": "70px"}
+        )
         self.episode = W.Dropdown(options=list(zip(labels, range(n))), value=0, description="episode")
         self.step = W.IntSlider(value=0, min=0, max=1, description="step t")
         self.play = W.Play(value=0, min=0, max=1, interval=150, description="play")
@@ -112,17 +121,30 @@ class LatentExplorer(App):
         self.step.observe(lambda ch: self.show_step(ch["new"]), names="value")
         frames = [f for f in (self.fig_frame, self.fig_predicted) if f is not None]
         frame_row = W.HBox([W.VBox([f], layout=W.Layout(width=f"{100 // len(frames)}%")) for f in frames])
-        self.widget = W.VBox([W.HBox([self.episode, self.projection]), self.hover, self.fig_map,
-                              W.HBox([self.play, self.step]), self.info, frame_row,
-                              *([self.fig_probe] if self.fig_probe is not None else []), self.fig_signals])
+        self.widget = W.VBox(
+            [
+                W.HBox([self.episode, self.projection]),
+                self.hover,
+                self.fig_map,
+                W.HBox([self.play, self.step]),
+                self.info,
+                frame_row,
+                *([self.fig_probe] if self.fig_probe is not None else []),
+                self.fig_signals,
+            ]
+        )
         self.draw_map()
         self.select(0)
 
     @staticmethod
     def _frame_widget(scale: bool) -> go.FigureWidget:
         """A compact `fingertip_figure` for half the output's width (no axis titles, no toolbar)."""
-        fig = figure_widget(fingertip_figure(np.zeros(44), show_ids=False), height=360,
-                            margin=dict(t=70, b=30, l=30, r=10), coloraxis_showscale=scale)
+        fig = figure_widget(
+            fingertip_figure(np.zeros(44), show_ids=False),
+            height=360,
+            margin=dict(t=70, b=30, l=30, r=10),
+            coloraxis_showscale=scale,
+        )
         fig.update_xaxes(title_text=None)
         fig.update_yaxes(title_text=None)
         fig._config = {**fig._config, "displayModeBar": False}
@@ -139,16 +161,35 @@ class LatentExplorer(App):
         """Redraw the map in the current projection, keeping the selection and the step."""
         name = self.projection.value
         ds = self.dataset
-        fig = tsne_figure(self.paths, ds.success, [ds.rewards[i] for i in range(len(ds))],
-                          phases=[ep["phase"] for ep in self.episodes],
-                          outcomes=[ep["outcome"] for ep in self.episodes], axes=PROJECTION_AXES.get(
-                              name, (f"{name} 1", f"{name} 2")),
-                          title=f"{name} of the inferred states of held-out episodes: hover to preview, "
-                                "click to select")
-        fig.add_trace(go.Scatter(x=[], y=[], mode="lines", name="preview", hoverinfo="skip",
-                                 line=dict(color="#444444", width=2.5, dash="dot")))
-        fig.add_trace(go.Scatter(x=[], y=[], mode="markers", name="now", hoverinfo="skip",
-                                 marker=dict(size=16, color="#ffbf00", line=dict(color="black", width=2))))
+        fig = tsne_figure(
+            self.paths,
+            ds.success,
+            [ds.rewards[i] for i in range(len(ds))],
+            phases=[ep["phase"] for ep in self.episodes],
+            outcomes=[ep["outcome"] for ep in self.episodes],
+            axes=PROJECTION_AXES.get(name, (f"{name} 1", f"{name} 2")),
+            title=f"{name} of the inferred states of held-out episodes: hover to preview, click to select",
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=[],
+                y=[],
+                mode="lines",
+                name="preview",
+                hoverinfo="skip",
+                line=dict(color="#444444", width=2.5, dash="dot"),
+            )
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=[],
+                y=[],
+                mode="markers",
+                name="now",
+                hoverinfo="skip",
+                marker=dict(size=16, color="#ffbf00", line=dict(color="black", width=2)),
+            )
+        )
         fig.update_layout(height=520, margin=dict(t=60, b=40, l=40, r=20))
         replace_figure(self.fig_map, fig)
         for trace in self.fig_map.data:
@@ -182,9 +223,11 @@ class LatentExplorer(App):
             preview = traces_named(self.fig_map, "preview")[0]
             preview.x, preview.y = path[:, 0], path[:, 1]
         ep = self.episodes[i]
-        self.hover.value = (f"hover: episode {i} ({ep['outcome']}) · step {t} · phase "
-                            f"{PHASES[int(ep['phase'][t])]} · label {int(ep['rewards'][t]):+d}"
-                            " — click to select")
+        self.hover.value = (
+            f"hover: episode {i} ({ep['outcome']}) · step {t} · phase "
+            f"{PHASES[int(ep['phase'][t])]} · label {int(ep['rewards'][t]):+d}"
+            " — click to select"
+        )
 
     def _draw_selected(self) -> None:
         i, path, ep = self.current, self.paths[self.current], self.episodes[self.current]
@@ -216,8 +259,9 @@ class LatentExplorer(App):
 
             ep = self.episodes[i]
             with torch.no_grad():
-                pred = self.model.predict(torch.as_tensor(ep["obs"][None]),
-                                          torch.as_tensor(ep["phase"][None]), (1,))[1][0].numpy()
+                pred = self.model.predict(torch.as_tensor(ep["obs"][None]), torch.as_tensor(ep["phase"][None]), (1,))[
+                    1
+                ][0].numpy()
             out = np.full_like(ep["obs"], np.nan, dtype=float)
             out[1:] = pred[:-1]
             self._predictions[i] = out
@@ -235,13 +279,15 @@ class LatentExplorer(App):
         self.episode.value = i  # `_on_episode` sees it is already selected
         ep = self.episodes[i]
         self._draw_selected()
-        title = f"episode {i}: {ep['outcome']}" + ("<br><sup>dotted: the model's 1-step predictions</sup>"
-                                                   if self.model is not None else "")
-        replace_figure(self.fig_signals, tactile_figure(ep, prediction=self.predictions(i), cursor=0,
-                                                        title=title))
+        title = f"episode {i}: {ep['outcome']}" + (
+            "<br><sup>dotted: the model's 1-step predictions</sup>" if self.model is not None else ""
+        )
+        replace_figure(self.fig_signals, tactile_figure(ep, prediction=self.predictions(i), cursor=0, title=title))
         if self.fig_probe is not None:
-            replace_figure(self.fig_probe, clicked_probe_figure(
-                self.clicked_probability(i), ep["dt"], ep["phase"], ep["click_step"], cursor=0))
+            replace_figure(
+                self.fig_probe,
+                clicked_probe_figure(self.clicked_probability(i), ep["dt"], ep["phase"], ep["click_step"], cursor=0),
+            )
         T = len(ep["obs"])
         t = int(np.clip(t, 0, T - 1))
         with self.step.hold_trait_notifications():
@@ -270,8 +316,9 @@ class LatentExplorer(App):
                 else:
                     update_fingertip_figure(self.fig_predicted, pred[t])
                     err = float(np.linalg.norm(pred[t] - ep["obs"][t]))
-                    self.fig_predicted.layout.title.text = (f"o<sub>t</sub> predicted from step {t - 1} "
-                                                            f"(L2 error {err:.2f})")
+                    self.fig_predicted.layout.title.text = (
+                        f"o<sub>t</sub> predicted from step {t - 1} (L2 error {err:.2f})"
+                    )
         probe = ""
         if self.fig_probe is not None:
             with self.fig_probe.batch_update():
@@ -280,9 +327,11 @@ class LatentExplorer(App):
         truth = ""
         if ep["click_step"] >= 0:
             truth = f" · ground truth: {'clicked' if t >= ep['click_step'] else 'not clicked yet'}"
-        self.info.value = (f"episode {self.current} (<b>{ep['outcome']}</b>) · step {t} ({t * ep['dt']:.2f} s)"
-                           f" · phase <b>{PHASES[int(ep['phase'][t])]}</b> · label "
-                           f"{int(ep['rewards'][t]):+d}{probe}{truth}")
+        self.info.value = (
+            f"episode {self.current} (<b>{ep['outcome']}</b>) · step {t} ({t * ep['dt']:.2f} s)"
+            f" · phase <b>{PHASES[int(ep['phase'][t])]}</b> · label "
+            f"{int(ep['rewards'][t]):+d}{probe}{truth}"
+        )
 
     def static_figure(self) -> go.Figure:
         """The static equivalent: the map with the selected path and step."""

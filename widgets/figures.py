@@ -11,6 +11,7 @@ docstring says (tests and apps find them by name).
 Call `setup_notebook_plotly` once at the top of a notebook, so the
 figures render offline and in the built docs.
 """
+
 from __future__ import annotations
 
 import re
@@ -26,13 +27,38 @@ from plotly.subplots import make_subplots
 from haptic_click.sim import FAILURES
 
 from .episodes import episode_from_dataset, summary_signals
-from .model_figures import (clicked_probe_figure, elbo_figure, path_hover, prediction_error_bars,  # noqa: F401
-                            prediction_error_table, prediction_figure, probe_figure, q_values_figure,
-                            success_rate_figure, tsne_figure, tsne_panels)
-from .sim_figures import (detent_curve, detent_torque_figure, fingertip_figure,  # noqa: F401
-                          fingertip_geometry, nominal_knob_params, update_fingertip_figure)
-from .style import (FAILURE_COLOR, PRESSURE_SCALE, REWARD_COLORS, SIGNAL_COLORS, TEMPLATE, add_cursor,
-                    add_phase_bands, axis_refs, vline_trace)
+from .model_figures import (
+    clicked_probe_figure,  # noqa: F401  (re-exported)
+    elbo_figure,  # noqa: F401  (re-exported)
+    path_hover,  # noqa: F401  (re-exported)
+    prediction_error_bars,  # noqa: F401
+    prediction_error_table,  # noqa: F401  (re-exported)
+    prediction_figure,  # noqa: F401  (re-exported)
+    probe_figure,  # noqa: F401  (re-exported)
+    q_values_figure,  # noqa: F401  (re-exported)
+    success_rate_figure,  # noqa: F401  (re-exported)
+    tsne_figure,  # noqa: F401  (re-exported)
+    tsne_panels,  # noqa: F401  (re-exported)
+)
+from .sim_figures import (
+    detent_curve,  # noqa: F401  (re-exported)
+    detent_torque_figure,  # noqa: F401  (re-exported)
+    fingertip_figure,  # noqa: F401
+    fingertip_geometry,  # noqa: F401  (re-exported)
+    nominal_knob_params,  # noqa: F401  (re-exported)
+    update_fingertip_figure,  # noqa: F401  (re-exported)
+)
+from .style import (
+    FAILURE_COLOR,
+    PRESSURE_SCALE,
+    REWARD_COLORS,
+    SIGNAL_COLORS,
+    TEMPLATE,
+    add_cursor,
+    add_phase_bands,
+    axis_refs,
+    vline_trace,
+)
 
 
 _MATHJAX_CDN = re.compile(r'<script src="https?://[^"]*mathjax[^"]*"></script>', re.IGNORECASE)
@@ -83,20 +109,34 @@ def _episode(data, episode: int | None) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- signals
-def _reward_traces(t: np.ndarray, rewards: np.ndarray, y: float, showlegend: bool = True,
-                   **kwargs) -> list[go.Scatter]:
+def _reward_traces(t: np.ndarray, rewards: np.ndarray, y: float, showlegend: bool = True, **kwargs) -> list[go.Scatter]:
     out = []
     for r, symbol in ((1, "triangle-up"), (-1, "x")):
         sel = rewards == r
-        out.append(go.Scatter(x=t[sel], y=np.full(sel.sum(), y), mode="markers",
-                              name=f"reward {r:+d}", showlegend=showlegend, legendgroup=f"reward {r:+d}",
-                              marker=dict(symbol=symbol, size=9, color=REWARD_COLORS[r]), **kwargs))
+        out.append(
+            go.Scatter(
+                x=t[sel],
+                y=np.full(sel.sum(), y),
+                mode="markers",
+                name=f"reward {r:+d}",
+                showlegend=showlegend,
+                legendgroup=f"reward {r:+d}",
+                marker=dict(symbol=symbol, size=9, color=REWARD_COLORS[r]),
+                **kwargs,
+            )
+        )
     return out
 
 
-def tactile_figure(data, episode: int | None = None, prediction=None, show_truth: bool = True,
-                   show_cells: bool = True, cursor: int | None = None,
-                   title: str | None = None) -> go.Figure:
+def tactile_figure(
+    data,
+    episode: int | None = None,
+    prediction=None,
+    show_truth: bool = True,
+    show_cells: bool = True,
+    cursor: int | None = None,
+    title: str | None = None,
+) -> go.Figure:
     """The tactile signals of one episode, with its phases, rewards and click.
 
     Rows: (1) summary signals (`summary_signals`); (2) if
@@ -128,63 +168,109 @@ def tactile_figure(data, episode: int | None = None, prediction=None, show_truth
     T, dt = obs.shape[0], float(ep.get("dt", 0.05))
     t = np.arange(T) * dt
     truth = show_truth and ep.get("knob_angle") is not None
-    rows = ["tactile summary"] + (["all 44 cells"] if show_cells else []) + (
-        ["ground truth (never seen by models)"] if truth else [])
+    rows = (
+        ["tactile summary"]
+        + (["all 44 cells"] if show_cells else [])
+        + (["ground truth (never seen by models)"] if truth else [])
+    )
     heights = {"tactile summary": 0.45, "all 44 cells": 0.35, "ground truth (never seen by models)": 0.2}
-    fig = make_subplots(rows=len(rows), cols=1, shared_xaxes=True, vertical_spacing=0.06,
-                        subplot_titles=rows, row_heights=[heights[r] for r in rows])
+    fig = make_subplots(
+        rows=len(rows),
+        cols=1,
+        shared_xaxes=True,
+        vertical_spacing=0.06,
+        subplot_titles=rows,
+        row_heights=[heights[r] for r in rows],
+    )
     sig = summary_signals(obs)
     lo = min(float(np.min(v)) for v in sig.values())
     hi = max(float(np.max(v)) for v in sig.values())
     for name, y in sig.items():
-        fig.add_trace(go.Scatter(x=t, y=y, mode="lines", name=name,
-                                 line=dict(color=SIGNAL_COLORS[name], width=2)), row=1, col=1)
+        fig.add_trace(
+            go.Scatter(x=t, y=y, mode="lines", name=name, line=dict(color=SIGNAL_COLORS[name], width=2)), row=1, col=1
+        )
     if prediction is not None:
         pred = np.asarray(prediction, float)
         if pred.shape != obs.shape:
             raise ValueError(f"prediction must have the shape of obs {obs.shape}, got {pred.shape}")
         for name, y in summary_signals(np.nan_to_num(pred)).items():
             y = np.where(np.isnan(pred).any(axis=1), np.nan, y)
-            fig.add_trace(go.Scatter(x=t, y=y, mode="lines", name=f"predicted {name}",
-                                     line=dict(color=SIGNAL_COLORS[name], width=1.5, dash="dot")),
-                          row=1, col=1)
+            fig.add_trace(
+                go.Scatter(
+                    x=t,
+                    y=y,
+                    mode="lines",
+                    name=f"predicted {name}",
+                    line=dict(color=SIGNAL_COLORS[name], width=1.5, dash="dot"),
+                ),
+                row=1,
+                col=1,
+            )
             lo, hi = min(lo, np.nanmin(y, initial=lo)), max(hi, np.nanmax(y, initial=hi))
     span = max(hi - lo, 0.1)
     for tr in _reward_traces(t, np.asarray(ep["rewards"]), hi + 0.12 * span):
         fig.add_trace(tr, row=1, col=1)
     click = int(ep.get("click_step", -1))
     if click >= 0:
-        fig.add_trace(vline_trace(click * dt, lo - 0.05 * span, hi + 0.2 * span, "click",
-                                  color=FAILURE_COLOR), row=1, col=1)
+        fig.add_trace(
+            vline_trace(click * dt, lo - 0.05 * span, hi + 0.2 * span, "click", color=FAILURE_COLOR), row=1, col=1
+        )
     row = 2
     if show_cells:
-        fig.add_trace(go.Heatmap(x=t, y=np.arange(44), z=obs.T, name="cells", zmin=-1, zmax=1,
-                                 colorscale=PRESSURE_SCALE, showscale=False,
-                                 hovertemplate="t=%{x:.2f}s cell %{y}: %{z:.3f}<extra></extra>"),
-                      row=row, col=1)
+        fig.add_trace(
+            go.Heatmap(
+                x=t,
+                y=np.arange(44),
+                z=obs.T,
+                name="cells",
+                zmin=-1,
+                zmax=1,
+                colorscale=PRESSURE_SCALE,
+                showscale=False,
+                hovertemplate="t=%{x:.2f}s cell %{y}: %{z:.3f}<extra></extra>",
+            ),
+            row=row,
+            col=1,
+        )
         fig.update_yaxes(title_text="cell", tickvals=[0, 11, 22, 33, 43], row=row, col=1)
         xref, yref = axis_refs(fig, row, 1)
-        fig.add_shape(type="line", xref=xref, yref=yref, x0=0, x1=t[-1], y0=21.5, y1=21.5,
-                      line=dict(color="black", width=1), name="finger boundary")
+        fig.add_shape(
+            type="line",
+            xref=xref,
+            yref=yref,
+            x0=0,
+            x1=t[-1],
+            y0=21.5,
+            y1=21.5,
+            line=dict(color="black", width=1),
+            name="finger boundary",
+        )
         row += 1
     if truth:
         for key, color in (("knob_angle", "#333333"), ("gripper_angle", "#8c564b")):
             if ep.get(key) is not None:
-                fig.add_trace(go.Scatter(x=t, y=np.degrees(ep[key]), mode="lines",
-                                         name=key.replace("_", " "),
-                                         line=dict(color=color, dash="solid" if key == "knob_angle"
-                                                   else "dot")), row=row, col=1)
+                fig.add_trace(
+                    go.Scatter(
+                        x=t,
+                        y=np.degrees(ep[key]),
+                        mode="lines",
+                        name=key.replace("_", " "),
+                        line=dict(color=color, dash="solid" if key == "knob_angle" else "dot"),
+                    ),
+                    row=row,
+                    col=1,
+                )
         fig.update_yaxes(title_text="deg", row=row, col=1)
-    add_phase_bands(fig, ep["phase"], dt, rows=[r for r in range(1, len(rows) + 1)
-                                                if rows[r - 1] != "all 44 cells"])
+    add_phase_bands(fig, ep["phase"], dt, rows=[r for r in range(1, len(rows) + 1) if rows[r - 1] != "all 44 cells"])
     add_cursor(fig, None if cursor is None else cursor * dt)
     fig.update_yaxes(title_text="normalised", row=1, col=1)
     fig.update_xaxes(range=[0, t[-1] + 0.5 * dt] if T > 1 else None)  # the heatmap's last half cell inside
     fig.update_xaxes(title_text="time (s)", row=len(rows), col=1)
     outcome = ep.get("outcome") or ("success" if ep.get("success") else "failure")
     default = f"{ep.get('knob') or 'episode'}{'' if episode is None else f' #{episode}'}: {outcome}"
-    fig.update_layout(template=TEMPLATE, title=title or default, height=230 + 170 * len(rows),
-                      legend=dict(orientation="h", y=-0.12))
+    fig.update_layout(
+        template=TEMPLATE, title=title or default, height=230 + 170 * len(rows), legend=dict(orientation="h", y=-0.12)
+    )
     return fig
 
 
@@ -227,8 +313,14 @@ def failure_gallery_figure(datasets, cols: int = 2) -> go.Figure:
     examples = failure_examples(datasets)
     rows = -(-len(examples) // cols)
     titles = [f"{mode}: {knob} #{i}" for mode, (knob, i) in examples.items()]
-    fig = make_subplots(rows=rows, cols=cols, subplot_titles=titles, vertical_spacing=0.1 / max(rows / 4, 1),
-                        horizontal_spacing=0.12, specs=[[{"secondary_y": True}] * cols] * rows)
+    fig = make_subplots(
+        rows=rows,
+        cols=cols,
+        subplot_titles=titles,
+        vertical_spacing=0.1 / max(rows / 4, 1),
+        horizontal_spacing=0.12,
+        specs=[[{"secondary_y": True}] * cols] * rows,
+    )
     for k, (mode, (knob, i)) in enumerate(examples.items()):
         ep = episode_from_dataset(datasets[knob], i)
         r, c = k // cols + 1, k % cols + 1
@@ -236,20 +328,47 @@ def failure_gallery_figure(datasets, cols: int = 2) -> go.Figure:
         sig = summary_signals(ep["obs"])
         first = k == 0
         for name in ("finger 1 pad", "column asymmetry"):
-            fig.add_trace(go.Scatter(x=t, y=sig[name], mode="lines", name=name, meta=mode,
-                                     line=dict(color=SIGNAL_COLORS[name]), legendgroup=name,
-                                     showlegend=first), row=r, col=c)
+            fig.add_trace(
+                go.Scatter(
+                    x=t,
+                    y=sig[name],
+                    mode="lines",
+                    name=name,
+                    meta=mode,
+                    line=dict(color=SIGNAL_COLORS[name]),
+                    legendgroup=name,
+                    showlegend=first,
+                ),
+                row=r,
+                col=c,
+            )
         if ep["knob_angle"] is not None:
-            fig.add_trace(go.Scatter(x=t, y=np.degrees(ep["knob_angle"]), mode="lines", name="knob angle",
-                                     meta=mode, line=dict(color="#333333", dash="dot"),
-                                     legendgroup="knob angle", showlegend=first), row=r, col=c,
-                          secondary_y=True)
+            fig.add_trace(
+                go.Scatter(
+                    x=t,
+                    y=np.degrees(ep["knob_angle"]),
+                    mode="lines",
+                    name="knob angle",
+                    meta=mode,
+                    line=dict(color="#333333", dash="dot"),
+                    legendgroup="knob angle",
+                    showlegend=first,
+                ),
+                row=r,
+                col=c,
+                secondary_y=True,
+            )
         y0, y1 = min(v.min() for v in sig.values()), max(v.max() for v in sig.values())
         span = max(y1 - y0, 0.1)
         for key, name, color in (("click_step", "click", FAILURE_COLOR), ("stop_step", "stop", "#1f77b4")):
             if ep[key] >= 0:
-                fig.add_trace(vline_trace(ep[key] * ep["dt"], y0, y1, name, color=color, meta=mode,
-                                          legendgroup=name, showlegend=first), row=r, col=c)
+                fig.add_trace(
+                    vline_trace(
+                        ep[key] * ep["dt"], y0, y1, name, color=color, meta=mode, legendgroup=name, showlegend=first
+                    ),
+                    row=r,
+                    col=c,
+                )
         # the -1 labels come at the end, where the knob angle is high: a row of small crosses at the bottom
         for tr in _reward_traces(t, ep["rewards"], y0 - 0.12 * span, showlegend=first, meta=mode)[1:]:
             tr.marker.size = 7
@@ -257,11 +376,23 @@ def failure_gallery_figure(datasets, cols: int = 2) -> go.Figure:
         add_phase_bands(fig, ep["phase"], ep["dt"], rows=[r], col=c, legend=first)
         fig.update_yaxes(range=[y0 - 0.2 * span, y1 + 0.08 * span], row=r, col=c, secondary_y=False)
         fig.update_xaxes(range=[0, t[-1] + ep["dt"]], row=r, col=c)
-        fig.update_yaxes(title_text="deg", secondary_y=True, row=r, col=c, showgrid=False, tickmode="auto",
-                         nticks=4, rangemode="tozero", tickformat=".0f")
-    fig.update_layout(template=TEMPLATE, height=250 * rows + 120,
-                      title="Every outcome in the data: one example each (ground-truth angle dotted)",
-                      legend=dict(orientation="h", y=-0.06))
+        fig.update_yaxes(
+            title_text="deg",
+            secondary_y=True,
+            row=r,
+            col=c,
+            showgrid=False,
+            tickmode="auto",
+            nticks=4,
+            rangemode="tozero",
+            tickformat=".0f",
+        )
+    fig.update_layout(
+        template=TEMPLATE,
+        height=250 * rows + 120,
+        title="Every outcome in the data: one example each (ground-truth angle dotted)",
+        legend=dict(orientation="h", y=-0.06),
+    )
     return fig
 
 
@@ -283,16 +414,34 @@ def normalisation_figure(episode: Mapping[str, Any], cells: Sequence[int] | None
     if cells is None:
         cells = [int(k) for k in np.argsort(-obs.std(0))[:4]]
     t = np.arange(len(obs)) * episode.get("dt", 0.05)
-    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.1,
-                        subplot_titles=["raw counts (offset and gain differ per cell)",
-                                        "normalised: offset at grasp, hold within ±0.05, clip to [-1, 1]"])
+    fig = make_subplots(
+        rows=2,
+        cols=1,
+        shared_xaxes=True,
+        vertical_spacing=0.1,
+        subplot_titles=[
+            "raw counts (offset and gain differ per cell)",
+            "normalised: offset at grasp, hold within ±0.05, clip to [-1, 1]",
+        ],
+    )
     palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2"]
     for j, k in enumerate(cells):
         color = palette[j % len(palette)]
-        fig.add_trace(go.Scatter(x=t, y=raw[:, k], name=f"raw cell {k}", legendgroup=str(k),
-                                 line=dict(color=color)), row=1, col=1)
-        fig.add_trace(go.Scatter(x=t, y=obs[:, k], name=f"normalised cell {k}", legendgroup=str(k),
-                                 line=dict(color=color), showlegend=False), row=2, col=1)
+        fig.add_trace(
+            go.Scatter(x=t, y=raw[:, k], name=f"raw cell {k}", legendgroup=str(k), line=dict(color=color)), row=1, col=1
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=t,
+                y=obs[:, k],
+                name=f"normalised cell {k}",
+                legendgroup=str(k),
+                line=dict(color=color),
+                showlegend=False,
+            ),
+            row=2,
+            col=1,
+        )
     fig.add_hrect(y0=-0.05, y1=0.05, fillcolor="#2ca02c", opacity=0.2, line_width=0, row=2, col=1)
     add_phase_bands(fig, episode["phase"], t[1] - t[0] if len(t) > 1 else 0.05, rows=[1, 2])
     fig.update_yaxes(title_text="counts", row=1, col=1)

@@ -1,4 +1,5 @@
 """`KnobViewer`: the live viser scene of a gripper turning a knob, with playback controls (see ``viewer.py``)."""
+
 from __future__ import annotations
 
 import contextlib
@@ -39,11 +40,17 @@ class KnobViewer:
         episodes: the checked episode dicts; ``episode`` is the one shown.
     """
 
-    def __init__(self, episodes: Any = None, host: str = "127.0.0.1", port: int | None = None,
-                 *, start: int = 0, verbose: bool = False) -> None:
+    def __init__(
+        self,
+        episodes: Any = None,
+        host: str = "127.0.0.1",
+        port: int | None = None,
+        *,
+        start: int = 0,
+        verbose: bool = False,
+    ) -> None:
         if host in ("0.0.0.0", "::", ""):
-            raise ValueError(f"host={host!r}: bind one address (127.0.0.1); "
-                             "use ssh -L to view from another machine")
+            raise ValueError(f"host={host!r}: bind one address (127.0.0.1); use ssh -L to view from another machine")
         port = check_port(port, host)
         self.episodes = as_episodes(episodes)
         if not 0 <= int(start) < len(self.episodes):
@@ -157,17 +164,18 @@ class KnobViewer:
         return contextlib.nullcontext() if self._verbose else contextlib.redirect_stdout(io.StringIO())
 
     def _labels(self) -> list[str]:
-        return [f"{i}: {ep['name'] or ep['knob']} - {ep['outcome'] or '?'}"
-                for i, ep in enumerate(self.episodes)]
+        return [f"{i}: {ep['name'] or ep['knob']} - {ep['outcome'] or '?'}" for i, ep in enumerate(self.episodes)]
 
     def _build_gui(self) -> dict[str, Any]:
         g = self.server.gui
         with g.add_folder("Playback"):
-            gui = {"play": g.add_button("Play"),
-                   "time": g.add_slider("Frame", min=0, max=1, step=1, initial_value=0),
-                   "speed": g.add_slider("Speed", min=0.25, max=4.0, step=0.25, initial_value=1.0),
-                   "loop": g.add_checkbox("Loop", initial_value=True),
-                   "episode": g.add_dropdown("Episode", options=self._labels())}
+            gui = {
+                "play": g.add_button("Play"),
+                "time": g.add_slider("Frame", min=0, max=1, step=1, initial_value=0),
+                "speed": g.add_slider("Speed", min=0.25, max=4.0, step=0.25, initial_value=1.0),
+                "loop": g.add_checkbox("Loop", initial_value=True),
+                "episode": g.add_dropdown("Episode", options=self._labels()),
+            }
         gui["info"] = g.add_markdown("")
         gui["play"].on_click(lambda _: self.pause() if self._playing else self.play())
         gui["time"].on_update(lambda e: self.show_frame(e.target.value))
@@ -192,12 +200,21 @@ class KnobViewer:
         ticks = add_knob(scene, "/rig/knob", knob)
         gripper = scene.add_frame("/rig/gripper", show_axes=False)
         cells = add_gripper(scene, "/rig/gripper", knob, self._layout)
-        lamp = scene.add_icosphere("/rig/panel/click_lamp", radius=4 * MM, color=(90, 90, 90),
-                                   position=(-42 * MM, -32 * MM, 2 * MM))
-        label = scene.add_label("/rig/label", "", position=(-42 * MM, -32 * MM, 9 * MM),
-                                anchor="bottom-center", font_screen_scale=1.2)
-        self.nodes = {"rig": rig, "knob": knob_frame, "gripper": gripper, "cells": cells,
-                      "ticks": ticks, "click_lamp": lamp, "label": label}
+        lamp = scene.add_icosphere(
+            "/rig/panel/click_lamp", radius=4 * MM, color=(90, 90, 90), position=(-42 * MM, -32 * MM, 2 * MM)
+        )
+        label = scene.add_label(
+            "/rig/label", "", position=(-42 * MM, -32 * MM, 9 * MM), anchor="bottom-center", font_screen_scale=1.2
+        )
+        self.nodes = {
+            "rig": rig,
+            "knob": knob_frame,
+            "gripper": gripper,
+            "cells": cells,
+            "ticks": ticks,
+            "click_lamp": lamp,
+            "label": label,
+        }
         self._knob = knob
 
     def _render(self, t: int) -> None:
@@ -221,16 +238,20 @@ class KnobViewer:
             q_text = "n/a"
         else:
             best = int(np.argmax(q[t]))
-            q_text = " / ".join((f"**{p} {v:+.2f}**" if a == best else f"{p} {v:+.2f}")
-                                for a, (p, v) in enumerate(zip(PHASES, q[t])))
-        return "  \n".join([
-            f"**{ep['knob']}**, episode {self._index}: frame {t} / {T - 1}, t = {t * ep['dt']:.2f} s",
-            f"phase: **{PHASES[ep['phase'][t]]}**",
-            f"click: {'**CLICK now**' if ep['click'][t] else 'no'} (frames: {at or 'none'})",
-            f"Q: {q_text}",
-            f"knob {np.rad2deg(ep['knob_angle'][t]):+.1f} deg, "
-            f"gripper {np.rad2deg(ep['gripper_angle'][t]):+.1f} deg",
-            f"outcome: **{ep['outcome'] or 'n/a'}**"])
+            q_text = " / ".join(
+                (f"**{p} {v:+.2f}**" if a == best else f"{p} {v:+.2f}") for a, (p, v) in enumerate(zip(PHASES, q[t]))
+            )
+        return "  \n".join(
+            [
+                f"**{ep['knob']}**, episode {self._index}: frame {t} / {T - 1}, t = {t * ep['dt']:.2f} s",
+                f"phase: **{PHASES[ep['phase'][t]]}**",
+                f"click: {'**CLICK now**' if ep['click'][t] else 'no'} (frames: {at or 'none'})",
+                f"Q: {q_text}",
+                f"knob {np.rad2deg(ep['knob_angle'][t]):+.1f} deg, "
+                f"gripper {np.rad2deg(ep['gripper_angle'][t]):+.1f} deg",
+                f"outcome: **{ep['outcome'] or 'n/a'}**",
+            ]
+        )
 
     def _run(self) -> None:
         """Playback clock (background thread): one frame per ``dt / speed`` while playing."""
@@ -274,6 +295,9 @@ def check_port(port: int | None, host: str = "127.0.0.1") -> int:
             try:
                 probe.bind((host, port))
             except OSError as err:
-                raise OSError(err.errno, f"port {port} on {host} is busy ({os.strerror(err.errno or 0)}); "
-                                         "choose another, or omit --port for any free port") from None
+                raise OSError(
+                    err.errno,
+                    f"port {port} on {host} is busy ({os.strerror(err.errno or 0)}); "
+                    "choose another, or omit --port for any free port",
+                ) from None
     return port

@@ -3,6 +3,7 @@
 Pure functions (data in, ``go.Figure`` out); re-exported by `figures`. The latent-state figures are
 in `latent_figures`, the closed-loop results in `result_figures` (both re-exported here).
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
@@ -12,14 +13,31 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from .latent_figures import (clicked_probe_figure, path_hover, probe_figure,  # noqa: F401  (re-exported)
-                             tsne_figure, tsne_panels)
+from .latent_figures import (
+    clicked_probe_figure,  # noqa: F401  (re-exported)
+    path_hover,  # noqa: F401  (re-exported)
+    probe_figure,  # noqa: F401  (re-exported)
+    tsne_figure,  # noqa: F401  (re-exported)
+    tsne_panels,  # noqa: F401  (re-exported)
+)
 from .result_figures import rate_interval, success_rate_figure  # noqa: F401  (re-exported)
-from .style import (ACTION_COLORS, FAILURE_COLOR, MODEL_COLORS, PHASES, TEMPLATE, add_cursor, add_phase_bands,
-                    vline_trace)
+from .style import (
+    ACTION_COLORS,
+    FAILURE_COLOR,
+    MODEL_COLORS,
+    PHASES,
+    TEMPLATE,
+    add_cursor,
+    add_phase_bands,
+    vline_trace,
+)
 
-ELBO_TERMS = {"loss": "loss (negative ELBO objective)", "obs_loglik": "observation log-likelihood",
-              "reward_loglik": "reward log-likelihood", "kl": "KL (initial + transition)"}
+ELBO_TERMS = {
+    "loss": "loss (negative ELBO objective)",
+    "obs_loglik": "observation log-likelihood",
+    "reward_loglik": "reward log-likelihood",
+    "kl": "KL (initial + transition)",
+}
 """Default panels of `elbo_figure`: history key -> title (nats per step)."""
 
 
@@ -44,26 +62,50 @@ def elbo_figure(history: Mapping[str, Any], terms: Sequence[str] | None = None) 
     epochs = list(history.get("epoch") or range(1, len(train[terms[0]]) + 1))
     cols = 2 if len(terms) > 1 else 1
     rows = -(-len(terms) // cols)
-    fig = make_subplots(rows=rows, cols=cols, subplot_titles=[ELBO_TERMS.get(k, k) for k in terms],
-                        vertical_spacing=0.15, horizontal_spacing=0.1)
+    fig = make_subplots(
+        rows=rows,
+        cols=cols,
+        subplot_titles=[ELBO_TERMS.get(k, k) for k in terms],
+        vertical_spacing=0.15,
+        horizontal_spacing=0.1,
+    )
     for j, key in enumerate(terms):
         r, c = j // cols + 1, j % cols + 1
         for split, data, dash in (("train", train, "solid"), ("val", val, "dash")):
             if key in data:
-                fig.add_trace(go.Scatter(x=epochs, y=data[key], mode="lines+markers", name=f"{split} {key}",
-                                         line=dict(dash=dash, color="#1f77b4" if split == "train"
-                                                   else "#ff7f0e"),
-                                         marker=dict(size=4)), row=r, col=c)
+                fig.add_trace(
+                    go.Scatter(
+                        x=epochs,
+                        y=data[key],
+                        mode="lines+markers",
+                        name=f"{split} {key}",
+                        line=dict(dash=dash, color="#1f77b4" if split == "train" else "#ff7f0e"),
+                        marker=dict(size=4),
+                    ),
+                    row=r,
+                    col=c,
+                )
         if history.get("best_epoch"):
             fig.add_vline(x=history["best_epoch"], line_dash="dot", line_color="#2ca02c", row=r, col=c)
         fig.update_xaxes(title_text="epoch", row=r, col=c)
-    fig.update_layout(template=TEMPLATE, height=280 * rows + 100,
-                      title="ELBO terms over training (nats per step; green: best validation epoch)")
+    fig.update_layout(
+        template=TEMPLATE,
+        height=280 * rows + 100,
+        title="ELBO terms over training (nats per step; green: best validation epoch)",
+    )
     return fig
 
 
-def prediction_figure(obs, mean, std=None, horizon: int = 1, cells: Sequence[int] | None = None,
-                      dt: float = 0.05, phase=None, title: str | None = None) -> go.Figure:
+def prediction_figure(
+    obs,
+    mean,
+    std=None,
+    horizon: int = 1,
+    cells: Sequence[int] | None = None,
+    dt: float = 0.05,
+    phase=None,
+    title: str | None = None,
+) -> go.Figure:
     """Predicted against recorded readings of a few cells, with ±2σ bands.
 
     ``mean[t]`` (and ``std[t]``) predict ``obs[t + horizon]`` (as
@@ -88,28 +130,64 @@ def prediction_figure(obs, mean, std=None, horizon: int = 1, cells: Sequence[int
     cells = [int(k) for k in (np.argsort(-obs.var(0))[:4] if cells is None else cells)]
     t = np.arange(T) * dt
     tp = (np.arange(T - h) + h) * dt
-    fig = make_subplots(rows=len(cells), cols=1, shared_xaxes=True, vertical_spacing=0.04,
-                        subplot_titles=[f"cell {k}" for k in cells])
+    fig = make_subplots(
+        rows=len(cells), cols=1, shared_xaxes=True, vertical_spacing=0.04, subplot_titles=[f"cell {k}" for k in cells]
+    )
     for r, k in enumerate(cells, 1):
         m = mean[: T - h, k]
         if std is not None:
             s = 2 * np.asarray(std, float)[: T - h, k]
             band_x, band_y = np.concatenate([tp, tp[::-1]]), np.concatenate([m + s, (m - s)[::-1]])
-            fig.add_trace(go.Scatter(x=band_x, y=band_y,
-                                     fill="toself", mode="lines", line=dict(width=0), name=f"cell {k} ±2σ",
-                                     fillcolor="rgba(255,127,14,0.25)", legendgroup="band",
-                                     showlegend=r == 1, hoverinfo="skip"), row=r, col=1)
-        fig.add_trace(go.Scatter(x=t, y=obs[:, k], mode="lines", name=f"cell {k} truth",
-                                 line=dict(color="black", width=1.5), legendgroup="truth",
-                                 showlegend=r == 1), row=r, col=1)
-        fig.add_trace(go.Scatter(x=tp, y=m, mode="lines", name=f"cell {k} predicted",
-                                 line=dict(color="#ff7f0e", width=1.5), legendgroup="pred",
-                                 showlegend=r == 1), row=r, col=1)
+            fig.add_trace(
+                go.Scatter(
+                    x=band_x,
+                    y=band_y,
+                    fill="toself",
+                    mode="lines",
+                    line=dict(width=0),
+                    name=f"cell {k} ±2σ",
+                    fillcolor="rgba(255,127,14,0.25)",
+                    legendgroup="band",
+                    showlegend=r == 1,
+                    hoverinfo="skip",
+                ),
+                row=r,
+                col=1,
+            )
+        fig.add_trace(
+            go.Scatter(
+                x=t,
+                y=obs[:, k],
+                mode="lines",
+                name=f"cell {k} truth",
+                line=dict(color="black", width=1.5),
+                legendgroup="truth",
+                showlegend=r == 1,
+            ),
+            row=r,
+            col=1,
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=tp,
+                y=m,
+                mode="lines",
+                name=f"cell {k} predicted",
+                line=dict(color="#ff7f0e", width=1.5),
+                legendgroup="pred",
+                showlegend=r == 1,
+            ),
+            row=r,
+            col=1,
+        )
     if phase is not None:
         add_phase_bands(fig, phase, dt, rows=range(1, len(cells) + 1))
     fig.update_xaxes(title_text="time (s)", row=len(cells), col=1)
-    fig.update_layout(template=TEMPLATE, height=170 * len(cells) + 120,
-                      title=title or f"{h}-step predictions against the recording (band: ±2σ)")
+    fig.update_layout(
+        template=TEMPLATE,
+        height=170 * len(cells) + 120,
+        title=title or f"{h}-step predictions against the recording (band: ±2σ)",
+    )
     return fig
 
 
@@ -120,8 +198,7 @@ def _error_rows(results: Mapping[str, Mapping[Any, Sequence[float]]]):
     return models, horizons, get
 
 
-def prediction_error_bars(results: Mapping[str, Mapping[Any, Sequence[float]]],
-                          title: str | None = None) -> go.Figure:
+def prediction_error_bars(results: Mapping[str, Mapping[Any, Sequence[float]]], title: str | None = None) -> go.Figure:
     """Mean L2 prediction error per horizon, one bar trace per model, error bars = std.
 
     Args:
@@ -134,30 +211,56 @@ def prediction_error_bars(results: Mapping[str, Mapping[Any, Sequence[float]]],
     models, horizons, get = _error_rows(results)
     fig = go.Figure()
     for m in models:
-        fig.add_trace(go.Bar(name=m, x=[f"t+{h}" for h in horizons], y=[get(m, h)[0] for h in horizons],
-                             error_y=dict(type="data", array=[get(m, h)[1] for h in horizons]),
-                             marker_color=MODEL_COLORS.get(m)))
-    fig.update_layout(template=TEMPLATE, barmode="group", yaxis_title="L2 error over the 44 values",
-                      yaxis_rangemode="tozero",
-                      xaxis_title="prediction horizon",
-                      title=title or "Multi-step prediction error (Table I, left)")
+        fig.add_trace(
+            go.Bar(
+                name=m,
+                x=[f"t+{h}" for h in horizons],
+                y=[get(m, h)[0] for h in horizons],
+                error_y=dict(type="data", array=[get(m, h)[1] for h in horizons]),
+                marker_color=MODEL_COLORS.get(m),
+            )
+        )
+    fig.update_layout(
+        template=TEMPLATE,
+        barmode="group",
+        yaxis_title="L2 error over the 44 values",
+        yaxis_rangemode="tozero",
+        xaxis_title="prediction horizon",
+        title=title or "Multi-step prediction error (Table I, left)",
+    )
     return fig
 
 
-def prediction_error_table(results: Mapping[str, Mapping[Any, Sequence[float]]],
-                           title: str | None = None) -> go.Figure:
+def prediction_error_table(results: Mapping[str, Mapping[Any, Sequence[float]]], title: str | None = None) -> go.Figure:
     """The same numbers as a table: one ``go.Table`` trace, rows = models, ``"mean ± std"`` cells."""
     models, horizons, get = _error_rows(results)
     cells = [models] + [[f"{get(m, h)[0]:.3f} ± {get(m, h)[1]:.3f}" for m in models] for h in horizons]
-    fig = go.Figure(go.Table(header=dict(values=["model"] + [f"t+{h}" for h in horizons], align="left"),
-                             cells=dict(values=cells, align="left"), name="prediction error"))
-    fig.update_layout(template=TEMPLATE, height=120 + 30 * len(models), margin=dict(t=50, b=10),
-                      title=title or "Prediction error (L2, mean ± std)")
+    fig = go.Figure(
+        go.Table(
+            header=dict(values=["model"] + [f"t+{h}" for h in horizons], align="left"),
+            cells=dict(values=cells, align="left"),
+            name="prediction error",
+        )
+    )
+    fig.update_layout(
+        template=TEMPLATE,
+        height=120 + 30 * len(models),
+        margin=dict(t=50, b=10),
+        title=title or "Prediction error (L2, mean ± std)",
+    )
     return fig
 
 
-def q_values_figure(q_values, phase=None, chosen=None, dt: float = 0.05, knob_angle=None,
-                    click_step: int = -1, cursor: int | None = None, title: str | None = None) -> go.Figure:
+def q_values_figure(
+    q_values,
+    phase=None,
+    chosen=None,
+    dt: float = 0.05,
+    knob_angle=None,
+    click_step: int = -1,
+    cursor: int | None = None,
+    title: str | None = None,
+) -> go.Figure:
     """Q-values along one sequence, the chosen and executed phases, and (optionally) the knob angle.
 
     Rows: (1) ``"Q(hold)"``, ``"Q(rotate)"``, ``"Q(stop)"`` (``q_values[t]``
@@ -180,47 +283,87 @@ def q_values_figure(q_values, phase=None, chosen=None, dt: float = 0.05, knob_an
         raise ValueError("q_values_figure needs q_values or phase")
     T = len(q_values) if q_values is not None else len(phase)
     t = np.arange(T) * dt
-    names = ["Q-values"] + (["phase"] if phase is not None or chosen is not None else []) + (
-        ["knob angle (ground truth)"] if knob_angle is not None else [])
-    fig = make_subplots(rows=len(names), cols=1, shared_xaxes=True, vertical_spacing=0.07,
-                        subplot_titles=names, row_heights=[0.5] + [0.25] * (len(names) - 1))
+    names = (
+        ["Q-values"]
+        + (["phase"] if phase is not None or chosen is not None else [])
+        + (["knob angle (ground truth)"] if knob_angle is not None else [])
+    )
+    fig = make_subplots(
+        rows=len(names),
+        cols=1,
+        shared_xaxes=True,
+        vertical_spacing=0.07,
+        subplot_titles=names,
+        row_heights=[0.5] + [0.25] * (len(names) - 1),
+    )
     if q_values is not None:
         q = np.asarray(q_values, float)
         for a in range(q.shape[1]):
-            fig.add_trace(go.Scatter(x=t, y=q[:, a], mode="lines+markers", name=f"Q({PHASES[a]})",
-                                     line=dict(color=ACTION_COLORS[a]), marker=dict(size=4)), row=1, col=1)
+            fig.add_trace(
+                go.Scatter(
+                    x=t,
+                    y=q[:, a],
+                    mode="lines+markers",
+                    name=f"Q({PHASES[a]})",
+                    line=dict(color=ACTION_COLORS[a]),
+                    marker=dict(size=4),
+                ),
+                row=1,
+                col=1,
+            )
         if chosen is not None:
             c = np.asarray(chosen, int)
             ok = np.flatnonzero(c >= 0)
-            fig.add_trace(go.Scatter(x=t[ok], y=q[ok, c[ok]], mode="markers", name="chosen",
-                                     marker=dict(symbol="circle-open", size=11, color="black")), row=1, col=1)
+            fig.add_trace(
+                go.Scatter(
+                    x=t[ok],
+                    y=q[ok, c[ok]],
+                    mode="markers",
+                    name="chosen",
+                    marker=dict(symbol="circle-open", size=11, color="black"),
+                ),
+                row=1,
+                col=1,
+            )
     else:
-        fig.add_annotation(text="this policy has no Q-values", showarrow=False, x=0.5, y=0.5,
-                           xref="x domain", yref="y domain")
+        fig.add_annotation(
+            text="this policy has no Q-values", showarrow=False, x=0.5, y=0.5, xref="x domain", yref="y domain"
+        )
     row = 2
     if phase is not None or chosen is not None:
         if phase is not None:
-            fig.add_trace(go.Scatter(x=t, y=np.asarray(phase), name="executed phase", mode="lines",
-                                     line=dict(shape="hv", color="black")), row=row, col=1)
+            fig.add_trace(
+                go.Scatter(
+                    x=t, y=np.asarray(phase), name="executed phase", mode="lines", line=dict(shape="hv", color="black")
+                ),
+                row=row,
+                col=1,
+            )
         if chosen is not None:
             y = np.asarray(chosen, float)
             y[y < 0] = np.nan  # -1: no decision (the last row)
-            fig.add_trace(go.Scatter(x=t, y=y, name="chosen phase", mode="markers",
-                                     marker=dict(color="#ff7f0e", size=7)), row=row, col=1)
+            fig.add_trace(
+                go.Scatter(x=t, y=y, name="chosen phase", mode="markers", marker=dict(color="#ff7f0e", size=7)),
+                row=row,
+                col=1,
+            )
         fig.update_yaxes(tickvals=[0, 1, 2], ticktext=list(PHASES), range=[-0.3, 2.3], row=row, col=1)
         row += 1
     if knob_angle is not None:
         deg = np.degrees(np.asarray(knob_angle, float))
-        fig.add_trace(go.Scatter(x=t, y=deg, mode="lines", name="knob angle", line=dict(color="#333333")),
-                      row=row, col=1)
+        fig.add_trace(
+            go.Scatter(x=t, y=deg, mode="lines", name="knob angle", line=dict(color="#333333")), row=row, col=1
+        )
         if click_step >= 0:
-            fig.add_trace(vline_trace(click_step * dt, float(deg.min()), float(deg.max()), "click",
-                                      color=FAILURE_COLOR), row=row, col=1)
+            fig.add_trace(
+                vline_trace(click_step * dt, float(deg.min()), float(deg.max()), "click", color=FAILURE_COLOR),
+                row=row,
+                col=1,
+            )
         fig.update_yaxes(title_text="deg", row=row, col=1)
     if phase is not None:
         add_phase_bands(fig, phase, dt, rows=range(1, len(names) + 1))
     add_cursor(fig, None if cursor is None else cursor * dt)
     fig.update_xaxes(title_text="time (s)", row=len(names), col=1)
-    fig.update_layout(template=TEMPLATE, height=250 + 170 * len(names),
-                      title=title or "Q-values along the episode")
+    fig.update_layout(template=TEMPLATE, height=250 + 170 * len(names), title=title or "Q-values along the episode")
     return fig

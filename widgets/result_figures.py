@@ -3,6 +3,7 @@
 Pure functions (data in, ``go.Figure`` out), used by notebook 05 and the docs; re-exported by `figures`
 and `control_figures`.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
@@ -17,8 +18,12 @@ from haptic_click.sim.stats import wilson_interval
 
 from .style import FAILURE_COLOR, MODEL_COLORS, SUCCESS_COLOR, TEMPLATE, axis_refs
 
-OUTCOME_COLORS = dict(zip(("success", *FAILURES), (
-    SUCCESS_COLOR, "#8c564b", "#d62728", "#ff9896", "#e377c2", "#bcbd22", "#9467bd", "#ff7f0e", "#7f7f7f")))
+OUTCOME_COLORS = dict(
+    zip(
+        ("success", *FAILURES),
+        (SUCCESS_COLOR, "#8c564b", "#d62728", "#ff9896", "#e377c2", "#bcbd22", "#9467bd", "#ff7f0e", "#7f7f7f"),
+    )
+)
 """Bar colours of ``"success"`` and of every failure reason of the simulator."""
 
 
@@ -50,15 +55,29 @@ def success_rate_figure(results: Mapping[str, Mapping[str, Any]], title: str | N
     for m in models:
         vals = [(rate_interval(results[k][m]) if m in results[k] else (np.nan, np.nan, np.nan, 0)) for k in knobs]
         rate = np.array([v[0] for v in vals])
-        fig.add_trace(go.Bar(name=m, x=knobs, y=rate, marker_color=MODEL_COLORS.get(m),
-                             customdata=[[v[1], v[2], v[3]] for v in vals],
-                             error_y=dict(type="data", symmetric=False, array=[v[2] - v[0] for v in vals],
-                                          arrayminus=[v[0] - v[1] for v in vals]),
-                             hovertemplate=f"{m}: %{{y:.1%}} [%{{customdata[0]:.1%}}, %{{customdata[1]:.1%}}]"
-                                           " of %{customdata[2]} episodes<extra></extra>"))
-    fig.update_layout(template=TEMPLATE, barmode="group", yaxis=dict(title="success rate", tickformat=".0%",
-                                                                     range=[0, 1.05]),
-                      title=title or "Closed-loop success (95 % Wilson intervals)")
+        fig.add_trace(
+            go.Bar(
+                name=m,
+                x=knobs,
+                y=rate,
+                marker_color=MODEL_COLORS.get(m),
+                customdata=[[v[1], v[2], v[3]] for v in vals],
+                error_y=dict(
+                    type="data",
+                    symmetric=False,
+                    array=[v[2] - v[0] for v in vals],
+                    arrayminus=[v[0] - v[1] for v in vals],
+                ),
+                hovertemplate=f"{m}: %{{y:.1%}} [%{{customdata[0]:.1%}}, %{{customdata[1]:.1%}}]"
+                " of %{customdata[2]} episodes<extra></extra>",
+            )
+        )
+    fig.update_layout(
+        template=TEMPLATE,
+        barmode="group",
+        yaxis=dict(title="success rate", tickformat=".0%", range=[0, 1.05]),
+        title=title or "Closed-loop success (95 % Wilson intervals)",
+    )
     return fig
 
 
@@ -83,18 +102,32 @@ def failure_reasons_figure(results: Mapping[str, Mapping[str, Any]], title: str 
         if outcome != "success" and outcome not in seen:
             continue
         k = [wins[p] if outcome == "success" else int(results[p]["failures"].get(outcome, 0)) for p in policies]
-        fig.add_trace(go.Bar(name=outcome.replace("_", " "), y=policies, x=[c / n[p] for c, p in zip(k, policies)],
-                             orientation="h", customdata=k, marker_color=OUTCOME_COLORS.get(outcome, "#cccccc"),
-                             hovertemplate="%{y}: %{x:.0%} (%{customdata} episodes)<extra>" + outcome + "</extra>"))
-    fig.update_layout(template=TEMPLATE, barmode="stack", height=140 + 45 * len(policies),
-                      xaxis=dict(tickformat=".0%", range=[0, 1], title="share of the episodes"),
-                      yaxis=dict(autorange="reversed"), legend=dict(orientation="h", y=-0.25, traceorder="normal"),
-                      title=title or "Closed-loop outcomes per policy")
+        fig.add_trace(
+            go.Bar(
+                name=outcome.replace("_", " "),
+                y=policies,
+                x=[c / n[p] for c, p in zip(k, policies)],
+                orientation="h",
+                customdata=k,
+                marker_color=OUTCOME_COLORS.get(outcome, "#cccccc"),
+                hovertemplate="%{y}: %{x:.0%} (%{customdata} episodes)<extra>" + outcome + "</extra>",
+            )
+        )
+    fig.update_layout(
+        template=TEMPLATE,
+        barmode="stack",
+        height=140 + 45 * len(policies),
+        xaxis=dict(tickformat=".0%", range=[0, 1], title="share of the episodes"),
+        yaxis=dict(autorange="reversed"),
+        legend=dict(orientation="h", y=-0.25, traceorder="normal"),
+        title=title or "Closed-loop outcomes per policy",
+    )
     return fig
 
 
-def stop_timing_figure(runs: Mapping[str, Mapping[str, Any]], dt: float = 0.05, bin_s: float = 0.05,
-                       title: str | None = None) -> go.Figure:
+def stop_timing_figure(
+    runs: Mapping[str, Mapping[str, Any]], dt: float = 0.05, bin_s: float = 0.05, title: str | None = None
+) -> go.Figure:
     """Stop time minus click time (ground truth) of every episode, one row per policy.
 
     A policy that stops before the click never feels it (the knob stays
@@ -119,34 +152,68 @@ def stop_timing_figure(runs: Mapping[str, Mapping[str, Any]], dt: float = 0.05, 
         ok = np.asarray(runs[p]["success"], bool)
         timed = (stop >= 0) & (click >= 0)
         parts[p] = ((stop - click) * dt, ok, timed)
-        titles.append(f"{p}: {int(timed.sum())} timed, {int(((stop >= 0) & (click < 0)).sum())} stopped before "
-                      f"any click, {int((stop < 0).sum())} never stopped (of {len(stop)})")
-    fig = make_subplots(rows=len(names), cols=1, shared_xaxes=True, subplot_titles=titles,
-                        vertical_spacing=0.3 / max(len(names), 1))
+        titles.append(
+            f"{p}: {int(timed.sum())} timed, {int(((stop >= 0) & (click < 0)).sum())} stopped before "
+            f"any click, {int((stop < 0).sum())} never stopped (of {len(stop)})"
+        )
+    fig = make_subplots(
+        rows=len(names), cols=1, shared_xaxes=True, subplot_titles=titles, vertical_spacing=0.3 / max(len(names), 1)
+    )
     for r, p in enumerate(names, 1):
         d, ok, timed = parts[p]
         for name, sel, color in (("success", ok, SUCCESS_COLOR), ("failure", ~ok, FAILURE_COLOR)):
-            fig.add_trace(go.Histogram(x=d[sel & timed], name=name, meta=p, marker_color=color,
-                                       xbins=dict(size=bin_s), legendgroup=name, showlegend=r == 1,
-                                       opacity=0.75), row=r, col=1)
+            fig.add_trace(
+                go.Histogram(
+                    x=d[sel & timed],
+                    name=name,
+                    meta=p,
+                    marker_color=color,
+                    xbins=dict(size=bin_s),
+                    legendgroup=name,
+                    showlegend=r == 1,
+                    opacity=0.75,
+                ),
+                row=r,
+                col=1,
+            )
         fig.add_vline(x=0, line=dict(color="black", dash="dot"), row=r, col=1)
         if not timed.any():  # say why the panel is empty rather than leave it blank
             stop = np.asarray(runs[p]["stop_step"], int)
-            why = ("it stopped before any click in every episode" if (stop >= 0).all() else
-                   "it never stopped" if (stop < 0).all() else "no episode both clicked and stopped")
+            why = (
+                "it stopped before any click in every episode"
+                if (stop >= 0).all()
+                else "it never stopped"
+                if (stop < 0).all()
+                else "no episode both clicked and stopped"
+            )
             xref, yref = axis_refs(fig, r, 1)
-            fig.add_annotation(text=f"no stop-minus-click time to draw: {why}", showarrow=False, x=0.5, y=0.5,
-                               xref=f"{xref} domain", yref=f"{yref} domain", name="empty",
-                               font=dict(size=12, color="#555555"), bgcolor="white")
+            fig.add_annotation(
+                text=f"no stop-minus-click time to draw: {why}",
+                showarrow=False,
+                x=0.5,
+                y=0.5,
+                xref=f"{xref} domain",
+                yref=f"{yref} domain",
+                name="empty",
+                font=dict(size=12, color="#555555"),
+                bgcolor="white",
+            )
     fig.update_xaxes(title_text="stop time − click time (s, ground truth)", row=len(names), col=1)
-    fig.update_layout(template=TEMPLATE, barmode="stack", height=110 + 150 * len(names),
-                      title=title or "When each policy stops, relative to the click")
+    fig.update_layout(
+        template=TEMPLATE,
+        barmode="stack",
+        height=110 + 150 * len(names),
+        title=title or "When each policy stops, relative to the click",
+    )
     return fig
 
 
-def paper_success_figure(success: Mapping[str, Mapping[str, Any]],
-                         paper: Mapping[str, Sequence[float | None]], knob_order: Sequence[str],
-                         title: str | None = None) -> go.Figure:
+def paper_success_figure(
+    success: Mapping[str, Mapping[str, Any]],
+    paper: Mapping[str, Sequence[float | None]],
+    knob_order: Sequence[str],
+    title: str | None = None,
+) -> go.Figure:
     """Reproduced success rates (bars, 95 % Wilson intervals) beside the paper's (diamonds).
 
     Args:
@@ -163,18 +230,45 @@ def paper_success_figure(success: Mapping[str, Mapping[str, Any]],
     fig = go.Figure()
     for row in rows:
         vals = [rate_interval(success[k][row]) if row in success[k] else (np.nan,) * 3 + (0,) for k in knobs]
-        fig.add_trace(go.Bar(name=row, x=knobs, y=[v[0] for v in vals], marker_color=MODEL_COLORS.get(row),
-                             offsetgroup=row, error_y=dict(type="data", symmetric=False,
-                                                           array=[v[2] - v[0] for v in vals],
-                                                           arrayminus=[v[0] - v[1] for v in vals])))
-        ref = [paper.get(row, ())[list(knob_order).index(k)] if row in paper and k in knob_order else None
-               for k in knobs]
+        fig.add_trace(
+            go.Bar(
+                name=row,
+                x=knobs,
+                y=[v[0] for v in vals],
+                marker_color=MODEL_COLORS.get(row),
+                offsetgroup=row,
+                error_y=dict(
+                    type="data",
+                    symmetric=False,
+                    array=[v[2] - v[0] for v in vals],
+                    arrayminus=[v[0] - v[1] for v in vals],
+                ),
+            )
+        )
+        ref = [
+            paper.get(row, ())[list(knob_order).index(k)] if row in paper and k in knob_order else None for k in knobs
+        ]
         if any(v is not None for v in ref):
-            fig.add_trace(go.Scatter(name=f"paper: {row}", x=knobs, offsetgroup=row, mode="markers",
-                                     y=[np.nan if v is None else v / 100 for v in ref],
-                                     marker=dict(symbol="diamond", size=12, color=MODEL_COLORS.get(row, "black"),
-                                                 line=dict(color="black", width=1.5))))
-    fig.update_layout(template=TEMPLATE, barmode="group", scattermode="group",
-                      yaxis=dict(title="success rate", tickformat=".0%", range=[0, 1.05]),
-                      title=title or "Closed-loop success: this run (bars, 95 % CI) and the paper (diamonds)")
+            fig.add_trace(
+                go.Scatter(
+                    name=f"paper: {row}",
+                    x=knobs,
+                    offsetgroup=row,
+                    mode="markers",
+                    y=[np.nan if v is None else v / 100 for v in ref],
+                    marker=dict(
+                        symbol="diamond",
+                        size=12,
+                        color=MODEL_COLORS.get(row, "black"),
+                        line=dict(color="black", width=1.5),
+                    ),
+                )
+            )
+    fig.update_layout(
+        template=TEMPLATE,
+        barmode="group",
+        scattermode="group",
+        yaxis=dict(title="success rate", tickformat=".0%", range=[0, 1.05]),
+        title=title or "Closed-loop success: this run (bars, 95 % CI) and the paper (diamonds)",
+    )
     return fig

@@ -2,6 +2,7 @@
 
 Pure functions (data in, ``go.Figure`` out); re-exported by `figures`.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
@@ -23,15 +24,24 @@ _REGION_COLORS = {"pad": "#c6dbef", "side": "#fdd0a2", "tip": "#c7e9c0", "back":
 def nominal_knob_params(spec: KnobSpec) -> dict[str, float]:
     """The detent parameters of a knob's nominal mechanism (no per-episode variation), rad and N·m."""
     if spec.mechanism == "switch":
-        return {"click_start": spec.click_start_deg * DEG, "click_width": spec.click_width_deg * DEG,
-                "peak_fraction": spec.peak_fraction, "detent_peak": spec.detent_peak_nm,
-                "snap": 0.55 * DEG}
-    return {"spacing": spec.click_width_deg * DEG, "capture": spec.capture_deg * DEG,
-            "detent_peak": spec.detent_peak_nm, "snap": 1.0 * DEG}
+        return {
+            "click_start": spec.click_start_deg * DEG,
+            "click_width": spec.click_width_deg * DEG,
+            "peak_fraction": spec.peak_fraction,
+            "detent_peak": spec.detent_peak_nm,
+            "snap": 0.55 * DEG,
+        }
+    return {
+        "spacing": spec.click_width_deg * DEG,
+        "capture": spec.capture_deg * DEG,
+        "detent_peak": spec.detent_peak_nm,
+        "snap": 1.0 * DEG,
+    }
 
 
-def detent_curve(spec: KnobSpec, params: Mapping[str, float] | None = None,
-                 lo_deg: float = -5.0, hi_deg: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def detent_curve(
+    spec: KnobSpec, params: Mapping[str, float] | None = None, lo_deg: float = -5.0, hi_deg: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Detent torque against travel: ``(angle_deg [G], torque_nm [G])``.
 
     Args:
@@ -50,8 +60,7 @@ def detent_curve(spec: KnobSpec, params: Mapping[str, float] | None = None,
         p = nominal_knob_params(spec)
         u = u_deg * DEG
         if spec.mechanism == "switch":
-            tau = switch_torque(u, p["click_start"], p["click_width"], p["peak_fraction"],
-                                p["detent_peak"], p["snap"])
+            tau = switch_torque(u, p["click_start"], p["click_width"], p["peak_fraction"], p["detent_peak"], p["snap"])
         else:
             tau = wells_torque(u, p["spacing"], p["capture"], p["detent_peak"], p["snap"], spec.n_wells)
     else:
@@ -72,8 +81,7 @@ def without_free_travel(params: Mapping[str, float]) -> dict[str, float]:
     return p
 
 
-def detent_torque_figure(knobs: Sequence[str | KnobSpec] = KNOB_NAMES,
-                         n_episodes: int = 5, seed: int = 0) -> go.Figure:
+def detent_torque_figure(knobs: Sequence[str | KnobSpec] = KNOB_NAMES, n_episodes: int = 5, seed: int = 0) -> go.Figure:
     """Detent torque against knob travel, one row per knob.
 
     Traces per knob (``name``): ``"<knob> nominal"`` (the nominal mechanism)
@@ -90,27 +98,53 @@ def detent_torque_figure(knobs: Sequence[str | KnobSpec] = KNOB_NAMES,
         seed: seed of those draws.
     """
     specs = [get_knob(k) for k in knobs]
-    fig = make_subplots(rows=len(specs), cols=1, vertical_spacing=0.08,
-                        subplot_titles=[f"{s.name}: {s.mechanism} ({s.shape})" for s in specs])
+    fig = make_subplots(
+        rows=len(specs),
+        cols=1,
+        vertical_spacing=0.08,
+        subplot_titles=[f"{s.name}: {s.mechanism} ({s.shape})" for s in specs],
+    )
     rng = np.random.default_rng(seed)
     for row, spec in enumerate(specs, 1):
         for k in range(n_episodes):
             u, tau = detent_curve(spec, without_free_travel(draw_knob_params(spec, rng)))
-            fig.add_trace(go.Scatter(x=u, y=1e3 * tau, mode="lines", name=f"{spec.name} episode {k}",
-                                     line=dict(color="#bbbbbb", width=1), legendgroup="episodes",
-                                     showlegend=row == 1 and k == 0), row=row, col=1)
+            fig.add_trace(
+                go.Scatter(
+                    x=u,
+                    y=1e3 * tau,
+                    mode="lines",
+                    name=f"{spec.name} episode {k}",
+                    line=dict(color="#bbbbbb", width=1),
+                    legendgroup="episodes",
+                    showlegend=row == 1 and k == 0,
+                ),
+                row=row,
+                col=1,
+            )
         u, tau = detent_curve(spec)
-        fig.add_trace(go.Scatter(x=u, y=1e3 * tau, mode="lines", name=f"{spec.name} nominal",
-                                 line=dict(color="#1f77b4", width=2.5)), row=row, col=1)
+        fig.add_trace(
+            go.Scatter(
+                x=u, y=1e3 * tau, mode="lines", name=f"{spec.name} nominal", line=dict(color="#1f77b4", width=2.5)
+            ),
+            row=row,
+            col=1,
+        )
         lo, hi = spec.success_window_deg()
         fig.add_vrect(x0=lo, x1=hi, fillcolor="#2ca02c", opacity=0.12, line_width=0, row=row, col=1)
         fig.add_vline(x=spec.wall_deg, line_dash="dash", line_color="black", row=row, col=1)
         fig.update_yaxes(title_text="torque (mN·m)", row=row, col=1)
-    fig.update_xaxes(title_text="knob travel from where the mechanism starts (deg; each episode adds "
-                                "an unknown free travel before it)", row=len(specs), col=1)
-    fig.update_layout(height=260 * len(specs) + 80, template=TEMPLATE, showlegend=False,
-                      title="Detent torque against angle (grey: per-episode variation; green: "
-                            "success window; dashed: far wall)")
+    fig.update_xaxes(
+        title_text="knob travel from where the mechanism starts (deg; each episode adds "
+        "an unknown free travel before it)",
+        row=len(specs),
+        col=1,
+    )
+    fig.update_layout(
+        height=260 * len(specs) + 80,
+        template=TEMPLATE,
+        showlegend=False,
+        title="Detent torque against angle (grey: per-episode variation; green: success window; dashed: far wall)",
+    )
     return fig
 
 
@@ -143,9 +177,15 @@ def fingertip_geometry() -> dict[str, np.ndarray]:
         else:  # back
             u[i], v[i], w[i], h[i] = 19.5, c[i, 0], s[i, 1], s[i, 0]
     tile = lambda x: np.concatenate([x, x])  # noqa: E731
-    return {"u": tile(u), "v": tile(v), "w": tile(w), "h": tile(h),
-            "finger": np.repeat([1, 2], 22), "cell": tile(np.arange(22)),
-            "region": np.array(list(LAYOUT.region) * 2)}
+    return {
+        "u": tile(u),
+        "v": tile(v),
+        "w": tile(w),
+        "h": tile(h),
+        "finger": np.repeat([1, 2], 22),
+        "cell": tile(np.arange(22)),
+        "region": np.array(list(LAYOUT.region) * 2),
+    }
 
 
 def _region_color(region: str) -> str:
@@ -157,8 +197,11 @@ def _label_colors(fills: list[str], idx) -> list[str]:
     out = []
     for k in idx:
         f = fills[k]
-        rgb = [int(f[i:i + 2], 16) for i in (1, 3, 5)] if f.startswith("#") else \
-            [float(v) for v in f[f.index("(") + 1:-1].split(",")[:3]]
+        rgb = (
+            [int(f[i : i + 2], 16) for i in (1, 3, 5)]
+            if f.startswith("#")
+            else [float(v) for v in f[f.index("(") + 1 : -1].split(",")[:3]]
+        )
         luminance = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2]
         out.append("white" if luminance < 140 else "#222222")
     return out
@@ -180,8 +223,9 @@ def fingertip_figure(frame=None, title: str | None = None, show_ids: bool = True
         show_ids: print the cell index on each cell.
     """
     g = fingertip_geometry()
-    fig = make_subplots(rows=1, cols=2, horizontal_spacing=0.06,
-                        subplot_titles=["finger 1 (cells 0-21)", "finger 2 (cells 22-43)"])
+    fig = make_subplots(
+        rows=1, cols=2, horizontal_spacing=0.06, subplot_titles=["finger 1 (cells 0-21)", "finger 2 (cells 22-43)"]
+    )
     cpn = np.tile(LAYOUT.counts_per_n, 2)
     values = None if frame is None else np.asarray(frame, float).reshape(-1)
     if values is not None and values.shape != (44,):
@@ -190,39 +234,75 @@ def fingertip_figure(frame=None, title: str | None = None, show_ids: bool = True
     for k in range(44):
         col = int(g["finger"][k])
         x0, y0 = g["u"][k] - g["w"][k] / 2, g["v"][k] - g["h"][k] / 2
-        fig.add_shape(type="rect", x0=x0, x1=x0 + g["w"][k], y0=y0, y1=y0 + g["h"][k],
-                      fillcolor=fills[k], line=dict(color="#555555", width=1), layer="below",
-                      name=f"cell {k}", row=1, col=col)
+        fig.add_shape(
+            type="rect",
+            x0=x0,
+            x1=x0 + g["w"][k],
+            y0=y0,
+            y1=y0 + g["h"][k],
+            fillcolor=fills[k],
+            line=dict(color="#555555", width=1),
+            layer="below",
+            name=f"cell {k}",
+            row=1,
+            col=col,
+        )
     for f in (1, 2):
         sel = g["finger"] == f
         idx = np.flatnonzero(sel)
-        hover = [f"cell {k} ({g['region'][k]}), {cpn[k]:.0f} counts/N"
-                 + ("" if values is None else f"<br>value {values[k]:+.3f}") for k in idx]
+        hover = [
+            f"cell {k} ({g['region'][k]}), {cpn[k]:.0f} counts/N"
+            + ("" if values is None else f"<br>value {values[k]:+.3f}")
+            for k in idx
+        ]
         if values is None:
             marker = dict(size=6, color="#555555", symbol="circle")
         else:
-            marker = dict(size=7, color=values[sel], coloraxis="coloraxis", symbol="square",
-                          line=dict(color="#555555", width=0.5))
-        fig.add_trace(go.Scatter(x=g["u"][sel], y=g["v"][sel], name=f"finger {f}",
-                                 mode="markers+text" if show_ids else "markers",
-                                 text=[str(k) for k in idx] if show_ids else None,
-                                 textposition="top center", marker=marker,
-                                 textfont=dict(size=9, color=_label_colors(fills, idx)),
-                                 hovertext=hover, hoverinfo="text", showlegend=False), row=1, col=f)
+            marker = dict(
+                size=7, color=values[sel], coloraxis="coloraxis", symbol="square", line=dict(color="#555555", width=0.5)
+            )
+        fig.add_trace(
+            go.Scatter(
+                x=g["u"][sel],
+                y=g["v"][sel],
+                name=f"finger {f}",
+                mode="markers+text" if show_ids else "markers",
+                text=[str(k) for k in idx] if show_ids else None,
+                textposition="top center",
+                marker=marker,
+                textfont=dict(size=9, color=_label_colors(fills, idx)),
+                hovertext=hover,
+                hoverinfo="text",
+                showlegend=False,
+            ),
+            row=1,
+            col=f,
+        )
         fig.update_xaxes(title_text="across the pad, z (mm)", range=[-16, 24], row=1, col=f)
-        fig.update_yaxes(title_text="along the finger, x (mm) → tip", range=[-4, 39],
-                         scaleanchor=f"x{'' if f == 1 else f}", row=1, col=f)
-    fig.update_layout(coloraxis=dict(colorscale=PRESSURE_SCALE, cmin=-1, cmax=1,
-                                     colorbar=dict(title="reading")),
-                      template=TEMPLATE, height=520, title=title or "PR2 fingertip layout",
-                      margin=dict(t=80))
+        fig.update_yaxes(
+            title_text="along the finger, x (mm) → tip",
+            range=[-4, 39],
+            scaleanchor=f"x{'' if f == 1 else f}",
+            row=1,
+            col=f,
+        )
+    fig.update_layout(
+        coloraxis=dict(colorscale=PRESSURE_SCALE, cmin=-1, cmax=1, colorbar=dict(title="reading")),
+        template=TEMPLATE,
+        height=520,
+        title=title or "PR2 fingertip layout",
+        margin=dict(t=80),
+    )
     if values is None:
         fig.update_layout(coloraxis_showscale=False)
-        for label, (u, v) in {"pad (1600 counts/N)": (0, -2.5), "side (400)": (-11.5, 26),
-                              "tip (600)": (0, 38), "back (600)": (19.5, 37)}.items():
+        for label, (u, v) in {
+            "pad (1600 counts/N)": (0, -2.5),
+            "side (400)": (-11.5, 26),
+            "tip (600)": (0, 38),
+            "back (600)": (19.5, 37),
+        }.items():
             for col in (1, 2):
-                fig.add_annotation(x=u, y=v, text=label, showarrow=False, font=dict(size=10),
-                                   row=1, col=col)
+                fig.add_annotation(x=u, y=v, text=label, showarrow=False, font=dict(size=10), row=1, col=col)
     return fig
 
 
@@ -238,8 +318,9 @@ def update_fingertip_figure(fig: go.Figure, frame) -> None:
     for trace in fig.data:
         if trace.name in ("finger 1", "finger 2"):
             off = 0 if trace.name == "finger 1" else 22
-            trace.marker.color = values[off:off + 22]
+            trace.marker.color = values[off : off + 22]
             if trace.text is not None:
                 trace.textfont.color = _label_colors(fills, range(off, off + 22))
-            trace.hovertext = [f"cell {k} ({region[k]}), {cpn[k]:.0f} counts/N<br>value {values[k]:+.3f}"
-                               for k in range(off, off + 22)]
+            trace.hovertext = [
+                f"cell {k} ({region[k]}), {cpn[k]:.0f} counts/N<br>value {values[k]:+.3f}" for k in range(off, off + 22)
+            ]

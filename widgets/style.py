@@ -2,6 +2,7 @@
 
 Small helpers used by `figures`, `model_figures` and `apps`.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -26,8 +27,13 @@ ACTION_COLORS = ("#7f7f7f", "#ff7f0e", "#1f77b4")
 PRESSURE_SCALE = "RdBu_r"
 """Normalised readings: -1 blue, 0 white, +1 red."""
 SIGNAL_COLORS = {"finger 1 pad": "#1f77b4", "finger 2 pad": "#ff7f0e", "column asymmetry": "#9467bd"}
-MODEL_COLORS = {"chance": "#9e9e9e", "non_recurrent": "#ff7f0e", "lstm": "#2ca02c",
-                "ours_no_explore": "#8fb8e8", "ours": "#1f5fbf"}
+MODEL_COLORS = {
+    "chance": "#9e9e9e",
+    "non_recurrent": "#ff7f0e",
+    "lstm": "#2ca02c",
+    "ours_no_explore": "#8fb8e8",
+    "ours": "#1f5fbf",
+}
 """Bars and lines of the models and rows of results.json (other names get plotly's defaults)."""
 TEMPLATE = "plotly_white"
 _SCALE = pcolors.get_colorscale(PRESSURE_SCALE)
@@ -62,8 +68,9 @@ def phase_segments(phase) -> list[tuple[int, int, int]]:
     return out
 
 
-def add_phase_bands(fig: go.Figure, phase, dt: float, rows: Sequence[int] = (1,), col: int = 1,
-                    legend: bool = True) -> None:
+def add_phase_bands(
+    fig: go.Figure, phase, dt: float, rows: Sequence[int] = (1,), col: int = 1, legend: bool = True
+) -> None:
     """Shade the phases behind subplots: one rectangle per run of equal phase and row.
 
     Phase ``a_t`` is executed during ``((t-1) dt, t dt]`` and ``o_t`` is
@@ -75,14 +82,32 @@ def add_phase_bands(fig: go.Figure, phase, dt: float, rows: Sequence[int] = (1,)
     for row in rows:
         xref, yref = axis_refs(fig, row, col)
         for ph, a, b in phase_segments(phase):
-            fig.add_shape(type="rect", xref=xref, yref=f"{yref} domain", x0=max(a - 1, 0) * dt,
-                          x1=b * dt, y0=0, y1=1, fillcolor=PHASE_COLORS[ph], opacity=0.45,
-                          line_width=0, layer="below", name=f"phase {PHASES[ph]}")
+            fig.add_shape(
+                type="rect",
+                xref=xref,
+                yref=f"{yref} domain",
+                x0=max(a - 1, 0) * dt,
+                x1=b * dt,
+                y0=0,
+                y1=1,
+                fillcolor=PHASE_COLORS[ph],
+                opacity=0.45,
+                line_width=0,
+                layer="below",
+                name=f"phase {PHASES[ph]}",
+            )
     if legend:
         for ph in sorted({p for p, _, _ in phase_segments(phase)}):
-            fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=f"phase: {PHASES[ph]}",
-                                     marker=dict(symbol="square", size=12, color=PHASE_COLORS[ph]),
-                                     legendgroup="phase"))
+            fig.add_trace(
+                go.Scatter(
+                    x=[None],
+                    y=[None],
+                    mode="markers",
+                    name=f"phase: {PHASES[ph]}",
+                    marker=dict(symbol="square", size=12, color=PHASE_COLORS[ph]),
+                    legendgroup="phase",
+                )
+            )
 
 
 def _panels(fig: go.Figure) -> list[tuple[str, str]]:
@@ -102,8 +127,18 @@ def add_cursor(fig: go.Figure, x: float | None) -> None:
     cursor never crosses the subplot titles between the panels.
     """
     for xref, yref in _panels(fig):
-        fig.add_shape(type="line", xref=xref, yref=f"{yref} domain", x0=x or 0.0, x1=x or 0.0, y0=0, y1=1,
-                      line=dict(color="black", width=2), name="cursor", visible=x is not None)
+        fig.add_shape(
+            type="line",
+            xref=xref,
+            yref=f"{yref} domain",
+            x0=x or 0.0,
+            x1=x or 0.0,
+            y0=0,
+            y1=1,
+            line=dict(color="black", width=2),
+            name="cursor",
+            visible=x is not None,
+        )
 
 
 def move_cursor(fig: go.Figure, x: float | None) -> None:
@@ -117,11 +152,27 @@ def move_cursor(fig: go.Figure, x: float | None) -> None:
         add_cursor(fig, x)
 
 
-def vline_trace(x: float, y0: float, y1: float, name: str, color: str = "black", dash: str = "dash",
-                showlegend: bool = True, **kwargs) -> go.Scatter:
+def vline_trace(
+    x: float,
+    y0: float,
+    y1: float,
+    name: str,
+    color: str = "black",
+    dash: str = "dash",
+    showlegend: bool = True,
+    **kwargs,
+) -> go.Scatter:
     """A vertical line as a trace (so it has a legend entry and tests can find it by name)."""
-    return go.Scatter(x=[x, x], y=[y0, y1], mode="lines", name=name, showlegend=showlegend,
-                      line=dict(color=color, dash=dash, width=1.5), hoverinfo="name", **kwargs)
+    return go.Scatter(
+        x=[x, x],
+        y=[y0, y1],
+        mode="lines",
+        name=name,
+        showlegend=showlegend,
+        line=dict(color=color, dash=dash, width=1.5),
+        hoverinfo="name",
+        **kwargs,
+    )
 
 
 def traces_named(fig: go.Figure, name: str) -> list:

@@ -57,12 +57,22 @@ from .episodes import check_episode, episode_from_dataset, rest_episode
 from .knob_viewer import KnobViewer, check_port
 from .viewer_scene import diverging_rgb, load_fingertip_layout
 
-__all__ = ["KnobViewer", "check_port", "serve", "record", "check_episode", "episode_from_dataset", "rest_episode",
-           "diverging_rgb", "load_fingertip_layout"]
+__all__ = [
+    "KnobViewer",
+    "check_port",
+    "serve",
+    "record",
+    "check_episode",
+    "episode_from_dataset",
+    "rest_episode",
+    "diverging_rgb",
+    "load_fingertip_layout",
+]
 
 
-def serve(episodes: Any, port: int | None = None, block: bool = True, *, episode: int = 0,
-          host: str = "127.0.0.1") -> KnobViewer:
+def serve(
+    episodes: Any, port: int | None = None, block: bool = True, *, episode: int = 0, host: str = "127.0.0.1"
+) -> KnobViewer:
     """Start a ``KnobViewer`` for the CLI (``haptic-click view``) and print its URL.
 
     Args:
@@ -86,8 +96,7 @@ def serve(episodes: Any, port: int | None = None, block: bool = True, *, episode
     return viewer
 
 
-def record(episode: Mapping[str, Any], path: str | os.PathLike, fps: float = 20.0,
-           overwrite: bool = False) -> Path:
+def record(episode: Mapping[str, Any], path: str | os.PathLike, fps: float = 20.0, overwrite: bool = False) -> Path:
     """Write an episode as an animated ``.viser`` recording (viser's scene serializer).
 
     The recording plays in real time (step ``t`` at ``t * dt`` seconds), sampled at ``fps``

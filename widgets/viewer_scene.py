@@ -34,8 +34,14 @@ def knob_shape(knob: str) -> dict[str, float]:
         return {"d": d, "h": h, "contact": d / 2}
     if spec.shape == "tapered":
         return {"d_base": d * TAPER, "d_top": d, "h": h, "contact": d / 2}
-    return {"width": d, "thick": BAR_THICK, "h": h, "base_d": BAR_BASE[0], "base_h": BAR_BASE[1],
-            "contact": BAR_THICK / 2}
+    return {
+        "width": d,
+        "thick": BAR_THICK,
+        "h": h,
+        "base_d": BAR_BASE[0],
+        "base_h": BAR_BASE[1],
+        "contact": BAR_THICK / 2,
+    }
 
 
 def wells_deg(knob: str) -> tuple[float, ...]:
@@ -51,8 +57,10 @@ WELLS_DEG = {k: wells_deg(k) for k in sim.KNOB_NAMES}
 
 Z_TIP = 36.0  # mm, fingertip-frame origin above the panel (tip cells 4.6 mm above it)
 LINK_DZ, PALM_Y = 48.0, 34.0  # mm, finger link rise and where it meets the palm (|y|)
-_RDBU = np.array([[33, 102, 172], [103, 169, 207], [209, 229, 240], [247, 247, 247],
-                  [253, 219, 199], [239, 138, 98], [178, 24, 43]], dtype=float)
+_RDBU = np.array(
+    [[33, 102, 172], [103, 169, 207], [209, 229, 240], [247, 247, 247], [253, 219, 199], [239, 138, 98], [178, 24, 43]],
+    dtype=float,
+)
 # Fingertip frame -> gripper frame: x_f (toward the tip) = -z, y_f = +y, z_f = +x.
 _R_FINGER = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 _MIRROR = np.diag([1.0, -1.0, -1.0])  # finger 2: flip y and z (a 180 deg turn about x_f)
@@ -80,8 +88,12 @@ def load_fingertip_layout() -> dict[str, np.ndarray]:
         ``{"center": [22, 3], "size": [22, 2], "normal": [22, 3], "region": [22] str}``.
     """
     layout = sim.LAYOUT
-    return {"center": np.asarray(layout.center, float), "size": np.asarray(layout.size, float),
-            "normal": np.asarray(layout.normal, float), "region": np.array(layout.region)}
+    return {
+        "center": np.asarray(layout.center, float),
+        "size": np.asarray(layout.size, float),
+        "normal": np.asarray(layout.normal, float),
+        "region": np.array(layout.region),
+    }
 
 
 def _cell_rotations(normal: np.ndarray) -> np.ndarray:
@@ -118,9 +130,14 @@ def _frustum(r0: float, r1: float, h: float, seg: int = 48) -> tuple[np.ndarray,
     ring = lambda r, z: np.stack([r * np.cos(a), r * np.sin(a), np.full(seg, z)], 1)  # noqa: E731
     verts = np.vstack([ring(r0, 0.0), ring(r1, h), [[0, 0, 0], [0, 0, h]]]) * MM
     i, j = np.arange(seg), (np.arange(seg) + 1) % seg
-    faces = np.vstack([np.stack([i, j, seg + i], 1), np.stack([j, seg + j, seg + i], 1),
-                       np.stack([np.full(seg, 2 * seg), j, i], 1),
-                       np.stack([np.full(seg, 2 * seg + 1), seg + i, seg + j], 1)])
+    faces = np.vstack(
+        [
+            np.stack([i, j, seg + i], 1),
+            np.stack([j, seg + j, seg + i], 1),
+            np.stack([np.full(seg, 2 * seg), j, i], 1),
+            np.stack([np.full(seg, 2 * seg + 1), seg + i, seg + j], 1),
+        ]
+    )
     return verts.astype(np.float32), faces.astype(np.uint32)
 
 
@@ -128,16 +145,21 @@ def add_knob(scene: Any, name: str, knob: str, panel: str = "/rig/panel") -> lis
     """Knob ``knob`` under frame ``name`` (angle 0 along +x), ticks on ``panel``. Returns the ticks."""
     s, dark, red = knob_shape(knob), (40, 40, 46), (225, 35, 35)
     if sim.get_knob(knob).shape == "cylinder":
-        scene.add_cylinder(f"{name}/body", radius=s["d"] / 2 * MM, height=s["h"] * MM,
-                           color=dark, position=(0, 0, s["h"] / 2 * MM))
+        scene.add_cylinder(
+            f"{name}/body", radius=s["d"] / 2 * MM, height=s["h"] * MM, color=dark, position=(0, 0, s["h"] / 2 * MM)
+        )
         top, reach, base_r = s["h"], s["d"] / 2, s["d"] / 2
     elif sim.get_knob(knob).shape == "tapered":
-        scene.add_mesh_simple(f"{name}/body", *_frustum(s["d_base"] / 2, s["d_top"] / 2, s["h"]),
-                              color=dark)
+        scene.add_mesh_simple(f"{name}/body", *_frustum(s["d_base"] / 2, s["d_top"] / 2, s["h"]), color=dark)
         top, reach, base_r = s["h"], s["d_top"] / 2, s["d_base"] / 2
     else:
-        scene.add_cylinder(f"{name}/base", radius=s["base_d"] / 2 * MM, height=s["base_h"] * MM,
-                           color=dark, position=(0, 0, s["base_h"] / 2 * MM))
+        scene.add_cylinder(
+            f"{name}/base",
+            radius=s["base_d"] / 2 * MM,
+            height=s["base_h"] * MM,
+            color=dark,
+            position=(0, 0, s["base_h"] / 2 * MM),
+        )
         w, th, b = s["width"] / 2, s["thick"] / 2, s["base_h"]
         c, d = box_mm((-w, -th, b), (w, th, b + s["h"]))
         scene.add_box(f"{name}/bar", dimensions=d, color=dark, position=c)
@@ -150,8 +172,9 @@ def add_knob(scene: Any, name: str, knob: str, panel: str = "/rig/panel") -> lis
     for k, deg in enumerate(wells_deg(knob)):
         rot = vtf.SO3.from_z_radians(np.deg2rad(deg))
         c, d = box_mm((base_r + 9, -0.7, 0), (base_r + 15, 0.7, 0.4))
-        ticks.append(scene.add_box(f"{panel}/tick{k}", dimensions=d, color=(30, 30, 30),
-                                   position=rot.apply(c), wxyz=rot.wxyz))
+        ticks.append(
+            scene.add_box(f"{panel}/tick{k}", dimensions=d, color=(30, 30, 30), position=rot.apply(c), wxyz=rot.wxyz)
+        )
     return ticks
 
 
@@ -165,29 +188,42 @@ def add_gripper(scene: Any, name: str, knob: str, layout: dict[str, np.ndarray])
     cells = []
     for f, mirror in enumerate((np.eye(3), _MIRROR)):
         fn = f"{name}/finger{f + 1}"
-        scene.add_frame(fn, show_axes=False, wxyz=vtf.SO3.from_matrix(_R_FINGER).wxyz,
-                        position=(0.0, (y0 if f == 0 else -y0) * MM, Z_TIP * MM))
+        scene.add_frame(
+            fn,
+            show_axes=False,
+            wxyz=vtf.SO3.from_matrix(_R_FINGER).wxyz,
+            position=(0.0, (y0 if f == 0 else -y0) * MM, Z_TIP * MM),
+        )
         v, faces = _prism(poly, -15.0, -4.0)
-        scene.add_mesh_simple(f"{fn}/tip", v @ mirror.T, faces, color=(175, 180, 188),
-                              opacity=0.3, side="double", flat_shading=True)
+        scene.add_mesh_simple(
+            f"{fn}/tip", v @ mirror.T, faces, color=(175, 180, 188), opacity=0.3, side="double", flat_shading=True
+        )
         # Proximal link: from the tip's back up and out to the palm (PR2 fingers splay).
         a, b = np.array([-4.0, -9.0, 0.0]), np.array([-LINK_DZ, PALM_Y - y0, 0.0])
         link = vtf.SO3.from_z_radians(np.arctan2(*(b - a)[1::-1])).as_matrix()
-        scene.add_box(f"{fn}/link", dimensions=(np.linalg.norm(b - a) * MM, 8 * MM, 18 * MM),
-                      color=(95, 100, 112), position=mirror @ (a + b) / 2 * MM,
-                      wxyz=vtf.SO3.from_matrix(mirror @ link).wxyz)
+        scene.add_box(
+            f"{fn}/link",
+            dimensions=(np.linalg.norm(b - a) * MM, 8 * MM, 18 * MM),
+            color=(95, 100, 112),
+            position=mirror @ (a + b) / 2 * MM,
+            wxyz=vtf.SO3.from_matrix(mirror @ link).wxyz,
+        )
         for k in range(N_CELLS):
             centre = (layout["center"][k] + 0.4 * normal[k]) * MM
             scene_k = scene.add_box(
-                f"{fn}/cell{k:02d}", dimensions=(*(size[k] * 0.86 * MM), 1.0 * MM),
-                color=(247, 247, 247), position=mirror @ centre,
-                wxyz=vtf.SO3.from_matrix(mirror @ rot[k]).wxyz)
+                f"{fn}/cell{k:02d}",
+                dimensions=(*(size[k] * 0.86 * MM), 1.0 * MM),
+                color=(247, 247, 247),
+                position=mirror @ centre,
+                wxyz=vtf.SO3.from_matrix(mirror @ rot[k]).wxyz,
+            )
             cells.append(scene_k)
     zp = Z_TIP + LINK_DZ  # bottom of the palm
     c, d = box_mm((-22, -PALM_Y - 6, zp), (22, PALM_Y + 6, zp + 28))
     scene.add_box(f"{name}/palm", dimensions=d, color=(70, 75, 88), position=c)
-    scene.add_cylinder(f"{name}/wrist", radius=15 * MM, height=30 * MM, color=(120, 126, 138),
-                       position=(0, 0, (zp + 43) * MM))
+    scene.add_cylinder(
+        f"{name}/wrist", radius=15 * MM, height=30 * MM, color=(120, 126, 138), position=(0, 0, (zp + 43) * MM)
+    )
     c, d = box_mm((13.5, -2.5, zp + 30), (16, 2.5, zp + 56))  # stripe: wrist roll is visible
     scene.add_box(f"{name}/wrist_stripe", dimensions=d, color=(240, 150, 30), position=c)
     return cells

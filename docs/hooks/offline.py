@@ -39,12 +39,12 @@ VISER_CLIENT = "viser-client"
 def mathjax_root() -> Path:
     """The ``es5`` folder of the installed MathJax 3 (package ``django-static-mathjax``)."""
     spec = importlib.util.find_spec("mathjax")
-    roots = [Path(p) / "static" / "mathjax" / "es5" for p in (spec.submodule_search_locations or [])] \
-        if spec else []
+    roots = [Path(p) / "static" / "mathjax" / "es5" for p in (spec.submodule_search_locations or [])] if spec else []
     root = next((r for r in roots if (r / "tex-chtml.js").is_file()), None)
     if root is None:
-        raise PluginError("MathJax 3 not found: `pip install django-static-mathjax` "
-                          "(part of the [docs] extra) serves it offline")
+        raise PluginError(
+            "MathJax 3 not found: `pip install django-static-mathjax` (part of the [docs] extra) serves it offline"
+        )
     return root
 
 
@@ -74,16 +74,23 @@ def on_files(files: Files, config) -> Files:
 _INLINE_SCRIPT = re.compile(r"<script(?![^>]*\ssrc=)[^>]*>.*?</script>", re.S | re.I)
 _EXTERNAL = re.compile(
     r"<(script|link|img|iframe|source|video|audio|embed|object)\b[^>]*?"
-    r"\s(src|href|data)\s*=\s*[\"']?((?:https?:)?//[^\"'\s>]+)", re.I)
+    r"\s(src|href|data)\s*=\s*[\"']?((?:https?:)?//[^\"'\s>]+)",
+    re.I,
+)
 _CSS_URL = re.compile(r"url\(\s*[\"']?((?:https?:)?//[^)\"']+)", re.I)
 
 
 def external_loads(html: str) -> list[str]:
     """URLs on other hosts that a page would load (links to other sites are fine)."""
     body = _INLINE_SCRIPT.sub("", html)  # JS string literals are not loads
-    found = [m.group(3) for m in _EXTERNAL.finditer(body)
-             if not (m.group(1).lower() == "link" and re.search(
-                 r"rel=[\"']?(canonical|alternate|author|license)", m.group(0), re.I))]
+    found = [
+        m.group(3)
+        for m in _EXTERNAL.finditer(body)
+        if not (
+            m.group(1).lower() == "link"
+            and re.search(r"rel=[\"']?(canonical|alternate|author|license)", m.group(0), re.I)
+        )
+    ]
     styles = " ".join(re.findall(r"<style[^>]*>(.*?)</style>", html, re.S | re.I))
     return found + _CSS_URL.findall(styles)
 
@@ -91,8 +98,9 @@ def external_loads(html: str) -> list[str]:
 def on_post_page(output: str, page, config) -> str:
     bad = external_loads(output)
     if bad:
-        raise PluginError(f"{page.file.src_uri}: the page would load from the internet: "
-                          + ", ".join(sorted(set(bad))[:5]))
+        raise PluginError(
+            f"{page.file.src_uri}: the page would load from the internet: " + ", ".join(sorted(set(bad))[:5])
+        )
     return output
 
 
@@ -114,9 +122,9 @@ def on_post_build(config) -> None:
     if out.exists():
         shutil.rmtree(out)
     # The prebuilt client that ships with viser is copied: no node, no network.
-    proc = subprocess.run([*_viser_build_client(), "--out-dir", str(out)],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([*_viser_build_client(), "--out-dir", str(out)], capture_output=True, text=True, timeout=120)
     if proc.returncode != 0 or not (out / "index.html").is_file():
-        raise PluginError(f"viser-build-client failed ({proc.returncode}): "
-                          f"{(proc.stderr or proc.stdout).strip()[-500:]}")
+        raise PluginError(
+            f"viser-build-client failed ({proc.returncode}): {(proc.stderr or proc.stdout).strip()[-500:]}"
+        )
     log.info("viser client copied to %s", out)

@@ -66,24 +66,58 @@ def episodes_figure():
     ok, failed = _examples(ds)
     reason = str(ds.truth["failure"][failed]).replace("_", " ")
     picks = [("success", ok), (f"failure: {reason}", failed)]
-    fig = make_subplots(rows=2, cols=2, shared_xaxes="columns", vertical_spacing=0.08,
-                        horizontal_spacing=0.08, row_heights=[0.62, 0.38],
-                        subplot_titles=[name for name, _ in picks])
+    fig = make_subplots(
+        rows=2,
+        cols=2,
+        shared_xaxes="columns",
+        vertical_spacing=0.08,
+        horizontal_spacing=0.08,
+        row_heights=[0.62, 0.38],
+        subplot_titles=[name for name, _ in picks],
+    )
     dt = float(ds.meta.get("control_dt", 0.05))
     for col, (_, i) in enumerate(picks, start=1):
         n = int(ds.lengths[i])
         t = np.arange(n) * dt
-        fig.add_trace(go.Heatmap(z=ds.obs[i, :n].T, x=t, y=np.arange(44), zmin=-1, zmax=1,
-                                 colorscale="RdBu_r", showscale=col == 2,
-                                 colorbar=dict(title="o_t", len=0.6, y=0.7),
-                                 hovertemplate="t=%{x:.2f} s<br>taxel %{y}<br>%{z:.2f}"
-                                               "<extra></extra>"), row=1, col=col)
-        fig.add_trace(go.Scatter(x=t, y=np.degrees(ds.truth["knob_angle"][i, :n]), name="knob",
-                                 line=dict(color="#1f5eea"), showlegend=col == 1,
-                                 legendgroup="knob"), row=2, col=col)
-        fig.add_trace(go.Scatter(x=t, y=np.degrees(ds.truth["gripper_angle"][i, :n]),
-                                 name="gripper", line=dict(color="#999", dash="dot"),
-                                 showlegend=col == 1, legendgroup="gripper"), row=2, col=col)
+        fig.add_trace(
+            go.Heatmap(
+                z=ds.obs[i, :n].T,
+                x=t,
+                y=np.arange(44),
+                zmin=-1,
+                zmax=1,
+                colorscale="RdBu_r",
+                showscale=col == 2,
+                colorbar=dict(title="o_t", len=0.6, y=0.7),
+                hovertemplate="t=%{x:.2f} s<br>taxel %{y}<br>%{z:.2f}<extra></extra>",
+            ),
+            row=1,
+            col=col,
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=t,
+                y=np.degrees(ds.truth["knob_angle"][i, :n]),
+                name="knob",
+                line=dict(color="#1f5eea"),
+                showlegend=col == 1,
+                legendgroup="knob",
+            ),
+            row=2,
+            col=col,
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=t,
+                y=np.degrees(ds.truth["gripper_angle"][i, :n]),
+                name="gripper",
+                line=dict(color="#999", dash="dot"),
+                showlegend=col == 1,
+                legendgroup="gripper",
+            ),
+            row=2,
+            col=col,
+        )
         click = int(ds.truth["click_step"][i])
         if click >= 0:
             for row in (1, 2):
@@ -91,15 +125,17 @@ def episodes_figure():
         fig.update_xaxes(title_text="time (s)", row=2, col=col)
     fig.update_yaxes(title_text="taxel (2 × 22)", row=1, col=1)
     fig.update_yaxes(title_text="angle (deg)", row=2, col=1)
-    fig.update_layout(height=540, margin=dict(l=60, r=20, t=64, b=50),
-                      legend=dict(orientation="h", y=-0.16), template="plotly_white")
+    fig.update_layout(
+        height=540, margin=dict(l=60, r=20, t=64, b=50), legend=dict(orientation="h", y=-0.16), template="plotly_white"
+    )
     return fig
 
 
 def _figure_html(page) -> str:
     src = get_relative_url(PLOTLY_URI, page.url)
-    div = episodes_figure().to_html(include_plotlyjs=False, full_html=False,
-                                    config={"displaylogo": False, "responsive": True})
+    div = episodes_figure().to_html(
+        include_plotlyjs=False, full_html=False, config={"displaylogo": False, "responsive": True}
+    )
     return f'<script src="{src}"></script>\n<div class="hc-figure">{div}</div>'
 
 
@@ -112,16 +148,30 @@ def paper_markdown() -> str:
         from haptic_click.reproduce import KNOBS as knobs, PAPER
     except ImportError:
         return "The paper's numbers are listed beside ours on the [Results](results/index.md) page."
-    names = {"chance": "chance controller", "ours": "its model (with exploration)",
-             "ours_no_explore": "its model without exploration", "lstm": "LSTM representation",
-             "non_recurrent": "non-recurrent network"}
-    rows = [[names.get(row, f"`{row}`")] + [f"{v:g} %" if v is not None else "–" for v in values]
-            for row, values in PAPER["success"].items() if any(v is not None for v in values)]
-    timing = [["its model: stop − click (s)"] + [f"{m:+.2f} ± {sd:.2f}" for m, sd in
-                                       (PAPER["timing"][k] for k in knobs)]]
-    return ("| the paper's closed-loop success (Table I, right) | " + " | ".join(knobs) + " |\n"
-            + "|---|" + "---|" * len(knobs) + "\n"
-            + "\n".join("| " + " | ".join(r) + " |" for r in rows + timing))
+    names = {
+        "chance": "chance controller",
+        "ours": "its model (with exploration)",
+        "ours_no_explore": "its model without exploration",
+        "lstm": "LSTM representation",
+        "non_recurrent": "non-recurrent network",
+    }
+    rows = [
+        [names.get(row, f"`{row}`")] + [f"{v:g} %" if v is not None else "–" for v in values]
+        for row, values in PAPER["success"].items()
+        if any(v is not None for v in values)
+    ]
+    timing = [
+        ["its model: stop − click (s)"] + [f"{m:+.2f} ± {sd:.2f}" for m, sd in (PAPER["timing"][k] for k in knobs)]
+    ]
+    return (
+        "| the paper's closed-loop success (Table I, right) | "
+        + " | ".join(knobs)
+        + " |\n"
+        + "|---|"
+        + "---|" * len(knobs)
+        + "\n"
+        + "\n".join("| " + " | ".join(r) + " |" for r in rows + timing)
+    )
 
 
 # --- benchmarks -------------------------------------------------------------------------------------
@@ -167,8 +217,11 @@ def benchmark_section(path: Path) -> str:
         out += [summary, ""]
     script = data.get("script", f"bench/bench_{name}.py")
     out += [f"From `bench/results/{path.name}`, written by `python {script}`.", ""]
-    scalars = [[f"`{k}`", f"{len(v)} entries (in the file)" if isinstance(v, list) else v]
-               for k, v in data.items() if not isinstance(v, dict) and k != "script"]
+    scalars = [
+        [f"`{k}`", f"{len(v)} entries (in the file)" if isinstance(v, list) else v]
+        for k, v in data.items()
+        if not isinstance(v, dict) and k != "script"
+    ]
     if scalars:
         out += [_table(["figure", "value"], scalars), ""]
     for key, value in data.items():
@@ -180,16 +233,23 @@ def benchmark_section(path: Path) -> str:
             rows = [[f"`{k}`"] + [v.get(c, "") for c in cols] for k, v in value.items()]
             out += [_table([key] + [f"`{c}`" for c in cols], rows), ""]
         else:
-            out += [_table(["figure", "value"], [[f"`{k}`", json.dumps(v) if isinstance(v, dict)
-                                                  else v] for k, v in value.items()]), ""]
+            out += [
+                _table(
+                    ["figure", "value"],
+                    [[f"`{k}`", json.dumps(v) if isinstance(v, dict) else v] for k, v in value.items()],
+                ),
+                "",
+            ]
     return "\n".join(out)
 
 
 def benchmarks_markdown() -> str:
     results = sorted((BENCH / "results").glob("*.json"))
     if not results:
-        return ('!!! note "No benchmark results yet"\n    Run `python bench/bench_*.py`; each '
-                "writes `bench/results/<name>.json`, shown here.")
+        return (
+            '!!! note "No benchmark results yet"\n    Run `python bench/bench_*.py`; each '
+            "writes `bench/results/<name>.json`, shown here."
+        )
     return "\n\n".join(benchmark_section(p) for p in results)
 
 
@@ -205,19 +265,18 @@ def _record_defaults(out: Path) -> list[Path]:
     for knob in KNOBS:
         ds = hc.load_standard(knob=knob, progress=False)
         for outcome, i in zip(("success", "failure"), _examples(ds)):
-            path = record(episode_from_dataset(ds, i), out / f"{knob}_{outcome}.viser",
-                          overwrite=True)
+            path = record(episode_from_dataset(ds, i), out / f"{knob}_{outcome}.viser", overwrite=True)
             reason = str(ds.truth["failure"][i]) if "failure" in ds.truth else ""
             _titles[f"{REPLAYS}/{path.name}"] = f"{knob}: {outcome}" + (
-                f" ({reason.replace('_', ' ')})" if outcome == "failure" and reason else "")
+                f" ({reason.replace('_', ' ')})" if outcome == "failure" and reason else ""
+            )
             paths.append(path)
     return paths
 
 
 def on_files(files: Files, config) -> Files:
     global _tmp
-    committed = {f.src_uri for f in files if f.src_uri.startswith(f"{REPLAYS}/")
-                 and f.src_uri.endswith(".viser")}
+    committed = {f.src_uri for f in files if f.src_uri.startswith(f"{REPLAYS}/") and f.src_uri.endswith(".viser")}
     _tmp = tempfile.TemporaryDirectory(prefix="hc_replays_")
     for path in _record_defaults(Path(_tmp.name)):
         uri = f"{REPLAYS}/{path.name}"
@@ -239,9 +298,10 @@ def _replay_title(uri: str) -> str:
 
 
 def replays_html(page, files: Files) -> str:
-    recordings = sorted((f.src_uri for f in files
-                         if f.src_uri.startswith(f"{REPLAYS}/") and f.src_uri.endswith(".viser")),
-                        key=_replay_order)
+    recordings = sorted(
+        (f.src_uri for f in files if f.src_uri.startswith(f"{REPLAYS}/") and f.src_uri.endswith(".viser")),
+        key=_replay_order,
+    )
     if not recordings:
         raise PluginError("no .viser recording to show on the replays page")
     client = get_relative_url(f"{VISER_CLIENT}/", page.url)
@@ -251,11 +311,12 @@ def replays_html(page, files: Files) -> str:
         # recording carries the viewer's camera
         return f"{client}?playbackPath=../{uri}"
 
-    links = "\n".join(f'<li><a href="{src(u)}" target="hc-replay">{_replay_title(u)}</a></li>'
-                      for u in recordings)
-    return (f'<iframe class="hc-replay" name="hc-replay" title="3D replay" '
-            f'src="{src(recordings[0])}"></iframe>\n'
-            f'<ul class="hc-replay-list">\n{links}\n</ul>')
+    links = "\n".join(f'<li><a href="{src(u)}" target="hc-replay">{_replay_title(u)}</a></li>' for u in recordings)
+    return (
+        f'<iframe class="hc-replay" name="hc-replay" title="3D replay" '
+        f'src="{src(recordings[0])}"></iframe>\n'
+        f'<ul class="hc-replay-list">\n{links}\n</ul>'
+    )
 
 
 # --- markers ----------------------------------------------------------------------------------------

@@ -48,12 +48,16 @@ def results_markdown() -> str:
     run = latest_run_tables()
     if run is not None:
         rel = run.relative_to(REPO).as_posix()
-        return (f'!!! info "Tables of the run `{rel}`"\n    `docs/results/tables.md` is not there, so '
-                f"this page shows the newest run. `python docs/hooks/results.py` copies it into "
-                f"the docs.\n\n" + _demote(run.read_text()))
-    return ('!!! note "No results yet"\n    Run `haptic-click reproduce --out runs/NAME` (add '
-            "`--quick` for a small budget), then `python docs/hooks/results.py` to copy "
-            "`runs/NAME/tables.md` to `docs/results/tables.md`.")
+        return (
+            f'!!! info "Tables of the run `{rel}`"\n    `docs/results/tables.md` is not there, so '
+            f"this page shows the newest run. `python docs/hooks/results.py` copies it into "
+            f"the docs.\n\n" + _demote(run.read_text())
+        )
+    return (
+        '!!! note "No results yet"\n    Run `haptic-click reproduce --out runs/NAME` (add '
+        "`--quick` for a small budget), then `python docs/hooks/results.py` to copy "
+        "`runs/NAME/tables.md` to `docs/results/tables.md`."
+    )
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:

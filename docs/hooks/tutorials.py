@@ -76,8 +76,9 @@ def _mode() -> str:
 
 def on_config(config):
     # 1. the nav: append the existing notebooks to the "Tutorials" section
-    section = next((item["Tutorials"] for item in config.nav or []
-                    if isinstance(item, dict) and "Tutorials" in item), None)
+    section = next(
+        (item["Tutorials"] for item in config.nav or [] if isinstance(item, dict) and "Tutorials" in item), None
+    )
     if not isinstance(section, list):
         raise PluginError("mkdocs.yml: the nav needs a 'Tutorials:' section (a list)")
     section[:] = [e for e in section if not str(e).startswith(f"{DEST}/0")]
@@ -93,8 +94,12 @@ def on_config(config):
     else:
         base = Path(where) if where else REPO / ".cache" / "mkdocs-jupyter"
         plugin.config["cache_dir"] = str(base / f"{_mode()}-{_library_hash()}")
-    log.info("tutorials: %d notebook(s), %s budget, cache %s", len(notebooks()), _mode(),
-             plugin.config["cache_dir"] if plugin.config["cache"] else "off")
+    log.info(
+        "tutorials: %d notebook(s), %s budget, cache %s",
+        len(notebooks()),
+        _mode(),
+        plugin.config["cache_dir"] if plugin.config["cache"] else "off",
+    )
     return config
 
 
@@ -190,15 +195,14 @@ def on_page_markdown(markdown: str, page, config, files) -> str:
 _CDN_MATHJAX = re.compile(r'<script[^>]*\ssrc="https?://[^"]*mathjax[^"]*"[^>]*>\s*</script>', re.I)
 _EMPTY_SRC = re.compile(r'<script src="">\s*</script>')
 _MATHJAX2_CONFIG = re.compile(r'<script type="text/x-mathjax-config">.*?</script>', re.S)
-_WIDGET_LOADER = re.compile(r"<script>\s*\(function\(\) \{\s*function addWidgetsRenderer\(\).*?</script>",
-                            re.S)
-_WIDGET_STATE = re.compile(r'<script type="application/vnd\.jupyter\.widget-state\+json">.*?</script>',
-                           re.S)
-_WIDGET_VIEW = re.compile(r'<script type="application/vnd\.jupyter\.widget-view\+json">.*?</script>',
-                          re.S)
-WIDGET_NOTE = ('<div class="admonition note hc-widget-note"><p class="admonition-title">'
-               "Interactive widget</p><p>This cell shows a live ipywidgets app: run the notebook "
-               "in Jupyter to use it. The static figure next to it shows the same view.</p></div>")
+_WIDGET_LOADER = re.compile(r"<script>\s*\(function\(\) \{\s*function addWidgetsRenderer\(\).*?</script>", re.S)
+_WIDGET_STATE = re.compile(r'<script type="application/vnd\.jupyter\.widget-state\+json">.*?</script>', re.S)
+_WIDGET_VIEW = re.compile(r'<script type="application/vnd\.jupyter\.widget-view\+json">.*?</script>', re.S)
+WIDGET_NOTE = (
+    '<div class="admonition note hc-widget-note"><p class="admonition-title">'
+    "Interactive widget</p><p>This cell shows a live ipywidgets app: run the notebook "
+    "in Jupyter to use it. The static figure next to it shows the same view.</p></div>"
+)
 
 
 def is_tutorial(page) -> bool:
@@ -227,15 +231,23 @@ def widgets_without_static_view(html: str) -> list[int]:
     """
     cells = [c for c in _CELL.split(html) if c.startswith('<div class="jp-Cell jp-CodeCell')]
     static = [any(s in c for s in _STATIC) for c in cells]
-    return [i + 1 for i, c in enumerate(cells) if "application/vnd.jupyter.widget-view+json" in c
-            and not any(static[j] for j in (i - 1, i, i + 1) if 0 <= j < len(cells))]
+    return [
+        i + 1
+        for i, c in enumerate(cells)
+        if "application/vnd.jupyter.widget-view+json" in c
+        and not any(static[j] for j in (i - 1, i, i + 1) if 0 <= j < len(cells))
+    ]
 
 
 def on_page_content(html: str, page, config, files) -> str:
     if not is_tutorial(page):
         return html
     for cell in widgets_without_static_view(html):
-        log.warning("%s: code cell %d shows an ipywidgets app with no static figure next to it "
-                    "(a plotly figure in that cell or the one before or after); the built page "
-                    "would show only a note", page.file.src_uri, cell)
+        log.warning(
+            "%s: code cell %d shows an ipywidgets app with no static figure next to it "
+            "(a plotly figure in that cell or the one before or after); the built page "
+            "would show only a note",
+            page.file.src_uri,
+            cell,
+        )
     return clean_notebook_html(html)

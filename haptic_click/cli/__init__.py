@@ -6,6 +6,7 @@
 
 Importing it loads neither torch nor the simulator's kernel: each subcommand imports what it needs.
 """
+
 from __future__ import annotations
 
 from .app import COMMANDS, CLIError, build_parser, main

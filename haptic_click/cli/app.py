@@ -4,6 +4,7 @@ Every subcommand validates its arguments and prints a one-line error (no
 traceback) with a non-zero exit status on bad input. Outputs are never
 overwritten without `--force`.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,8 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--rewards", help="column of per-step expert labels in {-1, 0, 1} (default all 0)")
     i.add_argument("--success", help="column with one success flag per recording (1/0, true/false, yes/no)")
     i.add_argument("--fields", help="per-recording columns kept as truth (comma-separated)")
-    i.add_argument("--time", help="time column (s) joining the files of a recording (default: by row, "
-                   "cut to the shortest)")
+    i.add_argument(
+        "--time", help="time column (s) joining the files of a recording (default: by row, cut to the shortest)"
+    )
     i.add_argument("--rate", type=pos_float, help="resample to this many Hz (needs --time)")
     i.add_argument("--dedupe", action="store_true", help="drop rows whose observations repeat the previous row")
     i.add_argument("--max-trim", type=nonneg_int, default=2, help="rows the files of a recording may differ by")
@@ -51,16 +53,28 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--n-actions", type=pos_int, help="number of phases (with --discrete-actions)")
     i.add_argument("--force", action="store_true", help="overwrite existing output")
     t = sub.add_parser("train", help="train a representation (ours, lstm, non_recurrent)")
-    t.add_argument("--knob", choices=KNOB_NAMES, default=None,
-                   help="the knob (default: the data's own, or stirrer for knobs-v2); must match --data")
+    t.add_argument(
+        "--knob",
+        choices=KNOB_NAMES,
+        default=None,
+        help="the knob (default: the data's own, or stirrer for knobs-v2); must match --data",
+    )
     t.add_argument("--data", help="a HapticDataset .npz (default: knobs-v2 for --knob)")
     t.add_argument("--model", choices=("ours", "lstm", "non_recurrent"), default="ours")
     t.add_argument("--val", help="held-out .npz for early stopping and evaluation (no split of --data)")
-    t.add_argument("--val-fraction", type=fraction, default=None,
-                   help="share of --data held out (default 0.2; 0 = none, no early stopping)")
+    t.add_argument(
+        "--val-fraction",
+        type=fraction,
+        default=None,
+        help="share of --data held out (default 0.2; 0 = none, no early stopping)",
+    )
     t.add_argument("--split-by", help="a per-episode truth field (e.g. recording): whole groups on one side")
-    t.add_argument("--normalise", choices=("none", "zscore", "grasp"), default="none",
-                   help="fit a normaliser on the training split, apply it to every split (normaliser.json)")
+    t.add_argument(
+        "--normalise",
+        choices=("none", "zscore", "grasp"),
+        default="none",
+        help="fit a normaliser on the training split, apply it to every split (normaliser.json)",
+    )
     t.add_argument("--epochs", type=pos_int, default=40)
     t.add_argument("--optimizer", choices=("adam", "adadelta"), default="adam")
     t.add_argument("--lr", type=pos_float, default=None, help="learning rate (default 1e-3 for adam)")
@@ -87,8 +101,12 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("reproduce", help="train and evaluate every row of Tables I and II")
     r.add_argument("--quick", action="store_true", help="small budgets (<= 3 min; seed 0 unless given)")
     r.add_argument("--seed", type=nonneg_int, default=None, help="one seed (data, models, evaluation)")
-    r.add_argument("--seeds", type=seed_list, default=None,
-                   help="comma-separated seeds, one full run each (default: 0,1,2; --quick: 0)")
+    r.add_argument(
+        "--seeds",
+        type=seed_list,
+        default=None,
+        help="comma-separated seeds, one full run each (default: 0,1,2; --quick: 0)",
+    )
     r.add_argument("--out", default="runs/reproduce")
     r.add_argument("--knobs", nargs="+", choices=KNOB_NAMES)
     r.add_argument("--episodes", type=pos_int, help="evaluation episodes per cell (override)")
@@ -101,8 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--run", help="a reproduce output folder: episodes under the learned policy")
     v.add_argument("--episode", type=nonneg_int, default=0)
     v.add_argument("--seed", type=nonneg_int, default=0)
-    v.add_argument("--port", type=port, default=None,
-                   help="serve on this port (an error if busy); default: any free port")
+    v.add_argument(
+        "--port", type=port, default=None, help="serve on this port (an error if busy); default: any free port"
+    )
     return p
 
 

@@ -1,4 +1,5 @@
 """One function per subcommand of `haptic-click`; each imports what it needs when it runs."""
+
 from __future__ import annotations
 
 import json
@@ -34,8 +35,9 @@ def cmd_simulate(args) -> None:
         from ..store.fileio import output_folder
 
         with output_folder(out):
-            manifest = build_standard(args.standard, out, overwrite=args.force, progress=not args.quiet,
-                                      calibrate=calibrate_standard)
+            manifest = build_standard(
+                args.standard, out, overwrite=args.force, progress=not args.quiet, calibrate=calibrate_standard
+            )
         print(json.dumps(manifest, indent=2))
         return
     from ..data.collection import collect
@@ -101,8 +103,9 @@ def _model_and_elbo(args, data):
         if getattr(args, flag) is not None:
             elbo = dataclasses.replace(elbo, **{key: getattr(args, flag)})
     sizes = {k: getattr(args, k) for k in ("latent_dim", "hidden_dim") if getattr(args, k) is not None}
-    cfg = dataclasses.replace(base, elbo=elbo, **sizes,
-                              **({"ours_free_nats": args.free_nats} if args.free_nats is not None else {}))
+    cfg = dataclasses.replace(
+        base, elbo=elbo, **sizes, **({"ours_free_nats": args.free_nats} if args.free_nats is not None else {})
+    )
     model = build_models(cfg, data.obs_dim, data.n_actions, args.seed, data.continuous_actions)[args.model]
     return model, cfg.ours_elbo(args.seed) if args.model == "ours" else dataclasses.replace(elbo, seed=args.seed)
 
@@ -142,10 +145,23 @@ def cmd_train(args) -> None:
         if norm is not None:
             norm.save(out / FILES["normaliser"], overwrite=True)
             roles += ("normaliser",)
-        write_manifest(out, {"model": args.model, "class": type(model).__name__, "knob": knob, "data": record,
-                             "seed": args.seed, "elbo": dataclasses.asdict(cfg), **split,
-                             "normalise": None if norm is None else norm.kind, "actions": data.action_kind,
-                             "n_actions": data.n_actions, "config": model.config}, roles=roles)
+        write_manifest(
+            out,
+            {
+                "model": args.model,
+                "class": type(model).__name__,
+                "knob": knob,
+                "data": record,
+                "seed": args.seed,
+                "elbo": dataclasses.asdict(cfg),
+                **split,
+                "normalise": None if norm is None else norm.kind,
+                "actions": data.action_kind,
+                "n_actions": data.n_actions,
+                "config": model.config,
+            },
+            roles=roles,
+        )
     print(f"trained {args.model} on {len(train)} sequences; checkpoint {out / FILES['model']}")
 
 
@@ -157,10 +173,21 @@ def cmd_import(args) -> None:
 
     out = _npz_out(args)
     check_writable(out.parent)
-    ds = load_recordings(args.path, args.obs, args.actions, rewards=args.rewards, success=args.success,
-                         fields=args.fields or (), time=args.time, rate=args.rate, dedupe=args.dedupe,
-                         max_trim=args.max_trim, discrete_actions=args.discrete_actions, n_actions=args.n_actions,
-                         meta={"command": " ".join(["haptic-click", *args.argv])})
+    ds = load_recordings(
+        args.path,
+        args.obs,
+        args.actions,
+        rewards=args.rewards,
+        success=args.success,
+        fields=args.fields or (),
+        time=args.time,
+        rate=args.rate,
+        dedupe=args.dedupe,
+        max_trim=args.max_trim,
+        discrete_actions=args.discrete_actions,
+        n_actions=args.n_actions,
+        meta={"command": " ".join(["haptic-click", *args.argv])},
+    )
     ds.save(out, overwrite=args.force)
     summary = {**ds.summary(), "path": str(out), "scale": check_scale(ds) or "ok"}
     summary.pop("meta")
@@ -185,8 +212,10 @@ def cmd_evaluate(args) -> None:
         info, model = _load_run(args.run)
         _, val = load_splits(info, args.run)
         if val is None:
-            raise CLIError(f"{Path(args.run) / 'run.json'}: the run has no held-out data (trained with "
-                           "--val-fraction 0); nothing to evaluate on")
+            raise CLIError(
+                f"{Path(args.run) / 'run.json'}: the run has no held-out data (trained with "
+                "--val-fraction 0); nothing to evaluate on"
+            )
         err = prediction_error(model, val)
         print(json.dumps({str(h): list(v) for h, v in err.items()}))
         return
@@ -196,11 +225,15 @@ def cmd_evaluate(args) -> None:
 
     info, model = _load_run(args.run, need=("model", "q"))
     if info["knob"] not in KNOB_NAMES:
-        raise CLIError(f"{Path(args.run) / 'run.json'}: knob {info['knob']!r} is not a simulator knob "
-                       f"({', '.join(KNOB_NAMES)}); closed-loop evaluation needs one")
+        raise CLIError(
+            f"{Path(args.run) / 'run.json'}: knob {info['knob']!r} is not a simulator knob "
+            f"({', '.join(KNOB_NAMES)}); closed-loop evaluation needs one"
+        )
     if "normaliser" in info["files"]:
-        raise CLIError(f"{Path(args.run) / 'run.json'}: the run reads normalised frames (normaliser.json); "
-                       "closed-loop evaluation feeds the simulator's frames unnormalised and is not supported")
+        raise CLIError(
+            f"{Path(args.run) / 'run.json'}: the run reads normalised frames (normaliser.json); "
+            "closed-loop evaluation feeds the simulator's frames unnormalised and is not supported"
+        )
     q = load_q(Path(args.run) / FILES["q"])
     r = closed_loop(LatentQPolicy(model, q), info["knob"], args.episodes, seed=args.seed)
     print(json.dumps({k: r[k] for k in ("rate", "ci95", "episodes", "failures", "timing")}))
@@ -250,12 +283,22 @@ def cmd_reproduce(args) -> None:
     if args.epochs:
         cfg = dataclasses.replace(cfg, elbo=dataclasses.replace(cfg.elbo, epochs=args.epochs))
     if args.q_iterations:
-        cfg = dataclasses.replace(cfg, q=dataclasses.replace(cfg.q, iterations=args.q_iterations),
-                                  q_paper=dataclasses.replace(cfg.q_paper, iterations=args.q_iterations))
+        cfg = dataclasses.replace(
+            cfg,
+            q=dataclasses.replace(cfg.q, iterations=args.q_iterations),
+            q_paper=dataclasses.replace(cfg.q_paper, iterations=args.q_iterations),
+        )
     res = reproduce(cfg, args.out, force=args.force, progress=not args.quiet)
     print((Path(args.out) / "tables.md").read_text())
     print(f"wrote {Path(args.out) / 'results.json'} in {res['wall_time_s']:.0f} s")
 
 
-COMMANDS = {"simulate": cmd_simulate, "import": cmd_import, "train": cmd_train, "evaluate": cmd_evaluate,
-            "qlearn": cmd_qlearn, "reproduce": cmd_reproduce, "view": cmd_view}
+COMMANDS = {
+    "simulate": cmd_simulate,
+    "import": cmd_import,
+    "train": cmd_train,
+    "evaluate": cmd_evaluate,
+    "qlearn": cmd_qlearn,
+    "reproduce": cmd_reproduce,
+    "view": cmd_view,
+}

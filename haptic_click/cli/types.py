@@ -1,4 +1,5 @@
 """The argument types of the command line (one-line errors saying what was expected) and its error."""
+
 from __future__ import annotations
 
 import argparse

@@ -1,4 +1,5 @@
 """`haptic-click view`: the episodes it offers (data, or a reproduce run's policy) and the viewer serving them."""
+
 from __future__ import annotations
 
 import os
@@ -19,8 +20,9 @@ def cmd_view(args) -> None:
     serve(episodes, port=args.port, block=True)
 
 
-def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: int = 0,
-                     seed: int = 0, n: int = 6) -> list[dict[str, Any]]:
+def episodes_for_cli(
+    knob: str, run: str | os.PathLike | None = None, episode: int = 0, seed: int = 0, n: int = 6
+) -> list[dict[str, Any]]:
     """Episodes for ``haptic-click view``: ``n`` consecutive ones, episode ``episode`` first.
 
     Args:
@@ -39,12 +41,14 @@ def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: i
         from ..data.collection import collect
         from ..data.standard import load_standard
 
-        ds = (load_standard(knob=knob) if seed == 0
-              else collect(knob, (episode + n + 1) // 2, (episode + n + 1) // 2, seed=seed, progress=False))
+        ds = (
+            load_standard(knob=knob)
+            if seed == 0
+            else collect(knob, (episode + n + 1) // 2, (episode + n + 1) // 2, seed=seed, progress=False)
+        )
         if not 0 <= episode < len(ds):
             raise ValueError(f"--episode {episode}: the {knob} data has {len(ds)} episodes")
-        return [episode_from_dataset(ds, i, name=f"{knob} #{i}")
-                for i in range(episode, min(episode + n, len(ds)))]
+        return [episode_from_dataset(ds, i, name=f"{knob} #{i}") for i in range(episode, min(episode + n, len(ds)))]
     from types import SimpleNamespace
 
     from ..control.policy import QRecorder
@@ -54,7 +58,13 @@ def episodes_for_cli(knob: str, run: str | os.PathLike | None = None, episode: i
     policy = QRecorder(load_policy(run, knob))
     out = rollout(BatchSim(knob, episode_seeds(seed, "evaluate", episode, episode + n)), policy)
     q = np.stack(policy.q + policy.q[-1:], axis=1)  # Q(s_t, .) of row t; the last row repeats
-    ds = SimpleNamespace(obs=out["obs"], actions=out["actions"], rewards=out["rewards"], lengths=out["lengths"],
-                         success=out["success"], truth=out, meta={"knob": knob})
-    return [episode_from_dataset(ds, b, q_values=q[b], name=f"{knob} #{episode + b} ours")
-            for b in range(n)]
+    ds = SimpleNamespace(
+        obs=out["obs"],
+        actions=out["actions"],
+        rewards=out["rewards"],
+        lengths=out["lengths"],
+        success=out["success"],
+        truth=out,
+        meta={"knob": knob},
+    )
+    return [episode_from_dataset(ds, b, q_values=q[b], name=f"{knob} #{episode + b} ours") for b in range(n)]

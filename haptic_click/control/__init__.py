@@ -8,6 +8,7 @@
 The simulator's own controllers (chance, the blind plan, the click oracle) are in
 `haptic_click.sim.controller`.
 """
+
 from __future__ import annotations
 
 from .closed_loop import closed_loop

@@ -6,6 +6,7 @@ as one batch: the batched simulator and one batched policy step for all
 running episodes. The simulator's ground truth scores the episodes; the
 policy never sees it.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -20,8 +21,15 @@ from ..sim.seeding import episode_seeds
 from ..sim.stats import success_summary
 
 
-def closed_loop(policy, knob: str | KnobSpec, n_episodes: int = 200, seed: int = 0,
-                batch_size: int = 500, keep_rollout: bool = False, stream: str = "evaluate") -> dict[str, Any]:
+def closed_loop(
+    policy,
+    knob: str | KnobSpec,
+    n_episodes: int = 200,
+    seed: int = 0,
+    batch_size: int = 500,
+    keep_rollout: bool = False,
+    stream: str = "evaluate",
+) -> dict[str, Any]:
     """Run `policy` on `n_episodes` fresh episodes of `knob`.
 
     Args:
@@ -57,7 +65,9 @@ def closed_loop(policy, knob: str | KnobSpec, n_episodes: int = 200, seed: int =
     result = {
         **success_summary(success, failure),
         "timing": {"mean_s": float(d.mean()) if k else None, "std_s": float(d.std()) if k else None, "n": k},
-        "success": success, "failure": failure, "stop_delay_s": delay,
+        "success": success,
+        "failure": failure,
+        "stop_delay_s": delay,
     }
     if keep_rollout:
         result["rollouts"] = outs

@@ -5,6 +5,7 @@ its own last phase. The plan only moves forward (hold -> rotate -> stop), so
 the learned policies choose among the phases at or after the current one.
 None of them reads the simulator's ground truth.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -55,8 +56,9 @@ def fit_timer(data: HapticDataset, smooth: int = 2) -> NominalPlan:
         raise ValueError("fit_timer needs sequences that rotate (phase 1)")
     ok = np.asarray(data.success, dtype=float)
     cands = np.arange(max(int(rot[rot > 0].min()), 1), int(rot.max()) + 1)
-    rates = np.array([ok[np.abs(rot - r) <= smooth].mean() if (np.abs(rot - r) <= smooth).any() else 0.0
-                      for r in cands])
+    rates = np.array(
+        [ok[np.abs(rot - r) <= smooth].mean() if (np.abs(rot - r) <= smooth).any() else 0.0 for r in cands]
+    )
     plan = NominalPlan(plan_hold_steps(data), int(cands[int(np.argmax(rates))]))
     plan.name = "timer"
     return plan
@@ -84,8 +86,10 @@ class LatentQPolicy:
 
     def __init__(self, model: Representation, q: QNetwork, name: str = "ours", hold_steps: int | None = None):
         if model.continuous_actions:
-            raise ValueError(f"LatentQPolicy: the policy chooses discrete phases; {type(model).__name__} reads "
-                             f"continuous actions (width {model.n_actions})")
+            raise ValueError(
+                f"LatentQPolicy: the policy chooses discrete phases; {type(model).__name__} reads "
+                f"continuous actions (width {model.n_actions})"
+            )
         if q.feature_dim != model.feature_dim:
             raise ValueError(f"Q-network expects {q.feature_dim} features, the model gives {model.feature_dim}")
         if hold_steps is not None and hold_steps < 0:

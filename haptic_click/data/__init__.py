@@ -9,6 +9,7 @@
 
 Importing it needs numpy only; torch loads with the first batch.
 """
+
 from __future__ import annotations
 
 from .batches import batch_mask, iterate_batches
@@ -17,5 +18,13 @@ from .collection import collect
 from .dataset import SCHEMA_VERSION, HapticDataset
 from .standard import dataset_for_seed, load_standard
 
-__all__ = ["DatasetError", "HapticDataset", "SCHEMA_VERSION", "batch_mask", "collect", "dataset_for_seed",
-           "iterate_batches", "load_standard"]
+__all__ = [
+    "DatasetError",
+    "HapticDataset",
+    "SCHEMA_VERSION",
+    "batch_mask",
+    "collect",
+    "dataset_for_seed",
+    "iterate_batches",
+    "load_standard",
+]

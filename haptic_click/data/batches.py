@@ -1,4 +1,5 @@
 """Minibatches of any source: a `HapticDataset` or one batch dict (the data layer's torch side)."""
+
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
@@ -66,8 +67,10 @@ def dataset_batch(ds: "HapticDataset", sel: np.ndarray) -> dict[str, torch.Tenso
     lengths = ds.lengths[sel]
     L = int(lengths.max())
 
-    return {"obs": torch.from_numpy(ds.obs[sel, :L]),
-            "actions": torch.from_numpy(ds.actions[sel, :L]),
-            "rewards": torch.from_numpy(ds.rewards[sel, :L].astype(np.int64)),
-            "mask": torch.from_numpy(np.arange(L) < lengths[:, None]),
-            "lengths": torch.from_numpy(lengths)}
+    return {
+        "obs": torch.from_numpy(ds.obs[sel, :L]),
+        "actions": torch.from_numpy(ds.actions[sel, :L]),
+        "rewards": torch.from_numpy(ds.rewards[sel, :L].astype(np.int64)),
+        "mask": torch.from_numpy(np.arange(L) < lengths[:, None]),
+        "lengths": torch.from_numpy(lengths),
+    }

@@ -117,27 +117,34 @@ def action_field(src, x, N, T, n_actions, lens):
     """
     if x.ndim == 3:
         if x.shape[:2] != (N, T) or x.shape[2] < 1:
-            raise _err(src, "actions", f"expected shape [N, T, A] = [{N}, {T}, A >= 1] for continuous "
-                       f"actions, got {list(x.shape)}")
+            raise _err(
+                src,
+                "actions",
+                f"expected shape [N, T, A] = [{N}, {T}, A >= 1] for continuous actions, got {list(x.shape)}",
+            )
         if x.dtype.kind not in "fiu":
             raise _err(src, "actions", f"continuous actions must be numbers, got dtype {x.dtype}")
         with np.errstate(over="ignore"):
             x = x.astype(np.float32)
         _check_values(src, "actions", x, np.isfinite(x), "finite (as float32)", lens)
         if n_actions is not None and n_actions != x.shape[2]:
-            raise _err(src, "n_actions", f"{n_actions!r} given, but the continuous actions have width "
-                       f"{x.shape[2]} (pass n_actions=None or {x.shape[2]})")
+            raise _err(
+                src,
+                "n_actions",
+                f"{n_actions!r} given, but the continuous actions have width "
+                f"{x.shape[2]} (pass n_actions=None or {x.shape[2]})",
+            )
         return x, int(x.shape[2])
-    if isinstance(n_actions, (bool, np.bool_)) or not isinstance(n_actions, (int, np.integer)) \
-            or n_actions < 1:
+    if isinstance(n_actions, (bool, np.bool_)) or not isinstance(n_actions, (int, np.integer)) or n_actions < 1:
         raise _err(src, "n_actions", f"expected an integer >= 1 (the number of phases), got {n_actions!r}")
     try:
         a = _int_field(src, "actions", x, (N, T), 0, n_actions - 1, f"in [0, {n_actions})", lens)
     except DatasetError as e:
         if "integers" not in str(e) and "[N, T]" not in str(e):
             raise
-        raise DatasetError(f"{e}; phases are integers [N, T], continuous actions (e.g. joint "
-                           "velocities) go as floats [N, T, A]") from None
+        raise DatasetError(
+            f"{e}; phases are integers [N, T], continuous actions (e.g. joint velocities) go as floats [N, T, A]"
+        ) from None
     return a.astype(np.int64), int(n_actions)
 
 
@@ -172,11 +179,13 @@ def truth_field(src: str, truth, N: int, T: int, lens: np.ndarray) -> dict[str, 
         except (ValueError, TypeError) as e:
             raise _err(src, field, f"not a rectangular array ({e})") from e
         if v.dtype.kind not in "biufU":
-            raise _err(src, field, f"expected bools, numbers or unicode strings, got dtype "
-                       f"{v.dtype} (object arrays are not allowed)")
+            raise _err(
+                src,
+                field,
+                f"expected bools, numbers or unicode strings, got dtype {v.dtype} (object arrays are not allowed)",
+            )
         if v.shape not in ((N,), (N, T)):
-            raise _err(src, field, f"expected shape [N] = [{N}] or [N, T] = [{N}, {T}], "
-                       f"got {list(v.shape)}")
+            raise _err(src, field, f"expected shape [N] = [{N}] or [N, T] = [{N}, {T}], got {list(v.shape)}")
         if v.dtype.kind == "f":
             _check_values(src, field, v, np.isfinite(v), "finite", lens)
         out[key] = v
@@ -201,9 +210,12 @@ def pad_ragged(src: str, obs, actions, rewards, truth):
     actions = _pad(src, "actions", actions, lengths, T)
     if rewards is not None:
         rewards = _pad(src, "rewards", rewards, lengths, T)
-    truth = {k: _pad(src, TRUTH_PREFIX + k, v, lengths, T)
-             if isinstance(v, list | tuple) and all(np.ndim(e) >= 1 for e in v) else v
-             for k, v in (truth or {}).items()}
+    truth = {
+        k: _pad(src, TRUTH_PREFIX + k, v, lengths, T)
+        if isinstance(v, list | tuple) and all(np.ndim(e) >= 1 for e in v)
+        else v
+        for k, v in (truth or {}).items()
+    }
     return obs, actions, rewards, truth, lengths
 
 
@@ -216,6 +228,9 @@ def guess_n_actions(actions) -> int | None:
     ok = a.size and a.dtype.kind in "iuf" and np.isfinite(a).all()
     n_actions = max(int(np.floor(a.max())) + 1, 1) if ok else 1
     if ok:
-        warnings.warn(f"from_arrays: n_actions not given; using max(actions) + 1 = {n_actions} "
-                      "phases (pass n_actions= to state it)", stacklevel=3)
+        warnings.warn(
+            f"from_arrays: n_actions not given; using max(actions) + 1 = {n_actions} "
+            "phases (pass n_actions= to state it)",
+            stacklevel=3,
+        )
     return n_actions

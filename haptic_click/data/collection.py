@@ -1,4 +1,5 @@
 """Datasets from the simulator: the chance controller's episodes, recorded as the paper did."""
+
 from __future__ import annotations
 
 from ..sim.episodes import collect_arrays
@@ -6,8 +7,15 @@ from ..sim.knobs import KnobSpec
 from .dataset import HapticDataset
 
 
-def collect(knob: str | KnobSpec, n_success: int, n_failure: int, seed: int = 0,
-            batch_size: int = 256, max_episodes: int = 20000, progress: bool = True) -> HapticDataset:
+def collect(
+    knob: str | KnobSpec,
+    n_success: int,
+    n_failure: int,
+    seed: int = 0,
+    batch_size: int = 256,
+    max_episodes: int = 20000,
+    progress: bool = True,
+) -> HapticDataset:
     """Collect a dataset with the chance controller (the paper's procedure).
 
     Episodes run in batches; every episode (its physics and its plan) draws
@@ -28,5 +36,8 @@ def collect(knob: str | KnobSpec, n_success: int, n_failure: int, seed: int = 0,
         `HapticDataset` with ground truth (`truth`) and metadata (`meta`); the arrays are
         those of `haptic_click.sim.episodes.collect_arrays`.
     """
-    return HapticDataset(**collect_arrays(knob, n_success, n_failure, seed=seed, batch_size=batch_size,
-                                          max_episodes=max_episodes, progress=progress))
+    return HapticDataset(
+        **collect_arrays(
+            knob, n_success, n_failure, seed=seed, batch_size=batch_size, max_episodes=max_episodes, progress=progress
+        )
+    )

@@ -41,7 +41,6 @@ if TYPE_CHECKING:  # torch loads only when batches are asked for: the simulator 
     import torch
 
 
-
 class HapticDataset:
     """Episodes of tactile observations with actions, expert rewards and optional ground truth.
 
@@ -79,8 +78,9 @@ class HapticDataset:
         DatasetError: a missing field, wrong shape or dtype, NaN/inf, or out-of-range value.
     """
 
-    def __init__(self, obs, actions, rewards, lengths, success, truth=None, meta=None,
-                 n_actions=3, *, source: str = "<arrays>"):
+    def __init__(
+        self, obs, actions, rewards, lengths, success, truth=None, meta=None, n_actions=3, *, source: str = "<arrays>"
+    ):
         src = str(source)
         arr = {}
         for name, value in zip(ARRAYS, (obs, actions, rewards, lengths, success)):
@@ -102,8 +102,16 @@ class HapticDataset:
             x = x.astype(np.float32)
         _check_values(src, "obs", x, np.isfinite(x), "finite (as float32)", lens)
         self.actions, self.n_actions = action_field(src, arr["actions"], N, T, n_actions, lens)
-        r = _int_field(src, "rewards", arr["rewards"], (N, T), -1, 1, "in {-1, 0, 1} (the expert labels; "
-                       "other per-step or per-recording values belong in truth)", lens)
+        r = _int_field(
+            src,
+            "rewards",
+            arr["rewards"],
+            (N, T),
+            -1,
+            1,
+            "in {-1, 0, 1} (the expert labels; other per-step or per-recording values belong in truth)",
+            lens,
+        )
         self.obs, self.lengths = x, lens
         self.rewards = r.astype(np.int8)
         self.success = bool_field(src, "success", arr["success"], (N,)).astype(bool)
@@ -111,8 +119,9 @@ class HapticDataset:
         self.meta = json_meta(src, meta)
 
     @classmethod
-    def from_arrays(cls, obs, actions, rewards=None, success=None, truth=None, meta=None,
-                    n_actions=None, *, lengths=None) -> HapticDataset:
+    def from_arrays(
+        cls, obs, actions, rewards=None, success=None, truth=None, meta=None, n_actions=None, *, lengths=None
+    ) -> HapticDataset:
         """Build a dataset from your own recordings, ragged or padded, of any width ``D``.
 
         Args:
@@ -147,8 +156,9 @@ class HapticDataset:
         return cls(obs, actions, rewards, lengths, success, truth, meta, n_actions)
 
     @classmethod
-    def from_csv(cls, path: str | os.PathLike, obs: str | Sequence[str], actions: str | Sequence[str],
-                 **options: Any) -> HapticDataset:
+    def from_csv(
+        cls, path: str | os.PathLike, obs: str | Sequence[str], actions: str | Sequence[str], **options: Any
+    ) -> HapticDataset:
         """Import your own recordings from CSV files (standard library ``csv``, no pandas).
 
         A thin front of `haptic_click.recordings.load_recordings`, which documents the layouts
@@ -229,9 +239,16 @@ class HapticDataset:
     def subset(self, idx) -> HapticDataset:
         """Episodes ``idx`` (int, slice, index or bool array); keeps the padded length ``T``."""
         sel = self._index(idx)
-        return HapticDataset(self.obs[sel], self.actions[sel], self.rewards[sel],
-                             self.lengths[sel], self.success[sel],
-                             {k: v[sel] for k, v in self.truth.items()}, self.meta, self.n_actions)
+        return HapticDataset(
+            self.obs[sel],
+            self.actions[sel],
+            self.rewards[sel],
+            self.lengths[sel],
+            self.success[sel],
+            {k: v[sel] for k, v in self.truth.items()},
+            self.meta,
+            self.n_actions,
+        )
 
     __getitem__ = subset
 
@@ -241,11 +258,13 @@ class HapticDataset:
         Everything else (actions, rewards, lengths, success, truth, meta) is kept; the result is
         validated like any dataset (padding included).
         """
-        return HapticDataset(obs, self.actions, self.rewards, self.lengths, self.success, self.truth,
-                             self.meta, self.n_actions)
+        return HapticDataset(
+            obs, self.actions, self.rewards, self.lengths, self.success, self.truth, self.meta, self.n_actions
+        )
 
-    def split(self, val_fraction: float = 0.2, seed: int | np.random.Generator | None = 0,
-              by: str | None = None) -> tuple[HapticDataset, HapticDataset]:
+    def split(
+        self, val_fraction: float = 0.2, seed: int | np.random.Generator | None = 0, by: str | None = None
+    ) -> tuple[HapticDataset, HapticDataset]:
         """Split by episode into ``(train, val)``, keeping the success ratio in both parts.
 
         ``round(val_fraction * N)`` episodes (at least 1, at most ``N - 1``) go to ``val``;
@@ -285,9 +304,13 @@ class HapticDataset:
         """
         return dataset_batch(self, self._index(idx))
 
-    def batches(self, batch_size: int, shuffle: bool = True,
-                seed: int | np.random.Generator | None = None,
-                drop_last: bool = False) -> Iterator[dict[str, torch.Tensor]]:
+    def batches(
+        self,
+        batch_size: int,
+        shuffle: bool = True,
+        seed: int | np.random.Generator | None = None,
+        drop_last: bool = False,
+    ) -> Iterator[dict[str, torch.Tensor]]:
         """One pass of minibatches (dicts as in `to_batch`) over all episodes.
 
         Args:
@@ -302,16 +325,24 @@ class HapticDataset:
         n = len(self)
         order = np.random.default_rng(seed).permutation(n) if shuffle else np.arange(n)
         stop = n - n % batch_size if drop_last else n
-        return (self.to_batch(order[i:i + batch_size]) for i in range(0, stop, batch_size))
+        return (self.to_batch(order[i : i + batch_size]) for i in range(0, stop, batch_size))
 
     def summary(self) -> dict[str, Any]:
         """Counts and sizes: episodes, successes, lengths, dimensions, truth names, meta."""
-        return {"episodes": len(self), "successes": int(self.success.sum()),
-                "failures": int((~self.success).sum()),
-                "mean_length": float(self.lengths.mean()), "min_length": int(self.lengths.min()),
-                "max_length": int(self.lengths.max()), "padded_length": self.padded_length,
-                "obs_dim": self.obs_dim, "actions": self.action_kind, "n_actions": self.n_actions,
-                "truth": sorted(self.truth), "meta": self.meta}
+        return {
+            "episodes": len(self),
+            "successes": int(self.success.sum()),
+            "failures": int((~self.success).sum()),
+            "mean_length": float(self.lengths.mean()),
+            "min_length": int(self.lengths.min()),
+            "max_length": int(self.lengths.max()),
+            "padded_length": self.padded_length,
+            "obs_dim": self.obs_dim,
+            "actions": self.action_kind,
+            "n_actions": self.n_actions,
+            "truth": sorted(self.truth),
+            "meta": self.meta,
+        }
 
     def __repr__(self) -> str:
         return f"HapticDataset({', '.join(f'{k}={v!r}' for k, v in self.summary().items())})"

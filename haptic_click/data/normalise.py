@@ -22,6 +22,7 @@ to a live stream on the robot::
 `check_scale` measures how far observations are from that unit scale; ``train_elbo`` warns
 (`ScaleWarning`) and ``haptic-click train`` refuses raw data with a hint.
 """
+
 from __future__ import annotations
 
 import abc
@@ -57,9 +58,11 @@ def check_scale(data: Any, limit: float = SCALE_LIMIT) -> str | None:
     p99 = float(np.percentile(frames, 99)) if frames.size else 0.0
     if p99 <= limit:
         return None
-    return (f"field 'obs': 99th percentile of |value| is {p99:.3g} (raw counts?), but the models expect values "
-            f"of order 1: normalise first (haptic_click.normalise.ZScore or GraspRelative, fitted on the "
-            f"training split; `haptic-click train --normalise zscore`)")
+    return (
+        f"field 'obs': 99th percentile of |value| is {p99:.3g} (raw counts?), but the models expect values "
+        f"of order 1: normalise first (haptic_click.normalise.ZScore or GraspRelative, fitted on the "
+        f"training split; `haptic-click train --normalise zscore`)"
+    )
 
 
 class Normaliser(abc.ABC):
@@ -173,11 +176,19 @@ class GraspRelative(Normaliser):
 
     kind = "grasp"
 
-    def __init__(self, grasp_frames: int = 1, quantile: float = 0.99, within: float = 1.0,
-                 min_scale: float = 1e-6, clip: float | None = None):
+    def __init__(
+        self,
+        grasp_frames: int = 1,
+        quantile: float = 0.99,
+        within: float = 1.0,
+        min_scale: float = 1e-6,
+        clip: float | None = None,
+    ):
         if int(grasp_frames) < 1 or not 0 < quantile <= 1 or within <= 0:
-            raise ValueError(f"GraspRelative: need grasp_frames >= 1, 0 < quantile <= 1 and within > 0, got "
-                             f"{grasp_frames}, {quantile}, {within}")
+            raise ValueError(
+                f"GraspRelative: need grasp_frames >= 1, 0 < quantile <= 1 and within > 0, got "
+                f"{grasp_frames}, {quantile}, {within}"
+            )
         self.grasp_frames, self.quantile, self.within = int(grasp_frames), float(quantile), float(within)
         self.min_scale, self.clip, self._dim = float(min_scale), clip, None
 
@@ -201,8 +212,14 @@ class GraspRelative(Normaliser):
         return (out if self.clip is None else np.clip(out, -self.clip, self.clip)).astype(np.float32)
 
     def state(self):
-        return {"grasp_frames": self.grasp_frames, "quantile": self.quantile, "within": self.within,
-                "min_scale": self.min_scale, "clip": self.clip, "scale": self.scale.tolist()}
+        return {
+            "grasp_frames": self.grasp_frames,
+            "quantile": self.quantile,
+            "within": self.within,
+            "min_scale": self.min_scale,
+            "clip": self.clip,
+            "scale": self.scale.tolist(),
+        }
 
 
 NORMALISERS = {"zscore": ZScore, "grasp": GraspRelative}
@@ -221,8 +238,9 @@ def load_normaliser(path: str | os.PathLike) -> Normaliser:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise ValueError(f"{path}: not a readable normaliser ({e})") from None
     if not isinstance(d, dict) or d.get("format") != FORMAT or d.get("kind") not in NORMALISERS:
-        raise ValueError(f"{path}: field 'format'/'kind': not a haptic_click normaliser "
-                         f"(kinds: {', '.join(NORMALISERS)})")
+        raise ValueError(
+            f"{path}: field 'format'/'kind': not a haptic_click normaliser (kinds: {', '.join(NORMALISERS)})"
+        )
     arrays = ("mean", "std") if d["kind"] == "zscore" else ("scale",)
     settings = {k: v for k, v in d.items() if k not in ("format", "kind", *arrays)}
     try:

@@ -11,6 +11,7 @@ File format: ``.npz`` without pickle, schema version :data:`SCHEMA_VERSION`, key
 carry a fixed timestamp, so saving the same dataset twice gives identical bytes.
 `write_dataset` and `read_dataset` write and read it.
 """
+
 from __future__ import annotations
 
 import json
@@ -95,10 +96,13 @@ def write_dataset(ds: "HapticDataset", path: str | os.PathLike, overwrite: bool 
         raise FileExistsError(f"{path}: already exists; pass overwrite=True to replace it")
     if not path.parent.is_dir():
         raise FileNotFoundError(f"{path}: directory {path.parent} does not exist")
-    arrays = {"schema_version": np.int64(SCHEMA_VERSION), "n_actions": np.int64(ds.n_actions),
-              "meta": np.array(json.dumps(ds.meta, sort_keys=True)),
-              **{name: getattr(ds, name) for name in ARRAYS},
-              **{TRUTH_PREFIX + k: ds.truth[k] for k in sorted(ds.truth)}}
+    arrays = {
+        "schema_version": np.int64(SCHEMA_VERSION),
+        "n_actions": np.int64(ds.n_actions),
+        "meta": np.array(json.dumps(ds.meta, sort_keys=True)),
+        **{name: getattr(ds, name) for name in ARRAYS},
+        **{TRUTH_PREFIX + k: ds.truth[k] for k in sorted(ds.truth)},
+    }
     save_npz(path, arrays, overwrite)
     return path
 
@@ -118,8 +122,9 @@ def read_dataset(path: str | os.PathLike) -> dict[str, Any]:
         raise _err(src, "schema_version", "missing (not a haptic_click dataset?)")
     version = _scalar_int(src, "schema_version", data.pop("schema_version"))
     if version != SCHEMA_VERSION:
-        raise _err(src, "schema_version", f"unknown version {version} (this version of "
-                   f"haptic_click reads {SCHEMA_VERSION})")
+        raise _err(
+            src, "schema_version", f"unknown version {version} (this version of haptic_click reads {SCHEMA_VERSION})"
+        )
     for name in (*ARRAYS, "n_actions"):
         if name not in data:
             raise _err(src, name, "missing")
@@ -131,7 +136,7 @@ def read_dataset(path: str | os.PathLike) -> dict[str, Any]:
         meta = json.loads(meta.item())
     except ValueError as e:
         raise _err(src, "meta", f"invalid JSON ({e})") from e
-    truth = {k[len(TRUTH_PREFIX):]: data.pop(k) for k in sorted(data) if k.startswith(TRUTH_PREFIX)}
+    truth = {k[len(TRUTH_PREFIX) :]: data.pop(k) for k in sorted(data) if k.startswith(TRUTH_PREFIX)}
     arrays = {name: data.pop(name) for name in ARRAYS}
     if data:
         raise _err(src, sorted(data)[0], f"unknown field in schema version {SCHEMA_VERSION}")

@@ -19,6 +19,7 @@ the patterns and then of the header. ``dedupe=True`` drops rows whose observatio
 previous row's (a sensor updating at 10 Hz in a 40 Hz log). Every error is one line naming the
 file and the field (and the column and row where there is one).
 """
+
 from __future__ import annotations
 
 import csv
@@ -135,8 +136,12 @@ def join(files: Sequence[Path], time: str | None = None, rate: float | None = No
             raise _err(files[0], "time", "resampling to a rate needs a time column (time=...)")
         n = [len(cells) for _, cells in tables]
         if max(n) - min(n) > max_trim:
-            raise _err(files[n.index(min(n))], "rows", f"{min(n)} rows, but {files[n.index(max(n))].name} has "
-                       f"{max(n)}: more than max_trim={max_trim} apart (files of different rates need a time column)")
+            raise _err(
+                files[n.index(min(n))],
+                "rows",
+                f"{min(n)} rows, but {files[n.index(max(n))].name} has "
+                f"{max(n)}: more than max_trim={max_trim} apart (files of different rates need a time column)",
+            )
         return [c for h, _ in tables for c in h], np.concatenate([cells[: min(n)] for _, cells in tables], 1)
     stamps = []
     for f, t in zip(files, tables):
@@ -169,11 +174,21 @@ def _per_recording(table: Table, col: str, src: Any, field: str) -> str:
     return str(values[0]).strip()
 
 
-def load_recordings(path: str | os.PathLike, obs: str | Sequence[str], actions: str | Sequence[str],
-                    rewards: str | None = None, success: str | None = None, fields: str | Sequence[str] = (),
-                    time: str | None = None, rate: float | None = None, dedupe: bool = False, max_trim: int = 2,
-                    discrete_actions: bool = False, n_actions: int | None = None,
-                    meta: dict[str, Any] | None = None) -> HapticDataset:
+def load_recordings(
+    path: str | os.PathLike,
+    obs: str | Sequence[str],
+    actions: str | Sequence[str],
+    rewards: str | None = None,
+    success: str | None = None,
+    fields: str | Sequence[str] = (),
+    time: str | None = None,
+    rate: float | None = None,
+    dedupe: bool = False,
+    max_trim: int = 2,
+    discrete_actions: bool = False,
+    n_actions: int | None = None,
+    meta: dict[str, Any] | None = None,
+) -> HapticDataset:
     """Import recordings from CSV files (``HapticDataset.from_csv``).
 
     Args:
@@ -226,11 +241,25 @@ def load_recordings(path: str | os.PathLike, obs: str | Sequence[str], actions: 
             truth[f] = np.array([float(v) for v in values])
         except ValueError:
             truth[f] = np.array(values)
-    info = {"source": str(Path(path)), "columns": cols, "time": time, "rate_hz": rate, "dedupe": dedupe,
-            "actions": "discrete" if discrete_actions else "continuous", **(meta or {})}
+    info = {
+        "source": str(Path(path)),
+        "columns": cols,
+        "time": time,
+        "rate_hz": rate,
+        "dedupe": dedupe,
+        "actions": "discrete" if discrete_actions else "continuous",
+        **(meta or {}),
+    }
     try:
-        return HapticDataset.from_arrays(o_list, a_list, r_list or None, np.array(s_list) if s_list else None,
-                                         truth, info, n_actions if discrete_actions else None)
+        return HapticDataset.from_arrays(
+            o_list,
+            a_list,
+            r_list or None,
+            np.array(s_list) if s_list else None,
+            truth,
+            info,
+            n_actions if discrete_actions else None,
+        )
     except DatasetError as e:  # name the folder, not "<arrays>", and the recording of an episode
         msg = str(e).replace("<arrays>", str(path), 1)
         if "(episode " in msg:

@@ -1,5 +1,6 @@
 """Splitting a dataset by episode (or by group) and joining datasets: the index work of
 `HapticDataset.split` and `HapticDataset.concat`."""
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -13,8 +14,9 @@ if TYPE_CHECKING:
     from .dataset import HapticDataset
 
 
-def split_indices(ds: "HapticDataset", val_fraction: float, seed: int | np.random.Generator | None,
-                  by: str | None) -> tuple[np.ndarray, np.ndarray]:
+def split_indices(
+    ds: "HapticDataset", val_fraction: float, seed: int | np.random.Generator | None, by: str | None
+) -> tuple[np.ndarray, np.ndarray]:
     """Sorted episode indices ``(train, val)`` of `HapticDataset.split` (which documents the rule).
 
     Raises:
@@ -22,18 +24,15 @@ def split_indices(ds: "HapticDataset", val_fraction: float, seed: int | np.rando
     """
     n = len(ds)
     if not 0 < val_fraction < 1 or n < 2:
-        raise ValueError(f"split needs 0 < val_fraction < 1 and >= 2 episodes, got "
-                         f"{val_fraction} and {n}")
+        raise ValueError(f"split needs 0 < val_fraction < 1 and >= 2 episodes, got {val_fraction} and {n}")
     rng = np.random.default_rng(seed)
     n_val = int(np.clip(round(val_fraction * n), 1, n - 1))
     if by is not None:
         val = _group_val(ds, by, n_val, rng)
     else:
         succ, fail = np.flatnonzero(ds.success), np.flatnonzero(~ds.success)
-        k = int(np.clip(round(n_val * len(succ) / n), n_val - min(len(fail), n_val),
-                        min(len(succ), n_val)))
-        val = np.sort(np.concatenate([rng.choice(succ, k, replace=False),
-                                      rng.choice(fail, n_val - k, replace=False)]))
+        k = int(np.clip(round(n_val * len(succ) / n), n_val - min(len(fail), n_val), min(len(succ), n_val)))
+        val = np.sort(np.concatenate([rng.choice(succ, k, replace=False), rng.choice(fail, n_val - k, replace=False)]))
     return np.setdiff1d(np.arange(n), val), val
 
 
@@ -64,24 +63,32 @@ def concat_fields(datasets: Sequence["HapticDataset"]) -> dict[str, Any]:
         raise ValueError("concat needs at least one dataset")
     src, first = "<concat>", ds[0]
     for j, d in enumerate(ds[1:], 1):
-        for field, a, b in (("obs", d.obs_dim, first.obs_dim),
-                            ("actions", d.action_kind, first.action_kind),
-                            ("n_actions", d.n_actions, first.n_actions),
-                            ("truth", sorted(d.truth), sorted(first.truth))):
+        for field, a, b in (
+            ("obs", d.obs_dim, first.obs_dim),
+            ("actions", d.action_kind, first.action_kind),
+            ("n_actions", d.n_actions, first.n_actions),
+            ("truth", sorted(d.truth), sorted(first.truth)),
+        ):
             if a != b:
                 raise _err(src, field, f"dataset {j} has {a}, dataset 0 has {b}")
         for k, v in d.truth.items():
             w = first.truth[k]
             if v.ndim != w.ndim or _kind(v) != _kind(w):
-                raise _err(src, TRUTH_PREFIX + k, f"dataset {j} has {v.dtype} {list(v.shape)}, "
-                           f"dataset 0 has {w.dtype} {list(w.shape)}")
+                raise _err(
+                    src,
+                    TRUTH_PREFIX + k,
+                    f"dataset {j} has {v.dtype} {list(v.shape)}, dataset 0 has {w.dtype} {list(w.shape)}",
+                )
     T = max(d.padded_length for d in ds)
 
     def cat(arrays):
         return np.concatenate([_pad_time(x, T) if x.ndim >= 2 else x for x in arrays])
 
     truth = {k: cat([d.truth[k] for d in ds]) for k in first.truth}
-    meta = first.meta if all(d.meta == first.meta for d in ds) else {
-        "parts": [d.meta for d in ds]}
-    return {**{name: cat([getattr(d, name) for d in ds]) for name in ARRAYS}, "truth": truth, "meta": meta,
-            "n_actions": first.n_actions}
+    meta = first.meta if all(d.meta == first.meta for d in ds) else {"parts": [d.meta for d in ds]}
+    return {
+        **{name: cat([getattr(d, name) for d in ds]) for name in ARRAYS},
+        "truth": truth,
+        "meta": meta,
+        "n_actions": first.n_actions,
+    }

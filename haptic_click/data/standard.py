@@ -5,6 +5,7 @@ it is there (checking the manifest's checksums); otherwise it regenerates the
 files with the recorded recipe into a cache folder
 (`$HAPTIC_CLICK_CACHE`, default `~/.cache/haptic_click`) and loads them.
 """
+
 from __future__ import annotations
 
 import json
@@ -21,8 +22,7 @@ DEFAULT = "knobs-v2"
 """The standard dataset of `load_standard`, `reproduce` and the notebooks."""
 
 STANDARD = {
-    "knobs-v2": {"knobs": KNOB_NAMES, "n_success": 200, "n_failure": 200,
-                 "seed": 0, "batch_size": 256},
+    "knobs-v2": {"knobs": KNOB_NAMES, "n_success": 200, "n_failure": 200, "seed": 0, "batch_size": 256},
 }
 """Recipes of the standard datasets: `collect(knob, n_success, n_failure, seed, batch_size)`."""
 
@@ -41,8 +41,13 @@ def cache_dir() -> Path:
     return Path(os.environ.get("HAPTIC_CLICK_CACHE", Path.home() / ".cache" / "haptic_click"))
 
 
-def build_standard(name: str, out: Path, overwrite: bool = False, progress: bool = True,
-                   calibrate: Callable[[dict[str, HapticDataset]], dict] | None = None) -> dict:
+def build_standard(
+    name: str,
+    out: Path,
+    overwrite: bool = False,
+    progress: bool = True,
+    calibrate: Callable[[dict[str, HapticDataset]], dict] | None = None,
+) -> dict:
     """Generate every file of a standard dataset into `out`, plus `manifest.json` and `README.md`.
 
     Args:
@@ -63,15 +68,24 @@ def build_standard(name: str, out: Path, overwrite: bool = False, progress: bool
     out.mkdir(parents=True, exist_ok=True)
     files, datasets = {}, {}
     for knob in recipe["knobs"]:
-        ds = collect(knob, recipe["n_success"], recipe["n_failure"], seed=recipe["seed"],
-                     batch_size=recipe["batch_size"], progress=progress)
+        ds = collect(
+            knob,
+            recipe["n_success"],
+            recipe["n_failure"],
+            seed=recipe["seed"],
+            batch_size=recipe["batch_size"],
+            progress=progress,
+        )
         ds.meta["dataset"] = name
         ds.meta["command"] = f"haptic-click simulate --standard {name} --out DIR"
         path = ds.save(out / f"{knob}.npz", overwrite=overwrite)
         files[path.name] = sha256(path)
         datasets[knob] = ds
-    manifest = {"name": name, "recipe": {k: list(v) if isinstance(v, tuple) else v
-                                         for k, v in recipe.items()}, "files": files}
+    manifest = {
+        "name": name,
+        "recipe": {k: list(v) if isinstance(v, tuple) else v for k, v in recipe.items()},
+        "files": files,
+    }
     atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
     from .datasheet import datasheet
 
@@ -110,8 +124,10 @@ def load_standard(name: str = DEFAULT, knob: str = "stirrer", progress: bool = F
         if path.exists() and manifest.exists():
             want = json.loads(manifest.read_text())["files"].get(path.name)
             if want != sha256(path):
-                raise DatasetError(f"{path}: checksum does not match {manifest}; regenerate it with "
-                                   f"`haptic-click simulate --standard {name} --out {folder} --force`")
+                raise DatasetError(
+                    f"{path}: checksum does not match {manifest}; regenerate it with "
+                    f"`haptic-click simulate --standard {name} --out {folder} --force`"
+                )
             return HapticDataset.load(path)
     folder = cache_dir() / name
     build_standard(name, folder, overwrite=True, progress=progress)
@@ -131,8 +147,9 @@ def dataset_for_seed(knob: str, seed: int, name: str = DEFAULT, progress: bool =
     if seed == 0:
         return load_standard(name, knob, progress=progress)
     recipe = _recipe(name)
-    return collect(knob, recipe["n_success"], recipe["n_failure"], seed=seed, batch_size=recipe["batch_size"],
-                   progress=progress)
+    return collect(
+        knob, recipe["n_success"], recipe["n_failure"], seed=seed, batch_size=recipe["batch_size"], progress=progress
+    )
 
 
 def __getattr__(name: str):  # names that left this module (one release)

@@ -7,6 +7,7 @@
 * the datasheet's calibration of a standard dataset: `calibrate_standard` (`calibration.py`);
 * confidence intervals: `wilson_interval`, `success_summary` (home: `haptic_click.sim.stats`).
 """
+
 from __future__ import annotations
 
 from ..control.closed_loop import closed_loop
@@ -14,5 +15,11 @@ from ..sim.stats import success_summary, wilson_interval
 from .calibration import calibrate_standard
 from .prediction import prediction_error, prediction_errors
 
-__all__ = ["calibrate_standard", "closed_loop", "prediction_error", "prediction_errors", "success_summary",
-           "wilson_interval"]
+__all__ = [
+    "calibrate_standard",
+    "closed_loop",
+    "prediction_error",
+    "prediction_errors",
+    "success_summary",
+    "wilson_interval",
+]

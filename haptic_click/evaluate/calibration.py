@@ -1,4 +1,5 @@
 """The calibration table of a standard dataset's datasheet: does the task need touch?"""
+
 from __future__ import annotations
 
 from ..control.closed_loop import closed_loop
@@ -8,8 +9,9 @@ from ..data.standard import CALIBRATION_EPISODES
 from ..sim.calibration import calibration_table
 
 
-def calibrate_standard(datasets: dict[str, HapticDataset], n_episodes: int = CALIBRATION_EPISODES,
-                       seed: int = 0) -> dict[str, dict]:
+def calibrate_standard(
+    datasets: dict[str, HapticDataset], n_episodes: int = CALIBRATION_EPISODES, seed: int = 0
+) -> dict[str, dict]:
     """The datasheet's calibration: blind timer, click oracle, chance and the threshold detector.
 
     Args:

@@ -13,6 +13,7 @@
 
 No plotting here (the figures are in ``haptic_click.widgets``).
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -27,8 +28,9 @@ from ..models.base import future_actions
 from ..models.latent_gaussian import LatentGaussianModel
 
 
-def latent_paths(model: Representation, dataset: HapticDataset, batch_size: int = 64,
-                 sample: bool = False, seed: int = 0) -> list[np.ndarray]:
+def latent_paths(
+    model: Representation, dataset: HapticDataset, batch_size: int = 64, sample: bool = False, seed: int = 0
+) -> list[np.ndarray]:
     """The per-step states of every episode, cut to its length.
 
     Args:
@@ -59,8 +61,14 @@ def latent_paths(model: Representation, dataset: HapticDataset, batch_size: int 
     return out
 
 
-def project(paths: Sequence[np.ndarray], seed: int = 0, perplexity: float = 30.0,
-            max_iter: int = 1000, pca_dims: int | None = 50, threads: int | None = 1) -> list[np.ndarray]:
+def project(
+    paths: Sequence[np.ndarray],
+    seed: int = 0,
+    perplexity: float = 30.0,
+    max_iter: int = 1000,
+    pca_dims: int | None = 50,
+    threads: int | None = 1,
+) -> list[np.ndarray]:
     """t-SNE of every state of every path together, split back into 2-D paths.
 
     Args:
@@ -91,8 +99,7 @@ def project(paths: Sequence[np.ndarray], seed: int = 0, perplexity: float = 30.0
     n = x.shape[0]
     if n < 5:
         raise ValueError(f"project needs at least 5 states, got {n}")
-    tsne = TSNE(2, perplexity=min(perplexity, (n - 1) / 3.0), init="pca", random_state=seed,
-                max_iter=max_iter)
+    tsne = TSNE(2, perplexity=min(perplexity, (n - 1) / 3.0), init="pca", random_state=seed, max_iter=max_iter)
     with threadpool_limits(limits=threads):
         y = tsne.fit_transform(x)
     return np.split(y, np.cumsum(lengths)[:-1])
@@ -112,8 +119,9 @@ def near_click(dataset: HapticDataset, radius: int = 3) -> np.ndarray:
     return (cs >= 0) & (np.abs(np.arange(dataset.padded_length)[None, :] - cs) <= radius) & dataset.mask
 
 
-def step_table(features: Sequence[np.ndarray] | np.ndarray, dataset: HapticDataset,
-               targets: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+def step_table(
+    features: Sequence[np.ndarray] | np.ndarray, dataset: HapticDataset, targets: dict[str, np.ndarray]
+) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
     """Stack the valid steps of every episode into rows for a probe.
 
     Args:
@@ -128,14 +136,12 @@ def step_table(features: Sequence[np.ndarray] | np.ndarray, dataset: HapticDatas
     lengths = dataset.lengths
     feats = [np.asarray(features[i])[: int(n)] for i, n in enumerate(lengths)]
     x = np.concatenate(feats).reshape(int(lengths.sum()), -1)
-    ys = {k: np.concatenate([np.asarray(v[i])[: int(n)] for i, n in enumerate(lengths)])
-          for k, v in targets.items()}
+    ys = {k: np.concatenate([np.asarray(v[i])[: int(n)] for i, n in enumerate(lengths)]) for k, v in targets.items()}
     episode = np.repeat(np.arange(len(lengths)), lengths)
     return x, ys, episode
 
 
-def fit_probe(x: np.ndarray, y: np.ndarray, kind: str = "regression", alpha: float = 1.0,
-              seed: int = 0):
+def fit_probe(x: np.ndarray, y: np.ndarray, kind: str = "regression", alpha: float = 1.0, seed: int = 0):
     """Fit a linear probe: standardised ``Ridge`` (regression) or ``LogisticRegression`` (classification).
 
     Args:
@@ -162,8 +168,15 @@ def fit_probe(x: np.ndarray, y: np.ndarray, kind: str = "regression", alpha: flo
     return make_pipeline(StandardScaler(), est).fit(x, y)
 
 
-def probe_score(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test: np.ndarray,
-                kind: str = "regression", alpha: float = 1.0, seed: int = 0) -> float:
+def probe_score(
+    x_train: np.ndarray,
+    y_train: np.ndarray,
+    x_test: np.ndarray,
+    y_test: np.ndarray,
+    kind: str = "regression",
+    alpha: float = 1.0,
+    seed: int = 0,
+) -> float:
     """Fit a linear probe (`fit_probe`) on some rows and score it on others.
 
     Returns:
@@ -173,8 +186,9 @@ def probe_score(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_
     return float(model.score(x_test, y_test)) if len(y_test) else float("nan")
 
 
-def predict_with_uncertainty(model: Any, obs, actions, horizon: int = 1, n_samples: int = 32,
-                             seed: int = 0) -> tuple[np.ndarray, np.ndarray | None]:
+def predict_with_uncertainty(
+    model: Any, obs, actions, horizon: int = 1, n_samples: int = 32, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray | None]:
     """``h``-step predictive mean and std of ``o_{t+h}`` for every ``t`` of a batch.
 
     For the deep POMDP: draw ``s_t`` from ``q``, roll the learned transition
@@ -245,8 +259,7 @@ def clicked_probe(model: Any, train: HapticDataset, test: HapticDataset, seed: i
     for data in (train, test):
         with torch.no_grad():
             feats = model.features(torch.as_tensor(data.obs), torch.as_tensor(data.actions)).numpy()
-        x, ys, _ = step_table(feats, data, {"clicked": clicked_state(data),
-                                            "rotating": np.asarray(data.actions) == 1})
+        x, ys, _ = step_table(feats, data, {"clicked": clicked_state(data), "rotating": np.asarray(data.actions) == 1})
         keep = ys["rotating"].astype(bool)
         rows.append((x[keep], ys["clicked"][keep].astype(int)))
     (x_tr, y_tr), (x_te, y_te) = rows

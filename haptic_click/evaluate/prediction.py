@@ -86,4 +86,3 @@ def prediction_error(
     for h, err in prediction_errors(model, dataset, horizons, batch_size, seed).items():
         out[h] = (float(err.mean()), float(err.std())) if err.size else (float("nan"), float("nan"))
     return out
-

@@ -5,6 +5,7 @@
 * `qlearn.py`: `train_q` with `QConfig`, offline deep Q-learning in the learned state
   (Algorithm 1); the networks themselves are in `haptic_click.models.qnetwork`.
 """
+
 from __future__ import annotations
 
 from .qlearn import QConfig, train_q

@@ -17,6 +17,7 @@ only the actions `a >= p` are distinct: exploration draws among them and the
 Bellman target maximises over them (`forward_only=True`, the default; it
 uses only the robot's own action history, never the simulator's state).
 """
+
 from __future__ import annotations
 
 import copy
@@ -86,8 +87,15 @@ class QConfig:
 
     def validate(self) -> None:
         """Raise ValueError on an impossible setting."""
-        for name in ("iterations", "updates_per_iteration", "batch_size", "hidden", "target_every", "ensemble",
-                     "resample_every"):
+        for name in (
+            "iterations",
+            "updates_per_iteration",
+            "batch_size",
+            "hidden",
+            "target_every",
+            "ensemble",
+            "resample_every",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"QConfig.{name} must be >= 1, got {getattr(self, name)}")
         if not 0.0 <= self.gamma < 1.0:
@@ -99,8 +107,9 @@ class QConfig:
         if self.explore_from not in ("success", "all"):
             raise ValueError(f"QConfig.explore_from must be 'success' or 'all', got {self.explore_from!r}")
         if self.ensemble_training not in ("independent", "joint"):
-            raise ValueError(f"QConfig.ensemble_training must be 'independent' or 'joint', "
-                             f"got {self.ensemble_training!r}")
+            raise ValueError(
+                f"QConfig.ensemble_training must be 'independent' or 'joint', got {self.ensemble_training!r}"
+            )
         if self.imagined_reward not in ("penalty", "model"):
             raise ValueError(f"QConfig.imagined_reward must be 'penalty' or 'model', got {self.imagined_reward!r}")
 
@@ -123,8 +132,7 @@ class Transitions:
     @staticmethod
     def cat(parts: list["Transitions"]) -> "Transitions":
         """Concatenate transition sets."""
-        return Transitions(*(torch.cat([getattr(p, f.name) for p in parts])
-                             for f in dataclasses.fields(Transitions)))
+        return Transitions(*(torch.cat([getattr(p, f.name) for p in parts]) for f in dataclasses.fields(Transitions)))
 
 
 def recorded_transitions(states: torch.Tensor, data: HapticDataset) -> tuple[Transitions, torch.Tensor]:
@@ -144,8 +152,14 @@ def recorded_transitions(states: torch.Tensor, data: HapticDataset) -> tuple[Tra
     last = torch.as_tensor(np.arange(1, t)[None, :] == (data.lengths[:, None] - 1))
     succ = torch.as_tensor(data.success)[:, None].expand(n, t - 1)
     pick = lambda x: x[valid]  # noqa: E731
-    tr = Transitions(s=pick(states[:, :-1]), a=pick(acts[:, 1:]), r=pick(rews[:, 1:]),
-                     s2=pick(states[:, 1:]), done=pick(last).float(), phase=pick(acts[:, :-1]))
+    tr = Transitions(
+        s=pick(states[:, :-1]),
+        a=pick(acts[:, 1:]),
+        r=pick(rews[:, 1:]),
+        s2=pick(states[:, 1:]),
+        done=pick(last).float(),
+        phase=pick(acts[:, :-1]),
+    )
     return tr, pick(succ)
 
 
@@ -155,9 +169,17 @@ def allowed_actions(phase: torch.Tensor, n_actions: int, forward_only: bool = Tr
     return a >= phase[:, None] if forward_only else torch.ones(len(phase), n_actions, dtype=torch.bool)
 
 
-def explore_transitions(model: Representation, q: QNetwork, d_gt: Transitions, from_success: torch.Tensor,
-                        epsilon: float, generator: torch.Generator, forward_only: bool = True,
-                        imagined_reward: str = "penalty", deviation_done: bool = False) -> Transitions:
+def explore_transitions(
+    model: Representation,
+    q: QNetwork,
+    d_gt: Transitions,
+    from_success: torch.Tensor,
+    epsilon: float,
+    generator: torch.Generator,
+    forward_only: bool = True,
+    imagined_reward: str = "penalty",
+    deviation_done: bool = False,
+) -> Transitions:
     """`D_explore`: epsilon-greedy actions from the states of the chosen recorded sequences.
 
     The reward is -1 where the action differs from the recorded one (or, with
@@ -216,8 +238,9 @@ def _minibatch(data: Transitions, size: int, gen: torch.Generator) -> Transition
     return Transitions(*(getattr(data, f.name)[idx] for f in dataclasses.fields(Transitions)))
 
 
-def dqn_loss(q: QNetwork | QEnsemble, q_target: QNetwork | QEnsemble, data: Transitions, cfg: QConfig,
-             gen: torch.Generator) -> torch.Tensor:
+def dqn_loss(
+    q: QNetwork | QEnsemble, q_target: QNetwork | QEnsemble, data: Transitions, cfg: QConfig, gen: torch.Generator
+) -> torch.Tensor:
     """One minibatch's squared TD error; a jointly trained ensemble sums its members' own losses.
 
     Each member of a `QEnsemble` draws its own minibatch and bootstraps from its own target
@@ -233,8 +256,13 @@ def dqn_loss(q: QNetwork | QEnsemble, q_target: QNetwork | QEnsemble, data: Tran
     return total / len(pairs)
 
 
-def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
-            config: QConfig | None = None, progress: bool = True) -> tuple[QNetwork | QEnsemble, dict[str, Any]]:
+def train_q(
+    model: Representation,
+    dataset: HapticDataset,
+    explore: bool = True,
+    config: QConfig | None = None,
+    progress: bool = True,
+) -> tuple[QNetwork | QEnsemble, dict[str, Any]]:
     """Algorithm 1: offline deep Q-learning in the state space of `model`.
 
     Args:
@@ -251,19 +279,24 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
         the members' mean).
     """
     if getattr(model, "continuous_actions", False) or getattr(dataset, "continuous_actions", False):
-        raise ValueError("train_q: Q-learning chooses among discrete phases (hold, rotate, stop); these actions are "
-                         "continuous vectors: learn the representation alone, or record phases as the actions")
+        raise ValueError(
+            "train_q: Q-learning chooses among discrete phases (hold, rotate, stop); these actions are "
+            "continuous vectors: learn the representation alone, or record phases as the actions"
+        )
     cfg = dataclasses.replace(config or QConfig(), explore=explore)
     cfg.validate()
     if cfg.ensemble > 1 and cfg.ensemble_training == "independent":
-        runs = [train_q(model, dataset, explore, dataclasses.replace(cfg, ensemble=1, seed=cfg.seed + 1000 * m),
-                        progress) for m in range(cfg.ensemble)]
+        runs = [
+            train_q(model, dataset, explore, dataclasses.replace(cfg, ensemble=1, seed=cfg.seed + 1000 * m), progress)
+            for m in range(cfg.ensemble)
+        ]
         return QEnsemble.of([q for q, _ in runs]), {**runs[0][1], "members": [h for _, h in runs]}
     if len(dataset) == 0 or not dataset.success.any() and cfg.explore:
         raise ValueError("train_q needs a dataset with at least one successful sequence to explore from")
     if cfg.explore and cfg.imagined_reward == "model" and not hasattr(model, "expected_reward"):
-        raise ValueError(f"imagined_reward='model' needs a representation with a reward head; "
-                         f"{type(model).__name__} has none")
+        raise ValueError(
+            f"imagined_reward='model' needs a representation with a reward head; {type(model).__name__} has none"
+        )
     if not (dataset.lengths > 1).any():
         raise ValueError("train_q needs sequences of at least 2 steps (every sequence has length 1: no transitions)")
     gen = torch.Generator().manual_seed(cfg.seed)
@@ -283,8 +316,9 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
     was_training = model.training
     model.eval()
     history: dict[str, list] = {"loss": [], "mean_q": [], "n_gt": [], "n_explore": []}
-    bar = tqdm(range(cfg.iterations), desc="Q-learning" + ("" if cfg.explore else " (no exploration)"),
-               disable=not progress)
+    bar = tqdm(
+        range(cfg.iterations), desc="Q-learning" + ("" if cfg.explore else " (no exploration)"), disable=not progress
+    )
     d_gt = from_success = None
     for it in bar:
         if it % cfg.resample_every == 0:
@@ -295,8 +329,19 @@ def train_q(model: Representation, dataset: HapticDataset, explore: bool = True,
                 from_success = torch.ones_like(from_success)
         parts = [d_gt]
         if cfg.explore:
-            parts.append(explore_transitions(model, q, d_gt, from_success, cfg.epsilon, gen, cfg.forward_only,
-                                             cfg.imagined_reward, cfg.deviation_done))
+            parts.append(
+                explore_transitions(
+                    model,
+                    q,
+                    d_gt,
+                    from_success,
+                    cfg.epsilon,
+                    gen,
+                    cfg.forward_only,
+                    cfg.imagined_reward,
+                    cfg.deviation_done,
+                )
+            )
         data = Transitions.cat(parts)
         losses = []
         for _ in range(cfg.updates_per_iteration):

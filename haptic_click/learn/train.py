@@ -108,8 +108,9 @@ class ELBOConfig:
         if self.kl_anneal_epochs < 0 or self.free_nats < 0 or self.overshooting < 0:
             raise ValueError("kl_anneal_epochs, free_nats and overshooting must be >= 0")
         if self.overshooting_target not in OVERSHOOT_TARGETS:
-            raise ValueError(f"overshooting_target must be one of {OVERSHOOT_TARGETS}, "
-                             f"got {self.overshooting_target!r}")
+            raise ValueError(
+                f"overshooting_target must be one of {OVERSHOOT_TARGETS}, got {self.overshooting_target!r}"
+            )
         if self.overshooting_loss not in OVERSHOOT_LOSSES:
             raise ValueError(f"overshooting_loss must be one of {OVERSHOOT_LOSSES}, got {self.overshooting_loss!r}")
         if not 0 <= self.kl_balance < 1:
@@ -122,8 +123,16 @@ class ELBOConfig:
         kl_weight = 1.0
         if self.kl_anneal_epochs > 0:
             kl_weight = min(1.0, (epoch + 1) / self.kl_anneal_epochs)
-        return ELBOOptions(kl_weight, self.free_nats, self.overshooting, self.overshooting_weight,
-                           self.reward_weight, self.kl_balance, self.overshooting_target, self.overshooting_loss)
+        return ELBOOptions(
+            kl_weight,
+            self.free_nats,
+            self.overshooting,
+            self.overshooting_weight,
+            self.reward_weight,
+            self.kl_balance,
+            self.overshooting_target,
+            self.overshooting_loss,
+        )
 
 
 def _epoch_seed(seed: int, epoch: int) -> int:

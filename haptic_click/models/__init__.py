@@ -33,6 +33,7 @@ def model_class(class_name: str) -> type[Representation]:
             return cls
     raise KeyError(class_name)
 
+
 __all__ = [
     "MODELS",
     "model_class",

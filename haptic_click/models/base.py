@@ -114,8 +114,9 @@ class Representation(nn.Module, abc.ABC):
         """Observations as float32 ``[..., D]``, refusing another width in one line."""
         x = as_obs(obs)
         if x.ndim == 0 or x.shape[-1] != self.obs_dim:
-            raise self._field_error("obs", f"expected {self.obs_dim} channels per frame (the model's obs_dim), "
-                                    f"got shape {list(x.shape)}")
+            raise self._field_error(
+                "obs", f"expected {self.obs_dim} channels per frame (the model's obs_dim), got shape {list(x.shape)}"
+            )
         return x
 
     def action_tensor(self, actions: Any) -> torch.Tensor:
@@ -129,13 +130,19 @@ class Representation(nn.Module, abc.ABC):
         if self.continuous_actions:
             x = actions if isinstance(actions, torch.Tensor) else torch.as_tensor(np.asarray(actions))
             if not x.is_floating_point() or x.ndim == 0 or x.shape[-1] != n:
-                raise self._field_error("actions", f"expected continuous actions, floats [..., {n}] (the model's "
-                                        f"n_actions), got {str(x.dtype).replace('torch.', '')} {list(x.shape)}")
+                raise self._field_error(
+                    "actions",
+                    f"expected continuous actions, floats [..., {n}] (the model's "
+                    f"n_actions), got {str(x.dtype).replace('torch.', '')} {list(x.shape)}",
+                )
             return x.float()
         x = actions if isinstance(actions, torch.Tensor) else torch.as_tensor(np.asarray(actions))
         if x.is_floating_point() and not bool((x == x.round()).all()):
-            raise self._field_error("actions", f"continuous (non-integer) actions given to a model of {n} "
-                                    "discrete phases; build it with continuous_actions=True")
+            raise self._field_error(
+                "actions",
+                f"continuous (non-integer) actions given to a model of {n} "
+                "discrete phases; build it with continuous_actions=True",
+            )
         x = x.long()
         if x.numel() and (int(x.min()) < 0 or int(x.max()) >= n):
             bad = int(x.max()) if int(x.max()) >= n else int(x.min())
@@ -162,15 +169,20 @@ class Representation(nn.Module, abc.ABC):
         name, kind = type(self).__name__, "continuous" if self.continuous_actions else "discrete"
         where = f"{role} data {getattr(data, 'meta', {}).get('source', '')}".rstrip()
         if data.obs_dim != self.obs_dim:
-            raise ValueError(f"{where}: field 'obs': {data.obs_dim} channels, but {name} was built for "
-                             f"obs_dim={self.obs_dim}")
+            raise ValueError(
+                f"{where}: field 'obs': {data.obs_dim} channels, but {name} was built for obs_dim={self.obs_dim}"
+            )
         if data.action_kind != kind:
-            raise ValueError(f"{where}: field 'actions': {data.action_kind} actions, but {name} was built for "
-                             f"{kind} ones (continuous_actions={self.continuous_actions})")
+            raise ValueError(
+                f"{where}: field 'actions': {data.action_kind} actions, but {name} was built for "
+                f"{kind} ones (continuous_actions={self.continuous_actions})"
+            )
         if data.n_actions != self.n_actions:
             what = "width" if self.continuous_actions else "number of phases"
-            raise ValueError(f"{where}: field 'n_actions': {data.n_actions}, but {name} was built for "
-                             f"n_actions={self.n_actions} (the {what})")
+            raise ValueError(
+                f"{where}: field 'n_actions': {data.n_actions}, but {name} was built for "
+                f"n_actions={self.n_actions} (the {what})"
+            )
 
     @abc.abstractmethod
     def loss(

@@ -84,8 +84,14 @@ class NonRecurrent(LatentGaussianModel):
         continuous_actions: bool = False,
     ):
         super().__init__()
-        check_sizes("NonRecurrent", obs_dim=obs_dim, n_actions=n_actions, latent_dim=latent_dim,
-                    hidden_dim=hidden_dim, window=window)
+        check_sizes(
+            "NonRecurrent",
+            obs_dim=obs_dim,
+            n_actions=n_actions,
+            latent_dim=latent_dim,
+            hidden_dim=hidden_dim,
+            window=window,
+        )
         self._config = dict(
             obs_dim=int(obs_dim), n_actions=int(n_actions), latent_dim=int(latent_dim),
             hidden_dim=int(hidden_dim), window=int(window), std_floor=float(std_floor),
@@ -190,8 +196,13 @@ class LSTMPredictor(Representation):
         continuous_actions: bool = False,
     ):
         super().__init__()
-        check_sizes("LSTMPredictor", obs_dim=obs_dim, n_actions=n_actions, hidden_dim=hidden_dim,
-                    head_hidden_dim=head_hidden_dim)
+        check_sizes(
+            "LSTMPredictor",
+            obs_dim=obs_dim,
+            n_actions=n_actions,
+            hidden_dim=hidden_dim,
+            head_hidden_dim=head_hidden_dim,
+        )
         head_hidden_dim = int(head_hidden_dim or hidden_dim)
         self._config = dict(
             obs_dim=int(obs_dim), n_actions=int(n_actions), hidden_dim=int(hidden_dim),

@@ -36,8 +36,9 @@ class ChancePredictor(Representation):
         continuous_actions: the actions it is given are vectors of width ``n_actions``.
     """
 
-    def __init__(self, obs_dim: int, n_actions: int = 3, n_frames: int = 0, seed: int = 0,
-                 continuous_actions: bool = False):
+    def __init__(
+        self, obs_dim: int, n_actions: int = 3, n_frames: int = 0, seed: int = 0, continuous_actions: bool = False
+    ):
         super().__init__()
         check_sizes("ChancePredictor", obs_dim=obs_dim, n_actions=n_actions)
         if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 0:

@@ -71,9 +71,7 @@ def gaussian_log_prob(x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) ->
     return (-0.5 * (z * z + _LOG_2PI) - torch.log(std)).sum(-1)
 
 
-def gaussian_kl(
-    mean_q: torch.Tensor, std_q: torch.Tensor, mean_p: torch.Tensor, std_p: torch.Tensor
-) -> torch.Tensor:
+def gaussian_kl(mean_q: torch.Tensor, std_q: torch.Tensor, mean_p: torch.Tensor, std_p: torch.Tensor) -> torch.Tensor:
     """Analytic ``KL(N(mean_q, std_q^2) || N(mean_p, std_p^2))`` summed over the last dim.
 
     Args:
@@ -104,9 +102,7 @@ def kl_to_standard_normal(mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor
     return 0.5 * (var + mean * mean - 1.0 - torch.log(var)).sum(-1)
 
 
-def standard_normal(
-    shape: tuple[int, ...], generator: torch.Generator | None, like: torch.Tensor
-) -> torch.Tensor:
+def standard_normal(shape: tuple[int, ...], generator: torch.Generator | None, like: torch.Tensor) -> torch.Tensor:
     """Draw ``N(0, 1)`` noise from an explicit generator.
 
     For ``[batch, time, K]`` shapes the noise is drawn one step at a time, so

@@ -86,8 +86,15 @@ class ObservationModel(nn.Module):
             0 (for a decoder of the frame's change: the persistence forecast).
     """
 
-    def __init__(self, latent_dim: int, obs_dim: int, hidden_dim: int, std_floor: float = 0.0,
-                 context_dim: int = 0, zero_init_mean: bool = False):
+    def __init__(
+        self,
+        latent_dim: int,
+        obs_dim: int,
+        hidden_dim: int,
+        std_floor: float = 0.0,
+        context_dim: int = 0,
+        zero_init_mean: bool = False,
+    ):
         super().__init__()
         self.obs_dim = obs_dim
         self.std_floor = std_floor
@@ -113,8 +120,10 @@ class ObservationModel(nn.Module):
         """
         if self.context_dim:
             if context is None:
-                raise ValueError(f"this observation model reads a context of width {self.context_dim} "
-                                 "(the previous frame) beside the state: pass it")
+                raise ValueError(
+                    f"this observation model reads a context of width {self.context_dim} "
+                    "(the previous frame) beside the state: pass it"
+                )
             state = torch.cat([state, context.expand(*state.shape[:-1], -1)], dim=-1)
         mean, raw_std = self.net(state).split(self.obs_dim, dim=-1)
         return mean, positive_std(raw_std, self.std_floor)
@@ -185,9 +194,7 @@ class RewardModel(nn.Module):
         if self.head == "categorical":
             # clamp only guards padded steps (masked out later); datasets validate real labels
             cls = (reward.long() + 1).clamp(0, self.n_classes - 1)
-            return -F.cross_entropy(out.flatten(0, -2), cls.flatten(), reduction="none").view(
-                cls.shape
-            )
+            return -F.cross_entropy(out.flatten(0, -2), cls.flatten(), reduction="none").view(cls.shape)
         mean, raw_std = out[..., :1], out[..., 1:]
         return gaussian_log_prob(reward.float()[..., None], mean, positive_std(raw_std, self.std_floor))
 

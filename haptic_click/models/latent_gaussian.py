@@ -5,6 +5,7 @@ a learned transition ``p(s_{t+1} | s_t, a_{t+1})`` and decode it with an
 observation model. Given ``encode``, ``transition`` and ``observation``, this
 base gives ``features``, ``step``, ``decode`` and ``predict`` once, for both.
 """
+
 from __future__ import annotations
 
 import abc

@@ -127,8 +127,16 @@ def sequence_elbo(
     if target == "frame":
         if decoder is None:
             raise ValueError("overshoot_target='frame' needs the decoder")
-        overshoot = _overshoot_frames(states, obs if frames is None else frames, frames is not None,
-                                      action_onehot, mask, transition, decoder, opts)
+        overshoot = _overshoot_frames(
+            states,
+            obs if frames is None else frames,
+            frames is not None,
+            action_onehot,
+            mask,
+            transition,
+            decoder,
+            opts,
+        )
     else:
         overshoot = _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob, opts)
     kl_trans = kl_steps.sum(1)
@@ -206,7 +214,7 @@ def _overshoot_frames(states, frames, is_delta, action_onehot, mask, transition,
             frame, var = mean, std * std
         if getattr(opts, "overshoot_loss", "gaussian") == "l2":
             err = torch.linalg.vector_norm(o_pad[:, k : k + t] - frame, dim=-1)
-            ll = -err * (d / var.expand_as(frame).sum(-1)).sqrt() * d ** 0.5
+            ll = -err * (d / var.expand_as(frame).sum(-1)).sqrt() * d**0.5
         else:
             ll = gaussian_log_prob(o_pad[:, k : k + t], frame, var.sqrt())
         total = total + torch.where(m_pad[:, k : k + t], ll, ll.new_zeros(())).sum(1)
@@ -274,8 +282,15 @@ class HapticPOMDP(LatentGaussianModel):
         persistence_init: bool = False,
     ):
         super().__init__()
-        check_sizes("HapticPOMDP", obs_dim=obs_dim, n_actions=n_actions, latent_dim=latent_dim,
-                    hidden_dim=hidden_dim, action_hidden_dim=action_hidden_dim, n_reward_classes=n_reward_classes)
+        check_sizes(
+            "HapticPOMDP",
+            obs_dim=obs_dim,
+            n_actions=n_actions,
+            latent_dim=latent_dim,
+            hidden_dim=hidden_dim,
+            action_hidden_dim=action_hidden_dim,
+            n_reward_classes=n_reward_classes,
+        )
         if observation_mode not in ("absolute", "delta"):
             raise ValueError(f"observation_mode must be 'absolute' or 'delta', got {observation_mode!r}")
         if persistence_init and observation_mode != "delta":
@@ -298,18 +313,23 @@ class HapticPOMDP(LatentGaussianModel):
         self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
         self.latent_dim = self.feature_dim = int(latent_dim)
         with seeded_init(seed):
-            self.transition = TransitionModel(
-                latent_dim, n_actions, hidden_dim, std_floor, identity_init_transition
+            self.transition = TransitionModel(latent_dim, n_actions, hidden_dim, std_floor, identity_init_transition)
+            self.observation = ObservationModel(
+                latent_dim,
+                obs_dim,
+                hidden_dim,
+                std_floor,
+                context_dim=obs_dim if decoder_reads_frame else 0,
+                zero_init_mean=bool(persistence_init),
             )
-            self.observation = ObservationModel(latent_dim, obs_dim, hidden_dim, std_floor,
-                                                context_dim=obs_dim if decoder_reads_frame else 0,
-                                                zero_init_mean=bool(persistence_init))
-            self.reward = RewardModel(
-                latent_dim, hidden_dim, reward_head, n_reward_classes, std_floor
-            )
+            self.reward = RewardModel(latent_dim, hidden_dim, reward_head, n_reward_classes, std_floor)
             self.recognition = RecognitionNet(
-                obs_dim * (2 if recognition_change else 1), n_actions, latent_dim, hidden_dim,
-                action_hidden_dim, std_floor,
+                obs_dim * (2 if recognition_change else 1),
+                n_actions,
+                latent_dim,
+                hidden_dim,
+                action_hidden_dim,
+                std_floor,
             )
 
     # -- inference ---------------------------------------------------------
@@ -333,8 +353,7 @@ class HapticPOMDP(LatentGaussianModel):
             ``(mean, std)``, each ``[B, T, S]``.
         """
         obs = self.obs_tensor(obs)
-        mean, std, _ = self.recognition(self.recognition_inputs(obs, previous_frames(obs)),
-                                        self.embed_actions(actions))
+        mean, std, _ = self.recognition(self.recognition_inputs(obs, previous_frames(obs)), self.embed_actions(actions))
         return mean, std
 
     def elbo(
@@ -365,10 +384,15 @@ class HapticPOMDP(LatentGaussianModel):
         prev = previous_frames(obs)
         target = obs - prev if delta else obs
         if self.decoder_reads_frame:
-            if options is not None and options.overshoot_horizon > 0 and \
-                    getattr(options, "overshoot_target", "step") != "frame":
-                raise ValueError("decoder_reads_frame: overshooting must score frames "
-                                 "(overshooting_target='frame'); the step target would read recorded future frames")
+            if (
+                options is not None
+                and options.overshoot_horizon > 0
+                and getattr(options, "overshoot_target", "step") != "frame"
+            ):
+                raise ValueError(
+                    "decoder_reads_frame: overshooting must score frames "
+                    "(overshooting_target='frame'); the step target would read recorded future frames"
+                )
             obs_log_prob = lambda x, s: self.observation.log_prob(x, s, prev)  # noqa: E731
         else:
             obs_log_prob = self.observation.log_prob

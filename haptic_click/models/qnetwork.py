@@ -3,6 +3,7 @@
 Trained by `haptic_click.learn.qlearn.train_q`; saved and loaded by `haptic_click.store.checkpoint`
 (`save_q`, `load_q`).
 """
+
 from __future__ import annotations
 
 import torch
@@ -66,8 +67,7 @@ class QEnsemble(nn.Module):
     @property
     def config(self) -> dict[str, int]:
         """Constructor arguments."""
-        return {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden,
-                "size": self.size}
+        return {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden, "size": self.size}
 
     def forward(self, s: torch.Tensor) -> torch.Tensor:
         """[..., F] states -> [..., A] mean action values."""

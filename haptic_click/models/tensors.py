@@ -1,4 +1,5 @@
 """Helpers shared by the models: input conversion, one-hot and future actions, sizes, seeded initialisation."""
+
 from __future__ import annotations
 
 import contextlib

@@ -7,6 +7,7 @@
 * `folders.py`: the layout of a reproduce folder (`checkpoint_dir`) and `load_policy` from it;
 * `workers.py`: the knob x seed jobs in parallel processes.
 """
+
 from __future__ import annotations
 
 from .folders import POLICIES, checkpoint_dir, load_policy
@@ -24,6 +25,24 @@ from .pipeline import (
 )
 from .tables import KNOBS, PAPER, PROBED, ROWS, aggregate, tables_markdown
 
-__all__ = ["KNOBS", "PAPER", "POLICIES", "PROBED", "ROWS", "ReproduceConfig", "aggregate", "best_oracle",
-           "blind_policies", "build_models", "checkpoint_dir", "evaluate_rows", "fit_policies", "knob_data",
-           "load_policy", "reproduce", "run_knob", "tables_markdown", "train_models"]
+__all__ = [
+    "KNOBS",
+    "PAPER",
+    "POLICIES",
+    "PROBED",
+    "ROWS",
+    "ReproduceConfig",
+    "aggregate",
+    "best_oracle",
+    "blind_policies",
+    "build_models",
+    "checkpoint_dir",
+    "evaluate_rows",
+    "fit_policies",
+    "knob_data",
+    "load_policy",
+    "reproduce",
+    "run_knob",
+    "tables_markdown",
+    "train_models",
+]

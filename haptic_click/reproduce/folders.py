@@ -1,4 +1,5 @@
 """The layout of a `reproduce` folder: ``seed_<s>/<knob>/`` checkpoints, ``policies.json``, `load_policy`."""
+
 from __future__ import annotations
 
 import json
@@ -67,5 +68,6 @@ def load_policy(run: str | os.PathLike, knob: str, row: str = "ours", seed: int 
     for name, digest in entry.get("sha256", {}).items():
         if not (folder / name).is_file() or sha256_file(folder / name) != digest:
             raise RunError(f"{folder / name} is missing or does not match {path} (changed after the run)")
-    return LatentQPolicy(load_checkpoint(folder / entry["model"]), load_q(folder / entry["q"]), name=row,
-                         hold_steps=entry["hold_steps"])
+    return LatentQPolicy(
+        load_checkpoint(folder / entry["model"]), load_q(folder / entry["q"]), name=row, hold_steps=entry["hold_steps"]
+    )

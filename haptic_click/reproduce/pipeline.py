@@ -9,6 +9,7 @@ run every policy closed loop on fresh evaluation episodes, beside the click
 oracle (reads the simulator's click: an upper bound, not a policy).
 Writes `results.json`, `tables.md` and the checkpoints.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -106,21 +107,28 @@ class ReproduceConfig:
 
     def ours_model(self, obs_dim: int, n_actions: int, seed: int, continuous_actions: bool = False) -> HapticPOMDP:
         """The `ours` representation of these settings, untrained (phases, or continuous actions of width A)."""
-        return HapticPOMDP(obs_dim, n_actions, latent_dim=self.latent_dim, hidden_dim=self.hidden_dim,
-                           identity_init_transition=self.ours_identity_init,
-                           observation_mode=self.ours_observation_mode,
-                           recognition_change=self.ours_recognition_change, seed=seed,
-                           continuous_actions=continuous_actions,
-                           decoder_reads_frame=self.ours_decoder_reads_frame,
-                           persistence_init=self.ours_persistence_init)
+        return HapticPOMDP(
+            obs_dim,
+            n_actions,
+            latent_dim=self.latent_dim,
+            hidden_dim=self.hidden_dim,
+            identity_init_transition=self.ours_identity_init,
+            observation_mode=self.ours_observation_mode,
+            recognition_change=self.ours_recognition_change,
+            seed=seed,
+            continuous_actions=continuous_actions,
+            decoder_reads_frame=self.ours_decoder_reads_frame,
+            persistence_init=self.ours_persistence_init,
+        )
 
     def ours_elbo(self, seed: int) -> ELBOConfig:
         """The ELBO training of `ours`: `elbo` with ours' free nats and reward weight."""
         extra = {}
         if self.ours_overshooting:  # 0: whatever `elbo` says (off by default)
             extra = {"overshooting": self.ours_overshooting, "overshooting_target": self.ours_overshooting_target}
-        return dataclasses.replace(self.elbo, seed=seed, free_nats=self.ours_free_nats,
-                                   reward_weight=self.ours_reward_weight, **extra)
+        return dataclasses.replace(
+            self.elbo, seed=seed, free_nats=self.ours_free_nats, reward_weight=self.ours_reward_weight, **extra
+        )
 
     @classmethod
     def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":
@@ -128,9 +136,14 @@ class ReproduceConfig:
         if quick:
             # 40 epochs at Adam's 1e-3 stop far from convergence (ours' "clicked yet" probe 0.91 on the
             # speaker, 0-25 % success on seed 1); at 3e-3 they reach the full run's states (0.96-0.99)
-            base = cls(seeds=(0,), quick=True, episodes=100, elbo=ELBOConfig(epochs=40, patience=None, lr=3e-3),
-                       q=QConfig(iterations=100, gamma=0.98, ensemble=5, ensemble_training="joint"),
-                       q_paper=QConfig(iterations=100))
+            base = cls(
+                seeds=(0,),
+                quick=True,
+                episodes=100,
+                elbo=ELBOConfig(epochs=40, patience=None, lr=3e-3),
+                q=QConfig(iterations=100, gamma=0.98, ensemble=5, ensemble_training="joint"),
+                q_paper=QConfig(iterations=100),
+            )
         else:
             base = cls()
         if seeds is not None:
@@ -144,8 +157,9 @@ def knob_data(knob: str, cfg: ReproduceConfig, seed: int):
     return dataset_for_seed(knob, seed).split(cfg.val_fraction, seed=seed)
 
 
-def build_models(cfg: ReproduceConfig, obs_dim: int, n_actions: int, seed: int,
-                 continuous_actions: bool = False) -> dict[str, Any]:
+def build_models(
+    cfg: ReproduceConfig, obs_dim: int, n_actions: int, seed: int, continuous_actions: bool = False
+) -> dict[str, Any]:
     """Step 1 of `run_knob`: every representation of Table I, untrained, by row name.
 
     ``continuous_actions`` builds them for action vectors of width ``n_actions`` (your own
@@ -162,8 +176,15 @@ def build_models(cfg: ReproduceConfig, obs_dim: int, n_actions: int, seed: int,
     }
 
 
-def train_models(models: dict[str, Any], train, val, cfg: ReproduceConfig, seed: int, folder: Path | None = None,
-                 progress: bool = True) -> dict[str, Any]:
+def train_models(
+    models: dict[str, Any],
+    train,
+    val,
+    cfg: ReproduceConfig,
+    seed: int,
+    folder: Path | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Step 2: train every model (in place), score its prediction error and its "clicked yet" probe.
 
     Args:
@@ -191,12 +212,22 @@ def train_models(models: dict[str, Any], train, val, cfg: ReproduceConfig, seed:
 def blind_policies(train, knob: str, seed: int) -> dict[str, Any]:
     """The rows that learn no representation: chance (its plans from the seed's controller stream), the
     threshold detector and the blind timer (both fitted on the training split)."""
-    return {"chance": ChanceController(knob, episode_seeds(seed, "controller", 0, 1)[0]),
-            "threshold": ThresholdPolicy.fit(train), "timer": fit_timer(train)}
+    return {
+        "chance": ChanceController(knob, episode_seeds(seed, "controller", 0, 1)[0]),
+        "threshold": ThresholdPolicy.fit(train),
+        "timer": fit_timer(train),
+    }
 
 
-def fit_policies(models: dict[str, Any], train, knob: str, cfg: ReproduceConfig, seed: int,
-                 folder: Path | None = None, progress: bool = True) -> dict[str, Any]:
+def fit_policies(
+    models: dict[str, Any],
+    train,
+    knob: str,
+    cfg: ReproduceConfig,
+    seed: int,
+    folder: Path | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Step 3: the blind rows (chance, timer, threshold) and Algorithm 1 for every learned row.
 
     With a `folder`, each row's Q-network goes to ``q_<row>.pt`` and, last, ``policies.json``
@@ -208,19 +239,34 @@ def fit_policies(models: dict[str, Any], train, knob: str, cfg: ReproduceConfig,
     hold = plan_hold_steps(train) if cfg.fixed_hold else None
     policies: dict[str, Any] = blind_policies(train, knob, seed)
     q_ours = dataclasses.replace(cfg.q, seed=seed)
-    learned = {"non_recurrent": ("non_recurrent", q_ours, True, hold), "lstm": ("lstm", q_ours, True, hold),
-               "ours_no_explore": ("ours", q_ours, False, hold), "ours": ("ours", q_ours, True, hold),
-               "ours_paper": ("ours_paper", dataclasses.replace(cfg.q_paper, seed=seed), True, None)}
+    learned = {
+        "non_recurrent": ("non_recurrent", q_ours, True, hold),
+        "lstm": ("lstm", q_ours, True, hold),
+        "ours_no_explore": ("ours", q_ours, False, hold),
+        "ours": ("ours", q_ours, True, hold),
+        "ours_paper": ("ours_paper", dataclasses.replace(cfg.q_paper, seed=seed), True, None),
+    }
     for row, (name, qcfg, explore, row_hold) in learned.items():
         q, _ = train_q(models[name], train, explore=explore, config=qcfg, progress=progress)
         if folder is not None:
             save_q(q, folder / f"q_{row}.pt", overwrite=True)
         policies[row] = LatentQPolicy(models[name], q, name=row, hold_steps=row_hold)
     if folder is not None:
-        atomic_write_text(folder / POLICIES, json.dumps(  # written last: it vouches for the files it names
-            {row: {"model": f"{name}.pt", "q": f"q_{row}.pt", "hold_steps": h,
-                   "sha256": {f: sha256_file(folder / f) for f in (f"{name}.pt", f"q_{row}.pt")}}
-             for row, (name, _, _, h) in learned.items()}, indent=1))
+        atomic_write_text(
+            folder / POLICIES,
+            json.dumps(  # written last: it vouches for the files it names
+                {
+                    row: {
+                        "model": f"{name}.pt",
+                        "q": f"q_{row}.pt",
+                        "hold_steps": h,
+                        "sha256": {f: sha256_file(folder / f) for f in (f"{name}.pt", f"q_{row}.pt")},
+                    }
+                    for row, (name, _, _, h) in learned.items()
+                },
+                indent=1,
+            ),
+        )
     return {row: policies[row] for row in ROWS if row in policies}
 
 
@@ -235,8 +281,13 @@ def evaluate_rows(policies: dict[str, Any], knob: str, cfg: ReproduceConfig, see
     res: dict[str, Any] = {"success": {}, "timing": {}}
     for row in ROWS:
         r = runs[row]
-        res["success"][row] = {"rate": r["rate"], "ci95": r["ci95"], "episodes": r["episodes"],
-                               "failures": r["failures"], **({"k": r["k"]} if "k" in r else {})}
+        res["success"][row] = {
+            "rate": r["rate"],
+            "ci95": r["ci95"],
+            "episodes": r["episodes"],
+            "failures": r["failures"],
+            **({"k": r["k"]} if "k" in r else {}),
+        }
         res["timing"][row] = r["timing"]
     res["timer_plan"] = [int(policies["timer"].hold), int(policies["timer"].rotate)]
     return res
@@ -249,8 +300,14 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress
     scores = train_models(models, train, val, cfg, seed, out / knob, progress)
     policies = fit_policies(models, train, knob, cfg, seed, out / knob, progress)
     rows = evaluate_rows(policies, knob, cfg, seed)
-    return {"prediction": scores["prediction"], "success": rows["success"], "timing": rows["timing"],
-            "history": scores["history"], "probe": scores["probe"], "timer_plan": rows["timer_plan"]}
+    return {
+        "prediction": scores["prediction"],
+        "success": rows["success"],
+        "timing": rows["timing"],
+        "history": scores["history"],
+        "probe": scores["probe"],
+        "timer_plan": rows["timer_plan"],
+    }
 
 
 def best_oracle(knob: str, episodes: int, seed: int, hold: int, delays=(0, 1, 2, 3)) -> dict[str, Any]:
@@ -276,8 +333,9 @@ def _run_job(job) -> dict[str, Any]:
         torch.set_num_threads(threads)
 
 
-def reproduce(cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False,
-              progress: bool = True) -> dict[str, Any]:
+def reproduce(
+    cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False, progress: bool = True
+) -> dict[str, Any]:
     """Run everything and write `results.json` and `tables.md` into `out`.
 
     Seed `s` writes its checkpoints under `out/seed_<s>/<knob>/`.
@@ -310,8 +368,10 @@ def _reproduce(cfg: ReproduceConfig, out: Path, progress: bool) -> dict[str, Any
     for (knob, seed, *_), r in zip(jobs, done):
         per_seed.setdefault(seed, {})[knob] = r
     results: dict[str, Any] = aggregate(per_seed)
-    results["seeds"] = {str(s): {knob: {k: v for k, v in r.items() if k != "history"} for knob, r in runs.items()}
-                        for s, runs in per_seed.items()}
+    results["seeds"] = {
+        str(s): {knob: {k: v for k, v in r.items() if k != "history"} for knob, r in runs.items()}
+        for s, runs in per_seed.items()
+    }
     results["histories"] = {str(s): {knob: r["history"] for knob, r in runs.items()} for s, runs in per_seed.items()}
     results["config"] = dataclasses.asdict(cfg)
     results["versions"] = versions()
@@ -319,5 +379,3 @@ def _reproduce(cfg: ReproduceConfig, out: Path, progress: bool) -> dict[str, Any
     atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=float))
     atomic_write_text(out / "tables.md", tables_markdown(results))
     return results
-
-

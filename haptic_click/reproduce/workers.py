@@ -1,4 +1,5 @@
 """The knob x seed jobs of `reproduce` in spawned worker processes, stopped cleanly by Ctrl-C and SIGTERM."""
+
 from __future__ import annotations
 
 import multiprocessing

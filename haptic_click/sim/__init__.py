@@ -12,6 +12,7 @@ episodes with it as numpy arrays (`haptic_click.data.collect` wraps them in a
 the simulator's click) bound the task from below and above;
 `calibration_table` measures both beside chance.
 """
+
 import gymnasium as _gym
 
 from .batch import TRUTH_STEP_KEYS, BatchSim
@@ -30,13 +31,39 @@ ENV_IDS = {name: f"haptic_click/{name.capitalize()}-v0" for name in KNOBS}
 
 for _name, _id in ENV_IDS.items():
     if _id not in _gym.registry:
-        _gym.register(id=_id, entry_point="haptic_click.sim.env:KnobEnv",
-                      vector_entry_point="haptic_click.sim.vector:KnobVectorEnv", kwargs={"knob": _name})
+        _gym.register(
+            id=_id,
+            entry_point="haptic_click.sim.env:KnobEnv",
+            vector_entry_point="haptic_click.sim.vector:KnobVectorEnv",
+            kwargs={"knob": _name},
+        )
 
-__all__ = ["BatchSim", "ChanceController", "ClickOracle", "ENV_IDS", "FAILURES", "FingertipLayout", "KNOB_NAMES",
-           "KNOBS", "KnobEnv", "KnobSpec", "KnobVectorEnv", "LAYOUT", "N_TAXELS", "NominalPlan", "PHASES",
-           "TRUTH_STEP_KEYS", "calibration_table", "collect_arrays", "episode_seeds", "get_knob", "rollout",
-           "switch_torque", "timer_sweep", "wells_torque"]
+__all__ = [
+    "BatchSim",
+    "ChanceController",
+    "ClickOracle",
+    "ENV_IDS",
+    "FAILURES",
+    "FingertipLayout",
+    "KNOB_NAMES",
+    "KNOBS",
+    "KnobEnv",
+    "KnobSpec",
+    "KnobVectorEnv",
+    "LAYOUT",
+    "N_TAXELS",
+    "NominalPlan",
+    "PHASES",
+    "TRUTH_STEP_KEYS",
+    "calibration_table",
+    "collect_arrays",
+    "episode_seeds",
+    "get_knob",
+    "rollout",
+    "switch_torque",
+    "timer_sweep",
+    "wells_torque",
+]
 
 
 def __getattr__(name: str):  # `collect` moved to the data layer (one release)

@@ -12,6 +12,7 @@ Expert labels (the reward): +1 at the frames where the task has succeeded
 first failure on and at stopped frames outside the window (0 while a stopped
 knob still moves on toward the window), 0 otherwise.
 """
+
 from __future__ import annotations
 
 from typing import Sequence
@@ -22,8 +23,19 @@ from . import kernel
 from .fingertip import GEO_F, GEO_I, N_TAXELS
 from .kernel import FLAG_KEYS, INT_KEYS, TIME_KEYS, resolve_kernel
 from .knobs import KnobSpec, get_knob
-from .physics import (CONTROL_DT, DEG, DT, FAILURES, GRID_DEG, SLIP_FAIL_DEG, SUBSTEPS, TOUCH_NM,
-                      KnobDynamics, _GRID, draw_knob_params)
+from .physics import (
+    CONTROL_DT,
+    DEG,
+    DT,
+    FAILURES,
+    GRID_DEG,
+    SLIP_FAIL_DEG,
+    SUBSTEPS,
+    TOUCH_NM,
+    KnobDynamics,
+    _GRID,
+    draw_knob_params,
+)
 from .sensor import _FSAT, COUNTS_MAX, Normaliser, SensorChain, draw_sensor_params
 from .tactile import Tactile, draw_grasp_params
 
@@ -52,6 +64,7 @@ def _bad_actions(a: np.ndarray):
 
 def _column(table: str, i: int, doc: str) -> property:
     """An attribute that is column `i` of the [B, k] array `table` (both kernels keep the episode state there)."""
+
     def get(self) -> np.ndarray:
         return getattr(self, table)[:, i]
 
@@ -76,8 +89,15 @@ class BatchSim:
             Both give the same episodes.
     """
 
-    def __init__(self, knob: str | KnobSpec, seeds: Sequence, max_steps: int = 160,
-                 settle_steps: int = 6, calib_steps: int = 10, kernel: str | None = None):
+    def __init__(
+        self,
+        knob: str | KnobSpec,
+        seeds: Sequence,
+        max_steps: int = 160,
+        settle_steps: int = 6,
+        calib_steps: int = 10,
+        kernel: str | None = None,
+    ):
         self.spec = get_knob(knob)
         self.kernel = resolve_kernel(kernel)
         if len(seeds) == 0:
@@ -154,10 +174,21 @@ class BatchSim:
         self._zargs = np.zeros((n, 2, kernel.N_ZARGS))
         self._contact = np.zeros((n, 2, 3))
         radius_m = self.spec.diameter_mm / 2000.0
-        self._K = np.array([_GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, DT, DT / 0.03, radius_m, CONTROL_DT,
-                            SENSOR_HZ, *GEO_F[:3]])
-        self._K2 = np.array([TOUCH_NM, SLIP_FAIL_DEG * DEG, 0.1 * DEG, COUNTS_MAX, self.settle_steps, self.max_steps,
-                             float(self.spec.mechanism == "switch"), float(self.spec.shape == "bar")])
+        self._K = np.array(
+            [_GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, DT, DT / 0.03, radius_m, CONTROL_DT, SENSOR_HZ, *GEO_F[:3]]
+        )
+        self._K2 = np.array(
+            [
+                TOUCH_NM,
+                SLIP_FAIL_DEG * DEG,
+                0.1 * DEG,
+                COUNTS_MAX,
+                self.settle_steps,
+                self.max_steps,
+                float(self.spec.mechanism == "switch"),
+                float(self.spec.shape == "bar"),
+            ]
+        )
 
     def _read(self, forces: np.ndarray, first: bool = False) -> np.ndarray:
         """Read the arrays at the latest 35 Hz sample of the current control period."""
@@ -213,18 +244,27 @@ class BatchSim:
         rows = np.asarray(rows, dtype=np.int64)
         if self.t < 0:
             raise RuntimeError("call reset() before reset_rows()")
-        if rows.ndim != 1 or len(rows) != len(seeds) or len(np.unique(rows)) != len(rows) or (
-                len(rows) and (rows.min() < 0 or rows.max() >= self.n)):
+        if (
+            rows.ndim != 1
+            or len(rows) != len(seeds)
+            or len(np.unique(rows)) != len(rows)
+            or (len(rows) and (rows.min() < 0 or rows.max() >= self.n))
+        ):
             raise ValueError(f"rows must be distinct indices in [0, {self.n}), one per seed; got {rows!r}")
         if len(rows) == 0:
             return np.zeros((0, N_TAXELS), np.float32)
         sub = BatchSim(self.spec, seeds, self.max_steps, self.settle_steps, self.calib_steps, self.kernel)
         obs = sub.reset()
-        for mine, theirs in ((self, sub), (self.dyn, sub.dyn), (self.tactile, sub.tactile),
-                             (self.sensor, sub.sensor), (self.normalise, sub.normalise)):
+        for mine, theirs in (
+            (self, sub),
+            (self.dyn, sub.dyn),
+            (self.tactile, sub.tactile),
+            (self.sensor, sub.sensor),
+            (self.normalise, sub.normalise),
+        ):
             for name in type(mine).ROW_STATE:
                 a, b = getattr(mine, name), getattr(theirs, name)
-                for key in (a if isinstance(a, dict) else [None]):
+                for key in a if isinstance(a, dict) else [None]:
                     (a if key is None else a[key])[rows] = b if key is None else b[key]
         for i, b in enumerate(rows):
             self.seeds[b], self.rngs[b] = seeds[i], sub.rngs[i]
@@ -232,8 +272,9 @@ class BatchSim:
         return obs
 
     def _index_generators(self) -> None:
-        self._shared_rows = [(b, self.rngs[b].standard_normal, self._noise[b, NOISE_AHEAD - 1])
-                             for b in np.flatnonzero(self._shared)]  # episodes drawing read by read
+        self._shared_rows = [
+            (b, self.rngs[b].standard_normal, self._noise[b, NOISE_AHEAD - 1]) for b in np.flatnonzero(self._shared)
+        ]  # episodes drawing read by read
         self._private = np.flatnonzero(~self._shared)
 
     def _sample_substep(self) -> np.ndarray:
@@ -274,8 +315,12 @@ class BatchSim:
         out = self.dyn.advance(self.phase == 1, live)
         self._period = {k: out[k] for k in ("th_max", "wall_max", "slipped")}
         at = (idx, self.rows)
-        forces = self.tactile.forces(out["thg"][at], out["ring"][at], out["omg"][at] / self.kp["speed"],
-                                     self.step_index * CONTROL_DT + (idx + 1) * DT)
+        forces = self.tactile.forces(
+            out["thg"][at],
+            out["ring"][at],
+            out["omg"][at] / self.kp["speed"],
+            self.step_index * CONTROL_DT + (idx + 1) * DT,
+        )
         raw = self._read(forces)
         obs = self.normalise(raw)
         self.t += 1
@@ -286,11 +331,13 @@ class BatchSim:
         self.clicked |= click_now
         wall = out["wall_max"] > TOUCH_NM
         events = np.zeros(self.n, dtype=np.int64)
-        for name, hit in (("second_click", self._second_click(out["th_max"])),
-                          ("excessive_rotation", wall),
-                          ("wall_push", out["wall_max"] > 0.4 * kp["break"]),
-                          ("near_breaking", out["wall_max"] > kp["break"]),
-                          ("slip", np.abs(self.dyn.delta) > SLIP_FAIL_DEG * DEG)):
+        for name, hit in (
+            ("second_click", self._second_click(out["th_max"])),
+            ("excessive_rotation", wall),
+            ("wall_push", out["wall_max"] > 0.4 * kp["break"]),
+            ("near_breaking", out["wall_max"] > kp["break"]),
+            ("slip", np.abs(self.dyn.delta) > SLIP_FAIL_DEG * DEG),
+        ):
             events = np.where(hit, _CODE[name], events)  # later entries are more severe
         worse = live & (events > 0) & ((self.code == 0) | (events < self.code))
         self.code = np.where(worse, events, self.code)
@@ -300,11 +347,13 @@ class BatchSim:
         if self.spec.mechanism == "switch":  # clicked and not pushing on the far wall
             in_window = self.clicked & (out["wall_max"] <= TOUCH_NM)
         else:  # clicked and inside the target well's capture
-            in_window = self.clicked & ~wall & (self.dyn.th > kp["window_lo"] - 1e-9) & (
-                self.dyn.th < kp["window_hi"])
+            in_window = self.clicked & ~wall & (self.dyn.th > kp["window_lo"] - 1e-9) & (self.dyn.th < kp["window_hi"])
         failed = self.code > 0
-        terminal = live & ((self.code == _CODE["slip"]) | (self.code == _CODE["near_breaking"])
-                           | (self.stop_count >= self.settle_steps))
+        terminal = live & (
+            (self.code == _CODE["slip"])
+            | (self.code == _CODE["near_breaking"])
+            | (self.stop_count >= self.settle_steps)
+        )
         # stopped outside the window: -1, except while the knob is still moving on toward the
         # window (it advanced > 0.1 deg in this period: the click may still complete)
         advancing = (self.dyn.th - th_start > 0.1 * DEG) & ~terminal
@@ -323,8 +372,24 @@ class BatchSim:
     def _step_compiled(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """`step` with the compiled kernels: two calls, numpy's tanh and exp between them."""
         d, tac, sen = self.dyn, self.tactile, self.sensor
-        bad = kernel.step_physics(a, self._flags, self._ints, self._times, d._P, d.table, d.state, d.slipping, tac.G,
-                                  sen.Q, self._K, SUBSTEPS, self._W, self._E, self._zargs, self._contact)
+        bad = kernel.step_physics(
+            a,
+            self._flags,
+            self._ints,
+            self._times,
+            d._P,
+            d.table,
+            d.state,
+            d.slipping,
+            tac.G,
+            sen.Q,
+            self._K,
+            SUBSTEPS,
+            self._W,
+            self._E,
+            self._zargs,
+            self._contact,
+        )
         if bad >= 0:
             _bad_actions(a)
         self._draw_noise(self._private, self._shared_rows)
@@ -333,10 +398,33 @@ class BatchSim:
         np.exp(self._E, out=self._E)
         n = self.n
         truth_f, truth_b, out = np.empty((3, n), np.float32), np.empty((3, n), bool), np.empty((3, n), np.int8)
-        kernel.step_sense(self._flags, self._ints, self._times, d.state, tac.G, tac.wx, sen.S, sen.Q, _FSAT,
-                          self._noise, self._noise_at, self.normalise.offset, self.normalise.scale, self._W, self._E,
-                          self._zargs, self._contact, self.obs, self.raw, truth_f, truth_b, out, self._K2, GEO_F,
-                          GEO_I)
+        kernel.step_sense(
+            self._flags,
+            self._ints,
+            self._times,
+            d.state,
+            tac.G,
+            tac.wx,
+            sen.S,
+            sen.Q,
+            _FSAT,
+            self._noise,
+            self._noise_at,
+            self.normalise.offset,
+            self.normalise.scale,
+            self._W,
+            self._E,
+            self._zargs,
+            self._contact,
+            self.obs,
+            self.raw,
+            truth_f,
+            truth_b,
+            out,
+            self._K2,
+            GEO_F,
+            GEO_I,
+        )
         self.t += 1
         self.truth = dict(zip(TRUTH_STEP_KEYS, (*truth_f, *truth_b)))
         return self.obs.copy(), out[0], out[1].view(bool), out[2].view(bool)
@@ -349,8 +437,11 @@ class BatchSim:
         if self.kernel == "numpy":
             return {k: v.copy() for k, v in self._period.items()}
         W = self._W
-        return {"th_max": W[:, kernel.W_THMAX].copy(), "wall_max": W[:, kernel.W_WALL].copy(),
-                "slipped": W[:, kernel.W_SLIPPED] > 0.0}
+        return {
+            "th_max": W[:, kernel.W_THMAX].copy(),
+            "wall_max": W[:, kernel.W_WALL].copy(),
+            "slipped": W[:, kernel.W_SLIPPED] > 0.0,
+        }
 
     def _second_click(self, th_max: np.ndarray) -> np.ndarray:
         if self.spec.mechanism != "wells":

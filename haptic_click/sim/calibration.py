@@ -12,6 +12,7 @@ evaluation-stream episodes:
 A task where the timer wins needs no touch; a task where the oracle fails
 cannot be won by touch. `calibration_table` measures all three for a knob.
 """
+
 from __future__ import annotations
 
 from typing import Sequence
@@ -46,12 +47,21 @@ def outcomes(sim: BatchSim, policy) -> dict[str, np.ndarray]:
     while not sim.done.all():
         a = np.where(~sim.done, policy.act(obs), 0)
         obs, _, _, _ = sim.step(a)
-    return {"success": sim.success.copy(), "failure": np.array([f or "" for f in sim.failure]),
-            "click_step": sim.click_step.copy(), "stop_step": sim.stop_step.copy()}
+    return {
+        "success": sim.success.copy(),
+        "failure": np.array([f or "" for f in sim.failure]),
+        "click_step": sim.click_step.copy(),
+        "stop_step": sim.stop_step.copy(),
+    }
 
 
-def timer_sweep(knob: str | KnobSpec, seeds: Sequence, holds: Sequence[int] = TIMER_HOLDS,
-                rotates: Sequence[int] = TIMER_ROTATES, chunk: int = 8192) -> np.ndarray:
+def timer_sweep(
+    knob: str | KnobSpec,
+    seeds: Sequence,
+    holds: Sequence[int] = TIMER_HOLDS,
+    rotates: Sequence[int] = TIMER_ROTATES,
+    chunk: int = 8192,
+) -> np.ndarray:
     """Success rate of every fixed plan (hold h, rotate r, stop) on the same episodes.
 
     Args:
@@ -70,22 +80,28 @@ def timer_sweep(knob: str | KnobSpec, seeds: Sequence, holds: Sequence[int] = TI
     jobs = [(i, s) for i in range(len(plans)) for s in range(len(seeds))]
     wins = np.zeros(len(plans))
     for lo in range(0, len(jobs), chunk):
-        part = jobs[lo:lo + chunk]
+        part = jobs[lo : lo + chunk]
         plan = np.array([plans[i] for i, _ in part])
         out = outcomes(BatchSim(spec, [seeds[s] for _, s in part]), NominalPlan(plan[:, 0], plan[:, 1]))
         np.add.at(wins, [i for i, _ in part], out["success"])
     return (wins / len(seeds)).reshape(len(holds), len(rotates))
 
 
-def best_timer(rates: np.ndarray, holds: Sequence[int] = TIMER_HOLDS,
-               rotates: Sequence[int] = TIMER_ROTATES) -> tuple[int, int]:
+def best_timer(
+    rates: np.ndarray, holds: Sequence[int] = TIMER_HOLDS, rotates: Sequence[int] = TIMER_ROTATES
+) -> tuple[int, int]:
     """The (hold, rotate) plan with the highest rate in a `timer_sweep` result (first on ties)."""
     i, j = np.unravel_index(int(np.argmax(rates)), rates.shape)
     return int(holds[i]), int(rotates[j])
 
 
-def calibration_table(knob: str | KnobSpec, n_episodes: int = 400, seed: int = 0,
-                      holds: Sequence[int] = TIMER_HOLDS, rotates: Sequence[int] = TIMER_ROTATES) -> dict:
+def calibration_table(
+    knob: str | KnobSpec,
+    n_episodes: int = 400,
+    seed: int = 0,
+    holds: Sequence[int] = TIMER_HOLDS,
+    rotates: Sequence[int] = TIMER_ROTATES,
+) -> dict:
     """The blind timer, the click oracle and chance on `n_episodes` fresh episodes of `knob`.
 
     The timer's plan is chosen on these same episodes (an optimistic figure
@@ -104,9 +120,13 @@ def calibration_table(knob: str | KnobSpec, n_episodes: int = 400, seed: int = 0
     for k in ORACLE_DELAYS:
         by_k[k] = outcomes(BatchSim(spec, seeds), ClickOracle(k, hold=plan[0]))
     best_k = max(ORACLE_DELAYS, key=lambda k: by_k[k]["success"].mean())
-    chance = outcomes(BatchSim(spec, seeds),
-                      ChanceController(spec, episode_seeds(seed, "controller", 0, n_episodes)))
-    return {"timer": {**success_summary(timer["success"], timer["failure"]), "plan": list(plan)},
-            "oracle": {**success_summary(by_k[best_k]["success"], by_k[best_k]["failure"]), "k": best_k,
-                       "by_k": {k: float(v["success"].mean()) for k, v in by_k.items()}},
-            "chance": success_summary(chance["success"], chance["failure"])}
+    chance = outcomes(BatchSim(spec, seeds), ChanceController(spec, episode_seeds(seed, "controller", 0, n_episodes)))
+    return {
+        "timer": {**success_summary(timer["success"], timer["failure"]), "plan": list(plan)},
+        "oracle": {
+            **success_summary(by_k[best_k]["success"], by_k[best_k]["failure"]),
+            "k": best_k,
+            "by_k": {k: float(v["success"].mean()) for k, v in by_k.items()},
+        },
+        "chance": success_summary(chance["success"], chance["failure"]),
+    }

@@ -5,6 +5,7 @@ after a rotation amount drawn uniformly from the knob's
 `chance_rotation_deg`. It is the data-collection controller and the "chance"
 row of Table I. It reads nothing but its own clock.
 """
+
 from __future__ import annotations
 
 import numpy as np

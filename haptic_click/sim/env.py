@@ -1,4 +1,5 @@
 """`KnobEnv`: one grasp-and-turn episode as a Gymnasium environment."""
+
 from __future__ import annotations
 
 from typing import Any
@@ -63,8 +64,14 @@ class KnobEnv(gym.Env):
 
     metadata = {"render_modes": [], "render_fps": 20}
 
-    def __init__(self, knob: str | KnobSpec = "stirrer", seed: int | None = None,
-                 max_steps: int = 160, render_mode: str | None = None, kernel: str | None = None):
+    def __init__(
+        self,
+        knob: str | KnobSpec = "stirrer",
+        seed: int | None = None,
+        max_steps: int = 160,
+        render_mode: str | None = None,
+        kernel: str | None = None,
+    ):
         self.knob: KnobSpec = get_knob(knob)
         self.kernel = resolve_kernel(kernel)
         self.max_steps = check_positive_int("max_steps", max_steps)
@@ -107,8 +114,12 @@ class KnobEnv(gym.Env):
     def _info(self) -> dict[str, Any]:
         s = self.sim
         code = int(s.code[0])
-        info: dict[str, Any] = {"success": bool(s.success[0]), "failure": FAILURES[code - 1] if code else None,
-                                "t": s.t, "click_step": int(s.click_step[0])}
+        info: dict[str, Any] = {
+            "success": bool(s.success[0]),
+            "failure": FAILURES[code - 1] if code else None,
+            "t": s.t,
+            "click_step": int(s.click_step[0]),
+        }
         for k in TRUTH_STEP_KEYS:
             info[k] = s.truth[k][0].item()  # a Python bool or float
         return info

@@ -1,5 +1,6 @@
 """Running episodes to their end: `rollout` (any policy) and `collect_arrays` (the chance controller, as the paper
 collected its data), as numpy arrays; the data layer wraps them (`haptic_click.data.collect`)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -19,8 +20,11 @@ EPISODE_TRUTH_KEYS = ("free_travel_deg", "speed_dps", "k_s")
 def episode_truth(sim: BatchSim) -> dict[str, np.ndarray]:
     """[B] float32 arrays: rest position before the mechanism (deg), wrist speed (deg/s), pad coupling (N·m/rad)."""
     kp = sim.kp
-    return {"free_travel_deg": np.degrees(kp["free_travel"]).astype(np.float32),
-            "speed_dps": np.degrees(kp["speed"]).astype(np.float32), "k_s": kp["k_s"].astype(np.float32)}
+    return {
+        "free_travel_deg": np.degrees(kp["free_travel"]).astype(np.float32),
+        "speed_dps": np.degrees(kp["speed"]).astype(np.float32),
+        "k_s": kp["k_s"].astype(np.float32),
+    }
 
 
 def start(sim: BatchSim, policy) -> np.ndarray:
@@ -61,18 +65,32 @@ def rollout(sim: BatchSim, policy, progress: bool = False) -> dict[str, np.ndarr
             truth[k].append(sim.truth[k])
     t = np.arange(len(frames))[None, :]
     pad = t < lengths[:, None]
-    out = {"obs": np.stack(frames, 1) * pad[..., None], "actions": np.stack(acts, 1) * pad,
-           "rewards": (np.stack(rews, 1) * pad).astype(np.int8), "lengths": lengths,
-           "success": sim.success.copy(), "failure": np.array([f or "" for f in sim.failure]),
-           "click_step": sim.click_step.copy(), "stop_step": sim.stop_step.copy(),
-           "direction": sim.kp["direction"].astype(np.int64), **episode_truth(sim)}
+    out = {
+        "obs": np.stack(frames, 1) * pad[..., None],
+        "actions": np.stack(acts, 1) * pad,
+        "rewards": (np.stack(rews, 1) * pad).astype(np.int8),
+        "lengths": lengths,
+        "success": sim.success.copy(),
+        "failure": np.array([f or "" for f in sim.failure]),
+        "click_step": sim.click_step.copy(),
+        "stop_step": sim.stop_step.copy(),
+        "direction": sim.kp["direction"].astype(np.int64),
+        **episode_truth(sim),
+    }
     for k in TRUTH_STEP_KEYS:
         out[k] = np.stack(truth[k], 1) * pad
     return out
 
 
-def collect_arrays(knob: str | KnobSpec, n_success: int, n_failure: int, seed: int = 0,
-                   batch_size: int = 256, max_episodes: int = 20000, progress: bool = True) -> dict:
+def collect_arrays(
+    knob: str | KnobSpec,
+    n_success: int,
+    n_failure: int,
+    seed: int = 0,
+    batch_size: int = 256,
+    max_episodes: int = 20000,
+    progress: bool = True,
+) -> dict:
     """Collect episodes with the chance controller (the paper's procedure), as the arrays of a dataset.
 
     The procedure and the arguments are those of `haptic_click.data.collect`, which wraps the
@@ -115,7 +133,7 @@ def _gather(spec: KnobSpec, keep, seed: int, n_run: int) -> dict:
     def gather(key):
         rows = []
         for _, out, b in keep:
-            v = out[key][b][:out["lengths"][b]]
+            v = out[key][b][: out["lengths"][b]]
             rows.append(np.concatenate([v, np.zeros((t_max - len(v),) + v.shape[1:], v.dtype)]))
         return np.stack(rows)
 
@@ -123,8 +141,20 @@ def _gather(spec: KnobSpec, keep, seed: int, n_run: int) -> dict:
     for k in ("failure", "click_step", "stop_step", "direction") + EPISODE_TRUTH_KEYS:
         truth[k] = np.array([out[k][b] for _, out, b in keep])
     truth["episode"] = np.array([i for i, _, _ in keep], dtype=np.int64)
-    meta = {"knob": spec.name, "seed": seed, "episodes_run": n_run, "controller": "chance",
-            "control_dt": CONTROL_DT, "phases": list(PHASES)}
-    return {"obs": gather("obs").astype(np.float32), "actions": gather("actions"), "rewards": gather("rewards"),
-            "lengths": np.array([out["lengths"][b] for _, out, b in keep]),
-            "success": np.array([out["success"][b] for _, out, b in keep]), "truth": truth, "meta": meta}
+    meta = {
+        "knob": spec.name,
+        "seed": seed,
+        "episodes_run": n_run,
+        "controller": "chance",
+        "control_dt": CONTROL_DT,
+        "phases": list(PHASES),
+    }
+    return {
+        "obs": gather("obs").astype(np.float32),
+        "actions": gather("actions"),
+        "rewards": gather("rewards"),
+        "lengths": np.array([out["lengths"][b] for _, out, b in keep]),
+        "success": np.array([out["success"][b] for _, out, b in keep]),
+        "truth": truth,
+        "meta": meta,
+    }

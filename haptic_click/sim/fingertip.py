@@ -10,6 +10,7 @@ along the finger toward the tip, z across the pad.
 `contact_forces` turns a contact state (normal force, where the knob touches,
 the torque felt at the fingertip) into the force on each of the 44 cells.
 """
+
 from __future__ import annotations
 
 import csv
@@ -23,7 +24,7 @@ from . import kernel
 N_CELLS = 22
 N_TAXELS = 2 * N_CELLS
 PAD_HALF_WIDTH_MM = 8.4  # the pad spans 3 x 5.6 mm across z
-PAD_TIP_X_MM = 29.5      # distal edge of the first pad row
+PAD_TIP_X_MM = 29.5  # distal edge of the first pad row
 SATURATION_PA = 206_843.0  # ~30 psi: the PR2 cells saturate near this pressure
 
 
@@ -58,8 +59,7 @@ class FingertipLayout:
     def mirrored(self) -> "FingertipLayout":
         """The other finger: y and z flipped."""
         flip = np.array([1.0, -1.0, -1.0])
-        return FingertipLayout(self.region, self.center * flip, self.size, self.normal * flip,
-                               self.counts_per_n)
+        return FingertipLayout(self.region, self.center * flip, self.size, self.normal * flip, self.counts_per_n)
 
 
 def load_layout() -> FingertipLayout:
@@ -82,7 +82,7 @@ LAYOUT = load_layout()
 _PAD = LAYOUT.pad
 # pad cells: 6.0 mm along x (row pitch), 5.6 mm across z (column pitch)
 _ROW_X = LAYOUT.center[_PAD, 0].reshape(5, 3)[:, 0]  # 26.5 ... 2.5 mm
-_COL_Z = LAYOUT.center[_PAD, 2].reshape(5, 3)[0]     # +5.6, 0, -5.6 mm
+_COL_Z = LAYOUT.center[_PAD, 2].reshape(5, 3)[0]  # +5.6, 0, -5.6 mm
 _SIDE_P = LAYOUT.region.index("side(+z)")
 _SIDE_N = LAYOUT.region.index("side(-z)")
 _TIP = np.array([i for i, r in enumerate(LAYOUT.region) if r.startswith("tip")])
@@ -172,8 +172,18 @@ def pad_weights(G: np.ndarray) -> np.ndarray:
     return wx
 
 
-def kernel_forces(G: np.ndarray, wx: np.ndarray, shape: str, radius_m: float, thg, ring, turning, time_s,
-                  vib: bool, buf: dict[str, np.ndarray]) -> np.ndarray:
+def kernel_forces(
+    G: np.ndarray,
+    wx: np.ndarray,
+    shape: str,
+    radius_m: float,
+    thg,
+    ring,
+    turning,
+    time_s,
+    vib: bool,
+    buf: dict[str, np.ndarray],
+) -> np.ndarray:
     """`Tactile.forces` through the numba kernels (`kernel.contact_args`, `kernel.cell_forces`).
 
     The tanh of the cover blur `_phi` is evaluated here by numpy, on all

@@ -30,6 +30,7 @@ directory when that is not writable). The per-row helpers (`_substep`,
 `_contact_row`, `_forces_row`, `_sensor_row`) are inlined into the loops that
 call them.
 """
+
 from __future__ import annotations
 
 import math
@@ -56,8 +57,20 @@ def resolve_kernel(kernel: str | None = None) -> str:
 
 
 # columns of the substep parameter matrix (`physics.substep_params`)
-SUBSTEP_KEYS = ("k_s", "slip_kinetic", "slip_limit", "wall", "wall_lo", "k_w", "b_w", "friction",
-                "damping", "inv_j", "w2", "zw")
+SUBSTEP_KEYS = (
+    "k_s",
+    "slip_kinetic",
+    "slip_limit",
+    "wall",
+    "wall_lo",
+    "k_w",
+    "b_w",
+    "friction",
+    "damping",
+    "inv_j",
+    "w2",
+    "zw",
+)
 # columns of the mechanical state matrix (`KnobDynamics.state`)
 STATE_KEYS = ("th", "om", "thg", "omg", "delta", "ring", "ring_v", "tc")
 
@@ -118,8 +131,7 @@ def _substep(P, table, grid0, grid_step, x_max, state, slipping, b, cmd, dt, omg
 
 
 @njit(cache=True)
-def advance(P, table, grid0, grid_step, x_max, state, slipping, cmd, dt, omg_gain, hist, wall_max,
-            th_max, slipped):
+def advance(P, table, grid0, grid_step, x_max, state, slipping, cmd, dt, omg_gain, hist, wall_max, th_max, slipped):
     """Run the substeps of one control period for every episode (in place).
 
     Args:
@@ -150,8 +162,24 @@ def advance(P, table, grid0, grid_step, x_max, state, slipping, cmd, dt, omg_gai
 
 
 # columns of the grasp matrix (`Tactile.G`)
-GRASP_KEYS = ("direction", "normal0", "offset", "offset_angle", "k_grip", "vib_n", "vib_hz", "vib_phase",
-              "shear", "z0_1", "z0_2", "x_a", "x_b", "tilt", "sigma", "axial")
+GRASP_KEYS = (
+    "direction",
+    "normal0",
+    "offset",
+    "offset_angle",
+    "k_grip",
+    "vib_n",
+    "vib_hz",
+    "vib_phase",
+    "shear",
+    "z0_1",
+    "z0_2",
+    "x_a",
+    "x_b",
+    "tilt",
+    "sigma",
+    "axial",
+)
 N_PAD_ARGS = 30  # the blur arguments along x, 15 at each end of the contact: fixed for the episode
 
 
@@ -256,7 +284,7 @@ def _forces_row(G, b, bar, contact, ztanh, wx, geo_f, geo_i, out):
         o = 22 * f
         normal, torque = contact[b, f, 0], contact[b, f, 1]
         if bar:
-            slope = 12.0 * 1000.0 * torque / (normal * w ** 2)
+            slope = 12.0 * 1000.0 * torque / (normal * w**2)
             for c in range(3):
                 wz[c] = max(1.0 + slope * geo_f[c], 0.0)
             total = wz[0] + wz[1] + wz[2]
@@ -397,8 +425,9 @@ def step_physics(a, flags, ints, F, P, table, state, slipping, G, Q, K, n_sub, W
         b = rows[j]
         si = ints[b, STEP_INDEX]
         time_s = si * control_dt + (idx[b] + 1) * dt
-        _contact_row(G, b, radius_m, W[b, W_THG], W[b, W_RING], W[b, W_OMG] / F[b, SPEED], time_s, True,
-                     col_z, zargs, contact)
+        _contact_row(
+            G, b, radius_m, W[b, W_THG], W[b, W_RING], W[b, W_OMG] / F[b, SPEED], time_s, True, col_z, zargs, contact
+        )
         t0 = F[b, PHASE_T0]
         sample = t0 + np.floor(((si + 1) * control_dt - t0) * sensor_hz) / sensor_hz
         dts = max(sample - F[b, LAST_SAMPLE], 0.0)
@@ -411,8 +440,33 @@ def step_physics(a, flags, ints, F, P, table, state, slipping, G, Q, K, n_sub, W
 
 
 @njit(cache=True)
-def step_sense(flags, ints, F, state, G, wx, S, Q, fsat, noise, noise_at, norm_offset, norm_scale, W, E, zargs,
-               contact, obs, raw, truth_f, truth_b, out, K2, geo_f, geo_i):
+def step_sense(
+    flags,
+    ints,
+    F,
+    state,
+    G,
+    wx,
+    S,
+    Q,
+    fsat,
+    noise,
+    noise_at,
+    norm_offset,
+    norm_scale,
+    W,
+    E,
+    zargs,
+    contact,
+    obs,
+    raw,
+    truth_f,
+    truth_b,
+    out,
+    K2,
+    geo_f,
+    geo_i,
+):
     """Second half of one control step: cell forces, sensor read, normalisation, expert labels.
 
     Repeats the rest of the numpy reference's `BatchSim.step` for the
@@ -448,8 +502,9 @@ def step_sense(flags, ints, F, state, G, wx, S, Q, fsat, noise, noise_at, norm_o
             out[0, b], out[1, b], out[2, b] = 0, 0, 0
             continue
         _forces_row(G, b, bar, contact, zargs, wx, geo_f, geo_i, force)
-        _sensor_row(S, Q, b, fsat, force, 1.0 - E[b], W[b, W_SQRT_DT], noise[b, slot, 0], noise[b, slot, 1],
-                    counts_max, raw[b])
+        _sensor_row(
+            S, Q, b, fsat, force, 1.0 - E[b], W[b, W_SQRT_DT], noise[b, slot, 0], noise[b, slot, 1], counts_max, raw[b]
+        )
         for i in range(force.shape[0]):
             obs[b, i] = np.float32(min(max((raw[b, i] - norm_offset[b, i]) / norm_scale[b, i], -1.0), 1.0))
         # the expert labels

@@ -6,6 +6,7 @@ clicks <= ~50 mN·m, rotary selectors 0.1-0.6 N·m, walls 10-50 N·m/rad).
 `detent_torque` is the mechanism's torque against the travel
 angle, shared by the physics and the plots.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -94,26 +95,60 @@ class KnobSpec:
 
 KNOBS: dict[str, KnobSpec] = {
     "stirrer": KnobSpec(
-        name="stirrer", shape="cylinder", diameter_mm=22.7, depth_mm=18.7,
-        mechanism="switch", click_start_deg=8.0, click_width_deg=30.0,
-        peak_fraction=0.8, wall_deg=50.0, detent_peak_nm=0.045,
-        friction_nm=0.004, grasp_force_n=(6.0, 14.0), break_torque_nm=0.16,
-        rotation_speed_dps=40.0, chance_rotation_deg=(34.0, 88.0),
+        name="stirrer",
+        shape="cylinder",
+        diameter_mm=22.7,
+        depth_mm=18.7,
+        mechanism="switch",
+        click_start_deg=8.0,
+        click_width_deg=30.0,
+        peak_fraction=0.8,
+        wall_deg=50.0,
+        detent_peak_nm=0.045,
+        friction_nm=0.004,
+        grasp_force_n=(6.0, 14.0),
+        break_torque_nm=0.16,
+        rotation_speed_dps=40.0,
+        chance_rotation_deg=(34.0, 88.0),
     ),
     "speaker": KnobSpec(
-        name="speaker", shape="tapered", diameter_mm=13.1, depth_mm=12.8,
-        mechanism="switch", click_start_deg=6.0, click_width_deg=30.0,
-        peak_fraction=0.75, wall_deg=46.0, detent_peak_nm=0.025,
-        friction_nm=0.003, grasp_force_n=(5.0, 12.0), break_torque_nm=0.09,
-        rotation_speed_dps=40.0, chance_rotation_deg=(28.0, 82.0), variation=0.25,
+        name="speaker",
+        shape="tapered",
+        diameter_mm=13.1,
+        depth_mm=12.8,
+        mechanism="switch",
+        click_start_deg=6.0,
+        click_width_deg=30.0,
+        peak_fraction=0.75,
+        wall_deg=46.0,
+        detent_peak_nm=0.025,
+        friction_nm=0.003,
+        grasp_force_n=(5.0, 12.0),
+        break_torque_nm=0.09,
+        rotation_speed_dps=40.0,
+        chance_rotation_deg=(28.0, 82.0),
+        variation=0.25,
     ),
     "fan": KnobSpec(
-        name="fan", shape="bar", diameter_mm=25.1, depth_mm=14.0,
-        mechanism="wells", click_start_deg=0.0, click_width_deg=45.0,
-        peak_fraction=0.85, wall_deg=105.0, detent_peak_nm=0.10,
-        capture_deg=20.0, n_wells=3, target_well=1, free_travel_deg=(0.0, 100.0),
-        friction_nm=0.01, inertia=4.0e-5, grasp_force_n=(20.0, 30.0),
-        break_torque_nm=0.35, rotation_speed_dps=45.0,
+        name="fan",
+        shape="bar",
+        diameter_mm=25.1,
+        depth_mm=14.0,
+        mechanism="wells",
+        click_start_deg=0.0,
+        click_width_deg=45.0,
+        peak_fraction=0.85,
+        wall_deg=105.0,
+        detent_peak_nm=0.10,
+        capture_deg=20.0,
+        n_wells=3,
+        target_well=1,
+        free_travel_deg=(0.0, 100.0),
+        friction_nm=0.01,
+        inertia=4.0e-5,
+        grasp_force_n=(20.0, 30.0),
+        break_torque_nm=0.35,
+        rotation_speed_dps=45.0,
         chance_rotation_deg=(38.0, 153.0),
     ),
 }
@@ -148,8 +183,9 @@ def switch_torque(u, start, width, frac, peak, snap):
     rise = peak * np.clip((u - start) / (frac * width), 0.0, 1.0) ** 1.5
     drop = peak - 1.5 * peak * np.clip((u - u_peak) / snap, 0.0, 1.0)
     back = -0.5 * peak * np.clip((end - u) / (end - u_peak - snap), 0.0, 1.0)
-    return np.where(u < u_peak, np.where(u > start, rise, 0.0),
-                    np.where(u < u_peak + snap, drop, np.where(u < end, back, 0.0)))
+    return np.where(
+        u < u_peak, np.where(u > start, rise, 0.0), np.where(u < u_peak + snap, drop, np.where(u < end, back, 0.0))
+    )
 
 
 def wells_torque(u, spacing, capture, peak, snap, n_wells):

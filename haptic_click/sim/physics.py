@@ -14,6 +14,7 @@ oscillator (8-20 Hz, damping 0.1-0.3) that rings when the click releases the
 twist. The tactile frame is read at 35 Hz from the state at the latest sample
 instant (`tactile.py`).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -22,18 +23,26 @@ from . import kernel
 from .kernel import STATE_KEYS, SUBSTEP_KEYS, resolve_kernel
 from .knobs import DEG, KnobSpec, switch_torque, wells_torque
 
-DT = 0.001          # physics step (s)
-CONTROL_DT = 0.05   # control period (s), 20 Hz
+DT = 0.001  # physics step (s)
+CONTROL_DT = 0.05  # control period (s), 20 Hz
 SUBSTEPS = 50
 PHASES = ("hold", "rotate", "stop")  # the phases a_t = 0, 1, 2 a controller asks for
-GRID_DEG = 0.05     # resolution of the tabulated detent profile
+GRID_DEG = 0.05  # resolution of the tabulated detent profile
 GRID_LO_DEG = -20.0
 GRID_HI_DEG = 260.0
 SLIP_FAIL_DEG = 3.0
-TOUCH_NM = 0.004    # wall torque that counts as having reached the wall
+TOUCH_NM = 0.004  # wall torque that counts as having reached the wall
 
-FAILURES = ("slip", "near_breaking", "wall_push", "excessive_rotation", "second_click",
-            "stuck", "insufficient_rotation", "timeout")
+FAILURES = (
+    "slip",
+    "near_breaking",
+    "wall_push",
+    "excessive_rotation",
+    "second_click",
+    "stuck",
+    "insufficient_rotation",
+    "timeout",
+)
 """Failure reasons, most severe first for the events that can upgrade."""
 
 _GRID = np.arange(GRID_LO_DEG, GRID_HI_DEG + GRID_DEG, GRID_DEG) * DEG
@@ -63,8 +72,11 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
         p["detent_peak"] = jit(spec.detent_peak_nm * (0.8 if on_side else 1.0))
         # snap-through: the torque must fall faster than the coupling, 1.5 peak / snap > k_s
         p["snap"] = min(rng.uniform(0.3, 0.8) * DEG, 0.7 * 1.5 * p["detent_peak"] / p["k_s"])
-        p["wall"] = p["click_start"] + p["click_width"] + (spec.wall_deg - spec.click_start_deg
-                                                           - spec.click_width_deg) * DEG * rng.uniform(0.8, 1.2)
+        p["wall"] = (
+            p["click_start"]
+            + p["click_width"]
+            + (spec.wall_deg - spec.click_start_deg - spec.click_width_deg) * DEG * rng.uniform(0.8, 1.2)
+        )
         p["click_angle"] = p["click_start"] + p["peak_fraction"] * p["click_width"] + p["snap"]
         p["window_lo"], p["window_hi"] = p["click_angle"], p["wall"]
     else:
@@ -82,7 +94,7 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
     p["inertia"] = jit(spec.inertia)
     p["friction"] = jit(spec.friction_nm)
     p["damping"] = 2 * 0.3 * np.sqrt(p["k_s"] * p["inertia"])
-    p["k_w"] = rng.uniform(10.0, 50.0)                    # wall stiffness, N·m/rad
+    p["k_w"] = rng.uniform(10.0, 50.0)  # wall stiffness, N·m/rad
     p["b_w"] = 2 * 0.5 * np.sqrt(p["k_w"] * p["inertia"])
     p["break"] = jit(spec.break_torque_nm)
     mu = rng.uniform(*spec.mu_s)
@@ -133,11 +145,11 @@ def detent_tables(spec: KnobSpec, params: list[dict[str, float]]) -> np.ndarray:
     u = _GRID[cols]
     q = lambda key: np.array([p[key] for p in params])[:, None]  # noqa: E731
     if spec.mechanism == "switch":
-        values = switch_torque(u, q("click_start"), q("click_width"), q("peak_fraction"), q("detent_peak"),
-                               q("snap"))
+        values = switch_torque(u, q("click_start"), q("click_width"), q("peak_fraction"), q("detent_peak"), q("snap"))
     else:
-        values = wells_torque(u - q("free_travel"), q("spacing"), q("capture"), q("detent_peak"), q("snap"),
-                              spec.n_wells)
+        values = wells_torque(
+            u - q("free_travel"), q("spacing"), q("capture"), q("detent_peak"), q("snap"), spec.n_wells
+        )
     table = np.zeros((len(params), len(_GRID)))
     np.put_along_axis(table, cols, values, axis=1)
     return table
@@ -227,13 +239,38 @@ class KnobDynamics:
         if self.kernel == "numpy":
             return self.advance_numpy(cmd)
         b = len(cmd)
-        o = {"hist": np.empty((b, 4, SUBSTEPS)), "wall_max": np.empty(b), "th_max": np.empty(b),
-             "slipped": np.empty(b, dtype=bool)}
-        kernel.advance(self._P, self.table, _GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, self.state,
-                       self.slipping, cmd, DT, DT / 0.03, o["hist"], o["wall_max"], o["th_max"], o["slipped"])
+        o = {
+            "hist": np.empty((b, 4, SUBSTEPS)),
+            "wall_max": np.empty(b),
+            "th_max": np.empty(b),
+            "slipped": np.empty(b, dtype=bool),
+        }
+        kernel.advance(
+            self._P,
+            self.table,
+            _GRID[0],
+            GRID_DEG * DEG,
+            len(_GRID) - 1.001,
+            self.state,
+            self.slipping,
+            cmd,
+            DT,
+            DT / 0.03,
+            o["hist"],
+            o["wall_max"],
+            o["th_max"],
+            o["slipped"],
+        )
         h = o["hist"]
-        return {"th": h[:, 0].T, "thg": h[:, 1].T, "ring": h[:, 2].T, "omg": h[:, 3].T, "wall_max": o["wall_max"],
-                "th_max": o["th_max"], "slipped": o["slipped"]}
+        return {
+            "th": h[:, 0].T,
+            "thg": h[:, 1].T,
+            "ring": h[:, 2].T,
+            "omg": h[:, 3].T,
+            "wall_max": o["wall_max"],
+            "th_max": o["th_max"],
+            "slipped": o["slipped"],
+        }
 
     def advance_numpy(self, cmd: np.ndarray):
         """The numpy reference of `advance`, given the commanded wrist speeds cmd [B] (rad/s)."""
@@ -244,7 +281,7 @@ class KnobDynamics:
         slipped = np.zeros(len(cmd), dtype=bool)
         inv_j, w2, zw = p["inv_j"], p["w2"], p["zw"]
         for k in range(SUBSTEPS):
-            self.omg += (cmd - self.omg) * (DT / 0.03)   # wrist velocity loop, 30 ms
+            self.omg += (cmd - self.omg) * (DT / 0.03)  # wrist velocity loop, 30 ms
             self.thg += self.omg * DT
             twist = self.thg - self.th - self.delta
             tc = p["k_s"] * twist
@@ -266,5 +303,12 @@ class KnobDynamics:
             np.maximum(th_max, self.th, out=th_max)
             hist[0, k], hist[1, k], hist[2, k], hist[3, k] = self.th, self.thg, self.ring, self.omg
         self.tc = tc
-        return {"th": hist[0], "thg": hist[1], "ring": hist[2], "omg": hist[3], "wall_max": wall_max,
-                "th_max": th_max, "slipped": slipped}
+        return {
+            "th": hist[0],
+            "thg": hist[1],
+            "ring": hist[2],
+            "omg": hist[3],
+            "wall_max": wall_max,
+            "th_max": th_max,
+            "slipped": slipped,
+        }

@@ -6,6 +6,7 @@ splits a large S into several 32-bit words),
 so the episodes used for training data (purpose "collect") and those used to
 evaluate policies (purpose "evaluate") can never coincide.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -28,5 +29,4 @@ def episode_seeds(seed: int, purpose: str, start: int, stop: int) -> list[np.ran
         raise ValueError(f"unknown seed purpose {purpose!r}; one of {sorted(PURPOSES)}")
     if not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    return [np.random.SeedSequence([PURPOSES[purpose], int(seed)], spawn_key=(i,))
-            for i in range(start, stop)]
+    return [np.random.SeedSequence([PURPOSES[purpose], int(seed)], spawn_key=(i,)) for i in range(start, stop)]

@@ -9,6 +9,7 @@ frame (zero-order hold). `Normaliser` is the paper's preprocessing: subtract
 the reading at grasp, scale each cell so the stationary hold stays within
 0.05, clip to [-1, 1].
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -93,16 +94,14 @@ class SensorChain:
         if self.kernel == "numba":
             decay = (1.0 - np.exp(-dt / p["creep_tau"]))[:, 0]  # numpy's exp: the reference's bits
             raw = np.empty(force.shape, dtype=np.int32)
-            kernel_mod.sensor_read(self.S, self.Q, _FSAT, force, decay, np.sqrt(dt)[:, 0], noise, walk, COUNTS_MAX,
-                                   raw)
+            kernel_mod.sensor_read(self.S, self.Q, _FSAT, force, decay, np.sqrt(dt)[:, 0], noise, walk, COUNTS_MAX, raw)
             return raw
         width = p["hysteresis"] * force
         self.play = np.clip(self.play, force - width, force + width)
         loaded = np.minimum(self.play, _FSAT)  # the cell saturates near 30 psi
         self.creep += (p["creep"] * loaded - self.creep) * (1.0 - np.exp(-dt / p["creep_tau"]))
         self.baseline += p["drift"] * np.sqrt(dt) * walk
-        counts = (p["offset"] + p["gain"] * _CPN * (loaded + self.creep) + self.baseline
-                  + p["noise"] * noise)
+        counts = p["offset"] + p["gain"] * _CPN * (loaded + self.creep) + self.baseline + p["noise"] * noise
         return np.clip(np.rint(counts), 0, COUNTS_MAX).astype(np.int32)
 
 
@@ -119,8 +118,7 @@ class Normaliser:
     ROW_STATE = ("offset", "scale")
     """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
 
-    def __init__(self, grasp: np.ndarray, hold: np.ndarray, within: float = 0.05,
-                 min_counts: float = 2.0):
+    def __init__(self, grasp: np.ndarray, hold: np.ndarray, within: float = 0.05, min_counts: float = 2.0):
         self.offset = grasp.astype(np.float64)
         dev = np.abs(hold - self.offset[:, None, :]).max(axis=1)
         self.scale = np.maximum(dev, min_counts) / within

@@ -1,4 +1,5 @@
 """Small statistics shared by the datasheet and the evaluation."""
+
 from __future__ import annotations
 
 import math
@@ -41,5 +42,10 @@ def success_summary(success, failure) -> dict:
     """
     success = np.asarray(success, dtype=bool)
     k, n = int(success.sum()), len(success)
-    return {"rate": k / n, "ci95": list(wilson_interval(k, n)), "episodes": n, "successes": k,
-            "failures": dict(Counter(str(f) for f in failure if f).most_common())}
+    return {
+        "rate": k / n,
+        "ci95": list(wilson_interval(k, n)),
+        "episodes": n,
+        "successes": k,
+        "failures": dict(Counter(str(f) for f in failure if f).most_common()),
+    }

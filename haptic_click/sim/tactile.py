@@ -7,6 +7,7 @@ squeeze and slides the contact across the pad: the main source of
 grasp-to-grasp variation), and the pads' shear compliance (the carried torque
 rolls a cylinder's contact line across the columns).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -33,14 +34,14 @@ def draw_grasp_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, flo
     for f in (1, 2):
         p[f"z0_{f}"] = rng.uniform(-p["z_spread"], p["z_spread"])
     p["sigma"] = rng.uniform(1.8, 2.4)
-    p["offset"] = rng.uniform(0.0, 1.0)            # wrist-knob axis offset
+    p["offset"] = rng.uniform(0.0, 1.0)  # wrist-knob axis offset
     p["offset_angle"] = rng.uniform(0.0, 2 * np.pi)
-    p["k_grip"] = rng.uniform(1.0, 3.0)            # squeeze change per mm of offset, N/mm
-    p["shear"] = rng.uniform(0.3, 0.5)             # contact roll per N of tangential force, mm/N
+    p["k_grip"] = rng.uniform(1.0, 3.0)  # squeeze change per mm of offset, N/mm
+    p["shear"] = rng.uniform(0.3, 0.5)  # contact roll per N of tangential force, mm/N
     p["axial"] = rng.uniform(0.3, 1.0)
     # wrist gear-mesh vibration while turning (aliased by the 35 Hz sampling)
     p["vib_hz"] = rng.uniform(25.0, 60.0)
-    p["vib_n"] = rng.uniform(0.05, 0.3)            # normal-force amplitude, N
+    p["vib_n"] = rng.uniform(0.05, 0.3)  # normal-force amplitude, N
     p["vib_phase"] = rng.uniform(0.0, 2 * np.pi)
     return p
 
@@ -58,8 +59,9 @@ class Tactile:
     ROW_STATE = ("g", "normal0", "direction", "x_a", "x_b", "G", "wx")
     """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
 
-    def __init__(self, spec: KnobSpec, grasp: list[dict[str, float]], knob: dict[str, np.ndarray],
-                 kernel: str | None = None):
+    def __init__(
+        self, spec: KnobSpec, grasp: list[dict[str, float]], knob: dict[str, np.ndarray], kernel: str | None = None
+    ):
         self.spec = spec
         self.g = {k: np.array([q[k] for q in grasp]) for k in grasp[0]}
         self.normal0 = knob["normal"]
@@ -76,11 +78,11 @@ class Tactile:
         self.G = np.stack([np.broadcast_to(cols[k], self.x_a.shape) for k in GRASP_KEYS], axis=1)  # [B, 16]
         b = len(self.x_a)
         self.wx = pad_weights(self.G)  # [B, 5] pad row weights, fixed per episode (read by the compiled path)
-        self._buf = {"zargs": np.empty((b, 2, N_ZARGS)), "contact": np.empty((b, 2, 3)),
-                     "out": np.empty((b, N_TAXELS))}
+        self._buf = {"zargs": np.empty((b, 2, N_ZARGS)), "contact": np.empty((b, 2, 3)), "out": np.empty((b, N_TAXELS))}
 
-    def forces(self, thg: np.ndarray, ring: np.ndarray, turning: np.ndarray | None = None,
-               time_s: np.ndarray | None = None) -> np.ndarray:
+    def forces(
+        self, thg: np.ndarray, ring: np.ndarray, turning: np.ndarray | None = None, time_s: np.ndarray | None = None
+    ) -> np.ndarray:
         """[B, 44] cell forces.
 
         Args:
@@ -93,8 +95,18 @@ class Tactile:
         """
         if self.kernel == "numba":
             vib = turning is not None
-            return kernel_forces(self.G, self.wx, self.spec.shape, self.radius_m, thg, ring, turning if vib else thg,
-                                 time_s if vib else thg, vib, self._buf)
+            return kernel_forces(
+                self.G,
+                self.wx,
+                self.spec.shape,
+                self.radius_m,
+                thg,
+                ring,
+                turning if vib else thg,
+                time_s if vib else thg,
+                vib,
+                self._buf,
+            )
         g = self.g
         turn = self.direction * thg
         ey = g["offset"] * (np.cos(g["offset_angle"] - turn) - np.cos(g["offset_angle"]))
@@ -103,12 +115,12 @@ class Tactile:
         if turning is not None:
             normal = normal + turning * g["vib_n"] * np.sin(2 * np.pi * g["vib_hz"] * time_s + g["vib_phase"])
         normal = np.maximum(normal, 0.2)
-        per_finger = 0.5 * self.direction * ring        # each finger carries half, sign by direction
+        per_finger = 0.5 * self.direction * ring  # each finger carries half, sign by direction
         roll = g["shear"] * per_finger / (2 * self.radius_m) * 0.5  # tangential N -> mm
         out = np.empty((len(thg), N_TAXELS))
-        for f, sign in ((1, 1.0), (2, -1.0)):           # the second finger is mirrored in z
+        for f, sign in ((1, 1.0), (2, -1.0)):  # the second finger is mirrored in z
             z_c = g[f"z0_{f}"] + sign * ez + roll
-            out[:, (f - 1) * N_CELLS:f * N_CELLS] = contact_forces(
-                self.spec.shape, normal, z_c, self.x_a, self.x_b, g["tilt"], per_finger,
-                g["sigma"], g["axial"])
+            out[:, (f - 1) * N_CELLS : f * N_CELLS] = contact_forces(
+                self.spec.shape, normal, z_c, self.x_a, self.x_b, g["tilt"], per_finger, g["sigma"], g["axial"]
+            )
         return out

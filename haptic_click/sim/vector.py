@@ -8,6 +8,7 @@ and reset without a seed after each of its episodes, as in
 `gymnasium.vector.SyncVectorEnv`; the registered ids make it with
 `gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -44,9 +45,15 @@ class KnobVectorEnv(gym.vector.VectorEnv):
 
     metadata = {"render_modes": [], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, knob: str | KnobSpec = "stirrer", max_steps: int = 160,
-                 kernel: str | None = None, render_mode: str | None = None,
-                 max_episode_steps: int | None = None):
+    def __init__(
+        self,
+        num_envs: int = 1,
+        knob: str | KnobSpec = "stirrer",
+        max_steps: int = 160,
+        kernel: str | None = None,
+        render_mode: str | None = None,
+        max_episode_steps: int | None = None,
+    ):
         self.num_envs = check_positive_int("num_envs", num_envs)
         self.max_steps = check_positive_int("max_steps", max_steps)
         self.knob = get_knob(knob)

@@ -12,6 +12,7 @@ so a full disk is a `DiskFullError` naming the file and an interrupted save
 leaves the old file. Every problem on the way back in is a `CheckpointError`
 naming the file.
 """
+
 from __future__ import annotations
 
 import io
@@ -38,8 +39,14 @@ class CheckpointError(ValueError):
     """A checkpoint is unreadable, of another schema, kind, class or configuration."""
 
 
-def _write(path: str | os.PathLike, kind: str, obj: torch.nn.Module, dims: dict[str, int],
-           extra: Mapping[str, Any] | None, overwrite: bool) -> Path:
+def _write(
+    path: str | os.PathLike,
+    kind: str,
+    obj: torch.nn.Module,
+    dims: dict[str, int],
+    extra: Mapping[str, Any] | None,
+    overwrite: bool,
+) -> Path:
     path = Path(path)
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path} exists (pass overwrite=True to replace it)")
@@ -47,9 +54,16 @@ def _write(path: str | os.PathLike, kind: str, obj: torch.nn.Module, dims: dict[
         extra = json.loads(json.dumps(dict(extra or {})))
     except (TypeError, ValueError) as err:
         raise CheckpointError(f"checkpoint extra must be JSON-serialisable: {err}") from None
-    payload = {"format": FORMAT, "schema_version": SCHEMA_VERSION, "kind": kind, "class": type(obj).__name__,
-               "config": obj.config, "dims": dims,
-               "state_dict": {k: v.detach().cpu().clone() for k, v in obj.state_dict().items()}, "extra": extra}
+    payload = {
+        "format": FORMAT,
+        "schema_version": SCHEMA_VERSION,
+        "kind": kind,
+        "class": type(obj).__name__,
+        "config": obj.config,
+        "dims": dims,
+        "state_dict": {k: v.detach().cpu().clone() for k, v in obj.state_dict().items()},
+        "extra": extra,
+    }
     buf = io.BytesIO()
     torch.save(payload, buf)
     return atomic_write_bytes(path, buf.getvalue(), overwrite)
@@ -83,7 +97,8 @@ def read_checkpoint(path: str | os.PathLike, kind: str | None = None) -> dict[st
         raise CheckpointError(f"{path} is not a haptic_click {what}")
     if payload.get("schema_version") != SCHEMA_VERSION:
         raise CheckpointError(
-            f"{path} has checkpoint schema {payload.get('schema_version')!r}, this version reads {SCHEMA_VERSION}")
+            f"{path} has checkpoint schema {payload.get('schema_version')!r}, this version reads {SCHEMA_VERSION}"
+        )
     payload.setdefault("kind", "representation")  # schema 1 files written before the kind field
     if kind is not None and payload["kind"] != kind:
         raise CheckpointError(f"{path} holds a {payload['kind']} checkpoint, not a {what}")
@@ -91,8 +106,16 @@ def read_checkpoint(path: str | os.PathLike, kind: str | None = None) -> dict[st
 
 
 def _legacy_q(blob: dict[str, Any]) -> dict[str, Any]:
-    return {"format": FORMAT, "schema_version": SCHEMA_VERSION, "kind": "q_network", "class": "QNetwork",
-            "config": blob.get("config"), "dims": None, "state_dict": blob.get("state_dict"), "extra": {}}
+    return {
+        "format": FORMAT,
+        "schema_version": SCHEMA_VERSION,
+        "kind": "q_network",
+        "class": "QNetwork",
+        "config": blob.get("config"),
+        "dims": None,
+        "state_dict": blob.get("state_dict"),
+        "extra": {},
+    }
 
 
 def _build(path: Path, cls: type, payload: dict[str, Any]):
@@ -113,8 +136,9 @@ def _dims(model) -> dict[str, int]:
     return {"obs_dim": model.obs_dim, "n_actions": model.n_actions, "feature_dim": model.feature_dim}
 
 
-def save_checkpoint(model: "Representation", path: str | os.PathLike, extra: Mapping[str, Any] | None = None,
-                    overwrite: bool = False) -> Path:
+def save_checkpoint(
+    model: "Representation", path: str | os.PathLike, extra: Mapping[str, Any] | None = None, overwrite: bool = False
+) -> Path:
     """Write a representation (weights, class, constructor config, dims) atomically.
 
     Args:
@@ -134,8 +158,9 @@ def save_checkpoint(model: "Representation", path: str | os.PathLike, extra: Map
     return _write(path, "representation", model, _dims(model), extra, overwrite)
 
 
-def load_checkpoint(path: str | os.PathLike, expect_class: type | str | None = None,
-                    expect_config: Mapping[str, Any] | None = None) -> "Representation":
+def load_checkpoint(
+    path: str | os.PathLike, expect_class: type | str | None = None, expect_config: Mapping[str, Any] | None = None
+) -> "Representation":
     """Rebuild a representation from `save_checkpoint` (``torch.load(weights_only=True)``).
 
     Args:

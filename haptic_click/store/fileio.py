@@ -12,6 +12,7 @@
   not writable; lock it; leave no empty folder behind when the work fails.
 * `sha256_file`: the digests that run manifests record.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -58,7 +59,7 @@ def sweep_temps(path: str | os.PathLike) -> list[Path]:
     for tmp in path.parent.iterdir() if path.parent.is_dir() else ():
         if not (tmp.name.startswith(prefix) and tmp.name.endswith(".tmp")):
             continue
-        parts = tmp.name[len(prefix):].split(".")
+        parts = tmp.name[len(prefix) :].split(".")
         if len(parts) == 3 and parts[0].isdigit() and not _pid_alive(int(parts[0])):
             tmp.unlink(missing_ok=True)
             removed.append(tmp)
@@ -66,8 +67,9 @@ def sweep_temps(path: str | os.PathLike) -> list[Path]:
 
 
 def _disk_full(path: Path) -> DiskFullError:
-    return DiskFullError(errno.ENOSPC, f"{path}: no space left on device (nothing was replaced; "
-                                       f"free some space or write elsewhere)")
+    return DiskFullError(
+        errno.ENOSPC, f"{path}: no space left on device (nothing was replaced; free some space or write elsewhere)"
+    )
 
 
 @contextlib.contextmanager
@@ -175,8 +177,11 @@ class FolderLock:
         except BlockingIOError:
             owner = os.read(fd, 32).decode(errors="replace").strip() or "?"
             os.close(fd)
-            raise FolderBusyError(errno.EBUSY, f"{self.folder} is being written by another haptic-click "
-                                               f"process (pid {owner}); wait for it or choose another --out") from None
+            raise FolderBusyError(
+                errno.EBUSY,
+                f"{self.folder} is being written by another haptic-click "
+                f"process (pid {owner}); wait for it or choose another --out",
+            ) from None
         os.ftruncate(fd, 0)
         os.write(fd, str(os.getpid()).encode())
         self._fd = fd

@@ -20,6 +20,7 @@ inconsistent run: a listed file that is missing or whose bytes changed, and a
 ``q.pt`` (or other run file) the manifest does not list (a stale or foreign
 file, e.g. one left from an earlier run in the same folder).
 """
+
 from __future__ import annotations
 
 import json
@@ -50,8 +51,15 @@ def versions() -> dict[str, str]:
     import torch
 
     from .. import __version__
-    return {"haptic_click": __version__, "python": platform.python_version(), "numpy": np.__version__,
-            "torch": torch.__version__, "gymnasium": gymnasium.__version__, "scikit-learn": sklearn.__version__}
+
+    return {
+        "haptic_click": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "scikit-learn": sklearn.__version__,
+    }
 
 
 def data_record(path: str | os.PathLike | None, knob: str | None, standard: str = "knobs-v2") -> dict[str, Any]:
@@ -86,14 +94,14 @@ def write_manifest(folder: str | os.PathLike, fields: dict[str, Any], roles: tup
     if missing:
         raise RunError(f"run manifest misses {missing}")
     files = {role: {"name": FILES[role], "sha256": sha256_file(folder / FILES[role])} for role in roles}
-    manifest = {"format": RUN_FORMAT, "schema_version": RUN_SCHEMA, **fields, "files": files,
-                "versions": versions()}
+    manifest = {"format": RUN_FORMAT, "schema_version": RUN_SCHEMA, **fields, "files": files, "versions": versions()}
     atomic_write_text(folder / RUN_FILE, json.dumps(manifest, indent=2))
     return manifest
 
 
-def read_manifest(folder: str | os.PathLike, need: tuple[str, ...] = ("model",),
-                  ignore: tuple[str, ...] = ()) -> dict[str, Any]:
+def read_manifest(
+    folder: str | os.PathLike, need: tuple[str, ...] = ("model",), ignore: tuple[str, ...] = ()
+) -> dict[str, Any]:
     """Read and verify a run's manifest against the files beside it.
 
     Args:
@@ -108,28 +116,31 @@ def read_manifest(folder: str | os.PathLike, need: tuple[str, ...] = ("model",),
     folder = Path(folder)
     path = folder / RUN_FILE
     if not folder.is_dir():
-        raise RunError(f"{folder} is not a training run (no such folder; "
-                       f"`haptic-click train --out {folder}` makes one)")
+        raise RunError(
+            f"{folder} is not a training run (no such folder; `haptic-click train --out {folder}` makes one)"
+        )
     if not path.is_file():
         if (folder / FILES["model"]).exists():
-            raise RunError(f"{path} is missing beside {FILES['model']}: an incomplete run (interrupted?); "
-                           "train again with --force")
+            raise RunError(
+                f"{path} is missing beside {FILES['model']}: an incomplete run (interrupted?); train again with --force"
+            )
         raise RunError(f"{folder} is not a training run (no {RUN_FILE}; `haptic-click train` makes one)")
     try:
         manifest = json.loads(path.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise RunError(f"{path}: not valid JSON ({err})") from None
     if not isinstance(manifest, dict) or manifest.get("format") != RUN_FORMAT:
-        raise RunError(f"{path}: not a haptic_click run manifest (no \"format\": \"{RUN_FORMAT}\")")
+        raise RunError(f'{path}: not a haptic_click run manifest (no "format": "{RUN_FORMAT}")')
     if manifest.get("schema_version") != RUN_SCHEMA:
         raise RunError(f"{path}: run schema {manifest.get('schema_version')!r}, this version reads {RUN_SCHEMA}")
     missing = [k for k in REQUIRED if k not in manifest]
     if missing:
         raise RunError(f"{path}: damaged manifest, missing {missing}")
     files = manifest["files"]
-    if not isinstance(files, dict) or not all(isinstance(v, dict) and {"name", "sha256"} <= set(v)
-                                              for v in files.values()):
-        raise RunError(f"{path}: damaged manifest, \"files\" must map roles to {{name, sha256}}")
+    if not isinstance(files, dict) or not all(
+        isinstance(v, dict) and {"name", "sha256"} <= set(v) for v in files.values()
+    ):
+        raise RunError(f'{path}: damaged manifest, "files" must map roles to {{name, sha256}}')
     for role, name in FILES.items():
         if role in ignore:
             continue
@@ -139,15 +150,18 @@ def read_manifest(folder: str | os.PathLike, need: tuple[str, ...] = ("model",),
                 hint = f"; run `haptic-click qlearn --run {folder} --force`" if role == "q" else ""
                 raise RunError(f"{folder / name} is missing (listed in {path}){hint}")
             if sha256_file(folder / name) != files[role]["sha256"]:
-                raise RunError(f"{folder / name} does not match {path} (changed or replaced after the run "
-                               "was written)")
+                raise RunError(f"{folder / name} does not match {path} (changed or replaced after the run was written)")
         elif on_disk:
-            raise RunError(f"{folder / name} is not part of the run in {path} (stale or foreign, e.g. left by "
-                           f"an earlier run); remove it or redo that step with --force")
+            raise RunError(
+                f"{folder / name} is not part of the run in {path} (stale or foreign, e.g. left by "
+                f"an earlier run); remove it or redo that step with --force"
+            )
     for role in need:
         if role not in files:
-            raise RunError(f"{path}: the run has no {FILES[role]} yet" +
-                           (f" (run `haptic-click qlearn --run {folder}`)" if role == "q" else ""))
+            raise RunError(
+                f"{path}: the run has no {FILES[role]} yet"
+                + (f" (run `haptic-click qlearn --run {folder}`)" if role == "q" else "")
+            )
     return manifest
 
 
@@ -158,7 +172,7 @@ def load_data(manifest: dict[str, Any], run: str | os.PathLike, key: str = "data
 
     rec = manifest[key]
     if not isinstance(rec, dict):
-        raise RunError(f"{Path(run) / RUN_FILE}: damaged manifest, \"{key}\" must be a record")
+        raise RunError(f'{Path(run) / RUN_FILE}: damaged manifest, "{key}" must be a record')
     if "path" in rec:
         path = Path(rec["path"])
         if not path.is_file():
