@@ -93,7 +93,8 @@ def _model_and_elbo(args, data):
     """The model and its training, from the `reproduce` configuration (``ours`` as in the README)."""
     import dataclasses
 
-    from ..reproduce.pipeline import ReproduceConfig, build_models
+    from ..reproduce.config import ReproduceConfig
+    from ..reproduce.pipeline import build_models
 
     from ..learn.train import ELBOConfig
 
@@ -270,7 +271,8 @@ def cmd_reproduce(args) -> None:
     """Every row of Tables I and II on the three knobs."""
     import dataclasses
 
-    from ..reproduce.pipeline import ReproduceConfig, reproduce
+    from ..reproduce.config import ReproduceConfig
+    from ..reproduce.pipeline import reproduce
 
     if args.seed is not None and args.seeds is not None:
         raise CLIError("give --seed or --seeds, not both")

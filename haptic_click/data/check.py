@@ -10,6 +10,7 @@ import json
 import warnings
 from collections.abc import Mapping
 from functools import reduce
+from typing import Any
 
 import numpy as np
 
@@ -234,3 +235,46 @@ def guess_n_actions(actions) -> int | None:
             stacklevel=3,
         )
     return n_actions
+
+
+def check_fields(src: str, obs, actions, rewards, lengths, success, truth, meta, n_actions) -> dict[str, Any]:
+    """Every field of a `HapticDataset`, validated and cast (the constructor's arguments, documented there).
+
+    Returns:
+        ``{"obs", "actions", "n_actions", "rewards", "lengths", "success", "truth", "meta"}``:
+        float32 obs, int64/float32 actions, int8 rewards, int64 lengths, bool success.
+
+    Raises:
+        DatasetError: naming `src` and the field.
+    """
+    arr = {}
+    for name, value in zip(ARRAYS, (obs, actions, rewards, lengths, success)):
+        if value is None:
+            raise _err(src, name, "missing")
+        try:
+            arr[name] = np.asarray(value)
+        except (ValueError, TypeError) as e:
+            raise _err(src, name, f"not a rectangular array ({e})") from e
+    x = arr["obs"]
+    if x.ndim != 3 or 0 in x.shape:
+        raise _err(src, "obs", f"expected a non-empty [N, T, D] array, got {list(x.shape)}")
+    if x.dtype.kind not in "fiu":
+        raise _err(src, "obs", f"expected floats, got dtype {x.dtype}")
+    N, T, _ = x.shape
+    lens = _int_field(src, "lengths", arr["lengths"], (N,), 1, T, f"in [1, T={T}]").astype(np.int64)
+    with np.errstate(over="ignore"):
+        x = x.astype(np.float32)
+    _check_values(src, "obs", x, np.isfinite(x), "finite (as float32)", lens)
+    acts, n_actions = action_field(src, arr["actions"], N, T, n_actions, lens)
+    labels = "in {-1, 0, 1} (the expert labels; other per-step or per-recording values belong in truth)"
+    r = _int_field(src, "rewards", arr["rewards"], (N, T), -1, 1, labels, lens)
+    return {
+        "obs": x,
+        "actions": acts,
+        "n_actions": n_actions,
+        "rewards": r.astype(np.int8),
+        "lengths": lens,
+        "success": bool_field(src, "success", arr["success"], (N,)).astype(bool),
+        "truth": truth_field(src, truth, N, T, lens),
+        "meta": json_meta(src, meta),
+    }

@@ -21,17 +21,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .check import (  # noqa: F401  (DatasetError is re-exported: its home for users)
-    ARRAYS,
     DatasetError,
-    _check_values,
     _err,
-    _int_field,
-    action_field,
-    bool_field,
+    check_fields,
     guess_n_actions,
-    json_meta,
     pad_ragged,
-    truth_field,
 )
 from .npzfile import SCHEMA_VERSION, read_dataset, write_dataset  # noqa: F401  (SCHEMA_VERSION: re-exported)
 from .batches import dataset_batch
@@ -81,42 +75,10 @@ class HapticDataset:
     def __init__(
         self, obs, actions, rewards, lengths, success, truth=None, meta=None, n_actions=3, *, source: str = "<arrays>"
     ):
-        src = str(source)
-        arr = {}
-        for name, value in zip(ARRAYS, (obs, actions, rewards, lengths, success)):
-            if value is None:
-                raise _err(src, name, "missing")
-            try:
-                arr[name] = np.asarray(value)
-            except (ValueError, TypeError) as e:
-                raise _err(src, name, f"not a rectangular array ({e})") from e
-        x = arr["obs"]
-        if x.ndim != 3 or 0 in x.shape:
-            raise _err(src, "obs", f"expected a non-empty [N, T, D] array, got {list(x.shape)}")
-        if x.dtype.kind not in "fiu":
-            raise _err(src, "obs", f"expected floats, got dtype {x.dtype}")
-        N, T, _ = x.shape
-        lens = _int_field(src, "lengths", arr["lengths"], (N,), 1, T, f"in [1, T={T}]")
-        lens = lens.astype(np.int64)
-        with np.errstate(over="ignore"):
-            x = x.astype(np.float32)
-        _check_values(src, "obs", x, np.isfinite(x), "finite (as float32)", lens)
-        self.actions, self.n_actions = action_field(src, arr["actions"], N, T, n_actions, lens)
-        r = _int_field(
-            src,
-            "rewards",
-            arr["rewards"],
-            (N, T),
-            -1,
-            1,
-            "in {-1, 0, 1} (the expert labels; other per-step or per-recording values belong in truth)",
-            lens,
-        )
-        self.obs, self.lengths = x, lens
-        self.rewards = r.astype(np.int8)
-        self.success = bool_field(src, "success", arr["success"], (N,)).astype(bool)
-        self.truth = truth_field(src, truth, N, T, lens)
-        self.meta = json_meta(src, meta)
+        fields = check_fields(str(source), obs, actions, rewards, lengths, success, truth, meta, n_actions)
+        self.obs, self.actions, self.n_actions = fields["obs"], fields["actions"], fields["n_actions"]
+        self.rewards, self.lengths, self.success = fields["rewards"], fields["lengths"], fields["success"]
+        self.truth, self.meta = fields["truth"], fields["meta"]
 
     @classmethod
     def from_arrays(

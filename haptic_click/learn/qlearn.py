@@ -16,6 +16,8 @@ the largest phase asked so far), so in a state whose current phase is `p`
 only the actions `a >= p` are distinct: exploration draws among them and the
 Bellman target maximises over them (`forward_only=True`, the default; it
 uses only the robot's own action history, never the simulator's state).
+The transition sets and their targets are built in `transitions`; this module
+holds the settings (`QConfig`), the loss and the training loop.
 """
 
 from __future__ import annotations
@@ -34,6 +36,13 @@ from ..store.checkpoint import load_q, save_q  # noqa: F401  (re-exported)
 from ..data.dataset import HapticDataset
 from ..models.base import Representation, seeded_init
 from ..models.qnetwork import QEnsemble, QNetwork
+from .transitions import (
+    Transitions,
+    allowed_actions,
+    bellman_targets,
+    explore_transitions,
+    recorded_transitions,
+)
 
 
 @dataclass
@@ -112,125 +121,6 @@ class QConfig:
             )
         if self.imagined_reward not in ("penalty", "model"):
             raise ValueError(f"QConfig.imagined_reward must be 'penalty' or 'model', got {self.imagined_reward!r}")
-
-
-@dataclass
-class Transitions:
-    """A set of transitions `<s, a, r, s', done>` (all tensors share the first dim)."""
-
-    s: torch.Tensor
-    a: torch.Tensor
-    r: torch.Tensor
-    s2: torch.Tensor
-    done: torch.Tensor
-    phase: torch.Tensor
-    """The phase executed at `s` (a_t): actions below it are the same as it."""
-
-    def __len__(self) -> int:
-        return self.s.shape[0]
-
-    @staticmethod
-    def cat(parts: list["Transitions"]) -> "Transitions":
-        """Concatenate transition sets."""
-        return Transitions(*(torch.cat([getattr(p, f.name) for p in parts]) for f in dataclasses.fields(Transitions)))
-
-
-def recorded_transitions(states: torch.Tensor, data: HapticDataset) -> tuple[Transitions, torch.Tensor]:
-    """`D_gt`: every recorded transition of `data`, with given states.
-
-    Args:
-        states: [N, T, F] per-step states of the sequences.
-        data: the sequences (actions, rewards, lengths).
-
-    Returns:
-        (transitions, success flag of each transition's sequence [M]).
-    """
-    n, t = data.actions.shape
-    valid = torch.as_tensor(np.arange(t - 1)[None, :] < (data.lengths[:, None] - 1))  # t+1 inside
-    acts = torch.as_tensor(data.actions, dtype=torch.long)
-    rews = torch.as_tensor(data.rewards.astype(np.float32))
-    last = torch.as_tensor(np.arange(1, t)[None, :] == (data.lengths[:, None] - 1))
-    succ = torch.as_tensor(data.success)[:, None].expand(n, t - 1)
-    pick = lambda x: x[valid]  # noqa: E731
-    tr = Transitions(
-        s=pick(states[:, :-1]),
-        a=pick(acts[:, 1:]),
-        r=pick(rews[:, 1:]),
-        s2=pick(states[:, 1:]),
-        done=pick(last).float(),
-        phase=pick(acts[:, :-1]),
-    )
-    return tr, pick(succ)
-
-
-def allowed_actions(phase: torch.Tensor, n_actions: int, forward_only: bool = True) -> torch.Tensor:
-    """[M, A] bool: the actions distinct in a state whose current phase is `phase` [M]."""
-    a = torch.arange(n_actions)[None, :]
-    return a >= phase[:, None] if forward_only else torch.ones(len(phase), n_actions, dtype=torch.bool)
-
-
-def explore_transitions(
-    model: Representation,
-    q: QNetwork,
-    d_gt: Transitions,
-    from_success: torch.Tensor,
-    epsilon: float,
-    generator: torch.Generator,
-    forward_only: bool = True,
-    imagined_reward: str = "penalty",
-    deviation_done: bool = False,
-) -> Transitions:
-    """`D_explore`: epsilon-greedy actions from the states of the chosen recorded sequences.
-
-    The reward is -1 where the action differs from the recorded one (or, with
-    `imagined_reward="model"`, the model's expected reward at the imagined
-    next state) and the recorded reward where it does not; the next state
-    comes from the learned transition `model.step` for the chosen action (the
-    recorded next state when the action is the recorded one).
-
-    Args:
-        model: the representation (its `step` is the learned transition).
-        q: current Q-network (for the greedy part).
-        d_gt: recorded transitions.
-        from_success: [M] bool, which of them to explore from (the paper: successful sequences).
-        epsilon: probability of a uniformly random (allowed) action.
-        generator: randomness of the action choice.
-        forward_only: choose only among the phases at or after the current one.
-        imagined_reward: "penalty" (-1, the paper) or "model" (`model.expected_reward`).
-        deviation_done: a deviation ends the transition (no bootstrap from the imagined state).
-    """
-    idx = torch.nonzero(from_success).squeeze(1)
-    s, a_rec, phase = d_gt.s[idx], d_gt.a[idx], d_gt.phase[idx]
-    ok = allowed_actions(phase, q.n_actions, forward_only)
-    with torch.no_grad():
-        greedy = q(s).masked_fill(~ok, -torch.inf).argmax(dim=1)
-    u = torch.rand(ok.shape, generator=generator).masked_fill(~ok, -1.0)
-    rand = u.argmax(dim=1)  # uniform among the allowed actions
-    explore = torch.rand(greedy.shape, generator=generator) < epsilon
-    a = torch.where(explore, rand, greedy)
-    same = a == a_rec
-    with torch.no_grad():
-        imagined = model.step(s, a)
-    s2 = torch.where(same[:, None], d_gt.s2[idx], imagined)
-    if imagined_reward == "model":
-        with torch.no_grad():
-            r_dev = model.expected_reward(imagined).to(d_gt.r.dtype)
-    else:
-        r_dev = torch.full_like(d_gt.r[idx], -1.0)
-    r = torch.where(same, d_gt.r[idx], r_dev)
-    done = torch.where(same, d_gt.done[idx], torch.full_like(d_gt.done[idx], float(deviation_done)))
-    return Transitions(s=s, a=a, r=r, s2=s2, done=done, phase=phase)
-
-
-def bellman_targets(q_target: QNetwork, tr: Transitions, gamma: float, forward_only: bool = True) -> torch.Tensor:
-    """`r + gamma (1 - done) max_{a'} Q_target(s', a')` for every transition [M].
-
-    With `forward_only` the max runs over `a' >= a` (the phase at `s'` is `a`).
-    """
-    with torch.no_grad():
-        ok = allowed_actions(torch.maximum(tr.a, tr.phase), q_target.n_actions, forward_only)
-        best = q_target(tr.s2).masked_fill(~ok, -torch.inf).max(dim=1).values
-        return tr.r + gamma * (1.0 - tr.done) * best
 
 
 def _minibatch(data: Transitions, size: int, gen: torch.Generator) -> Transitions:

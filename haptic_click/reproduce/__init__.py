@@ -1,6 +1,7 @@
 """`haptic-click reproduce`: every row of the paper's Tables I and II on all three knobs.
 
-* `pipeline.py`: `ReproduceConfig` and the steps of one knob (`knob_data`, `build_models`,
+* `config.py`: `ReproduceConfig`, its full and quick presets;
+* `pipeline.py`: the steps of one knob (`knob_data`, `build_models`,
   `train_models`, `fit_policies` with `blind_policies`, `evaluate_rows`, together `run_knob`), and
   `reproduce` over knobs and seeds;
 * `tables.py`: `aggregate` over seeds and `tables_markdown`, beside the paper's numbers (`PAPER`);
@@ -10,9 +11,9 @@
 
 from __future__ import annotations
 
+from .config import ReproduceConfig
 from .folders import POLICIES, checkpoint_dir, load_policy
 from .pipeline import (
-    ReproduceConfig,
     best_oracle,
     blind_policies,
     build_models,

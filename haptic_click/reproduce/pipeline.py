@@ -7,7 +7,7 @@ ours also without exploration), tune the threshold detector on the training
 split, fit the blind timer (the best fixed plan) on the training split, then
 run every policy closed loop on fresh evaluation episodes, beside the click
 oracle (reads the simulator's click: an upper bound, not a policy).
-Writes `results.json`, `tables.md` and the checkpoints.
+Writes `results.json`, `tables.md` and the checkpoints. The settings are `config.ReproduceConfig`.
 """
 
 from __future__ import annotations
@@ -16,139 +16,26 @@ import dataclasses
 import json
 import os
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-
-from ..store.checkpoint import save_checkpoint, save_q
 from ..control.closed_loop import closed_loop
-from ..evaluate.prediction import prediction_error
-from ..store.fileio import atomic_write_text, output_folder, sha256_file
-from ..evaluate.latent import clicked_probe
-from ..models import (
-    ChancePredictor,
-    HapticPOMDP,
-    LastFramePredictor,
-    LSTMPredictor,
-    NonRecurrent,
-)
 from ..control.policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
-from ..learn.qlearn import QConfig, train_q
-from ..store.runs import versions
+from ..data.standard import dataset_for_seed
+from ..evaluate.latent import clicked_probe
+from ..evaluate.prediction import prediction_error
+from ..learn.qlearn import train_q
+from ..learn.train import train_elbo
+from ..models import ChancePredictor, HapticPOMDP, LastFramePredictor, LSTMPredictor, NonRecurrent
 from ..sim import ChanceController, ClickOracle
 from ..sim.seeding import episode_seeds
-from ..data.standard import dataset_for_seed
-from ..learn.train import ELBOConfig, train_elbo
+from ..store.checkpoint import save_checkpoint, save_q
+from ..store.fileio import atomic_write_text, output_folder, sha256_file
+from ..store.runs import versions
+from .config import ReproduceConfig
 from .folders import POLICIES
-from .tables import KNOBS, PROBED, ROWS, aggregate, tables_markdown
+from .tables import PROBED, ROWS, aggregate, tables_markdown
 from .workers import run_parallel
-
-
-@dataclass
-class ReproduceConfig:
-    """Settings of `reproduce`."""
-
-    seeds: tuple[int, ...] = (0, 1, 2)
-    """One run per seed: new data (0 = the standard knobs-v2, others freshly collected), splits,
-    models and evaluation episodes. Tables report the mean, std and minimum across seeds."""
-    quick: bool = False
-    """Small budgets (<= 3 min on 2 cores), still >= 100 evaluation episodes per cell."""
-    knobs: tuple[str, ...] = KNOBS
-    """Knobs to run."""
-    episodes: int = 200
-    """Closed-loop evaluation episodes per cell and seed."""
-    elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=100, patience=15))
-    """Training of the representations (ours adds the `ours_*` helpers; `ours_paper` uses it as is)."""
-    ours_free_nats: float = 3.0
-    """Free nats of ours' KL terms (a later-work helper, chosen by the ablation; 0 = the paper's ELBO)."""
-    ours_identity_init: bool = True
-    """Identity-initialised (residual) transition of ours (a later-work helper, chosen by the ablation)."""
-    ours_reward_weight: float = 50.0
-    """Weight of ours' reward log-likelihood (1 = the ELBO): the labels are the only signal of
-    whether the click has happened, and 44 observation terms outweigh one reward term."""
-    ours_observation_mode: str = "delta"
-    """Ours' decoder: "delta" explains the change of the frame (persistence is its zero), "absolute"
-    the frame itself (the paper)."""
-    ours_recognition_change: bool = True
-    """Ours' recognition LSTM also reads the change of the frame o_t - o_{t-1} (the paper: o_t only)."""
-    ours_decoder_reads_frame: bool = False
-    """Ours' decoder also reads the previous frame, p(o_t | s_t, o_{t-1}) (`HapticPOMDP`'s
-    ``decoder_reads_frame``; rollouts feed it their own predictions). False = today's ours."""
-    ours_persistence_init: bool = False
-    """Ours' delta decoder starts at "no change" (`HapticPOMDP`'s ``persistence_init``)."""
-    ours_overshooting: int = 0
-    """Horizon K of ours' multi-step loss (`ELBOConfig.overshooting`; 0 = that of `elbo`, off
-    by default: today's ours)."""
-    ours_overshooting_target: str = "step"
-    """What ours' multi-step loss scores when `ours_overshooting` > 0 (`ELBOConfig.overshooting_target`):
-    "frame" = the predicted frames o_t + decoded changes, what Table I measures."""
-    q: QConfig = field(default_factory=lambda: QConfig(gamma=0.98, ensemble=5))
-    """Q-learning of ours and of the learned baselines (`ours_no_explore`: the same, without
-    exploration): Algorithm 1 with gamma 0.98 (chosen by `bench/ablation_control.py`: 0.9 makes
-    "stop now" and "stop one step later" nearly equal in value), five Q-networks averaged (one
-    network's success swings by tens of points with its seed: 46.5-99.5 % on one fan run). The
-    quick run trains its five jointly (`QConfig.ensemble_training`: about half the time of five
-    separate runs; `bench/ablation_q_seeds.py`)."""
-    q_paper: QConfig = field(default_factory=QConfig)
-    """Q-learning of `ours_paper`: the paper's Algorithm 1 as written."""
-    fixed_hold: bool = True
-    """Learned policies (not `ours_paper`) hold for the recorded plans' median hold, then Q
-    decides only when to stop (the decision the paper learns); False lets Q pick every phase."""
-    latent_dim: int = 16
-    """State size of ours and of the non-recurrent encoder."""
-    hidden_dim: int = 128
-    """Hidden width of the networks (LSTMs included)."""
-    val_fraction: float = 0.2
-    """Held-out share of the sequences (prediction error, early stopping, the probe)."""
-    workers: int = 3
-    """(knob, seed) jobs run in parallel processes (one torch thread each); results do not depend on it.
-    Three on two cores finish the quick run's three knobs together (two would leave one knob for last)."""
-
-    def ours_model(self, obs_dim: int, n_actions: int, seed: int, continuous_actions: bool = False) -> HapticPOMDP:
-        """The `ours` representation of these settings, untrained (phases, or continuous actions of width A)."""
-        return HapticPOMDP(
-            obs_dim,
-            n_actions,
-            latent_dim=self.latent_dim,
-            hidden_dim=self.hidden_dim,
-            identity_init_transition=self.ours_identity_init,
-            observation_mode=self.ours_observation_mode,
-            recognition_change=self.ours_recognition_change,
-            seed=seed,
-            continuous_actions=continuous_actions,
-            decoder_reads_frame=self.ours_decoder_reads_frame,
-            persistence_init=self.ours_persistence_init,
-        )
-
-    def ours_elbo(self, seed: int) -> ELBOConfig:
-        """The ELBO training of `ours`: `elbo` with ours' free nats and reward weight."""
-        extra = {}
-        if self.ours_overshooting:  # 0: whatever `elbo` says (off by default)
-            extra = {"overshooting": self.ours_overshooting, "overshooting_target": self.ours_overshooting_target}
-        return dataclasses.replace(
-            self.elbo, seed=seed, free_nats=self.ours_free_nats, reward_weight=self.ours_reward_weight, **extra
-        )
-
-    @classmethod
-    def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":
-        """The full (3 seeds) or the `--quick` (seed 0) budget."""
-        if quick:
-            # 40 epochs at Adam's 1e-3 stop far from convergence (ours' "clicked yet" probe 0.91 on the
-            # speaker, 0-25 % success on seed 1); at 3e-3 they reach the full run's states (0.96-0.99)
-            base = cls(
-                seeds=(0,),
-                quick=True,
-                episodes=100,
-                elbo=ELBOConfig(epochs=40, patience=None, lr=3e-3),
-                q=QConfig(iterations=100, gamma=0.98, ensemble=5, ensemble_training="joint"),
-                q_paper=QConfig(iterations=100),
-            )
-        else:
-            base = cls()
-        if seeds is not None:
-            base = dataclasses.replace(base, seeds=tuple(seeds))
-        return dataclasses.replace(base, **overrides)
 
 
 def knob_data(knob: str, cfg: ReproduceConfig, seed: int):
