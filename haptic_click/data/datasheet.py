@@ -121,7 +121,7 @@ def datasheet(
         f"haptic-click simulate --standard {name} --out datasets/{name} --force",
         "```",
         "",
-        f"Recipe: `{recipe}` (per knob: `hc.sim.collect(knob, n_success, n_failure, seed, batch_size)`). "
+        f"Recipe: `{recipe}` (per knob: `hc.collect(knob, n_success, n_failure, seed, batch_size)`). "
         "Regenerating reproduces the files byte for byte (see `manifest.json`).",
         "",
         "## Schema (`HapticDataset`, `.npz`, `allow_pickle=False`)",
