@@ -33,17 +33,7 @@ def timed_build(site: Path, cache: Path) -> dict:
     """One strict build; returns its wall time, per-notebook times and the log."""
     env = {k: v for k, v in os.environ.items() if k not in ("CI", "HC_DOCS_NOTEBOOKS")}
     env.update(HC_DOCS_CACHE=str(cache), NO_MKDOCS_2_WARNING="1")
-    cmd = [
-        sys.executable,
-        "-m",
-        "mkdocs",
-        "build",
-        "--strict",
-        "--config-file",
-        str(REPO / "mkdocs.yml"),
-        "--site-dir",
-        str(site),
-    ]
+    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(REPO / "mkdocs.yml"), "-d", str(site)]
     start = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines: list[tuple[float, str]] = []

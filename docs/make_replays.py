@@ -39,7 +39,6 @@ import tempfile
 import time
 from collections import Counter
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -73,6 +72,7 @@ def run_knobs(run: Path, requested: list[str] | None) -> list[str]:
 def policy_episodes(run: Path, knob: str, n: int, seed: int) -> list[dict[str, Any]]:
     """``n`` closed-loop episodes of ``knob`` under the learned policy, as viewer episode dicts."""
     from haptic_click.control.closed_loop import closed_loop
+    from haptic_click.cli.view import rollout_as_dataset
     from haptic_click.control.policy import QRecorder
     from haptic_click.reproduce import load_policy
     from haptic_click.widgets.viewer import episode_from_dataset
@@ -84,14 +84,7 @@ def policy_episodes(run: Path, knob: str, n: int, seed: int) -> list[dict[str, A
     q = np.full((n, T, 3), np.nan)
     q[:, : len(policy.q)] = np.stack(policy.q, axis=1)  # row t: Q(s_t, .), which chose a_{t+1}
     q[np.arange(n), out["lengths"] - 1] = np.nan  # the last row of an episode has no decision
-    ds = SimpleNamespace(
-        obs=out["obs"],
-        actions=out["actions"],
-        lengths=out["lengths"],
-        success=out["success"],
-        truth=out,
-        meta={"knob": knob},
-    )
+    ds = rollout_as_dataset(out, knob)
     eps = []
     for b in range(n):
         ep = episode_from_dataset(ds, b, q_values=q[b], name=f"{knob} #{b} ours")

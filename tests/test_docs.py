@@ -147,17 +147,7 @@ def built_site(tmp_path_factory) -> Path:
             env.update(CI="1", HC_DOCS_CACHE="off", NO_MKDOCS_2_WARNING="1")
             start = time.monotonic()
             proc = subprocess.run(
-                [
-                    sys.executable,
-                    "-m",
-                    "mkdocs",
-                    "build",
-                    "--strict",
-                    "--config-file",
-                    str(REPO / "mkdocs.yml"),
-                    "--site-dir",
-                    str(site),
-                ],
+                [sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(REPO / "mkdocs.yml"), "-d", str(site)],
                 cwd=REPO,
                 env=env,
                 capture_output=True,

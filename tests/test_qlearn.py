@@ -353,16 +353,16 @@ def test_train_q_explore_needs_a_successful_sequence():
     assert hist["n_explore"] == [0] * SMALL.iterations and isinstance(q, QNetwork)
 
 
+def one_step_episodes() -> HapticDataset:
+    """Two one-step episodes: from o = +e_0 stopping succeeds (r_1 = 1), from -e_0 rotating fails (-1)."""
+    obs = [np.array([[1, 0, 0, 0], [0, 0, 0, 0]], np.float32), np.array([[-1, 0, 0, 0], [0, 0, 0, 0]], np.float32)]
+    actions, rewards = [np.array([0, 2]), np.array([0, 1])], [np.array([0, 1]), np.array([0, -1])]
+    return HapticDataset.from_arrays(obs, actions, rewards, success=np.array([True, False]), n_actions=A)
+
+
 def test_train_q_regresses_q_of_the_taken_action_to_the_terminal_reward():
     """One-step episodes: Q(s_0, a_1) must converge to r_1 (done), the other actions are untouched targets."""
-    obs = [np.array([[1, 0, 0, 0], [0, 0, 0, 0]], np.float32), np.array([[-1, 0, 0, 0], [0, 0, 0, 0]], np.float32)]
-    data = HapticDataset.from_arrays(
-        obs,
-        [np.array([0, 2]), np.array([0, 1])],
-        [np.array([0, 1]), np.array([0, -1])],
-        success=np.array([True, False]),
-        n_actions=A,
-    )
+    data = one_step_episodes()
     cfg = QConfig(iterations=100, updates_per_iteration=4, batch_size=2, hidden=16, lr=1e-2, seed=0)
     q, hist = train_q(StubRep(), data, explore=False, config=cfg, progress=False)
     with torch.no_grad():
@@ -619,14 +619,7 @@ def test_bad_ensemble_sizes_are_refused(size):
 
 def test_a_jointly_trained_ensemble_regresses_every_member_to_the_terminal_reward():
     """Joint training: every member (its own init, minibatches, target) converges on the one-step problem."""
-    obs = [np.array([[1, 0, 0, 0], [0, 0, 0, 0]], np.float32), np.array([[-1, 0, 0, 0], [0, 0, 0, 0]], np.float32)]
-    data = HapticDataset.from_arrays(
-        obs,
-        [np.array([0, 2]), np.array([0, 1])],
-        [np.array([0, 1]), np.array([0, -1])],
-        success=np.array([True, False]),
-        n_actions=A,
-    )
+    data = one_step_episodes()
     cfg = QConfig(
         iterations=100,
         updates_per_iteration=4,

@@ -428,12 +428,5 @@ def test_episode_lengths_consistent_with_termination(knob, seed, n):
 
 
 def test_failure_names():
-    assert set(FAILURES) >= {
-        "slip",
-        "near_breaking",
-        "wall_push",
-        "excessive_rotation",
-        "second_click",
-        "stuck",
-        "insufficient_rotation",
-    }
+    named = "slip near_breaking wall_push excessive_rotation second_click stuck insufficient_rotation"
+    assert set(FAILURES) >= set(named.split())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -49,8 +50,6 @@ def episodes_for_cli(
         if not 0 <= episode < len(ds):
             raise ValueError(f"--episode {episode}: the {knob} data has {len(ds)} episodes")
         return [episode_from_dataset(ds, i, name=f"{knob} #{i}") for i in range(episode, min(episode + n, len(ds)))]
-    from types import SimpleNamespace
-
     from ..control.policy import QRecorder
     from ..reproduce.folders import load_policy
     from ..sim import BatchSim, episode_seeds, rollout
@@ -58,13 +57,12 @@ def episodes_for_cli(
     policy = QRecorder(load_policy(run, knob))
     out = rollout(BatchSim(knob, episode_seeds(seed, "evaluate", episode, episode + n)), policy)
     q = np.stack(policy.q + policy.q[-1:], axis=1)  # Q(s_t, .) of row t; the last row repeats
-    ds = SimpleNamespace(
-        obs=out["obs"],
-        actions=out["actions"],
-        rewards=out["rewards"],
-        lengths=out["lengths"],
-        success=out["success"],
-        truth=out,
-        meta={"knob": knob},
-    )
+    ds = rollout_as_dataset(out, knob)
     return [episode_from_dataset(ds, b, q_values=q[b], name=f"{knob} #{episode + b} ours") for b in range(n)]
+
+
+def rollout_as_dataset(out: dict[str, Any], knob: str) -> SimpleNamespace:
+    """A closed-loop rollout (`sim.rollout`'s arrays) with the fields of a dataset, for `episode_from_dataset`:
+    its ground truth is the rollout itself (the viewer shows the knob's angle and the clicks)."""
+    fields = ("obs", "actions", "rewards", "lengths", "success")
+    return SimpleNamespace(**{k: out[k] for k in fields}, truth=out, meta={"knob": knob})
