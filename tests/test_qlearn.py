@@ -670,3 +670,23 @@ def test_joint_ensemble_members_start_as_the_independent_ones_and_differ_after()
     assert len(hist["loss"]) == joint.iterations
     with pytest.raises(ValueError, match="ensemble_training"):
         dataclasses.replace(SMALL, ensemble_training="shared").validate()
+
+
+@pytest.mark.parametrize("model_name", ["ours", "lstm"])
+def test_the_feature_sampler_draws_what_features_draws(model_name):
+    """Q-learning encodes its sequences once (`feature_sampler`); every draw must equal `features`."""
+    from haptic_click.models import LSTMPredictor
+
+    rng = np.random.default_rng(0)
+    obs = torch.as_tensor(rng.normal(size=(3, 7, 4)), dtype=torch.float32)
+    acts = torch.as_tensor(rng.integers(0, A, size=(3, 7)))
+    cls = HapticPOMDP if model_name == "ours" else LSTMPredictor
+    model = cls(4, A, hidden_dim=8, seed=0).eval()
+    g_ref, g_new = torch.Generator().manual_seed(5), torch.Generator().manual_seed(5)
+    with torch.no_grad():
+        draw = model.feature_sampler(obs, acts)
+        for sample in (True, True, False):
+            expect = model.features(obs, acts, sample=sample, generator=g_ref)
+            assert torch.equal(draw(sample, g_new), expect)
+    if model_name == "ours":  # the draws are samples: two of them differ
+        assert not torch.equal(draw(True, g_new), draw(True, g_new))

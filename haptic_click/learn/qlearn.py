@@ -210,10 +210,12 @@ def train_q(
         range(cfg.iterations), desc="Q-learning" + ("" if cfg.explore else " (no exploration)"), disable=not progress
     )
     d_gt = from_success = None
+    with torch.no_grad():
+        draw_states = model.feature_sampler(obs, acts)  # the recognition runs once: only the samples change
     for it in bar:
         if it % cfg.resample_every == 0:
             with torch.no_grad():
-                states = model.features(obs, acts, sample=cfg.sample_states, generator=gen)
+                states = draw_states(cfg.sample_states, gen)
             d_gt, from_success = recorded_transitions(states, dataset)
             if cfg.explore_from == "all":
                 from_success = torch.ones_like(from_success)

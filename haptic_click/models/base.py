@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -225,6 +225,16 @@ class Representation(nn.Module, abc.ABC):
             ``[B, T, F]``; row ``t`` summarises ``o_<=t, a_<=t``.
         """
         raise NotImplementedError
+
+    def feature_sampler(self, obs: Any, actions: Any) -> Callable[[bool, torch.Generator | None], torch.Tensor]:
+        """`features` of fixed sequences, to draw again and again (Q-learning resamples its states).
+
+        Returns:
+            ``draw(sample, generator) -> [B, T, F]``, equal to ``features(obs, actions, sample,
+            generator)`` call for call; a model whose features are draws from a fixed posterior
+            encodes the sequences once.
+        """
+        return lambda sample, generator: self.features(obs, actions, sample=sample, generator=generator)
 
     @abc.abstractmethod
     def step(

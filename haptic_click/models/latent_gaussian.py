@@ -51,6 +51,11 @@ class LatentGaussianModel(Representation):
         mean, std = self.encode(obs, actions)
         return _sample_or_mean(mean, std, sample, generator)
 
+    def feature_sampler(self, obs, actions):
+        """Encodes once; every call draws from the same posterior (as `features` would)."""
+        mean, std = self.encode(obs, actions)
+        return lambda sample, generator: _sample_or_mean(mean, std, sample, generator)
+
     def step(self, feat, action, sample=False, generator=None):
         """``s_{t+1}`` from ``p(s_{t+1} | s_t, a_{t+1})``: its mean, or a sample."""
         mean, std = self.transition(feat, self.embed_actions(action))
