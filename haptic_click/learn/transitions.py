@@ -114,15 +114,12 @@ def explore_transitions(
     explore = torch.rand(greedy.shape, generator=generator) < epsilon
     a = torch.where(explore, rand, greedy)
     same = a == a_rec
+    dev = torch.nonzero(~same).squeeze(1)  # only the deviations need the learned transition
+    s2, r = d_gt.s2[idx].clone(), d_gt.r[idx].clone()
     with torch.no_grad():
-        imagined = model.step(s, a)
-    s2 = torch.where(same[:, None], d_gt.s2[idx], imagined)
-    if imagined_reward == "model":
-        with torch.no_grad():
-            r_dev = model.expected_reward(imagined).to(d_gt.r.dtype)
-    else:
-        r_dev = torch.full_like(d_gt.r[idx], -1.0)
-    r = torch.where(same, d_gt.r[idx], r_dev)
+        imagined = model.step(s[dev], a[dev])
+        s2[dev] = imagined
+        r[dev] = model.expected_reward(imagined).to(r.dtype) if imagined_reward == "model" else -1.0
     done = torch.where(same, d_gt.done[idx], torch.full_like(d_gt.done[idx], float(deviation_done)))
     return Transitions(s=s, a=a, r=r, s2=s2, done=done, phase=phase)
 
