@@ -690,3 +690,5 @@ def test_the_feature_sampler_draws_what_features_draws(model_name):
             assert torch.equal(draw(sample, g_new), expect)
     if model_name == "ours":  # the draws are samples: two of them differ
         assert not torch.equal(draw(True, g_new), draw(True, g_new))
+    else:  # deterministic features draw no randomness
+        assert torch.equal(g_new.get_state(), g_ref.get_state())

@@ -242,6 +242,11 @@ class LSTMPredictor(Representation):
             feats.append(torch.cat([state[0][0], state[1][0]], dim=-1))
         return torch.stack(feats, dim=1)
 
+    def feature_sampler(self, obs, actions):
+        """The features are deterministic: computed once, the same at every call."""
+        feats = self.features(obs, actions)
+        return lambda sample, generator: feats
+
     def step(self, feat, action, sample=False, generator=None):
         """Predict ``o_{t+1}`` from ``h_t, a_{t+1}``, feed it back, return ``[h_{t+1}, c_{t+1}]``."""
         return self._advance(feat, self.embed_actions(action))[0]
