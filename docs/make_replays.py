@@ -43,7 +43,9 @@ from typing import Any
 
 import numpy as np
 
-KNOBS = ("stirrer", "speaker", "fan")
+from haptic_click.sim import KNOB_NAMES
+
+KNOBS = tuple(KNOB_NAMES)  # the one source: the simulator's knobs
 INDEX = "index.json"
 
 

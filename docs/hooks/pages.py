@@ -31,9 +31,11 @@ from mkdocs.exceptions import PluginError
 from mkdocs.structure.files import File, Files
 from mkdocs.utils import get_relative_url
 
+from haptic_click.sim import KNOB_NAMES
+
 REPO = Path(__file__).resolve().parents[2]
 BENCH = REPO / "bench"
-KNOBS = ("stirrer", "speaker", "fan")
+KNOBS = tuple(KNOB_NAMES)  # the one source: the simulator's knobs
 REPLAYS = "replays"
 PLOTLY_URI = "assets/javascripts/plotly.min.js"  # copied by the offline hook
 VISER_CLIENT = "viser-client"  # copied by the offline hook
