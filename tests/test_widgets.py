@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import ipywidgets
 import numpy as np
 import plotly.graph_objects as go
 import plotly.io as pio
@@ -382,7 +383,7 @@ def test_tactile_scrubber(data):
     assert app.slider.value == 0 and app.slider.max == ds.lengths[3] - 1
     heat = traces_named(app.fig_signals, "cells")[0]
     np.testing.assert_allclose(np.asarray(heat.z), ds.obs[3, : ds.lengths[3]].T)
-    assert isinstance(app.widget, apps.W.VBox) and isinstance(app.static_figure(), go.Figure)
+    assert isinstance(app.widget, ipywidgets.VBox) and isinstance(app.static_figure(), go.Figure)
 
 
 def explorer_parts(small, model):

@@ -4,15 +4,17 @@ Installed as ``haptic_click.widgets``. Importing the package imports nothing
 heavy: the names below load their submodule on first use.
 
 - ``haptic_click.widgets.figures``: plotly figures of every plot (pure
-  functions, data in, ``go.Figure`` out) and ``setup_notebook_plotly``;
-- ``haptic_click.widgets.apps``: ipywidgets apps on ``FigureWidget``
-  (``TactileScrubber``, ``PolicyStepper``, ``KnobLab``) and ``explorer`` the
-  ``LatentExplorer``; ``app_base`` what they share (figure widgets as wide as the output);
+  functions, data in, ``go.Figure`` out) and ``setup_notebook_plotly``; it re-exports
+  the figures of one module per kind (``tactile_figures``, ``failure_figures``,
+  ``sim_figures``, ``fingertip_figures``, ``model_figures``, ``latent_figures``,
+  ``probe_figures``, ``q_value_figures``, ``result_figures``); ``control_figures``:
+  the figures of Algorithm 1 and the closed-loop results; ``style``: their shared look;
+- ``haptic_click.widgets.apps``: ipywidgets apps on ``FigureWidget``, one module
+  each (``TactileScrubber`` of ``scrubber``, ``LatentExplorer`` of ``explorer``,
+  ``PolicyStepper`` of ``stepper``, ``KnobLab`` of ``knob_lab``); ``app_base`` what
+  they share (figure widgets as wide as the output);
 - ``haptic_click.widgets.episodes``: episode dicts from datasets, simulator
-  runs and closed-loop policy runs (numpy only);
-- ``haptic_click.widgets.model_figures``, ``latent_figures``, ``sim_figures``: the figures
-  ``figures`` re-exports; ``control_figures``: figures of Algorithm 1; ``result_figures``: the
-  closed-loop results;
+  runs and closed-loop policy runs (numpy only; the keys in ``episode_schema``);
 - ``haptic_click.widgets.viewer``: the viser 3D scene of the gripper turning a
   knob (``KnobViewer`` of ``knob_viewer``, ``serve``, ``record``; its geometry in ``viewer_scene``).
 """
@@ -20,9 +22,12 @@ heavy: the names below load their submodule on first use.
 from __future__ import annotations
 
 import importlib
+import pkgutil
 
+_MODULES = frozenset(m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_"))
+"""The submodules, imported on first use as attributes (``haptic_click.widgets.figures``)."""
 _EXPORTS = {
-    # figures (figures.py re-exports sim_figures and model_figures)
+    # figures (figures.py re-exports the modules of each kind of figure)
     **{
         name: "figures"
         for name in (
@@ -68,22 +73,7 @@ def __getattr__(name: str):
         value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
         globals()[name] = value
         return value
-    if name in (
-        "figures",
-        "apps",
-        "episodes",
-        "style",
-        "sim_figures",
-        "model_figures",
-        "latent_figures",
-        "result_figures",
-        "control_figures",
-        "viewer",
-        "knob_viewer",
-        "viewer_scene",
-        "explorer",
-        "app_base",
-    ):
+    if name in _MODULES:
         return importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 

@@ -6,12 +6,13 @@ Pure functions (data in, ``go.Figure`` out), used by notebooks 04 and 05:
   by phase, reward histogram), e.g. ``D_gt`` against ``D_explore``;
 * `q_history_figure`: ``train_q`` histories side by side;
 * `bellman_figure`: rewards, Bellman targets and Q along one sequence;
-* `q_margin_figure`: ``Q(stop) - Q(rotate)`` along many sequences,
-  aligned at an event (e.g. the click);
+* `q_margin_figure` (of `q_value_figures`): ``Q(stop) - Q(rotate)`` along many
+  sequences, aligned at an event (e.g. the click);
 * the closed-loop results (`failure_reasons_figure`, `stop_timing_figure`,
-  `paper_success_figure`) are in `result_figures` (re-exported here).
+  `paper_success_figure`) of `result_figures`.
 
-Traces are named as each docstring says, so tests can find them.
+The last four are re-exported here, so the notebooks find every figure of control in
+one module. Traces are named as each docstring says, so tests can find them.
 """
 
 from __future__ import annotations
@@ -23,13 +24,23 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from .result_figures import (
-    OUTCOME_COLORS,  # noqa: F401  (re-exported)
-    failure_reasons_figure,  # noqa: F401  (re-exported)
-    paper_success_figure,  # noqa: F401  (re-exported)
-    stop_timing_figure,  # noqa: F401  (re-exported)
-)
-from .style import ACTION_COLORS, FAILURE_COLOR, MODEL_COLORS, PHASES, REWARD_COLORS, SUCCESS_COLOR, TEMPLATE
+from haptic_click.sim import PHASES
+
+from ._moved import moved_from
+from .q_value_figures import q_margin_figure
+from .result_figures import failure_reasons_figure, paper_success_figure, stop_timing_figure
+from .style import ACTION_COLORS, FAILURE_COLOR, MODEL_COLORS, REWARD_COLORS, TEMPLATE
+
+__all__ = [
+    "bellman_figure",
+    "failure_reasons_figure",
+    "paper_success_figure",
+    "q_history_figure",
+    "q_margin_figure",
+    "stop_timing_figure",
+    "transition_mix_figure",
+]
+
 
 SET_COLORS = ("#1f5fbf", "#ff7f0e", "#2ca02c", "#9467bd")
 
@@ -222,83 +233,4 @@ def bellman_figure(
     return fig
 
 
-def q_margin_figure(
-    panels: Mapping[str, Sequence[np.ndarray]],
-    success,
-    align,
-    dt: float = 0.05,
-    marks=None,
-    mark_name: str = "recorded stop",
-    x_title: str = "time from the click (s)",
-    title: str | None = None,
-) -> go.Figure:
-    """``Q(stop) - Q(rotate)`` along many sequences, aligned at one step of each, one panel per Q-function.
-
-    Above zero, a greedy policy rotating at that step would stop.
-
-    Args:
-        panels: panel title -> per-sequence margins, each ``[T_i]``.
-        success: ``[N]`` bool, colours the lines (blue success, red failure).
-        align: ``[N]`` step drawn at x = 0 in each sequence.
-        dt: control period (s).
-        marks: ``[N]`` a step to mark on each line (e.g. the recorded stop; -1: none).
-        mark_name: legend name of the marks.
-        x_title: x-axis title.
-        title: figure title.
-
-    Traces: per panel and sequence, ``go.Scatter`` named ``"success"`` or
-    ``"failure"`` (``meta`` = the panel title, ``customdata`` = the sequence
-    index), and one ``mark_name`` marker trace per panel.
-    """
-    success, align = np.asarray(success, bool), np.asarray(align, int)
-    fig = make_subplots(
-        rows=1, cols=len(panels), subplot_titles=list(panels), shared_yaxes=True, horizontal_spacing=0.05
-    )
-    shown: set[str] = set()
-    for c, (panel, margins) in enumerate(panels.items(), 1):
-        mx, my = [], []
-        for i, m in enumerate(margins):
-            m = np.asarray(m, float)
-            x = (np.arange(len(m)) - align[i]) * dt
-            name = "success" if success[i] else "failure"
-            fig.add_trace(
-                go.Scatter(
-                    x=x,
-                    y=m,
-                    mode="lines",
-                    name=name,
-                    meta=panel,
-                    customdata=[i] * len(m),
-                    line=dict(color=SUCCESS_COLOR if success[i] else FAILURE_COLOR, width=1),
-                    opacity=0.6,
-                    legendgroup=name,
-                    showlegend=name not in shown,
-                    hovertemplate=f"sequence {i}: %{{y:.2f}} at %{{x:.2f}} s<extra>{panel}</extra>",
-                ),
-                row=1,
-                col=c,
-            )
-            shown.add(name)
-            if marks is not None and 0 <= int(marks[i]) < len(m):
-                mx.append(x[int(marks[i])]), my.append(m[int(marks[i])])
-        if marks is not None:
-            fig.add_trace(
-                go.Scatter(
-                    x=mx,
-                    y=my,
-                    mode="markers",
-                    name=mark_name,
-                    meta=panel,
-                    marker=dict(symbol="x", size=7, color="black"),
-                    legendgroup=mark_name,
-                    showlegend=c == 1,
-                ),
-                row=1,
-                col=c,
-            )
-        fig.add_hline(y=0, line=dict(color="black", width=1), row=1, col=c)
-        fig.add_vline(x=0, line=dict(color="#999999", dash="dot"), row=1, col=c)
-        fig.update_xaxes(title_text=x_title, row=1, col=c)
-    fig.update_yaxes(title_text="Q(stop) − Q(rotate)", row=1, col=1)
-    fig.update_layout(template=TEMPLATE, height=430, title=title or "Q(stop) − Q(rotate) along held-out sequences")
-    return fig
+__getattr__ = moved_from(__name__)  # `OUTCOME_COLORS` is result_figures' (one release)

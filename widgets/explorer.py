@@ -1,6 +1,6 @@
 """`LatentExplorer`: the inferred states of held-out episodes, explored path by path and step by step.
 
-A projection of every state (t-SNE, or PCA computed here in an instant),
+A projection of every state (t-SNE, or PCA computed by `pca_paths` in an instant),
 linked to one episode's tactile signals, its frame and the model's
 prediction of that frame, and a linear probe's "has the click happened yet?"
 read from the state. Hovering a path or a marker previews it, a click selects
@@ -17,32 +17,18 @@ import ipywidgets as W
 import numpy as np
 import plotly.graph_objects as go
 
+from haptic_click.sim import PHASES
+
+from ._moved import moved_from
 from .app_base import App, figure_widget, replace_figure
-from .episodes import PHASES, episode_from_dataset
-from .figures import fingertip_figure, tactile_figure, update_fingertip_figure
-from .model_figures import clicked_probe_figure, path_hover, tsne_figure
+from .episode_schema import episode_from_dataset
+from .fingertip_figures import fingertip_figure, update_fingertip_figure
+from .latent_figures import latent_map_figure, path_hover, pca_paths
+from .probe_figures import clicked_probe_figure
 from .style import move_cursor, traces_named
+from .tactile_figures import tactile_figure
 
-PROJECTION_AXES = {"t-SNE": ("t-SNE 1", "t-SNE 2"), "PCA": ("PC 1", "PC 2")}
-
-
-def pca_paths(states: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """The first two principal components of every state of every path together, split back into paths.
-
-    Args:
-        states: ``N`` arrays ``[T_i, S]`` (e.g. ``haptic_click.latent.latent_paths``).
-
-    Returns:
-        ``N`` float arrays ``[T_i, 2]``.
-    """
-    x = np.concatenate([np.asarray(s, float) for s in states])
-    x = x - x.mean(0)
-    _, _, vt = np.linalg.svd(x, full_matrices=False)
-    basis = vt[:2].T
-    if basis.shape[1] < 2:  # a 1-D state: the second axis is flat
-        basis = np.pad(basis, ((0, 0), (0, 2 - basis.shape[1])))
-    y = x @ basis
-    return np.split(y, np.cumsum([len(s) for s in states])[:-1])
+__all__ = ["LatentExplorer", "pca_paths"]
 
 
 class LatentExplorer(App):
@@ -159,38 +145,7 @@ class LatentExplorer(App):
 
     def draw_map(self) -> None:
         """Redraw the map in the current projection, keeping the selection and the step."""
-        name = self.projection.value
-        ds = self.dataset
-        fig = tsne_figure(
-            self.paths,
-            ds.success,
-            [ds.rewards[i] for i in range(len(ds))],
-            phases=[ep["phase"] for ep in self.episodes],
-            outcomes=[ep["outcome"] for ep in self.episodes],
-            axes=PROJECTION_AXES.get(name, (f"{name} 1", f"{name} 2")),
-            title=f"{name} of the inferred states of held-out episodes: hover to preview, click to select",
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=[],
-                y=[],
-                mode="lines",
-                name="preview",
-                hoverinfo="skip",
-                line=dict(color="#444444", width=2.5, dash="dot"),
-            )
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=[],
-                y=[],
-                mode="markers",
-                name="now",
-                hoverinfo="skip",
-                marker=dict(size=16, color="#ffbf00", line=dict(color="black", width=2)),
-            )
-        )
-        fig.update_layout(height=520, margin=dict(t=60, b=40, l=40, r=20))
+        fig = latent_map_figure(self.paths, self.episodes, self.projection.value)
         replace_figure(self.fig_map, fig)
         for trace in self.fig_map.data:
             if trace.customdata is not None or trace.name == "selected":
@@ -336,3 +291,6 @@ class LatentExplorer(App):
     def static_figure(self) -> go.Figure:
         """The static equivalent: the map with the selected path and step."""
         return go.Figure(self.fig_map)
+
+
+__getattr__ = moved_from(__name__)  # `PROJECTION_AXES` moved to latent_figures.py (one release)

@@ -13,8 +13,10 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
-from .episodes import PHASES, as_episodes, check_episode
-from .viewer_scene import MM, add_gripper, add_knob, box_mm, diverging_rgb, load_fingertip_layout
+from haptic_click.sim import PHASES
+
+from .episode_schema import as_episodes, check_episode
+from .viewer_scene import add_rig, diverging_rgb, load_fingertip_layout
 
 
 class KnobViewer:
@@ -189,32 +191,9 @@ class KnobViewer:
         return gui
 
     def _build_scene(self, knob: str) -> None:
-        scene = self.server.scene
         if "rig" in self.nodes:
             self.nodes["rig"].remove()
-        rig = scene.add_frame("/rig", show_axes=False)
-        scene.add_frame("/rig/panel", show_axes=False)
-        c, d = box_mm((-55, -45, -30), (55, 45, 0))
-        scene.add_box("/rig/panel/body", dimensions=d, color=(222, 222, 215), position=c)
-        knob_frame = scene.add_frame("/rig/knob", show_axes=False)
-        ticks = add_knob(scene, "/rig/knob", knob)
-        gripper = scene.add_frame("/rig/gripper", show_axes=False)
-        cells = add_gripper(scene, "/rig/gripper", knob, self._layout)
-        lamp = scene.add_icosphere(
-            "/rig/panel/click_lamp", radius=4 * MM, color=(90, 90, 90), position=(-42 * MM, -32 * MM, 2 * MM)
-        )
-        label = scene.add_label(
-            "/rig/label", "", position=(-42 * MM, -32 * MM, 9 * MM), anchor="bottom-center", font_screen_scale=1.2
-        )
-        self.nodes = {
-            "rig": rig,
-            "knob": knob_frame,
-            "gripper": gripper,
-            "cells": cells,
-            "ticks": ticks,
-            "click_lamp": lamp,
-            "label": label,
-        }
+        self.nodes = add_rig(self.server.scene, knob, self._layout)
         self._knob = knob
 
     def _render(self, t: int) -> None:

@@ -1,6 +1,7 @@
-"""Plotly figures of the latent state: t-SNE paths, probes and the "clicked yet" probe along an episode.
+"""The latent state's paths: projected (`pca_paths`; t-SNE is ``latent.project``'s) and drawn (Fig. 5).
 
-Pure functions (data in, ``go.Figure`` out); re-exported by `figures`.
+Pure functions (data in, data or ``go.Figure`` out); the figures are re-exported by
+`figures`. The probes of the state are drawn by `probe_figures`.
 """
 
 from __future__ import annotations
@@ -12,7 +13,32 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from .style import FAILURE_COLOR, PHASES, REWARD_COLORS, SUCCESS_COLOR, TEMPLATE, add_cursor, add_phase_bands
+from haptic_click.sim import PHASES
+
+from ._moved import moved_from
+from .style import FAILURE_COLOR, REWARD_COLORS, SUCCESS_COLOR, TEMPLATE
+
+
+PROJECTION_AXES = {"t-SNE": ("t-SNE 1", "t-SNE 2"), "PCA": ("PC 1", "PC 2")}
+
+
+def pca_paths(states: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """The first two principal components of every state of every path together, split back into paths.
+
+    Args:
+        states: ``N`` arrays ``[T_i, S]`` (e.g. ``haptic_click.latent.latent_paths``).
+
+    Returns:
+        ``N`` float arrays ``[T_i, 2]``.
+    """
+    x = np.concatenate([np.asarray(s, float) for s in states])
+    x = x - x.mean(0)
+    _, _, vt = np.linalg.svd(x, full_matrices=False)
+    basis = vt[:2].T
+    if basis.shape[1] < 2:  # a 1-D state: the second axis is flat
+        basis = np.pad(basis, ((0, 0), (0, 2 - basis.shape[1])))
+    y = x @ basis
+    return np.split(y, np.cumsum([len(s) for s in states])[:-1])
 
 
 def _ragged(values, lengths: Sequence[int]) -> list[np.ndarray]:
@@ -188,103 +214,33 @@ def tsne_panels(panels: Mapping[str, Mapping[str, Any]], cols: int = 3) -> go.Fi
     return fig
 
 
-def probe_figure(
-    scores: Mapping[str, Mapping[str, Mapping[str, float]]],
-    targets: Mapping[str, str] | None = None,
-    title: str | None = None,
-) -> go.Figure:
-    """Held-out scores of linear probes, one panel per target, bars per feature set, grouped by knob.
+def latent_map_figure(paths: Sequence[np.ndarray], episodes: Sequence[Mapping[str, Any]], projection: str) -> go.Figure:
+    """The map of `LatentExplorer`: `tsne_figure` of the episodes' paths, and two traces the app fills.
+
+    Traces: those of `tsne_figure` (hover text from the episodes' phases, labels and
+    outcomes), then ``"preview"`` (the hovered path, dotted) and ``"now"`` (a marker at
+    the selected step), both empty.
 
     Args:
-        scores: ``{knob: {features: {target: score}}}``, e.g.
-            ``{"fan": {"latent": {"knob angle": 0.9}, "raw o_t": {"knob angle": 0.4}}}``.
-        targets: target -> panel title (default: the targets found, as they are).
-        title: figure title.
-
-    Traces: one ``go.Bar`` per (target, feature set), named ``"<features>"``
-    with ``meta`` = the target; ``x`` = knobs.
+        paths: ``N`` arrays ``[T_i, 2]`` of the projection.
+        episodes: the ``N`` episode dicts (`episodes`) the paths come from.
+        projection: its name (``"t-SNE"``, ``"PCA"`` or another), for the axes and the title.
     """
-    knobs = list(scores)
-    feats = list(dict.fromkeys(f for k in knobs for f in scores[k]))
-    found = list(dict.fromkeys(t for k in knobs for f in scores[k] for t in scores[k][f]))
-    targets = dict(targets) if targets is not None else {t: t for t in found}
-    fig = make_subplots(rows=1, cols=len(targets), subplot_titles=list(targets.values()))
-    palette = ["#1f5fbf", "#9e9e9e", "#ff7f0e", "#2ca02c"]
-    for c, target in enumerate(targets, 1):
-        for j, f in enumerate(feats):
-            y = [scores[k].get(f, {}).get(target, np.nan) for k in knobs]
-            fig.add_trace(
-                go.Bar(
-                    name=f,
-                    x=knobs,
-                    y=y,
-                    meta=target,
-                    legendgroup=f,
-                    showlegend=c == 1,
-                    marker_color=palette[j % len(palette)],
-                    hovertemplate=f"{f}: %{{y:.3f}}<extra>%{{x}}</extra>",
-                ),
-                row=1,
-                col=c,
-            )
-    fig.update_layout(
-        template=TEMPLATE, barmode="group", height=420, title=title or "Linear probes on held-out episodes"
+    fig = tsne_figure(
+        paths,
+        [ep["success"] for ep in episodes],
+        [ep["rewards"] for ep in episodes],
+        phases=[ep["phase"] for ep in episodes],
+        outcomes=[ep["outcome"] for ep in episodes],
+        axes=PROJECTION_AXES.get(projection, (f"{projection} 1", f"{projection} 2")),
+        title=f"{projection} of the inferred states of held-out episodes: hover to preview, click to select",
     )
+    line = dict(color="#444444", width=2.5, dash="dot")
+    marker = dict(size=16, color="#ffbf00", line=dict(color="black", width=2))
+    fig.add_trace(go.Scatter(x=[], y=[], mode="lines", name="preview", hoverinfo="skip", line=line))
+    fig.add_trace(go.Scatter(x=[], y=[], mode="markers", name="now", hoverinfo="skip", marker=marker))
+    fig.update_layout(height=520, margin=dict(t=60, b=40, l=40, r=20))
     return fig
 
 
-def clicked_probe_figure(
-    prob, dt: float = 0.05, phase=None, click_step: int = -1, cursor: int | None = None, title: str | None = None
-) -> go.Figure:
-    """A linear probe's P(clicked yet | s_t) along one episode, against the simulator's click.
-
-    Traces: ``"P(clicked yet)"`` (the probe, 0-1) and, when the episode
-    clicked, ``"clicked yet (ground truth)"`` (0 before the click, 1 from it,
-    dotted). Phases shaded; shape ``"cursor"`` at step ``cursor``.
-
-    Args:
-        prob: ``[T]`` probabilities (e.g. ``predict_proba`` of ``latent.fit_probe``).
-        dt: control period (s).
-        phase: ``[T]`` executed phases, to shade.
-        click_step: the simulator's click step (-1: none).
-        cursor: step index of the time cursor.
-        title: figure title.
-    """
-    prob = np.asarray(prob, float)
-    t = np.arange(len(prob)) * dt
-    fig = go.Figure(
-        go.Scatter(
-            x=t,
-            y=prob,
-            mode="lines+markers",
-            name="P(clicked yet)",
-            line=dict(color=SUCCESS_COLOR, width=2),
-            marker=dict(size=4),
-            hovertemplate="t=%{x:.2f}s: P(clicked yet) %{y:.2f}<extra></extra>",
-        )
-    )
-    if click_step >= 0:
-        fig.add_trace(
-            go.Scatter(
-                x=t,
-                y=(np.arange(len(prob)) >= click_step).astype(float),
-                mode="lines",
-                name="clicked yet (ground truth)",
-                hoverinfo="skip",
-                line=dict(color=FAILURE_COLOR, dash="dot", shape="hv"),
-            )
-        )
-    if phase is not None:
-        add_phase_bands(fig, phase, dt, legend=False)
-    fig.add_hline(y=0.5, line=dict(color="#999999", width=1, dash="dash"))
-    add_cursor(fig, None if cursor is None else cursor * dt)
-    fig.update_layout(
-        template=TEMPLATE,
-        height=260,
-        margin=dict(t=50, b=40),
-        title=title or "linear probe on the state: has the click happened yet?",
-        yaxis=dict(range=[-0.05, 1.05], title="probability"),
-        xaxis_title="time (s)",
-        legend=dict(orientation="h", y=1.02, x=1, xanchor="right", yanchor="bottom"),
-    )
-    return fig
+__getattr__ = moved_from(__name__)  # the probe figures moved to probe_figures.py (one release)

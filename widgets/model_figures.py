@@ -1,7 +1,8 @@
-"""Plotly figures of models: ELBO terms, predictions and their errors, Q-values along an episode.
+"""Plotly figures of the representation models: ELBO terms over training, predictions and their errors.
 
-Pure functions (data in, ``go.Figure`` out); re-exported by `figures`. The latent-state figures are
-in `latent_figures`, the closed-loop results in `result_figures` (both re-exported here).
+Pure functions (data in, ``go.Figure`` out); re-exported by `figures`. The latent
+state's figures are in `latent_figures` and `probe_figures`, the Q-values in
+`q_value_figures`, the closed-loop results in `result_figures`.
 """
 
 from __future__ import annotations
@@ -13,24 +14,9 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from .latent_figures import (
-    clicked_probe_figure,  # noqa: F401  (re-exported)
-    path_hover,  # noqa: F401  (re-exported)
-    probe_figure,  # noqa: F401  (re-exported)
-    tsne_figure,  # noqa: F401  (re-exported)
-    tsne_panels,  # noqa: F401  (re-exported)
-)
-from .result_figures import rate_interval, success_rate_figure  # noqa: F401  (re-exported)
-from .style import (
-    ACTION_COLORS,
-    FAILURE_COLOR,
-    MODEL_COLORS,
-    PHASES,
-    TEMPLATE,
-    add_cursor,
-    add_phase_bands,
-    vline_trace,
-)
+from ._moved import moved_from
+from .style import MODEL_COLORS, TEMPLATE, add_phase_bands
+
 
 ELBO_TERMS = {
     "loss": "loss (negative ELBO objective)",
@@ -251,119 +237,4 @@ def prediction_error_table(results: Mapping[str, Mapping[Any, Sequence[float]]],
     return fig
 
 
-def q_values_figure(
-    q_values,
-    phase=None,
-    chosen=None,
-    dt: float = 0.05,
-    knob_angle=None,
-    click_step: int = -1,
-    cursor: int | None = None,
-    title: str | None = None,
-) -> go.Figure:
-    """Q-values along one sequence, the chosen and executed phases, and (optionally) the knob angle.
-
-    Rows: (1) ``"Q(hold)"``, ``"Q(rotate)"``, ``"Q(stop)"`` (``q_values[t]``
-    scores ``a_{t+1}`` from ``s_t``) and ``"chosen"`` markers on the chosen
-    action's Q; (2) ``"executed phase"`` and ``"chosen phase"`` (0/1/2);
-    (3) with ``knob_angle``, ``"knob angle"`` (degrees, ground truth) and a
-    ``"click"`` line. Shape ``"cursor"`` marks step ``cursor``.
-
-    Args:
-        q_values: ``[T, 3]`` (NaN rows where there is no decision), or None.
-        phase: ``[T]`` executed phases.
-        chosen: ``[T]`` the phase asked for at each step (-1: no decision).
-        dt: control period (s).
-        knob_angle: ``[T]`` ground-truth knob travel (rad).
-        click_step: step of the click (-1: none).
-        cursor: step index of the time cursor.
-        title: figure title.
-    """
-    if q_values is None and phase is None:
-        raise ValueError("q_values_figure needs q_values or phase")
-    T = len(q_values) if q_values is not None else len(phase)
-    t = np.arange(T) * dt
-    names = (
-        ["Q-values"]
-        + (["phase"] if phase is not None or chosen is not None else [])
-        + (["knob angle (ground truth)"] if knob_angle is not None else [])
-    )
-    fig = make_subplots(
-        rows=len(names),
-        cols=1,
-        shared_xaxes=True,
-        vertical_spacing=0.07,
-        subplot_titles=names,
-        row_heights=[0.5] + [0.25] * (len(names) - 1),
-    )
-    if q_values is not None:
-        q = np.asarray(q_values, float)
-        for a in range(q.shape[1]):
-            fig.add_trace(
-                go.Scatter(
-                    x=t,
-                    y=q[:, a],
-                    mode="lines+markers",
-                    name=f"Q({PHASES[a]})",
-                    line=dict(color=ACTION_COLORS[a]),
-                    marker=dict(size=4),
-                ),
-                row=1,
-                col=1,
-            )
-        if chosen is not None:
-            c = np.asarray(chosen, int)
-            ok = np.flatnonzero(c >= 0)
-            fig.add_trace(
-                go.Scatter(
-                    x=t[ok],
-                    y=q[ok, c[ok]],
-                    mode="markers",
-                    name="chosen",
-                    marker=dict(symbol="circle-open", size=11, color="black"),
-                ),
-                row=1,
-                col=1,
-            )
-    else:
-        fig.add_annotation(
-            text="this policy has no Q-values", showarrow=False, x=0.5, y=0.5, xref="x domain", yref="y domain"
-        )
-    row = 2
-    if phase is not None or chosen is not None:
-        if phase is not None:
-            fig.add_trace(
-                go.Scatter(
-                    x=t, y=np.asarray(phase), name="executed phase", mode="lines", line=dict(shape="hv", color="black")
-                ),
-                row=row,
-                col=1,
-            )
-        if chosen is not None:
-            y = np.asarray(chosen, float)
-            y[y < 0] = np.nan  # -1: no decision (the last row)
-            fig.add_trace(
-                go.Scatter(x=t, y=y, name="chosen phase", mode="markers", marker=dict(color="#ff7f0e", size=7)),
-                row=row,
-                col=1,
-            )
-        fig.update_yaxes(tickvals=[0, 1, 2], ticktext=list(PHASES), range=[-0.3, 2.3], row=row, col=1)
-        row += 1
-    if knob_angle is not None:
-        deg = np.degrees(np.asarray(knob_angle, float))
-        fig.add_trace(
-            go.Scatter(x=t, y=deg, mode="lines", name="knob angle", line=dict(color="#333333")), row=row, col=1
-        )
-        if click_step >= 0:
-            fig.add_trace(
-                vline_trace(click_step * dt, float(deg.min()), float(deg.max()), "click", color=FAILURE_COLOR),
-                row=row,
-                col=1,
-            )
-        fig.update_yaxes(title_text="deg", row=row, col=1)
-    if phase is not None:
-        add_phase_bands(fig, phase, dt, rows=range(1, len(names) + 1))
-    add_cursor(fig, None if cursor is None else cursor * dt)
-    fig.update_xaxes(title_text="time (s)", row=len(names), col=1)
-    fig.update_layout(template=TEMPLATE, height=250 + 170 * len(names), title=title or "Q-values along the episode")
-    return fig
+__getattr__ = moved_from(__name__)  # the figures it re-exported are found in `figures` (one release)

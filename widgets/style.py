@@ -1,6 +1,6 @@
 """Shared look of every figure: colours, phase bands, cursors, colour scales.
 
-Small helpers used by `figures`, `model_figures` and `apps`.
+Small helpers used by every figure module and the apps.
 """
 
 from __future__ import annotations
@@ -11,9 +11,8 @@ import numpy as np
 import plotly.colors as pcolors
 import plotly.graph_objects as go
 
-from haptic_click import sim
+from haptic_click.sim import PHASES
 
-PHASES = sim.PHASES  # the phase names a_t = 0, 1, 2 (one source: the simulator)
 PHASE_COLORS = ("#d9d9d9", "#fdd49e", "#9ecae1")
 """Band colours of the phases 0 hold, 1 rotate, 2 stop."""
 SUCCESS_COLOR = "#1f5fbf"
@@ -178,3 +177,23 @@ def vline_trace(
 def traces_named(fig: go.Figure, name: str) -> list:
     """Every trace of ``fig`` whose name is ``name`` (tests and apps find traces by name)."""
     return [t for t in fig.data if t.name == name]
+
+
+def reward_traces(t: np.ndarray, rewards: np.ndarray, y: float, showlegend: bool = True, **kwargs) -> list[go.Scatter]:
+    """Markers ``"reward +1"`` and ``"reward -1"`` at height ``y`` over the frames ``t`` [T] with those labels."""
+    out = []
+    for r, symbol in ((1, "triangle-up"), (-1, "x")):
+        sel = rewards == r
+        out.append(
+            go.Scatter(
+                x=t[sel],
+                y=np.full(sel.sum(), y),
+                mode="markers",
+                name=f"reward {r:+d}",
+                showlegend=showlegend,
+                legendgroup=f"reward {r:+d}",
+                marker=dict(symbol=symbol, size=9, color=REWARD_COLORS[r]),
+                **kwargs,
+            )
+        )
+    return out

@@ -53,7 +53,8 @@ import numpy as np
 
 from haptic_click.store.fileio import atomic_write_bytes
 
-from .episodes import check_episode, episode_from_dataset, rest_episode
+from ._moved import moved_from
+from .episode_schema import check_episode, episode_from_dataset, rest_episode
 from .knob_viewer import KnobViewer, check_port
 from .viewer_scene import diverging_rgb, load_fingertip_layout
 
@@ -135,7 +136,4 @@ def record(episode: Mapping[str, Any], path: str | os.PathLike, fps: float = 20.
     return path
 
 
-def __getattr__(name: str):  # `episodes_for_cli` moved to the command line (one release)
-    from haptic_click._moved import moved_attribute
-
-    return moved_attribute(__name__, name)
+__getattr__ = moved_from(__name__)  # `episodes_for_cli` moved to the command line (one release)

@@ -19,6 +19,8 @@ import viser.transforms as vtf
 
 from haptic_click import sim
 
+from ._moved import moved_from
+
 MM = 1e-3
 N_CELLS = sim.N_TAXELS // 2
 TAPER = 9.1 / 13.1  # tapered knob: base diameter / face diameter (the pads touch the thick face only)
@@ -229,7 +231,43 @@ def add_gripper(scene: Any, name: str, knob: str, layout: dict[str, np.ndarray])
     return cells
 
 
-def __getattr__(name: str):  # the episode dict moved to episodes.py, `episodes_for_cli` to the CLI (one release)
-    from haptic_click._moved import moved_attribute
+def add_rig(scene: Any, knob: str, layout: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The whole scene under ``/rig``: the panel with its click lamp and label, knob ``knob`` and the gripper.
 
-    return moved_attribute(__name__, name)
+    Args:
+        scene: a viser scene (``server.scene``).
+        knob: knob name.
+        layout: `load_fingertip_layout`.
+
+    Returns:
+        The handles a viewer moves: ``"rig"``, ``"knob"`` and ``"gripper"`` (frames), ``"cells"`` (44
+        boxes, obs order), ``"ticks"``, ``"click_lamp"`` and ``"label"``.
+    """
+    rig = scene.add_frame("/rig", show_axes=False)
+    scene.add_frame("/rig/panel", show_axes=False)
+    c, d = box_mm((-55, -45, -30), (55, 45, 0))
+    scene.add_box("/rig/panel/body", dimensions=d, color=(222, 222, 215), position=c)
+    knob_frame = scene.add_frame("/rig/knob", show_axes=False)
+    ticks = add_knob(scene, "/rig/knob", knob)
+    gripper = scene.add_frame("/rig/gripper", show_axes=False)
+    cells = add_gripper(scene, "/rig/gripper", knob, layout)
+    lamp = scene.add_icosphere(
+        "/rig/panel/click_lamp", radius=4 * MM, color=(90, 90, 90), position=(-42 * MM, -32 * MM, 2 * MM)
+    )
+    label = scene.add_label(
+        "/rig/label", "", position=(-42 * MM, -32 * MM, 9 * MM), anchor="bottom-center", font_screen_scale=1.2
+    )
+    return {
+        "rig": rig,
+        "knob": knob_frame,
+        "gripper": gripper,
+        "cells": cells,
+        "ticks": ticks,
+        "click_lamp": lamp,
+        "label": label,
+    }
+
+
+__getattr__ = moved_from(
+    __name__
+)  # `episodes_for_cli` moved to the command line, the episode dict to episodes.py (one release)
