@@ -78,37 +78,27 @@ def transition_mix_figure(sets: Mapping[str, Any], title: str | None = None) -> 
         phase, a, r = (_field(tr, f).astype(int) for f in ("phase", "a", "r"))
         n = max(len(a), 1)
         color = SET_COLORS[k % len(SET_COLORS)]
-        counts = [int(np.sum((phase == p) & (a == b))) for p, b in pairs]
-        fig.add_trace(
-            go.Bar(
-                name=name,
-                meta="actions",
-                x=[f"{PHASES[p]} → {PHASES[b]}" for p, b in pairs],
-                y=np.array(counts) / n,
-                customdata=counts,
-                marker_color=color,
-                legendgroup=name,
-                hovertemplate=f"{name}: %{{y:.1%}} (%{{customdata}})<extra>%{{x}}</extra>",
-            ),
-            row=1,
-            col=1,
-        )
-        rc = [int(np.sum(r == v)) for v in (-1, 0, 1)]
-        fig.add_trace(
-            go.Bar(
-                name=name,
-                meta="rewards",
-                x=["-1", "0", "+1"],
-                y=np.array(rc) / n,
-                customdata=rc,
-                marker_color=color,
-                legendgroup=name,
-                showlegend=False,
-                hovertemplate=f"{name}: %{{y:.1%}} (%{{customdata}})<extra>r = %{{x}}</extra>",
-            ),
-            row=1,
-            col=2,
-        )
+        actions = [int(np.sum((phase == p) & (a == b))) for p, b in pairs]
+        rewards = [int(np.sum(r == v)) for v in (-1, 0, 1)]
+        for col, meta, x, counts, label, legend in (  # legend None: plotly's default (shown)
+            (1, "actions", [f"{PHASES[p]} → {PHASES[b]}" for p, b in pairs], actions, "%{x}", None),
+            (2, "rewards", ["-1", "0", "+1"], rewards, "r = %{x}", False),
+        ):
+            fig.add_trace(
+                go.Bar(
+                    name=name,
+                    meta=meta,
+                    x=x,
+                    y=np.array(counts) / n,
+                    customdata=counts,
+                    marker_color=color,
+                    legendgroup=name,
+                    showlegend=legend,
+                    hovertemplate=f"{name}: %{{y:.1%}} (%{{customdata}})<extra>{label}</extra>",
+                ),
+                row=1,
+                col=col,
+            )
     fig.update_yaxes(tickformat=".0%", rangemode="tozero")
     fig.update_layout(template=TEMPLATE, barmode="group", height=420, title=title or "What the transition sets hold")
     return fig

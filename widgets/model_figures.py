@@ -140,32 +140,23 @@ def prediction_figure(
                 row=r,
                 col=1,
             )
-        fig.add_trace(
-            go.Scatter(
-                x=t,
-                y=obs[:, k],
-                mode="lines",
-                name=f"cell {k} truth",
-                line=dict(color="black", width=1.5),
-                legendgroup="truth",
-                showlegend=r == 1,
-            ),
-            row=r,
-            col=1,
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=tp,
-                y=m,
-                mode="lines",
-                name=f"cell {k} predicted",
-                line=dict(color="#ff7f0e", width=1.5),
-                legendgroup="pred",
-                showlegend=r == 1,
-            ),
-            row=r,
-            col=1,
-        )
+        for x, y, what, color, group in (
+            (t, obs[:, k], "truth", "black", "truth"),
+            (tp, m, "predicted", "#ff7f0e", "pred"),
+        ):
+            fig.add_trace(
+                go.Scatter(
+                    x=x,
+                    y=y,
+                    mode="lines",
+                    name=f"cell {k} {what}",
+                    line=dict(color=color, width=1.5),
+                    legendgroup=group,
+                    showlegend=r == 1,
+                ),
+                row=r,
+                col=1,
+            )
     if phase is not None:
         add_phase_bands(fig, phase, dt, rows=range(1, len(cells) + 1))
     fig.update_xaxes(title_text="time (s)", row=len(cells), col=1)
