@@ -263,3 +263,21 @@ def test_episodes_for_cli_under_a_policy_of_a_run(tmp_path):
     assert [e["name"] for e in eps] == ["fan #1 ours", "fan #2 ours"]
     for ep in eps:
         assert ep["q_values"].shape == (len(ep["obs"]), 3) and np.isfinite(ep["q_values"]).all()
+
+
+def test_the_old_homes_of_widgets_names_warn_and_hand_out_the_new_object():
+    import importlib
+    import warnings
+
+    from haptic_click.widgets import _moved
+
+    assert _moved.NAMES
+    for (old, name), where in sorted(_moved.NAMES.items()):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            value = getattr(importlib.import_module(old), name)
+        assert value is getattr(importlib.import_module(where), name), (old, name)
+        assert [(w.category, w.filename) for w in caught] == [(DeprecationWarning, __file__)], (old, name)
+        assert f"{where}.{name}" in str(caught[0].message)
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        hv.nope  # noqa: B018
