@@ -8,7 +8,7 @@ difference is slip and finger compliance). Each fingertip carries its 22 cells
 in the PR2 driver's layout (``haptic_click/sim/pr2_fingertip_layout.csv``);
 cell ``k`` of finger 1 is ``obs[:, k]`` and of finger 2 is ``obs[:, 22 + k]``.
 
-An *episode* is the dict of ``widgets/episodes.py`` (``check_episode`` documents the
+An *episode* is the dict of ``widgets/episode_schema.py`` (``check_episode`` documents the
 keys the viewer reads); the geometry lives in ``viewer_scene``. ``KnobViewer``
 (``knob_viewer.py``) plays episodes live in a browser without ever blocking the caller;
 ``serve`` starts one for ``haptic-click view``; ``record`` writes one as a ``.viser``

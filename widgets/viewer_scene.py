@@ -1,4 +1,4 @@
-"""What the viewer draws: the scene's geometry (the episodes it plays are `episodes.py`'s dicts).
+"""What the viewer draws: the scene's geometry (the episodes it plays are `episode_schema`'s dicts).
 
 The PR2 fingertip layout (`sim.LAYOUT`), the three knobs (sizes from their `KnobSpec`) and the
 gripper. Sizes
@@ -268,6 +268,5 @@ def add_rig(scene: Any, knob: str, layout: dict[str, np.ndarray]) -> dict[str, A
     }
 
 
-__getattr__ = moved_from(
-    __name__
-)  # `episodes_for_cli` moved to the command line, the episode dict to episodes.py (one release)
+# `episodes_for_cli` moved to the command line, the episode dict to episodes.py (one release)
+__getattr__ = moved_from(__name__)
