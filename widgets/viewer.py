@@ -8,7 +8,7 @@ difference is slip and finger compliance). Each fingertip carries its 22 cells
 in the PR2 driver's layout (``haptic_click/sim/pr2_fingertip_layout.csv``);
 cell ``k`` of finger 1 is ``obs[:, k]`` and of finger 2 is ``obs[:, 22 + k]``.
 
-An *episode* is the dict of ``widgets/episodes.py`` (``check_episode`` documents the
+An *episode* is the dict of ``widgets/episode_schema.py`` (``check_episode`` documents the
 keys the viewer reads); the geometry lives in ``viewer_scene``. ``KnobViewer``
 (``knob_viewer.py``) plays episodes live in a browser without ever blocking the caller;
 ``serve`` starts one for ``haptic-click view``; ``record`` writes one as a ``.viser``
@@ -53,7 +53,8 @@ import numpy as np
 
 from haptic_click.store.fileio import atomic_write_bytes
 
-from .episodes import check_episode, episode_from_dataset, rest_episode
+from ._moved import moved_from
+from .episode_schema import check_episode, episode_from_dataset, rest_episode
 from .knob_viewer import KnobViewer, check_port
 from .viewer_scene import diverging_rgb, load_fingertip_layout
 
@@ -135,7 +136,4 @@ def record(episode: Mapping[str, Any], path: str | os.PathLike, fps: float = 20.
     return path
 
 
-def __getattr__(name: str):  # `episodes_for_cli` moved to the command line (one release)
-    from haptic_click._moved import moved_attribute
-
-    return moved_attribute(__name__, name)
+__getattr__ = moved_from(__name__)  # `episodes_for_cli` moved to the command line (one release)
