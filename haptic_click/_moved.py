@@ -42,12 +42,6 @@ NAMES = {
     ("haptic_click.sim.collect", "collect"): "haptic_click.data.collection",
     ("haptic_click.standard", "calibrate_standard"): "haptic_click.evaluate.calibration",
     ("haptic_click.data.standard", "calibrate_standard"): "haptic_click.evaluate.calibration",
-    ("haptic_click.widgets.viewer", "episodes_for_cli"): "haptic_click.cli.view",
-    ("haptic_click.widgets.viewer_scene", "episodes_for_cli"): "haptic_click.cli.view",
-    ("haptic_click.widgets.viewer_scene", "check_episode"): "haptic_click.widgets.episodes",
-    ("haptic_click.widgets.viewer_scene", "episode_from_dataset"): "haptic_click.widgets.episodes",
-    ("haptic_click.widgets.viewer_scene", "rest_episode"): "haptic_click.widgets.episodes",
-    ("haptic_click.widgets.viewer_scene", "as_episodes"): "haptic_click.widgets.episodes",
 }
 """(old module, name) -> the module that holds the name now."""
 

@@ -129,8 +129,6 @@ def test_the_widgets_use_public_names_of_the_core_only():
     for path in (REPO / "widgets").rglob("*.py"):
         here, _ = module_name(path)
         for line, module, names in imports(path):
-            if module == "haptic_click._moved":
-                continue  # the table of old import paths serves every layer's deprecated names
             if module.startswith("haptic_click") and not module.startswith("haptic_click.widgets"):
                 private = [n for n in names if n.startswith("_")] + [p for p in module.split(".") if p.startswith("_")]
                 if private:
