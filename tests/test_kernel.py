@@ -8,8 +8,6 @@ from haptic_click.sim.batch import TRUTH_STEP_KEYS
 from haptic_click.sim.knobs import KNOBS
 from haptic_click.sim.physics import KnobDynamics, draw_knob_params
 from haptic_click.sim.seeding import episode_seeds
-from haptic_click.sim.sensor import SensorChain, draw_sensor_params
-from haptic_click.sim.tactile import Tactile, draw_grasp_params
 
 KNOB_NAMES = sorted(KNOBS)
 
@@ -60,31 +58,6 @@ def test_substeps_are_bit_for_bit(knob):
         slipped += a["slipped"].sum()
         wall += (a["wall_max"] > 0).sum()
     assert slipped > 0 and wall > 0
-
-
-@pytest.mark.parametrize("knob", KNOB_NAMES)
-def test_cell_forces_and_sensor_reads_are_bit_for_bit(knob):
-    spec, b = KNOBS[knob], 50
-    rngs = [np.random.default_rng(100 + i) for i in range(b)]
-    kp = {k: np.array([v]) for k, v in draw_knob_params(spec, rngs[0]).items()}
-    kp = {k: np.repeat(v, b) for k, v in kp.items()}
-    grasp = [draw_grasp_params(spec, r) for r in rngs]
-    sens = [draw_sensor_params(r) for r in rngs]
-    sp = {k: np.stack([s[k] for s in sens]) for k in sens[0]}
-    tac_ref, tac_got = _pair(lambda k: Tactile(spec, grasp, kp, k))
-    pick = np.random.default_rng(2)
-    f0 = tac_ref.forces(np.zeros(b), np.zeros(b))
-    np.testing.assert_array_equal(tac_got.forces(np.zeros(b), np.zeros(b)), f0)
-    chain_ref, chain_got = _pair(lambda k: SensorChain({k2: v.copy() for k2, v in sp.items()}, f0, k))
-    for _ in range(40):
-        thg, ring = pick.uniform(-0.2, 4.0, b), pick.uniform(-0.4, 0.4, b)
-        turning, time_s = pick.uniform(0.0, 1.2, b), pick.uniform(0.0, 8.0, b)
-        f = tac_ref.forces(thg, ring, turning, time_s)
-        np.testing.assert_array_equal(tac_got.forces(thg, ring, turning, time_s), f)
-        dt, white, walk = pick.uniform(0.0, 0.06, (b, 1)), pick.standard_normal((b, 44)), pick.standard_normal((b, 44))
-        np.testing.assert_array_equal(chain_got.read(f, dt, white, walk), chain_ref.read(f, dt, white, walk))
-        for key in ("play", "creep", "baseline"):
-            np.testing.assert_array_equal(getattr(chain_got, key), getattr(chain_ref, key))
 
 
 def test_environment_variable_selects_the_kernel(monkeypatch):
@@ -217,3 +190,22 @@ def test_detent_tables_are_the_full_evaluation():
                     _GRID - p["free_travel"], p["spacing"], p["capture"], p["detent_peak"], p["snap"], spec.n_wells
                 )
             np.testing.assert_array_equal(table.view(np.int64), full.view(np.int64))
+
+
+@pytest.mark.parametrize("knob", KNOB_NAMES)
+def test_batched_draws_are_each_generators_draws(knob):
+    """One uniform block per episode gives each episode's knob, grasp and sensor draws bit for bit,
+    and leaves its generator where the per-episode draws leave it."""
+    from haptic_click.sim.batch import draw_episode
+    from haptic_click.sim.draws import draw_batch
+
+    spec = KNOBS[knob]
+    mine, theirs = [np.random.default_rng(s) for s in range(40)], [np.random.default_rng(s) for s in range(40)]
+    batch = draw_batch(draw_episode, spec, mine)
+    for b, rng in enumerate(theirs):
+        for got, want in zip(batch, draw_episode(spec, rng)):
+            assert set(got) == set(want)
+            for key, value in want.items():
+                assert np.asarray(got[key][b]).tobytes() == np.asarray(value, dtype=np.float64).tobytes(), key
+        assert mine[b].random() == rng.random()
+    assert len(set(batch[0]["direction"])) == (2 if spec.mechanism == "switch" else 1)

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import kernel
 from .fingertip import GEO_F, GEO_I, N_TAXELS
+from .draws import draw_batch
 from .kernel import FLAG_KEYS, INT_KEYS, TIME_KEYS, resolve_kernel
 from .knobs import KnobSpec, get_knob
 from .physics import (
@@ -43,6 +44,14 @@ SENSOR_HZ = 35.0
 NOISE_AHEAD = 16  # reads of noise drawn at once from an episode's own generator
 _CODE = {name: i + 1 for i, name in enumerate(FAILURES)}
 TRUTH_STEP_KEYS = ("knob_angle", "gripper_angle", "contact_torque", "click", "slip", "wall")
+
+
+def draw_episode(spec: KnobSpec, rng: np.random.Generator) -> tuple[dict, dict, dict]:
+    """An episode's knob, grasp and sensor parameters, drawn in this order from its generator.
+
+    `draws.draw_batch(draw_episode, spec, rngs)` gives them for B generators at once.
+    """
+    return draw_knob_params(spec, rng), draw_grasp_params(spec, rng), draw_sensor_params(rng)
 
 
 def _validate_actions(actions, n: int, check_range: bool = True) -> np.ndarray:
@@ -141,15 +150,12 @@ class BatchSim:
         self._ints = np.zeros((n, len(INT_KEYS)), dtype=np.int64)
         self._times = np.zeros((n, len(TIME_KEYS)))
         self._index_generators()
-        knob = [draw_knob_params(self.spec, r) for r in self.rngs]
-        grasp = [draw_grasp_params(self.spec, r) for r in self.rngs]
-        sens = [draw_sensor_params(r) for r in self.rngs]
+        knob, grasp, self.sp = draw_batch(draw_episode, self.spec, self.rngs)
         self.dyn = KnobDynamics(self.spec, knob, self.kernel)
         self.kp = self.dyn.p
-        self.tactile = Tactile(self.spec, grasp, self.kp, self.kernel)
-        self.sp = {k: np.stack([s[k] for s in sens]) for k in sens[0]}
+        self.tactile = Tactile(self.spec, grasp, self.kp)
         f0 = self.tactile.forces(self.dyn.thg, self.dyn.ring)
-        self.sensor = SensorChain(self.sp, f0, self.kernel)
+        self.sensor = SensorChain(self.sp, f0)
         self.phase_t0 = self.sp["phase"][:, 0]
         self.last_sample = self.phase_t0
         for key in TIME_KEYS[2:]:

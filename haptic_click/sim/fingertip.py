@@ -19,8 +19,6 @@ from importlib import resources
 
 import numpy as np
 
-from . import kernel
-
 N_CELLS = 22
 N_TAXELS = 2 * N_CELLS
 PAD_HALF_WIDTH_MM = 8.4  # the pad spans 3 x 5.6 mm across z
@@ -95,13 +93,27 @@ def _phi(x):
     """Standard normal CDF (tanh approximation, |error| < 2e-4).
 
     The cube is x * x * x (exact to the last bit in compiled code too; numpy's
-    `x**3` goes through its slow SIMD `pow`). `kernel.contact_args` computes the
-    tanh argument in this order, numpy the tanh, `kernel.cell_forces` the rest.
+    `x**3` goes through its slow SIMD `pow`). The compiled step computes the
+    tanh argument in this order, numpy the tanh, the compiled step the rest.
     """
     return 0.5 * (1.0 + np.tanh(0.7978845608 * (x + 0.044715 * (x * x * x))))
 
 
-def contact_forces(shape, normal, z_c, x_a, x_b, tilt, torque, sigma_mm, axial):
+def pad_weights(x_a, x_b, tilt, sigma_mm) -> np.ndarray:
+    """[B, 5] the contact's weight on each pad row (the normal force times these, times the column weights,
+    loads the pad): its line density along x sampled at 3 points per 6 mm row, fixed by the grasp.
+
+    Args:
+        x_a, x_b: [B] proximal and distal ends of the contact along the finger (mm).
+        tilt: [B] relative pressure gradient along x (1/mm); sigma_mm: [B] blur of the cover (mm).
+    """
+    xk, s = _XK, sigma_mm[:, None]
+    dens = _phi((xk - x_a[:, None]) / s) - _phi((xk - x_b[:, None]) / s)
+    dens = np.maximum(dens * (1.0 + tilt[:, None] * (xk - 0.5 * (x_a + x_b)[:, None])), 0.0)
+    return dens.reshape(len(x_a), 5, 3).mean(axis=2) * 6.0 / np.maximum(x_b - x_a, 0.5)[:, None]
+
+
+def contact_forces(shape, normal, z_c, x_a, x_b, tilt, torque, sigma_mm, axial, wx=None):
     """Force on each cell of one finger, for a batch of contacts.
 
     Args:
@@ -115,18 +127,16 @@ def contact_forces(shape, normal, z_c, x_a, x_b, tilt, torque, sigma_mm, axial):
             tilts a bar's patch across the columns, shears a cylinder's pad.
         sigma_mm: [B] blur of the silicone cover (mm).
         axial: [B] axial push on the fingertip (N), felt by the tip cells.
+        wx: [B, 5] `pad_weights(x_a, x_b, tilt, sigma_mm)` if known (they depend on the grasp only).
 
     Returns:
         [B, 22] cell forces (N), >= 0.
     """
     b = normal.shape[0]
     out = np.zeros((b, N_CELLS))
-    # along x: line density of the contact sampled at 3 points per row (6 mm rows)
-    xk = _XK
+    if wx is None:
+        wx = pad_weights(x_a, x_b, tilt, sigma_mm)
     s = sigma_mm[:, None]
-    dens = _phi((xk - x_a[:, None]) / s) - _phi((xk - x_b[:, None]) / s)
-    dens = np.maximum(dens * (1.0 + tilt[:, None] * (xk - 0.5 * (x_a + x_b)[:, None])), 0.0)
-    wx = dens.reshape(b, 5, 3).mean(axis=2) * 6.0 / np.maximum(x_b - x_a, 0.5)[:, None]  # [B, 5]
     if shape == "bar":
         # full-width patch; the moment M tilts the pressure linearly across z
         # (moment balance), clipped where an edge lifts off (|tau| > N W / 3)
@@ -156,52 +166,3 @@ GEO_F = np.concatenate([_COL_Z, _TIP_W, [PAD_HALF_WIDTH_MM]])
 """The geometry the force kernels read: column centres (3), tip weights (4), half the pad's width (mm)."""
 GEO_I = np.concatenate([_PAD, [_SIDE_P, _SIDE_N], _TIP, [_BACK]]).astype(np.int64)
 """Cell indices for the force kernels: pad (15, row by row), side(+z), side(-z), tip (4), back."""
-
-
-def pad_weights(G: np.ndarray) -> np.ndarray:
-    """[B, 5] the pad row weights of `contact_forces` for grasps `G` [B, 16] (fixed per episode).
-
-    Through `kernel.pad_args` and `kernel.pad_weights`, with numpy's tanh between
-    them, so they are the reference's to the last bit.
-    """
-    args = np.empty((len(G), kernel.N_PAD_ARGS))
-    kernel.pad_args(G, _XK, args)
-    np.tanh(args, out=args)
-    wx = np.empty((len(G), 5))
-    kernel.pad_weights(G, args, _XK, wx)
-    return wx
-
-
-def kernel_forces(
-    G: np.ndarray,
-    wx: np.ndarray,
-    shape: str,
-    radius_m: float,
-    thg,
-    ring,
-    turning,
-    time_s,
-    vib: bool,
-    buf: dict[str, np.ndarray],
-) -> np.ndarray:
-    """`Tactile.forces` through the numba kernels (`kernel.contact_args`, `kernel.cell_forces`).
-
-    The tanh of the cover blur `_phi` is evaluated here by numpy, on all
-    arguments at once, so the forces are the reference's to the last bit.
-
-    Args:
-        G: [B, 16] grasp matrix (`kernel.GRASP_KEYS`); wx: [B, 5] its `pad_weights`.
-        shape: the knob's contact shape; radius_m: its contact radius (m).
-        thg, ring, turning, time_s: [B] as `Tactile.forces` (turning, time_s read only when `vib`).
-        vib: add the wrist's gear-mesh vibration.
-        buf: scratch arrays "zargs" [B, 2, 8], "contact" [B, 2, 3], "out" [B, 44], reused.
-
-    Returns:
-        [B, 44] cell forces (`buf["out"]`, overwritten by the next call).
-    """
-    kernel.contact_args(G, radius_m, thg, ring, turning, time_s, vib, _COL_Z, buf["zargs"], buf["contact"])
-    bar = shape == "bar"
-    if not bar:  # a bar's forces do not depend on the blur across the pad
-        np.tanh(buf["zargs"], out=buf["zargs"])
-    kernel.cell_forces(G, bar, buf["contact"], buf["zargs"], wx, GEO_F, GEO_I, buf["out"])
-    return buf["out"]

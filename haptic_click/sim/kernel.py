@@ -93,7 +93,7 @@ SLIP, NEAR_BREAKING, WALL_PUSH, EXCESSIVE, SECOND_CLICK, STUCK, INSUFFICIENT, TI
 N_ZARGS = 8  # per finger, the blur arguments that move with the contact line: 3 + 3 column edges, 2 sides
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _substep(P, table, grid0, grid_step, x_max, state, slipping, b, cmd, dt, omg_gain):
     """One 1 ms substep of episode b (its row of `state`, `slipping` updated).
 
@@ -180,61 +180,17 @@ GRASP_KEYS = (
     "sigma",
     "axial",
 )
-N_PAD_ARGS = 30  # the blur arguments along x, 15 at each end of the contact: fixed for the episode
 
 
 @njit(cache=True)
-def pad_args(G, xk, args):
-    """The tanh arguments of the cover blur `_phi` along the pad (x), per episode.
-
-    They depend only on the grasp (where the contact starts and ends along the
-    finger, the blur width), so they and the row weights of `pad_weights` are
-    computed once per episode.
-
-    Args:
-        G: [B, 16] grasp parameters, columns `GRASP_KEYS`.
-        xk: [15] sample points along x (mm).
-        args: [B, 30] out: the arguments at (xk - x_a) / sigma, then (xk - x_b) / sigma.
-    """
-    for b in range(G.shape[0]):
-        x_a, x_b, s = G[b, 11], G[b, 12], G[b, 14]
-        for j in range(15):
-            for e, x in ((0, (xk[j] - x_a) / s), (15, (xk[j] - x_b) / s)):
-                args[b, e + j] = 0.7978845608 * (x + 0.044715 * (x * x * x))
-
-
-@njit(cache=True)
-def pad_weights(G, tanh, xk, wx):
-    """The contact's weight on each of the 5 pad rows (both fingers alike), from the evaluated blur.
-
-    Args:
-        G: [B, 16] grasp parameters.
-        tanh: [B, 30] tanh of `pad_args`.
-        xk: [15] sample points along x (mm).
-        wx: [B, 5] out: row weights (the normal force times these, times the column weights, loads the pad).
-    """
-    dens = np.empty(15)
-    for b in range(G.shape[0]):
-        x_a, x_b, tilt = G[b, 11], G[b, 12], G[b, 13]
-        mid = 0.5 * (x_a + x_b)
-        span = max(x_b - x_a, 0.5)
-        for j in range(15):
-            phi_a, phi_b = 0.5 * (1.0 + tanh[b, j]), 0.5 * (1.0 + tanh[b, 15 + j])
-            dens[j] = max((phi_a - phi_b) * (1.0 + tilt * (xk[j] - mid)), 0.0)
-        for r in range(5):
-            wx[b, r] = (dens[3 * r] + dens[3 * r + 1] + dens[3 * r + 2]) / 3 * 6.0 / span
-
-
-@njit(cache=True, inline="always")
-def _contact_row(G, b, radius_m, thg, ring, turning, time_s, vib, col_z, zargs, contact):
+def _contact_row(G, b, radius_m, thg, ring, turning, time_s, col_z, zargs, contact):
     """Episode b's rows of `contact_args`: its fingers' contact state and the blur arguments that move with it."""
     direction, offset, oa = G[b, 0], G[b, 2], G[b, 3]
     turn = direction * thg
     ey = offset * (math.cos(oa - turn) - math.cos(oa))
     ez = offset * (math.sin(oa - turn) - math.sin(oa))
     normal = G[b, 1] + G[b, 4] * ey
-    if vib:
-        normal = normal + turning * G[b, 5] * math.sin(2 * np.pi * G[b, 6] * time_s + G[b, 7])
+    normal = normal + turning * G[b, 5] * math.sin(2 * np.pi * G[b, 6] * time_s + G[b, 7])
     normal = max(normal, 0.2)
     per_finger = 0.5 * direction * ring
     roll = G[b, 8] * per_finger / (2 * radius_m) * 0.5
@@ -254,23 +210,6 @@ def _contact_row(G, b, radius_m, thg, ring, turning, time_s, vib, col_z, zargs, 
 
 
 @njit(cache=True)
-def contact_args(G, radius_m, thg, ring, turning, time_s, vib, col_z, zargs, contact):
-    """The contact state of both fingers and the tanh arguments of the cover blur across the pad.
-
-    Args:
-        G: [B, 16] grasp parameters, columns `GRASP_KEYS`.
-        radius_m: the knob's contact radius (m).
-        thg, ring, turning, time_s: [B] wrist angle, fingertip torque, wrist speed fraction, sample time.
-        vib: apply the gear-mesh vibration (`turning`, `time_s` are read only then).
-        col_z: [3] pad column centres (mm).
-        zargs: [B, 2, 8] out: per finger, the tanh arguments at the column edges and the sides.
-        contact: [B, 2, 3] out: normal force, torque carried, contact line z_c per finger.
-    """
-    for b in range(G.shape[0]):
-        _contact_row(G, b, radius_m, thg[b], ring[b], turning[b], time_s[b], vib, col_z, zargs, contact)
-
-
-@njit(cache=True, inline="always")
 def _forces_row(G, b, bar, contact, ztanh, wx, geo_f, geo_i, out):
     """Force on each of episode b's 44 cells (into `out` [44]) from its contact state and evaluated blur.
 
@@ -311,22 +250,6 @@ def _forces_row(G, b, bar, contact, ztanh, wx, geo_f, geo_i, out):
 
 
 @njit(cache=True)
-def cell_forces(G, bar, contact, ztanh, wx, geo_f, geo_i, out):
-    """Force on each of the 44 cells from the contact state and the evaluated blur.
-
-    Args:
-        G: [B, 16] grasp parameters, columns `GRASP_KEYS`.
-        bar: the knob is a bar (a full-width patch) rather than a line contact.
-        contact: [B, 2, 3] from `contact_args`; ztanh: [B, 2, 8] tanh of its arguments.
-        wx: [B, 5] the pad row weights (`pad_weights`).
-        geo_f, geo_i: the fingertip geometry (see `_forces_row`).
-        out: [B, 44] out: cell forces (N); cells of the second finger follow the first's.
-    """
-    for b in range(G.shape[0]):
-        _forces_row(G, b, bar, contact, ztanh, wx, geo_f, geo_i, out[b])
-
-
-@njit(cache=True, inline="always")
 def _sensor_row(S, Q, b, fsat, force, decay, sqrt_dt, white, walk, counts_max, raw):
     """Advance episode b's sensor chain (its rows of `S`) and read raw counts into `raw` [44]."""
     noise, drift, creep_gain, hysteresis = Q[b, 0], Q[b, 1], Q[b, 2], Q[b, 3]
@@ -343,25 +266,6 @@ def _sensor_row(S, Q, b, fsat, force, decay, sqrt_dt, white, walk, counts_max, r
         S[b, 4, i] = base
         c = S[b, 1, i] + S[b, 0, i] * (loaded + cr) + base + noise * white[i]
         raw[i] = np.int32(min(max(np.rint(c), 0.0), counts_max))
-
-
-@njit(cache=True)
-def sensor_read(S, Q, fsat, force, decay, sqrt_dt, white, walk, counts_max, raw):
-    """Advance the sensor chain of every episode and read raw counts (in place).
-
-    Args:
-        S: [B, 5, 44] rows `SENSOR_ROWS`: gain times counts per newton, offset (counts), and the
-            chain state play, creep, baseline (updated).
-        Q: [B, 5] per-episode amplitudes, columns `SENSOR_SCALARS`.
-        fsat: [44] saturation force (N).
-        force: [B, 44] true cell forces (N).
-        decay: [B] creep decay `1 - exp(-dt / tau)`; sqrt_dt: [B] square root of the time since the last read.
-        white, walk: [B, 44] standard normal draws.
-        counts_max: the 16-bit range.
-        raw: [B, 44] int32 out: raw counts.
-    """
-    for b in range(force.shape[0]):
-        _sensor_row(S, Q, b, fsat, force[b], decay[b], sqrt_dt[b], white[b], walk[b], counts_max, raw[b])
 
 
 @njit(cache=True)
@@ -426,7 +330,7 @@ def step_physics(a, flags, ints, F, P, table, state, slipping, G, Q, K, n_sub, W
         si = ints[b, STEP_INDEX]
         time_s = si * control_dt + (idx[b] + 1) * dt
         _contact_row(
-            G, b, radius_m, W[b, W_THG], W[b, W_RING], W[b, W_OMG] / F[b, SPEED], time_s, True, col_z, zargs, contact
+            G, b, radius_m, W[b, W_THG], W[b, W_RING], W[b, W_OMG] / F[b, SPEED], time_s, col_z, zargs, contact
         )
         t0 = F[b, PHASE_T0]
         sample = t0 + np.floor(((si + 1) * control_dt - t0) * sensor_hz) / sensor_hz

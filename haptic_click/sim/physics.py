@@ -48,8 +48,16 @@ FAILURES = (
 _GRID = np.arange(GRID_LO_DEG, GRID_HI_DEG + GRID_DEG, GRID_DEG) * DEG
 
 
+def _pick(cond, a: float, b: float):
+    """`a if cond else b`, elementwise when `cond` is an array (a `draws.BatchDraws` draw)."""
+    return np.where(cond, a, b) if isinstance(cond, np.ndarray) else (a if cond else b)
+
+
 def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, float]:
     """One episode's knob and grasp variation (all randomness from `rng`).
+
+    With a `draws.BatchDraws` for `rng` it gives B episodes at once ([B] arrays,
+    each the value the episode's own generator gives, bit for bit).
 
     Returns:
         dict of floats (SI units, angles in rad) used by `BatchSim`.
@@ -64,14 +72,14 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
     p["free_travel"] = rng.uniform(*spec.free_travel_deg) * DEG
     if spec.mechanism == "switch":
         on_side = rng.random() < 0.5  # starts at the "on" end and turns back
-        p["direction"] = -1.0 if on_side else 1.0
+        p["direction"] = _pick(on_side, -1.0, 1.0)
         p["click_start"] = jit(spec.click_start_deg, 0.3) * DEG + p["free_travel"]
         p["click_width"] = jit(spec.click_width_deg, 0.5 * v) * DEG
-        frac = spec.peak_fraction - (0.12 if on_side else 0.0)
-        p["peak_fraction"] = float(np.clip(jit(frac, 0.5 * v), 0.5, 0.9))
-        p["detent_peak"] = jit(spec.detent_peak_nm * (0.8 if on_side else 1.0))
+        frac = spec.peak_fraction - _pick(on_side, 0.12, 0.0)
+        p["peak_fraction"] = np.clip(jit(frac, 0.5 * v), 0.5, 0.9)
+        p["detent_peak"] = jit(spec.detent_peak_nm * _pick(on_side, 0.8, 1.0))
         # snap-through: the torque must fall faster than the coupling, 1.5 peak / snap > k_s
-        p["snap"] = min(rng.uniform(0.3, 0.8) * DEG, 0.7 * 1.5 * p["detent_peak"] / p["k_s"])
+        p["snap"] = np.minimum(rng.uniform(0.3, 0.8) * DEG, 0.7 * 1.5 * p["detent_peak"] / p["k_s"])
         p["wall"] = (
             p["click_start"]
             + p["click_width"]
@@ -84,7 +92,7 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
         p["spacing"] = spec.click_width_deg * DEG
         p["capture"] = jit(spec.capture_deg, 0.5 * v) * DEG
         p["detent_peak"] = jit(spec.detent_peak_nm)
-        p["snap"] = min(rng.uniform(0.5, 1.5) * DEG, 0.7 * p["detent_peak"] / p["k_s"])
+        p["snap"] = np.minimum(rng.uniform(0.5, 1.5) * DEG, 0.7 * p["detent_peak"] / p["k_s"])
         p["wall"] = spec.wall_deg * DEG + p["free_travel"]
         k = spec.target_well
         p["click_angle"] = (k - 1) * p["spacing"] + p["capture"] + p["free_travel"]
@@ -120,7 +128,7 @@ def detent_support(spec: KnobSpec, p: dict[str, float]) -> tuple[float, float]:
     """
     if spec.mechanism == "switch":
         start, width = p["click_start"], p["click_width"]
-        return start, max(start + width, start + p["peak_fraction"] * width + p["snap"])
+        return start, np.maximum(start + width, start + p["peak_fraction"] * width + p["snap"])
     return p["free_travel"], p["free_travel"] + (spec.n_wells - 1) * p["spacing"] + p["capture"]
 
 
@@ -129,8 +137,15 @@ def detent_table(spec: KnobSpec, p: dict[str, float]) -> np.ndarray:
     return detent_tables(spec, [p])[0]
 
 
-def detent_tables(spec: KnobSpec, params: list[dict[str, float]]) -> np.ndarray:
-    """[B, G] the detent tables of B episodes (`detent_table` of each).
+def stack_params(params: list[dict[str, float]] | dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """B episodes' parameters as [B] arrays per key, from a list of B dicts (or already stacked)."""
+    if isinstance(params, dict):
+        return params
+    return {k: np.array([q[k] for q in params]) for k in params[0]}
+
+
+def detent_tables(spec: KnobSpec, params: list[dict[str, float]] | dict[str, np.ndarray]) -> np.ndarray:
+    """[B, G] the detent tables of B episodes (`detent_table` of each; params as `stack_params` takes them).
 
     The torque function is evaluated once for all episodes, each on a window
     of grid points that covers its `detent_support` (plus two points either
@@ -138,19 +153,20 @@ def detent_tables(spec: KnobSpec, params: list[dict[str, float]]) -> np.ndarray:
     entry is the function's value at that grid point, so the tables are the
     full per-episode evaluation's bit for bit, several times faster.
     """
-    lo, hi = np.array([detent_support(spec, p) for p in params]).T
+    p = stack_params(params)
+    lo, hi = detent_support(spec, p)
     first = np.maximum(np.searchsorted(_GRID, lo) - 2, 0)
     width = int((np.minimum(np.searchsorted(_GRID, hi) + 2, len(_GRID)) - first).max())
     cols = np.minimum(first, len(_GRID) - width)[:, None] + np.arange(width)  # [B, W] grid indices
     u = _GRID[cols]
-    q = lambda key: np.array([p[key] for p in params])[:, None]  # noqa: E731
+    q = lambda key: p[key][:, None]  # noqa: E731
     if spec.mechanism == "switch":
         values = switch_torque(u, q("click_start"), q("click_width"), q("peak_fraction"), q("detent_peak"), q("snap"))
     else:
         values = wells_torque(
             u - q("free_travel"), q("spacing"), q("capture"), q("detent_peak"), q("snap"), spec.n_wells
         )
-    table = np.zeros((len(params), len(_GRID)))
+    table = np.zeros((len(lo), len(_GRID)))
     np.put_along_axis(table, cols, values, axis=1)
     return table
 
@@ -186,7 +202,7 @@ class KnobDynamics:
 
     Args:
         spec: the knob.
-        params: list of B dicts from `draw_knob_params`.
+        params: list of B dicts from `draw_knob_params` (or the stacked [B] arrays).
         kernel: "numba" (compiled, `kernel.advance`) or "numpy" (the reference,
             `advance_numpy`); None reads `$HAPTIC_CLICK_KERNEL` (default "numba").
     """
@@ -194,12 +210,14 @@ class KnobDynamics:
     ROW_STATE = ("p", "sub", "table", "state", "slipping", "_P")
     """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
 
-    def __init__(self, spec: KnobSpec, params: list[dict[str, float]], kernel: str | None = None):
+    def __init__(
+        self, spec: KnobSpec, params: list[dict[str, float]] | dict[str, np.ndarray], kernel: str | None = None
+    ):
         self.spec = spec
         self.kernel = resolve_kernel(kernel)
-        self.p = {k: np.array([q[k] for q in params]) for k in params[0]}
-        self.table = detent_tables(spec, params)  # [B, G]
-        b = len(params)
+        self.p = stack_params(params)
+        self.table = detent_tables(spec, self.p)  # [B, G]
+        b = len(self.table)
         self.rows = np.arange(b)
         self.state = np.zeros((b, len(STATE_KEYS)))  # th, om, thg, omg, delta, ring, ring_v, tc
         self.slipping = np.zeros(b, dtype=bool)

@@ -57,16 +57,16 @@ class SensorChain:
     Args:
         params: dict of stacked per-episode parameters ([B, 44] or [B, 1]).
         force0: [B, 44] cell forces at grasp (the chain starts settled on them).
-        kernel: "numba" (`kernel.sensor_read`) or "numpy" (the reference); None
-            reads `$HAPTIC_CLICK_KERNEL`.
+
+    This is the numpy reference (and the grasp and hold of every episode); the
+    compiled step reads and advances the same tables `S` and `Q`.
     """
 
     ROW_STATE = ("p", "S", "Q")
     """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
 
-    def __init__(self, params: dict[str, np.ndarray], force0: np.ndarray, kernel: str | None = None):
+    def __init__(self, params: dict[str, np.ndarray], force0: np.ndarray):
         self.p = params
-        self.kernel = kernel_mod.resolve_kernel(kernel)
         # [B, 5, 44]: gain x counts per newton, offset, then the chain state play, creep, baseline
         self.S = np.zeros((len(force0), len(kernel_mod.SENSOR_ROWS), force0.shape[1]))
         self.S[:, 0] = params["gain"] * _CPN
@@ -91,11 +91,6 @@ class SensorChain:
             [B, 44] int32 raw counts.
         """
         p = self.p
-        if self.kernel == "numba":
-            decay = (1.0 - np.exp(-dt / p["creep_tau"]))[:, 0]  # numpy's exp: the reference's bits
-            raw = np.empty(force.shape, dtype=np.int32)
-            kernel_mod.sensor_read(self.S, self.Q, _FSAT, force, decay, np.sqrt(dt)[:, 0], noise, walk, COUNTS_MAX, raw)
-            return raw
         width = p["hysteresis"] * force
         self.play = np.clip(self.play, force - width, force + width)
         loaded = np.minimum(self.play, _FSAT)  # the cell saturates near 30 psi

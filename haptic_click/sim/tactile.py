@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fingertip import N_CELLS, N_TAXELS, PAD_TIP_X_MM, contact_forces, kernel_forces, pad_weights
-from .kernel import GRASP_KEYS, N_ZARGS, resolve_kernel
+from .fingertip import N_CELLS, N_TAXELS, PAD_TIP_X_MM, contact_forces, pad_weights
+from .kernel import GRASP_KEYS
 from .knobs import KnobSpec
 
 
@@ -47,23 +47,22 @@ def draw_grasp_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, flo
 
 
 class Tactile:
-    """Cell forces of B grasps on one knob.
+    """Cell forces of B grasps on one knob (the numpy reference; the compiled step has its own copy).
 
     Args:
         spec: the knob.
-        grasp: list of B dicts from `draw_grasp_params`.
+        grasp: list of B dicts from `draw_grasp_params` (or the stacked [B] arrays).
         knob: stacked knob parameters (for `normal` and `direction`).
-        kernel: "numba" or "numpy" (the reference); None reads `$HAPTIC_CLICK_KERNEL`.
     """
 
     ROW_STATE = ("g", "normal0", "direction", "x_a", "x_b", "G", "wx")
     """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
 
     def __init__(
-        self, spec: KnobSpec, grasp: list[dict[str, float]], knob: dict[str, np.ndarray], kernel: str | None = None
+        self, spec: KnobSpec, grasp: list[dict[str, float]] | dict[str, np.ndarray], knob: dict[str, np.ndarray]
     ):
         self.spec = spec
-        self.g = {k: np.array([q[k] for q in grasp]) for k in grasp[0]}
+        self.g = grasp if isinstance(grasp, dict) else {k: np.array([q[k] for q in grasp]) for k in grasp[0]}
         self.normal0 = knob["normal"]
         self.direction = knob["direction"]
         g = self.g
@@ -73,12 +72,10 @@ class Tactile:
         if spec.shape == "tapered":
             self.x_b = self.x_a + g["patch"]
         self.radius_m = spec.diameter_mm / 2000.0
-        self.kernel = resolve_kernel(kernel)
         cols = {**g, "direction": self.direction, "normal0": self.normal0, "x_a": self.x_a, "x_b": self.x_b}
         self.G = np.stack([np.broadcast_to(cols[k], self.x_a.shape) for k in GRASP_KEYS], axis=1)  # [B, 16]
-        b = len(self.x_a)
-        self.wx = pad_weights(self.G)  # [B, 5] pad row weights, fixed per episode (read by the compiled path)
-        self._buf = {"zargs": np.empty((b, 2, N_ZARGS)), "contact": np.empty((b, 2, 3)), "out": np.empty((b, N_TAXELS))}
+        # [B, 5] pad row weights: fixed per episode (the compiled step reads them)
+        self.wx = pad_weights(self.x_a, self.x_b, g["tilt"], g["sigma"])
 
     def forces(
         self, thg: np.ndarray, ring: np.ndarray, turning: np.ndarray | None = None, time_s: np.ndarray | None = None
@@ -90,23 +87,7 @@ class Tactile:
             ring: [B] torque felt at the fingertips (N·m).
             turning: [B] wrist speed as a fraction of nominal (drives the gear vibration).
             time_s: [B] sample instants (s).
-
-        The numba kernel returns a buffer that the next call overwrites.
         """
-        if self.kernel == "numba":
-            vib = turning is not None
-            return kernel_forces(
-                self.G,
-                self.wx,
-                self.spec.shape,
-                self.radius_m,
-                thg,
-                ring,
-                turning if vib else thg,
-                time_s if vib else thg,
-                vib,
-                self._buf,
-            )
         g = self.g
         turn = self.direction * thg
         ey = g["offset"] * (np.cos(g["offset_angle"] - turn) - np.cos(g["offset_angle"]))
@@ -121,6 +102,6 @@ class Tactile:
         for f, sign in ((1, 1.0), (2, -1.0)):  # the second finger is mirrored in z
             z_c = g[f"z0_{f}"] + sign * ez + roll
             out[:, (f - 1) * N_CELLS : f * N_CELLS] = contact_forces(
-                self.spec.shape, normal, z_c, self.x_a, self.x_b, g["tilt"], per_finger, g["sigma"], g["axial"]
+                self.spec.shape, normal, z_c, self.x_a, self.x_b, g["tilt"], per_finger, g["sigma"], g["axial"], self.wx
             )
         return out
