@@ -36,6 +36,7 @@ from .physics import (
     KnobDynamics,
     _GRID,
     draw_knob_params,
+    widen,
 )
 from .sensor import _FSAT, COUNTS_MAX, Normaliser, SensorChain, draw_sensor_params
 from .tactile import Tactile, draw_grasp_params
@@ -261,6 +262,8 @@ class BatchSim:
             return np.zeros((0, N_TAXELS), np.float32)
         sub = BatchSim(self.spec, seeds, self.max_steps, self.settle_steps, self.calib_steps, self.kernel)
         obs = sub.reset()
+        width = max(self.dyn.table_w.shape[1], sub.dyn.table_w.shape[1])  # detent windows of one width
+        self.dyn.table_w, sub.dyn.table_w = widen(self.dyn.table_w, width), widen(sub.dyn.table_w, width)
         for mine, theirs in (
             (self, sub),
             (self.dyn, sub.dyn),
@@ -384,7 +387,8 @@ class BatchSim:
             self._ints,
             self._times,
             d._P,
-            d.table,
+            d.table_start,
+            d.table_w,
             d.state,
             d.slipping,
             tac.G,

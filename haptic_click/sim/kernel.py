@@ -94,71 +94,98 @@ N_ZARGS = 8  # per finger, the blur arguments that move with the contact line: 3
 
 
 @njit(cache=True)
-def _substep(P, table, grid0, grid_step, x_max, state, slipping, b, cmd, dt, omg_gain):
-    """One 1 ms substep of episode b (its row of `state`, `slipping` updated).
+def _substeps(P, tab0, table, K, state, slipping, rows, m, cmd, n_sub, idx, keep, hist, wall_max, th_max, slipped):
+    """The substeps of one control period for episodes `rows[:m]` (their rows of `state`, `slipping` updated).
 
-    Returns:
-        the wall torque of the substep and whether the pads slid.
+    The body is written out here, once, rather than called per substep (a call per substep is
+    several times slower). Args as `advance`, plus: K [5] grid start, grid step, largest grid
+    index, physics dt, wrist gain; rows [B] int64 (the first m are stepped); idx [B] the substep
+    whose th_g, ring, om_g go to keep [B, 3]; hist [B, 4, S or 0] th, thg, ring, omg of every
+    substep (not kept when its last axis is empty).
     """
-    th, om, thg, omg = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
-    delta, ring, ring_v = state[b, 4], state[b, 5], state[b, 6]
-    k_s, kin = P[b, 0], P[b, 1]
-    omg += (cmd - omg) * omg_gain
-    thg += omg * dt
-    twist = thg - th - delta
-    tc = k_s * twist
-    over = abs(tc) > (kin if slipping[b] else P[b, 2])
-    slipping[b] = over
-    if over:
-        tc = (1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)) * kin
-        delta = thg - th - tc / k_s
-    pen = max(th - P[b, 3], 0.0) + min(th - P[b, 4], 0.0)
-    tw = P[b, 5] * pen + P[b, 6] * om if pen != 0.0 else 0.0
-    fr = P[b, 7] * om / math.sqrt(om * om + 4e-4)
-    x = min(max((th - grid0) / grid_step, 0.0), x_max)
-    i = int(x)
-    f = x - i
-    t0 = table[b, i]
-    det = t0 + f * (table[b, i + 1] - t0)
-    acc = (tc - det - tw - fr - P[b, 8] * om) * P[b, 9]
-    om = om + acc * dt
-    th = th + om * dt
-    ring_v += (P[b, 10] * (tc - ring) - P[b, 11] * ring_v) * dt
-    ring += ring_v * dt
-    state[b, 0], state[b, 1], state[b, 2], state[b, 3] = th, om, thg, omg
-    state[b, 4], state[b, 5], state[b, 6], state[b, 7] = delta, ring, ring_v, tc
-    return tw, over
+    grid0, grid_step, x_max, dt, omg_gain = K[0], K[1], K[2], K[3], K[4]
+    w, record = table.shape[1], hist.shape[2] > 0
+    for j in range(m):
+        b = rows[j]
+        wall_max[b], th_max[b], slipped[b] = 0.0, state[b, 0], False
+    # substeps outside, episodes inside: the episodes' independent chains overlap in the CPU
+    for k in range(n_sub):
+        for jj in range(m):
+            b = rows[jj]
+            th, om, thg, omg = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
+            delta, ring, ring_v = state[b, 4], state[b, 5], state[b, 6]
+            k_s, kin = P[b, 0], P[b, 1]
+            omg += (cmd[b] - omg) * omg_gain
+            thg += omg * dt
+            twist = thg - th - delta
+            tc = k_s * twist
+            over = abs(tc) > (kin if slipping[b] else P[b, 2])
+            slipping[b] = over
+            if over:
+                tc = (1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)) * kin
+                delta = thg - th - tc / k_s
+                slipped[b] = True
+            pen = max(th - P[b, 3], 0.0) + min(th - P[b, 4], 0.0)
+            tw = P[b, 5] * pen + P[b, 6] * om if pen != 0.0 else 0.0
+            fr = P[b, 7] * om / math.sqrt(om * om + 4e-4)
+            x = min(max((th - grid0) / grid_step, 0.0), x_max)
+            i = int(x)
+            f = x - i
+            j = i - tab0[b]  # the table's window (zero outside)
+            t0 = table[b, j] if j >= 0 and j < w else 0.0
+            t1 = table[b, j + 1] if j + 1 >= 0 and j + 1 < w else 0.0
+            det = t0 + f * (t1 - t0)
+            acc = (tc - det - tw - fr - P[b, 8] * om) * P[b, 9]
+            om = om + acc * dt
+            th = th + om * dt
+            ring_v += (P[b, 10] * (tc - ring) - P[b, 11] * ring_v) * dt
+            ring += ring_v * dt
+            state[b, 0], state[b, 1], state[b, 2], state[b, 3] = th, om, thg, omg
+            state[b, 4], state[b, 5], state[b, 6], state[b, 7] = delta, ring, ring_v, tc
+            wall_max[b] = max(wall_max[b], abs(tw))
+            th_max[b] = max(th_max[b], th)
+            if k == idx[b]:
+                keep[b, 0], keep[b, 1], keep[b, 2] = thg, ring, omg
+            if record:
+                hist[b, 0, k], hist[b, 1, k], hist[b, 2, k], hist[b, 3, k] = th, thg, ring, omg
 
 
 @njit(cache=True)
-def advance(P, table, grid0, grid_step, x_max, state, slipping, cmd, dt, omg_gain, hist, wall_max, th_max, slipped):
+def advance(P, tab0, table, K, state, slipping, cmd, hist, wall_max, th_max, slipped):
     """Run the substeps of one control period for every episode (in place).
 
     Args:
         P: [B, 12] parameters, columns `SUBSTEP_KEYS`.
-        table: [B, G] tabulated detent torque.
-        grid0: first grid angle (rad); grid_step: grid spacing (rad); x_max: largest grid index used.
+        tab0, table: [B] first grid index and [B, W] values of the tabulated detent torque (zero outside).
+        K: [5] first grid angle (rad), grid spacing (rad), largest grid index used, physics step (s),
+            physics step over the wrist loop's time constant.
         state: [B, 8] mechanical state, columns `STATE_KEYS` (updated).
         slipping: [B] bool, the pads were sliding at the last substep (updated).
         cmd: [B] commanded wrist speed (rad/s).
-        dt: physics step (s); omg_gain: dt over the wrist loop's time constant.
         hist: [B, 4, S] out: th, thg, ring, omg after every substep (S substeps).
         wall_max, th_max: [B] out: largest |wall torque| and knob angle of the period.
         slipped: [B] bool out: the pads slid at some substep.
     """
-    n_sub, n = hist.shape[2], P.shape[0]
-    for b in range(n):
-        wall_max[b], th_max[b], slipped[b] = 0.0, state[b, 0], False
-    # substeps outside, episodes inside: the episodes' independent chains overlap in the CPU
-    for k in range(n_sub):
-        for b in range(n):
-            tw, over = _substep(P, table, grid0, grid_step, x_max, state, slipping, b, cmd[b], dt, omg_gain)
-            if over:
-                slipped[b] = True
-            wall_max[b] = max(wall_max[b], abs(tw))
-            th_max[b] = max(th_max[b], state[b, 0])
-            th, thg, ring, omg = state[b, 0], state[b, 2], state[b, 5], state[b, 3]
-            hist[b, 0, k], hist[b, 1, k], hist[b, 2, k], hist[b, 3, k] = th, thg, ring, omg
+    n = P.shape[0]
+    rows, none = np.arange(n), np.full(n, -1)
+    _substeps(
+        P,
+        tab0,
+        table,
+        K,
+        state,
+        slipping,
+        rows,
+        n,
+        cmd,
+        hist.shape[2],
+        none,
+        np.empty((n, 3)),
+        hist,
+        wall_max,
+        th_max,
+        slipped,
+    )
 
 
 # columns of the grasp matrix (`Tactile.G`)
@@ -269,7 +296,7 @@ def _sensor_row(S, Q, b, fsat, force, decay, sqrt_dt, white, walk, counts_max, r
 
 
 @njit(cache=True)
-def step_physics(a, flags, ints, F, P, table, state, slipping, G, Q, K, n_sub, W, E, zargs, contact):
+def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_sub, W, E, zargs, contact):
     """First half of one control step of the running episodes: phase, substeps, contact, sample clock.
 
     Repeats `BatchSim.step` of the numpy reference up to the cover blur's tanh
@@ -280,7 +307,7 @@ def step_physics(a, flags, ints, F, P, table, state, slipping, G, Q, K, n_sub, W
         a: [B] int64 actions; nothing is changed if one is not 0, 1 or 2.
         flags, ints, F: [B, .] bool / int64 / float64 episode tables, columns `FLAG_KEYS`,
             `INT_KEYS`, `TIME_KEYS` (updated).
-        P, table, state, slipping: as `advance` (state, slipping updated).
+        P, tab0, table, state, slipping: as `advance` (state, slipping updated).
         G: [B, 16] grasp matrix; Q: [B, 5] sensor amplitudes (`SENSOR_SCALARS`).
         K: [11] grid start, grid step, largest grid index, physics dt, wrist gain, contact radius,
             control period, sensor rate, the 3 pad column centres.
@@ -314,16 +341,28 @@ def step_physics(a, flags, ints, F, P, table, state, slipping, G, Q, K, n_sub, W
         idx[b] = min(max(int(np.rint((sample - start) / dt)) - 1, 0), n_sub - 1)
         W[b, W_TH0], th_max[b], wall_max[b] = state[b, 0], state[b, 0], 0.0
         cmd[b] = F[b, SPEED] if ints[b, PHASE] == 1 else 0.0
-    for k in range(n_sub):
-        for j in range(m):
-            b = rows[j]
-            tw, over = _substep(P, table, grid0, grid_step, x_max, state, slipping, b, cmd[b], dt, omg_gain)
-            if over:
-                slipped[b] = True
-            wall_max[b] = max(wall_max[b], abs(tw))
-            th_max[b] = max(th_max[b], state[b, 0])
-            if k == idx[b]:
-                W[b, W_THG], W[b, W_RING], W[b, W_OMG] = state[b, 2], state[b, 5], state[b, 3]
+    keep = np.empty((n, 3))
+    _substeps(
+        P,
+        tab0,
+        table,
+        K,
+        state,
+        slipping,
+        rows,
+        m,
+        cmd,
+        n_sub,
+        idx,
+        keep,
+        np.empty((0, 4, 0)),
+        wall_max,
+        th_max,
+        slipped,
+    )
+    for j in range(m):
+        b = rows[j]
+        W[b, W_THG], W[b, W_RING], W[b, W_OMG] = keep[b, 0], keep[b, 1], keep[b, 2]
     col_z = K[8:11]
     for j in range(m):
         b = rows[j]

@@ -149,9 +149,23 @@ def detent_tables(spec: KnobSpec, params: list[dict[str, float]] | dict[str, np.
 
     The torque function is evaluated once for all episodes, each on a window
     of grid points that covers its `detent_support` (plus two points either
-    side); the rest of each table is the zero the function gives there. Every
-    entry is the function's value at that grid point, so the tables are the
-    full per-episode evaluation's bit for bit, several times faster.
+    side, `detent_windows`); the rest of each table is the zero the function
+    gives there. Every entry is the function's value at that grid point, so the
+    tables are the full per-episode evaluation's bit for bit, several times faster.
+    """
+    start, values = detent_windows(spec, params)
+    table = np.zeros((len(start), len(_GRID)))
+    np.put_along_axis(table, start[:, None] + np.arange(values.shape[1]), values, axis=1)
+    return table
+
+
+def detent_windows(
+    spec: KnobSpec, params: list[dict[str, float]] | dict[str, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The detent tables as windows: the grid index where each starts [B] and the values on it [B, W].
+
+    Outside its window an episode's table is zero (`detent_tables`), and so is
+    the value `window_value` gives there; W is the widest window of the batch.
     """
     p = stack_params(params)
     lo, hi = detent_support(spec, p)
@@ -166,9 +180,19 @@ def detent_tables(spec: KnobSpec, params: list[dict[str, float]] | dict[str, np.
         values = wells_torque(
             u - q("free_travel"), q("spacing"), q("capture"), q("detent_peak"), q("snap"), spec.n_wells
         )
-    table = np.zeros((len(lo), len(_GRID)))
-    np.put_along_axis(table, cols, values, axis=1)
-    return table
+    return cols[:, 0].copy(), values
+
+
+def window_value(start: np.ndarray, values: np.ndarray, rows: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """[B] the tabulated detent torque at grid indices i [B] of `detent_windows` (zero outside the windows)."""
+    j = i - start
+    inside = (j >= 0) & (j < values.shape[1])
+    return np.where(inside, values[rows, np.where(inside, j, 0)], 0.0)
+
+
+def widen(values: np.ndarray, width: int) -> np.ndarray:
+    """Detent windows [B, W] padded with zeros to [B, width] (the torque there is zero too)."""
+    return values if values.shape[1] >= width else np.pad(values, ((0, 0), (0, width - values.shape[1])))
 
 
 def substep_params(p: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -207,7 +231,7 @@ class KnobDynamics:
             `advance_numpy`); None reads `$HAPTIC_CLICK_KERNEL` (default "numba").
     """
 
-    ROW_STATE = ("p", "sub", "table", "state", "slipping", "_P")
+    ROW_STATE = ("p", "sub", "table_start", "table_w", "state", "slipping", "_P")
     """Attributes holding per-episode arrays (episodes on axis 0), for `BatchSim.reset_rows`."""
 
     def __init__(
@@ -216,8 +240,9 @@ class KnobDynamics:
         self.spec = spec
         self.kernel = resolve_kernel(kernel)
         self.p = stack_params(params)
-        self.table = detent_tables(spec, self.p)  # [B, G]
-        b = len(self.table)
+        # the detent table on its window of the grid: start index [B], values [B, W] (zero outside)
+        self.table_start, self.table_w = detent_windows(spec, self.p)
+        b = len(self.table_start)
         self.rows = np.arange(b)
         self.state = np.zeros((b, len(STATE_KEYS)))  # th, om, thg, omg, delta, ring, ring_v, tc
         self.slipping = np.zeros(b, dtype=bool)
@@ -229,8 +254,16 @@ class KnobDynamics:
         x = np.clip((th - _GRID[0]) / (GRID_DEG * DEG), 0.0, len(_GRID) - 1.001)
         i = x.astype(np.int64)
         f = x - i
-        t0 = self.table[self.rows, i]
-        return t0 + f * (self.table[self.rows, i + 1] - t0)
+        t0 = window_value(self.table_start, self.table_w, self.rows, i)
+        return t0 + f * (window_value(self.table_start, self.table_w, self.rows, i + 1) - t0)
+
+    @property
+    def table(self) -> np.ndarray:
+        """[B, G] the full detent tables (zero outside the windows `table_start`, `table_w`)."""
+        table = np.zeros((len(self.table_start), len(_GRID)))
+        w = self.table_w.shape[1]
+        np.put_along_axis(table, self.table_start[:, None] + np.arange(w), self.table_w, axis=1)
+        return table
 
     th = _state_row(0, "[B] knob travel angle (rad).")
     om = _state_row(1, "[B] knob angular velocity (rad/s).")
@@ -265,15 +298,12 @@ class KnobDynamics:
         }
         kernel.advance(
             self._P,
-            self.table,
-            _GRID[0],
-            GRID_DEG * DEG,
-            len(_GRID) - 1.001,
+            self.table_start,
+            self.table_w,
+            np.array([_GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, DT, DT / 0.03]),
             self.state,
             self.slipping,
             cmd,
-            DT,
-            DT / 0.03,
             o["hist"],
             o["wall_max"],
             o["th_max"],
