@@ -94,16 +94,27 @@ N_ZARGS = 8  # per finger, the blur arguments that move with the contact line: 3
 
 
 @njit(cache=True)
-def _substeps(P, tab0, table, K, state, slipping, rows, m, cmd, n_sub, idx, keep, hist, wall_max, th_max, slipped):
-    """The substeps of one control period for episodes `rows[:m]` (their rows of `state`, `slipping` updated).
+def _rint(x):
+    """numpy's `rint` (round half to even) of a float, with `math.floor` (fewer functions to compile)."""
+    f = math.floor(x)
+    d = x - f
+    if d > 0.5 or (d == 0.5 and f % 2 != 0):
+        f += 1
+    return float(f)
+
+
+@njit(cache=True)
+def _substeps(P, tab0, table, K, state, slipping, rows, cmd, n_sub, idx, keep, hist, wall_max, th_max, slipped):
+    """The substeps of one control period for episodes `rows` (their rows of `state`, `slipping` updated).
 
     The body is written out here, once, rather than called per substep (a call per substep is
     several times slower). Args as `advance`, plus: K [5] grid start, grid step, largest grid
-    index, physics dt, wrist gain; rows [B] int64 (the first m are stepped); idx [B] the substep
+    index, physics dt, wrist gain; rows [M] int64 the episodes stepped; idx [B] the substep
     whose th_g, ring, om_g go to keep [B, 3]; hist [B, 4, S or 0] th, thg, ring, omg of every
     substep (not kept when its last axis is empty).
     """
     grid0, grid_step, x_max, dt, omg_gain = K[0], K[1], K[2], K[3], K[4]
+    m = rows.shape[0]
     w, record = table.shape[1], hist.shape[2] > 0
     for j in range(m):
         b = rows[j]
@@ -176,7 +187,6 @@ def advance(P, tab0, table, K, state, slipping, cmd, hist, wall_max, th_max, sli
         state,
         slipping,
         rows,
-        n,
         cmd,
         hist.shape[2],
         none,
@@ -243,26 +253,24 @@ def _forces_row(G, b, bar, contact, ztanh, wx, geo_f, geo_i, out):
     geo_f: column centres (3), tip weights (4), half the pad's width; geo_i: pad cells (15),
     side(+z), side(-z), tip cells (4), back.
     """
-    half_width = geo_f[7]
+    half_width, g0, g1, g2 = geo_f[7], geo_f[0], geo_f[1], geo_f[2]
     w = 2 * half_width
-    wz = np.empty(3)
     for f in range(2):
         o = 22 * f
-        normal, torque = contact[b, f, 0], contact[b, f, 1]
+        normal, torque, z = contact[b, f, 0], contact[b, f, 1], ztanh[b, f]
         if bar:
             slope = 12.0 * 1000.0 * torque / (normal * w**2)
-            for c in range(3):
-                wz[c] = max(1.0 + slope * geo_f[c], 0.0)
-            total = wz[0] + wz[1] + wz[2]
-            for c in range(3):
-                wz[c] = wz[c] / total
+            wz0, wz1, wz2 = max(1.0 + slope * g0, 0.0), max(1.0 + slope * g1, 0.0), max(1.0 + slope * g2, 0.0)
+            total = wz0 + wz1 + wz2
+            wz0, wz1, wz2 = wz0 / total, wz1 / total, wz2 / total
         else:
-            for c in range(3):
-                hi, lo = 0.5 * (1.0 + ztanh[b, f, c]), 0.5 * (1.0 + ztanh[b, f, 3 + c])
-                wz[c] = max((hi - lo) * (1.0 + 8.0 * torque * geo_f[c] / half_width), 0.0)
+            wz0 = max((0.5 * (1.0 + z[0]) - 0.5 * (1.0 + z[3])) * (1.0 + 8.0 * torque * g0 / half_width), 0.0)
+            wz1 = max((0.5 * (1.0 + z[1]) - 0.5 * (1.0 + z[4])) * (1.0 + 8.0 * torque * g1 / half_width), 0.0)
+            wz2 = max((0.5 * (1.0 + z[2]) - 0.5 * (1.0 + z[5])) * (1.0 + 8.0 * torque * g2 / half_width), 0.0)
         for r in range(5):
-            for c in range(3):
-                out[o + geo_i[3 * r + c]] = normal * wx[b, r] * wz[c]
+            out[o + geo_i[3 * r]] = normal * wx[b, r] * wz0
+            out[o + geo_i[3 * r + 1]] = normal * wx[b, r] * wz1
+            out[o + geo_i[3 * r + 2]] = normal * wx[b, r] * wz2
         shear = 6.0 * abs(torque)
         if bar:
             out[o + geo_i[15]] = 0.05 * normal + 4.0 * max(torque, 0.0)
@@ -292,7 +300,7 @@ def _sensor_row(S, Q, b, fsat, force, decay, sqrt_dt, white, walk, counts_max, r
         base = S[b, 4, i] + drift * sqrt_dt * walk[i]
         S[b, 4, i] = base
         c = S[b, 1, i] + S[b, 0, i] * (loaded + cr) + base + noise * white[i]
-        raw[i] = np.int32(min(max(np.rint(c), 0.0), counts_max))
+        raw[i] = np.int32(min(max(_rint(c), 0.0), counts_max))
 
 
 @njit(cache=True)
@@ -323,9 +331,9 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
         if a[b] < 0 or a[b] > 2:
             return b
     grid0, grid_step, x_max, dt, omg_gain, radius_m, control_dt, sensor_hz = K[:8]
-    rows = np.empty(n, dtype=np.int64)
-    idx = np.empty(n, dtype=np.int64)
-    cmd, wall_max, th_max, slipped = np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.bool_)
+    ibuf, fbuf = np.empty((2, n), dtype=np.int64), np.empty((4, n))
+    rows, idx = ibuf[0], ibuf[1]
+    cmd, wall_max, th_max, slipped = fbuf[0], fbuf[1], fbuf[2], fbuf[3]
     m = 0
     for b in range(n):
         if flags[b, DONE]:
@@ -337,11 +345,10 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
             ints[b, PHASE] = a[b]
         start = ints[b, STEP_INDEX] * control_dt
         t0 = F[b, PHASE_T0]
-        sample = t0 + np.floor((start + control_dt - t0) * sensor_hz) / sensor_hz
-        idx[b] = min(max(int(np.rint((sample - start) / dt)) - 1, 0), n_sub - 1)
+        sample = t0 + math.floor((start + control_dt - t0) * sensor_hz) / sensor_hz
+        idx[b] = min(max(int(_rint((sample - start) / dt)) - 1, 0), n_sub - 1)
         W[b, W_TH0], th_max[b], wall_max[b] = state[b, 0], state[b, 0], 0.0
         cmd[b] = F[b, SPEED] if ints[b, PHASE] == 1 else 0.0
-    keep = np.empty((n, 3))
     _substeps(
         P,
         tab0,
@@ -349,20 +356,16 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
         K,
         state,
         slipping,
-        rows,
-        m,
+        rows[:m],
         cmd,
         n_sub,
         idx,
-        keep,
+        W[:, W_THG : W_OMG + 1],
         np.empty((0, 4, 0)),
         wall_max,
         th_max,
         slipped,
     )
-    for j in range(m):
-        b = rows[j]
-        W[b, W_THG], W[b, W_RING], W[b, W_OMG] = keep[b, 0], keep[b, 1], keep[b, 2]
     col_z = K[8:11]
     for j in range(m):
         b = rows[j]
@@ -372,13 +375,13 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
             G, b, radius_m, W[b, W_THG], W[b, W_RING], W[b, W_OMG] / F[b, SPEED], time_s, col_z, zargs, contact
         )
         t0 = F[b, PHASE_T0]
-        sample = t0 + np.floor(((si + 1) * control_dt - t0) * sensor_hz) / sensor_hz
+        sample = t0 + math.floor(((si + 1) * control_dt - t0) * sensor_hz) / sensor_hz
         dts = max(sample - F[b, LAST_SAMPLE], 0.0)
         F[b, LAST_SAMPLE] = sample
         ints[b, STEP_INDEX] = si + 1
         E[b] = -dts / Q[b, 4]
         W[b, W_SQRT_DT], W[b, W_WALL] = math.sqrt(dts), wall_max[b]
-        W[b, W_THMAX], W[b, W_SLIPPED] = th_max[b], slipped[b]
+        W[b, W_THMAX], W[b, W_SLIPPED] = th_max[b], slipped[b]  # slipped: 1.0 or 0.0
     return -1
 
 
