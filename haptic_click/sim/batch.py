@@ -20,31 +20,23 @@ from typing import Sequence
 import numpy as np
 
 from . import kernel
-from .fingertip import GEO_F, GEO_I, N_TAXELS
+from .fingertip import N_TAXELS
+from .compiled_step import SENSOR_HZ, CompiledStep
 from .draws import draw_batch
 from .kernel import FLAG_KEYS, INT_KEYS, TIME_KEYS, resolve_kernel
 from .knobs import KnobSpec, get_knob
 from .physics import (
     CONTROL_DT,
-    DEG,
-    DT,
     FAILURES,
-    GRID_DEG,
-    SLIP_FAIL_DEG,
-    SUBSTEPS,
-    TOUCH_NM,
     KnobDynamics,
-    _GRID,
     draw_knob_params,
     widen,
 )
-from .sensor import _FSAT, COUNTS_MAX, Normaliser, SensorChain, draw_sensor_params
+from .sensor import Normaliser, SensorChain, draw_sensor_params
 from .tactile import Tactile, draw_grasp_params
+from .reference_step import TRUTH_STEP_KEYS, ReferenceStep, _bad_actions, _validate_actions  # noqa: F401
 
-SENSOR_HZ = 35.0
 NOISE_AHEAD = 16  # reads of noise drawn at once from an episode's own generator
-_CODE = {name: i + 1 for i, name in enumerate(FAILURES)}
-TRUTH_STEP_KEYS = ("knob_angle", "gripper_angle", "contact_torque", "click", "slip", "wall")
 
 
 def draw_episode(spec: KnobSpec, rng: np.random.Generator) -> tuple[dict, dict, dict]:
@@ -53,23 +45,6 @@ def draw_episode(spec: KnobSpec, rng: np.random.Generator) -> tuple[dict, dict, 
     `draws.draw_batch(draw_episode, spec, rngs)` gives them for B generators at once.
     """
     return draw_knob_params(spec, rng), draw_grasp_params(spec, rng), draw_sensor_params(rng)
-
-
-def _validate_actions(actions, n: int, check_range: bool = True) -> np.ndarray:
-    """[n] int64 actions, or a one-line ValueError; `check_range=False` leaves the range to the kernel."""
-    a = np.asarray(actions)
-    if a.shape != (n,):
-        raise ValueError(f"actions must have shape ({n},), got {a.shape}")
-    if a.dtype.kind not in "iu":
-        if not (a.dtype.kind == "f" and np.all(a == np.round(a))):
-            raise ValueError(f"actions must be integers 0 (hold), 1 (rotate) or 2 (stop), got {a!r}")
-    if check_range and np.any((a < 0) | (a > 2)):
-        _bad_actions(a)
-    return a.astype(np.int64, copy=False)
-
-
-def _bad_actions(a: np.ndarray):
-    raise ValueError(f"actions must be 0 (hold), 1 (rotate) or 2 (stop), got {a!r}")
 
 
 def _column(table: str, i: int, doc: str) -> property:
@@ -84,7 +59,7 @@ def _column(table: str, i: int, doc: str) -> property:
     return property(get, set, doc=doc)
 
 
-class BatchSim:
+class BatchSim(ReferenceStep, CompiledStep):
     """B simulated grasp-and-turn episodes of one knob.
 
     Args:
@@ -172,30 +147,6 @@ class BatchSim:
         self.truth = self._truth(np.ones(n, bool), np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
         self._prepare_kernel()
         return self.obs.copy()
-
-    def _prepare_kernel(self) -> None:
-        """The compiled step's scratch arrays and constants (after `reset`, `reset_rows`)."""
-        n = self.n
-        self._W = np.zeros((n, kernel.N_SCRATCH))
-        self._E = np.zeros(n)
-        self._zargs = np.zeros((n, 2, kernel.N_ZARGS))
-        self._contact = np.zeros((n, 2, 3))
-        radius_m = self.spec.diameter_mm / 2000.0
-        self._K = np.array(
-            [_GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, DT, DT / 0.03, radius_m, CONTROL_DT, SENSOR_HZ, *GEO_F[:3]]
-        )
-        self._K2 = np.array(
-            [
-                TOUCH_NM,
-                SLIP_FAIL_DEG * DEG,
-                0.1 * DEG,
-                COUNTS_MAX,
-                self.settle_steps,
-                self.max_steps,
-                float(self.spec.mechanism == "switch"),
-                float(self.spec.shape == "bar"),
-            ]
-        )
 
     def _read(self, forces: np.ndarray, first: bool = False) -> np.ndarray:
         """Read the arrays at the latest 35 Hz sample of the current control period."""
@@ -286,21 +237,6 @@ class BatchSim:
         ]  # episodes drawing read by read
         self._private = np.flatnonzero(~self._shared)
 
-    def _sample_substep(self) -> np.ndarray:
-        """[B] index of the substep of the latest sensor sample in this period."""
-        start = self.step_index * CONTROL_DT
-        k = np.floor((start + CONTROL_DT - self.phase_t0) * SENSOR_HZ)
-        sample = self.phase_t0 + k / SENSOR_HZ
-        return np.clip(np.rint((sample - start) / DT).astype(np.int64) - 1, 0, SUBSTEPS - 1)
-
-    def _truth(self, live, click, slip, wall) -> dict[str, np.ndarray]:
-        """The step's ground truth; a finished episode keeps its last angles and torque."""
-        d = self.dyn
-        new = {"knob_angle": d.th, "gripper_angle": d.thg, "contact_torque": d.tc}
-        if self.t > 0:
-            new = {k: np.where(live, v, self.truth[k]) for k, v in new.items()}
-        return {**{k: v.astype(np.float32) for k, v in new.items()}, "click": click, "slip": slip, "wall": wall}
-
     # ------------------------------------------------------------------- step
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Execute one phase per episode for 50 ms and read the next frame.
@@ -315,160 +251,10 @@ class BatchSim:
         if self.t < 0:
             raise RuntimeError("call reset() before step()")
         if self.kernel == "numba":
-            return self._step_compiled(_validate_actions(actions, self.n, check_range=False))
-        a = _validate_actions(actions, self.n)
-        live = ~self.done
-        self.phase = np.where(live, np.maximum(self.phase, a), self.phase)
-        idx = self._sample_substep()
-        th_start = self.dyn.th.copy()
-        out = self.dyn.advance(self.phase == 1, live)
-        self._period = {k: out[k] for k in ("th_max", "wall_max", "slipped")}
-        at = (idx, self.rows)
-        forces = self.tactile.forces(
-            out["thg"][at],
-            out["ring"][at],
-            out["omg"][at] / self.kp["speed"],
-            self.step_index * CONTROL_DT + (idx + 1) * DT,
-        )
-        raw = self._read(forces)
-        obs = self.normalise(raw)
-        self.t += 1
-        self.ep_t += 1
-        kp = self.kp
-        click_now = live & ~self.clicked & (out["th_max"] >= kp["click_angle"])
-        self.click_step = np.where(click_now, self.ep_t, self.click_step)
-        self.clicked |= click_now
-        wall = out["wall_max"] > TOUCH_NM
-        events = np.zeros(self.n, dtype=np.int64)
-        for name, hit in (
-            ("second_click", self._second_click(out["th_max"])),
-            ("excessive_rotation", wall),
-            ("wall_push", out["wall_max"] > 0.4 * kp["break"]),
-            ("near_breaking", out["wall_max"] > kp["break"]),
-            ("slip", np.abs(self.dyn.delta) > SLIP_FAIL_DEG * DEG),
-        ):
-            events = np.where(hit, _CODE[name], events)  # later entries are more severe
-        worse = live & (events > 0) & ((self.code == 0) | (events < self.code))
-        self.code = np.where(worse, events, self.code)
-        stopped = self.phase == 2
-        self.stop_step = np.where(live & stopped & (self.stop_step < 0), self.ep_t, self.stop_step)
-        self.stop_count += live & stopped
-        if self.spec.mechanism == "switch":  # clicked and not pushing on the far wall
-            in_window = self.clicked & (out["wall_max"] <= TOUCH_NM)
-        else:  # clicked and inside the target well's capture
-            in_window = self.clicked & ~wall & (self.dyn.th > kp["window_lo"] - 1e-9) & (self.dyn.th < kp["window_hi"])
-        failed = self.code > 0
-        terminal = live & (
-            (self.code == _CODE["slip"])
-            | (self.code == _CODE["near_breaking"])
-            | (self.stop_count >= self.settle_steps)
-        )
-        # stopped outside the window: -1, except while the knob is still moving on toward the
-        # window (it advanced > 0.1 deg in this period: the click may still complete)
-        advancing = (self.dyn.th - th_start > 0.1 * DEG) & ~terminal
-        reward = np.where(failed, -1, np.where(stopped, np.where(in_window, 1, np.where(advancing, 0, -1)), 0))
-        trunc = live & ~terminal & (self.ep_t >= self.max_steps)
-        self._judge(terminal & ~failed, in_window)
-        self.code = np.where(trunc & (self.code == 0), _CODE["timeout"], self.code)
-        self.terminated |= terminal
-        self.truncated |= trunc
-        self.obs = np.where(live[:, None], obs, self.obs)
-        self.raw = np.where(live[:, None], raw, self.raw)
-        self.truth = self._truth(live, click_now, out["slipped"] & live, wall & live)
-        self.done |= terminal | trunc
-        return self.obs.copy(), np.where(live, reward, 0).astype(np.int8), terminal, trunc
-
-    def _step_compiled(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """`step` with the compiled kernels: two calls, numpy's tanh and exp between them."""
-        d, tac, sen = self.dyn, self.tactile, self.sensor
-        bad = kernel.step_physics(
-            a,
-            self._flags,
-            self._ints,
-            self._times,
-            d._P,
-            d.table_start,
-            d.table_w,
-            d.state,
-            d.slipping,
-            tac.G,
-            sen.Q,
-            self._K,
-            SUBSTEPS,
-            self._W,
-            self._E,
-            self._zargs,
-            self._contact,
-        )
-        if bad >= 0:
-            _bad_actions(a)
-        self._draw_noise(self._private, self._shared_rows)
-        if self.spec.shape != "bar":  # a bar's forces do not depend on the blur across the pad
-            np.tanh(self._zargs, out=self._zargs)
-        np.exp(self._E, out=self._E)
-        n = self.n
-        truth_f, truth_b, out = np.empty((3, n), np.float32), np.empty((3, n), bool), np.empty((3, n), np.int8)
-        kernel.step_sense(
-            self._flags,
-            self._ints,
-            self._times,
-            d.state,
-            tac.G,
-            tac.wx,
-            sen.S,
-            sen.Q,
-            _FSAT,
-            self._noise,
-            self._noise_at,
-            self.normalise.offset,
-            self.normalise.scale,
-            self._W,
-            self._E,
-            self._zargs,
-            self._contact,
-            self.obs,
-            self.raw,
-            truth_f,
-            truth_b,
-            out,
-            self._K2,
-            GEO_F,
-            GEO_I,
-        )
-        self.t += 1
-        self.truth = dict(zip(TRUTH_STEP_KEYS, (*truth_f, *truth_b)))
-        return self.obs.copy(), out[0], out[1].view(bool), out[2].view(bool)
-
-    @property
-    def period(self) -> dict[str, np.ndarray]:
-        """The last control period's summary per episode (copies): `th_max` (largest knob angle,
-        rad), `wall_max` (largest wall torque, N·m), `slipped` (the pads slid); meaningful for the
-        episodes that were running in it."""
-        if self.kernel == "numpy":
-            return {k: v.copy() for k, v in self._period.items()}
-        W = self._W
-        return {
-            "th_max": W[:, kernel.W_THMAX].copy(),
-            "wall_max": W[:, kernel.W_WALL].copy(),
-            "slipped": W[:, kernel.W_SLIPPED] > 0.0,
-        }
-
-    def _second_click(self, th_max: np.ndarray) -> np.ndarray:
-        if self.spec.mechanism != "wells":
-            return np.zeros(self.n, dtype=bool)
-        return th_max >= self.kp["window_hi"]
-
-    def _judge(self, ending: np.ndarray, in_window: np.ndarray) -> None:
-        """Success or the end-state failure of episodes that stopped cleanly."""
-        ok = ending & in_window
-        self.success |= ok
-        bad = ending & ~in_window
-        if self.spec.mechanism == "wells":
-            short = self.dyn.th < self.kp["click_angle"]
-            self.code = np.where(bad & short, _CODE["insufficient_rotation"], self.code)
-            self.code = np.where(bad & ~short, _CODE["stuck"], self.code)
-        else:
-            self.code = np.where(bad, _CODE["insufficient_rotation"], self.code)
+            if not (type(actions) is np.ndarray and actions.dtype == np.int64 and actions.shape == (self.n,)):
+                actions = _validate_actions(actions, self.n, check_range=False)
+            return self._step_compiled(actions)  # the kernel checks the range
+        return self._step_reference(_validate_actions(actions, self.n))
 
     @property
     def failure(self) -> list[str | None]:

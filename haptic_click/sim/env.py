@@ -8,11 +8,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .batch import TRUTH_STEP_KEYS, BatchSim
+from .batch import BatchSim
 from .fingertip import N_TAXELS
-from .kernel import resolve_kernel
+from .kernel import DONE, resolve_kernel
 from .knobs import KnobSpec, get_knob
-from .physics import FAILURES
 
 
 def check_positive_int(name: str, value) -> int:
@@ -93,7 +92,7 @@ class KnobEnv(gym.Env):
     def step(self, action):
         if self.sim is None:
             raise RuntimeError("call reset() before step()")
-        if self.sim.done[0]:
+        if self.sim._flags[0, DONE]:
             raise RuntimeError("the episode is over; call reset()")
         if type(action) is not int or not 0 <= action <= 2:  # the common case is checked first
             action = self._check_action(action)
@@ -112,14 +111,6 @@ class KnobEnv(gym.Env):
         return a
 
     def _info(self) -> dict[str, Any]:
-        s = self.sim
-        code = int(s.code[0])
-        info: dict[str, Any] = {
-            "success": bool(s.success[0]),
-            "failure": FAILURES[code - 1] if code else None,
-            "t": s.t,
-            "click_step": int(s.click_step[0]),
-        }
-        for k in TRUTH_STEP_KEYS:
-            info[k] = s.truth[k][0].item()  # a Python bool or float
+        info = self.sim.episode_info(0)  # Python bools, ints and floats
+        info["t"] = self.sim.t
         return info

@@ -21,15 +21,25 @@ import numpy as np
 
 from . import kernel
 from .kernel import STATE_KEYS, SUBSTEP_KEYS, resolve_kernel
-from .knobs import DEG, KnobSpec, switch_torque, wells_torque
+from .detent import (  # noqa: F401  (the detent tables' names, as before they moved)
+    GRID_DEG,
+    GRID_HI_DEG,
+    GRID_LO_DEG,
+    _GRID,
+    detent_support,
+    detent_table,
+    detent_tables,
+    detent_windows,
+    stack_params,
+    widen,
+    window_value,
+)
+from .knobs import DEG, KnobSpec
 
 DT = 0.001  # physics step (s)
 CONTROL_DT = 0.05  # control period (s), 20 Hz
 SUBSTEPS = 50
 PHASES = ("hold", "rotate", "stop")  # the phases a_t = 0, 1, 2 a controller asks for
-GRID_DEG = 0.05  # resolution of the tabulated detent profile
-GRID_LO_DEG = -20.0
-GRID_HI_DEG = 260.0
 SLIP_FAIL_DEG = 3.0
 TOUCH_NM = 0.004  # wall torque that counts as having reached the wall
 
@@ -44,8 +54,6 @@ FAILURES = (
     "timeout",
 )
 """Failure reasons, most severe first for the events that can upgrade."""
-
-_GRID = np.arange(GRID_LO_DEG, GRID_HI_DEG + GRID_DEG, GRID_DEG) * DEG
 
 
 def _pick(cond, a: float, b: float):
@@ -117,82 +125,6 @@ def draw_knob_params(spec: KnobSpec, rng: np.random.Generator) -> dict[str, floa
     p["ring_zeta"] = rng.uniform(0.1, 0.3)
     p["speed"] = jit(spec.rotation_speed_dps, spec.speed_spread) * DEG
     return p
-
-
-def detent_support(spec: KnobSpec, p: dict[str, float]) -> tuple[float, float]:
-    """Travel angles (rad) outside which the episode's detent torque is exactly zero.
-
-    A switch is flat outside its click (`start` to `end`, or the end of the
-    snap if that came later); a row of wells before the first well and past
-    the last well's forward capture (see `switch_torque`, `wells_torque`).
-    """
-    if spec.mechanism == "switch":
-        start, width = p["click_start"], p["click_width"]
-        return start, np.maximum(start + width, start + p["peak_fraction"] * width + p["snap"])
-    return p["free_travel"], p["free_travel"] + (spec.n_wells - 1) * p["spacing"] + p["capture"]
-
-
-def detent_table(spec: KnobSpec, p: dict[str, float]) -> np.ndarray:
-    """Tabulate one episode's detent torque on the travel grid (`GRID_DEG` steps)."""
-    return detent_tables(spec, [p])[0]
-
-
-def stack_params(params: list[dict[str, float]] | dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """B episodes' parameters as [B] arrays per key, from a list of B dicts (or already stacked)."""
-    if isinstance(params, dict):
-        return params
-    return {k: np.array([q[k] for q in params]) for k in params[0]}
-
-
-def detent_tables(spec: KnobSpec, params: list[dict[str, float]] | dict[str, np.ndarray]) -> np.ndarray:
-    """[B, G] the detent tables of B episodes (`detent_table` of each; params as `stack_params` takes them).
-
-    The torque function is evaluated once for all episodes, each on a window
-    of grid points that covers its `detent_support` (plus two points either
-    side, `detent_windows`); the rest of each table is the zero the function
-    gives there. Every entry is the function's value at that grid point, so the
-    tables are the full per-episode evaluation's bit for bit, several times faster.
-    """
-    start, values = detent_windows(spec, params)
-    table = np.zeros((len(start), len(_GRID)))
-    np.put_along_axis(table, start[:, None] + np.arange(values.shape[1]), values, axis=1)
-    return table
-
-
-def detent_windows(
-    spec: KnobSpec, params: list[dict[str, float]] | dict[str, np.ndarray]
-) -> tuple[np.ndarray, np.ndarray]:
-    """The detent tables as windows: the grid index where each starts [B] and the values on it [B, W].
-
-    Outside its window an episode's table is zero (`detent_tables`), and so is
-    the value `window_value` gives there; W is the widest window of the batch.
-    """
-    p = stack_params(params)
-    lo, hi = detent_support(spec, p)
-    first = np.maximum(np.searchsorted(_GRID, lo) - 2, 0)
-    width = int((np.minimum(np.searchsorted(_GRID, hi) + 2, len(_GRID)) - first).max())
-    cols = np.minimum(first, len(_GRID) - width)[:, None] + np.arange(width)  # [B, W] grid indices
-    u = _GRID[cols]
-    q = lambda key: p[key][:, None]  # noqa: E731
-    if spec.mechanism == "switch":
-        values = switch_torque(u, q("click_start"), q("click_width"), q("peak_fraction"), q("detent_peak"), q("snap"))
-    else:
-        values = wells_torque(
-            u - q("free_travel"), q("spacing"), q("capture"), q("detent_peak"), q("snap"), spec.n_wells
-        )
-    return cols[:, 0].copy(), values
-
-
-def window_value(start: np.ndarray, values: np.ndarray, rows: np.ndarray, i: np.ndarray) -> np.ndarray:
-    """[B] the tabulated detent torque at grid indices i [B] of `detent_windows` (zero outside the windows)."""
-    j = i - start
-    inside = (j >= 0) & (j < values.shape[1])
-    return np.where(inside, values[rows, np.where(inside, j, 0)], 0.0)
-
-
-def widen(values: np.ndarray, width: int) -> np.ndarray:
-    """Detent windows [B, W] padded with zeros to [B, width] (the torque there is zero too)."""
-    return values if values.shape[1] >= width else np.pad(values, ((0, 0), (0, width - values.shape[1])))
 
 
 def substep_params(p: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

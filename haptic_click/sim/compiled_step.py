@@ -1,0 +1,132 @@
+"""The compiled `BatchSim.step` (a mixin): two kernel calls with numpy's tanh and exp between them."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import kernel
+from .columns import TRUTH_STEP_KEYS
+from .fingertip import GEO_F, GEO_I
+from .physics import CONTROL_DT, DEG, DT, FAILURES, GRID_DEG, SLIP_FAIL_DEG, SUBSTEPS, TOUCH_NM, _GRID
+from .reference_step import SENSOR_HZ, _bad_actions
+from .sensor import _FSAT, COUNTS_MAX
+
+
+class CompiledStep:
+    """`BatchSim`'s step through `kernel.step_physics` and `kernel.step_sense` (`kernel="numba"`)."""
+
+    def _prepare_kernel(self) -> None:
+        """The compiled step's scratch arrays and constants (after `reset`, `reset_rows`)."""
+        n = self.n
+        self._W = np.zeros((n, kernel.N_SCRATCH))
+        self._E = np.zeros(n)
+        self._zargs = np.zeros((n, 2, kernel.N_ZARGS))
+        self._contact = np.zeros((n, 2, 3))
+        radius_m = self.spec.diameter_mm / 2000.0
+        self._K = np.array(
+            [_GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, DT, DT / 0.03, radius_m, CONTROL_DT, SENSOR_HZ, *GEO_F[:3]]
+        )
+        self._K2 = np.array(
+            [
+                TOUCH_NM,
+                SLIP_FAIL_DEG * DEG,
+                0.1 * DEG,
+                COUNTS_MAX,
+                self.settle_steps,
+                self.max_steps,
+                float(self.spec.mechanism == "switch"),
+                float(self.spec.shape == "bar"),
+            ]
+        )
+
+    def _step_compiled(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """`step` with the compiled kernels: two calls, numpy's tanh and exp between them."""
+        d, tac, sen = self.dyn, self.tactile, self.sensor
+        bad = kernel.step_physics(
+            a,
+            self._flags,
+            self._ints,
+            self._times,
+            d._P,
+            d.table_start,
+            d.table_w,
+            d.state,
+            d.slipping,
+            tac.G,
+            sen.Q,
+            self._K,
+            SUBSTEPS,
+            self._W,
+            self._E,
+            self._zargs,
+            self._contact,
+        )
+        if bad >= 0:
+            _bad_actions(a)
+        self._draw_noise(self._private, self._shared_rows)
+        if self.spec.shape != "bar":  # a bar's forces do not depend on the blur across the pad
+            np.tanh(self._zargs, out=self._zargs)
+        np.exp(self._E, out=self._E)
+        n = self.n
+        truth_f, truth_b, out = np.empty((3, n), np.float32), np.empty((3, n), bool), np.empty((3, n), np.int8)
+        kernel.step_sense(
+            self._flags,
+            self._ints,
+            self._times,
+            d.state,
+            tac.G,
+            tac.wx,
+            sen.S,
+            sen.Q,
+            _FSAT,
+            self._noise,
+            self._noise_at,
+            self.normalise.offset,
+            self.normalise.scale,
+            self._W,
+            self._E,
+            self._zargs,
+            self._contact,
+            self.obs,
+            self.raw,
+            truth_f,
+            truth_b,
+            out,
+            self._K2,
+            GEO_F,
+            GEO_I,
+        )
+        self.t += 1
+        self._truth_tables = truth_f, truth_b
+        self.truth = dict(zip(TRUTH_STEP_KEYS, (*truth_f, *truth_b)))
+        return self.obs.copy(), out[0], out[1].view(bool), out[2].view(bool)
+
+    def episode_info(self, b: int) -> dict:
+        """Episode b's `success`, `failure`, `click_step` and step truth (`TRUTH_STEP_KEYS`) as Python values."""
+        flags, ints = self._flags[b].tolist(), self._ints[b].tolist()
+        code = ints[kernel.CODE]
+        info = {
+            "success": flags[kernel.SUCCESS],
+            "failure": FAILURES[code - 1] if code else None,
+            "click_step": ints[kernel.CLICK_STEP],
+        }
+        if self.kernel == "numba" and self.t > 0:  # the compiled step's tables: one read per table
+            truth_f, truth_b = self._truth_tables
+            info.update(zip(TRUTH_STEP_KEYS, truth_f[:, b].tolist() + truth_b[:, b].tolist()))
+        else:
+            info.update((k, self.truth[k][b].item()) for k in TRUTH_STEP_KEYS)
+        return info
+
+    @property
+    def period(self) -> dict[str, np.ndarray]:
+        """The last control period's summary per episode (copies): `th_max` (largest knob angle,
+        rad), `wall_max` (largest wall torque, N·m), `slipped` (the pads slid); meaningful for the
+        episodes that were running in it."""
+        if self.kernel == "numpy":
+            return {k: v.copy() for k, v in self._period.items()}
+        W = self._W
+        return {
+            "th_max": W[:, kernel.W_THMAX].copy(),
+            "wall_max": W[:, kernel.W_WALL].copy(),
+            "slipped": W[:, kernel.W_SLIPPED] > 0.0,
+        }
