@@ -17,6 +17,9 @@ from ..learn.qlearn import QNetwork
 from ..sim.controller import NominalPlan
 
 
+_PHASE_INDEX = np.arange(64)[None, :]  # phase indices, as a row to compare with [n, 1] floors
+
+
 def _as_frames(obs, n: int, obs_dim: int) -> tuple[np.ndarray, bool]:
     x = np.asarray(obs, dtype=np.float32)
     single = x.ndim == 1
@@ -115,13 +118,12 @@ class LatentQPolicy:
             qv = self.q(feat).numpy()
         self.last_q = qv
         self.t += 1
-        floor = self.phase
-        if self.hold_steps is not None:
-            floor = np.maximum(floor, 1 if self.t > self.hold_steps else 0)
-        allowed = np.arange(qv.shape[1])[None, :] >= floor[:, None]
         if self.hold_steps is not None and self.t <= self.hold_steps:
-            allowed = np.arange(qv.shape[1])[None, :] == 0
-        a = np.where(allowed, qv, -np.inf).argmax(axis=1)
+            a = np.zeros(self.n, dtype=np.int64)  # only "hold" is allowed
+        else:
+            floor = self.phase if self.hold_steps is None else np.maximum(self.phase, 1)
+            # the greedy phase at or after the floor (the first of equal values, as argmax picks it)
+            a = np.where(_PHASE_INDEX[:, : qv.shape[1]] >= floor[:, None], qv, -np.inf).argmax(axis=1)
         self.phase = np.maximum(self.phase, a)
         return int(a[0]) if single else a
 
