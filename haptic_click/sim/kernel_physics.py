@@ -138,7 +138,8 @@ def advance(P, tab0, table, K, state, slipping, cmd, hist, wall_max, th_max, sli
 
 @njit(cache=True)
 def _contact_row(G, b, radius_m, thg, ring, turning, time_s, col_z, zargs, contact):
-    """Episode b's rows of `contact_args`: its fingers' contact state and the blur arguments that move with it."""
+    """Episode b's rows of `zargs` and `contact` (`step_physics`): its fingers' contact state and the blur
+    arguments that move with it (the contact of `Tactile.forces`)."""
     direction, offset, oa = G[b, 0], G[b, 2], G[b, 3]
     turn = direction * thg
     ey = offset * (math.cos(oa - turn) - math.cos(oa))
@@ -181,7 +182,9 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
             control period, sensor rate, the 3 pad column centres.
         n_sub: substeps per control period.
         W: [B, 8] out: the period's summary (columns `W_*`) for `step_sense`.
-        E: [B] out: -dt / tau of the creep decay; zargs: [B, 2, 8], contact: [B, 2, 3] out: `contact_args`.
+        E: [B] out: -dt / tau of the creep decay.
+        zargs: [B, 2, 8] out: per finger, the tanh arguments at the column edges and the sides.
+        contact: [B, 2, 3] out: normal force, torque carried, contact line z_c per finger.
 
     Returns:
         -1, or the index of the first invalid action.
