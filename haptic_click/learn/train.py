@@ -33,7 +33,7 @@ from ..data.batches import iterate_batches  # noqa: F401  (re-exported: its form
 from ..data.normalise import ScaleWarning, check_scale
 from ..models import Representation
 from ..models.base import batch_mask
-from ..models.pomdp import OVERSHOOT_LOSSES, OVERSHOOT_TARGETS, ELBOOptions
+from ..models.elbo import OVERSHOOT_LOSSES, OVERSHOOT_TARGETS, ELBOOptions
 
 OPTIMIZERS = ("adam", "adadelta")
 _DEFAULT_LR = {"adam": 1e-3, "adadelta": 1.0}

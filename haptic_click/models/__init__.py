@@ -9,7 +9,8 @@ from .baselines import LSTMPredictor, NonRecurrent
 from .chance import ChancePredictor, LastFramePredictor
 from .generative import ObservationModel, RewardModel, TransitionModel
 from .latent_gaussian import LatentGaussianModel
-from .pomdp import HapticPOMDP, POMDPFilter, sequence_elbo
+from .elbo import sequence_elbo
+from .pomdp import HapticPOMDP, POMDPFilter
 from .recognition import RecognitionNet
 
 #: The one registry of model classes, by CLI / results-key name.
