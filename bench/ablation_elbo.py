@@ -78,7 +78,21 @@ VARIANTS.update(
         ),
     }
 )
-"""Variants: (HapticPOMDP keyword arguments, ELBOConfig overrides)."""
+_C0 = ({**_OURS[0], **_READS}, {**_OURS[1], **_FRAME5})
+"""The best configuration of the last session (reads o_t-1, persistence init, frame overshooting 5)."""
+_BAL = {**_C0[1], "kl_balance": 0.8}
+VARIANTS.update(
+    {
+        "C0 + KL balance 0.8": (_C0[0], _BAL),
+        "C0 + KL balance 0.8 + L2 frame overshooting 10": (
+            _C0[0],
+            {**_BAL, "overshooting": 10, "overshooting_loss": "l2"},
+        ),
+        "C0 + KL balance 0.8 + Laplace decoder": ({**_C0[0], "observation_noise": "laplace"}, _BAL),
+        "C0 + KL balance 0.8 + reward weight 200": (_C0[0], {**_BAL, "reward_weight": 200.0}),
+    }
+)
+"""Variants: (HapticPOMDP keyword arguments, ELBOConfig overrides); "C0" = the last session's best."""
 SIZES = {f"latent {s}, hidden {h}": ({"latent_dim": s, "hidden_dim": h}, {}) for s in (8, 16, 32) for h in (64, 128)}
 REFERENCES = ("last_frame", "lstm")
 """Baseline predictors printed beside the variants."""
@@ -171,6 +185,7 @@ def job(args) -> dict:
         "time_s": t,
         "model": model_kw,
         "config": cfg_kw,
+        "epochs": epochs,
         "diagnostics": diag,
     }
 
@@ -184,6 +199,9 @@ def main() -> None:
     ap.add_argument("--sizes", action="store_true", help="sweep latent_dim x hidden_dim instead")
     ap.add_argument("--workers", type=int, default=2, help="parallel processes")
     ap.add_argument("--out", default=None, help="results file name in bench/results (default ablation.json)")
+    ap.add_argument(
+        "--append", action="store_true", help="keep the runs already in the results file and skip those jobs"
+    )
     args = ap.parse_args()
     from haptic_click.store.fileio import atomic_write_text
 
@@ -202,6 +220,15 @@ def main() -> None:
     out = Path(__file__).parent / "results" / (args.out or ("sizes.json" if args.sizes else "ablation.json"))
     t0 = time.time()
     runs: list[dict] = []
+    if args.append and out.exists():
+        old = json.loads(out.read_text())
+        for r in old["runs"]:
+            r.setdefault("epochs", old["args"]["epochs"])
+        runs = old["runs"]
+        done = {(r["knob"], r["seed"], r["variant"], r["epochs"]) for r in runs}
+        jobs = [j for j in jobs if (j[0], j[1], j[2], j[-1]) not in done]
+    names = list(dict.fromkeys(names + [r["variant"] for r in runs if r["variant"] not in REFERENCES]))
+    n_jobs = len(runs) + len(jobs)
 
     def save(partial: bool) -> dict:
         summary = summarise(runs, list(REFERENCES) + names, args.knobs)
@@ -226,7 +253,7 @@ def main() -> None:
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         for fut in as_completed([pool.submit(job, j) for j in jobs]):
             runs.append(fut.result())
-            save(partial=len(runs) < len(jobs))
+            save(partial=len(runs) < n_jobs)
     summary = save(partial=False)
     print(f"{'variant':40s} " + " ".join(f"{k + ' 1/5/10, probe':>32s}" for k in args.knobs) + "   time")
     for name, cells in summary.items():

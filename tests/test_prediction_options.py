@@ -132,3 +132,26 @@ def test_new_settings_are_validated():
             dataclasses.replace(hc.ELBOConfig(), **bad).validate()
     with pytest.raises(ValueError, match="context"):
         ObservationModel(4, 5, 8, context_dim=5)(torch.zeros(1, 4))
+
+
+def test_laplace_decoder_scores_the_median_and_round_trips():
+    """The Laplace density prefers the median of a change most steps do not have; the option is saved."""
+    from haptic_click.models.gaussian import laplace_log_prob
+
+    x = torch.tensor([[0.0], [0.0], [0.0], [3.0]])  # three plateaus, one sensor update
+    scale = torch.ones(4, 1)
+    at_median = laplace_log_prob(x, torch.zeros(4, 1), scale).sum()
+    at_mean = laplace_log_prob(x, torch.full((4, 1), 0.75), scale).sum()
+    assert at_median > at_mean
+    assert torch.allclose(
+        laplace_log_prob(x, torch.zeros(4, 1), scale),
+        torch.distributions.Laplace(0.0, 1.0).log_prob(x).sum(-1),
+    )
+    m = _model(observation_noise="laplace")
+    assert m.config["observation_noise"] == "laplace" and "observation_noise" not in _model().config
+    again = hc.HapticPOMDP(**m.config)
+    assert again.observation.noise == "laplace"
+    loss, _ = m.loss(_batch(), torch.Generator().manual_seed(0))
+    assert torch.isfinite(loss)
+    with pytest.raises(ValueError, match="noise"):
+        _model(observation_noise="cauchy")

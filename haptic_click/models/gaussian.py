@@ -71,6 +71,20 @@ def gaussian_log_prob(x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) ->
     return (-0.5 * (z * z + _LOG_2PI) - torch.log(std)).sum(-1)
 
 
+def laplace_log_prob(x: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """Diagonal Laplace log-density summed over the last axis (its maximiser is the median).
+
+    Args:
+        x: ``[..., D]`` values.
+        loc: ``[..., D]`` locations.
+        scale: ``[..., D]`` scales ``b > 0`` (std ``sqrt(2) b``).
+
+    Returns:
+        ``[...]``.
+    """
+    return (-(x - loc).abs() / scale - torch.log(2.0 * scale)).sum(-1)
+
+
 def gaussian_kl(mean_q: torch.Tensor, std_q: torch.Tensor, mean_p: torch.Tensor, std_p: torch.Tensor) -> torch.Tensor:
     """Analytic ``KL(N(mean_q, std_q^2) || N(mean_p, std_p^2))`` summed over the last dim.
 

@@ -16,9 +16,10 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from .gaussian import gaussian_log_prob, mlp, positive_std
+from .gaussian import gaussian_log_prob, laplace_log_prob, mlp, positive_std
 
 REWARD_HEADS = ("categorical", "gaussian")
+OBSERVATION_NOISES = ("gaussian", "laplace")
 
 
 class TransitionModel(nn.Module):
@@ -84,6 +85,11 @@ class ObservationModel(nn.Module):
         context_dim: width ``C`` of the context (0 = none, the paper).
         zero_init_mean: zero-initialise the last layer's mean part, so that ``g_mu`` starts at
             0 (for a decoder of the frame's change: the persistence forecast).
+        noise: ``"gaussian"`` (the paper) or ``"laplace"``: ``g_mu`` is then the location and
+            ``g_sigma`` the scale ``b`` of a Laplace density per value, whose maximum-likelihood
+            location is the conditional median (a change that most steps do not have, such as a
+            sensor update between plateaus, is predicted as none) and which a step at contact
+            pulls less than a square does.
     """
 
     def __init__(
@@ -94,8 +100,12 @@ class ObservationModel(nn.Module):
         std_floor: float = 0.0,
         context_dim: int = 0,
         zero_init_mean: bool = False,
+        noise: str = "gaussian",
     ):
         super().__init__()
+        if noise not in OBSERVATION_NOISES:
+            raise ValueError(f"observation noise must be one of {OBSERVATION_NOISES}, got {noise!r}")
+        self.noise = noise
         self.obs_dim = obs_dim
         self.std_floor = std_floor
         self.context_dim = int(context_dim)
@@ -129,7 +139,7 @@ class ObservationModel(nn.Module):
         return mean, positive_std(raw_std, self.std_floor)
 
     def log_prob(self, obs: torch.Tensor, state: torch.Tensor, context: torch.Tensor | None = None) -> torch.Tensor:
-        """``log p(o_t | s_t)`` summed over the ``D`` values.
+        """``log p(o_t | s_t)`` summed over the ``D`` values (Gaussian or Laplace, see ``noise``).
 
         Args:
             obs: ``[..., D]``.
@@ -140,7 +150,7 @@ class ObservationModel(nn.Module):
             ``[...]``.
         """
         mean, std = self(state, context)
-        return gaussian_log_prob(obs, mean, std)
+        return (laplace_log_prob if self.noise == "laplace" else gaussian_log_prob)(obs, mean, std)
 
 
 class RewardModel(nn.Module):

@@ -76,6 +76,9 @@ class HapticPOMDP(LatentGaussianModel):
         persistence_init: with ``observation_mode="delta"``, the decoder's mean starts at 0
             (its last layer zero-initialised), so the untrained model predicts "no change" and
             learns only the changes it can explain; off = the default initialisation.
+        observation_noise: ``"gaussian"`` (the paper) or ``"laplace"`` (`ObservationModel`'s
+            ``noise``: the decoder's mean is a conditional median, the L2 error's choice when
+            most steps do not change).
     """
 
     def __init__(
@@ -95,6 +98,7 @@ class HapticPOMDP(LatentGaussianModel):
         continuous_actions: bool = False,
         decoder_reads_frame: bool = False,
         persistence_init: bool = False,
+        observation_noise: str = "gaussian",
     ):
         super().__init__()
         check_sizes(
@@ -124,6 +128,8 @@ class HapticPOMDP(LatentGaussianModel):
         for key, on in (("decoder_reads_frame", decoder_reads_frame), ("persistence_init", persistence_init)):
             if on:  # only when on: the configs of earlier models stay as they were
                 self._config[key] = True
+        if observation_noise != "gaussian":
+            self._config["observation_noise"] = str(observation_noise)
         self.continuous_actions = bool(continuous_actions)
         self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
         self.latent_dim = self.feature_dim = int(latent_dim)
@@ -136,6 +142,7 @@ class HapticPOMDP(LatentGaussianModel):
                 std_floor,
                 context_dim=obs_dim if decoder_reads_frame else 0,
                 zero_init_mean=bool(persistence_init),
+                noise=observation_noise,
             )
             self.reward = RewardModel(latent_dim, hidden_dim, reward_head, n_reward_classes, std_floor)
             self.recognition = RecognitionNet(
