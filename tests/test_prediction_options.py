@@ -155,3 +155,17 @@ def test_laplace_decoder_scores_the_median_and_round_trips():
     assert torch.isfinite(loss)
     with pytest.raises(ValueError, match="noise"):
         _model(observation_noise="cauchy")
+
+
+def test_change_gate_can_say_no_change_with_one_output():
+    m = _model(change_gate=True, decoder_reads_frame=True)
+    assert m.config["change_gate"] is True and hc.HapticPOMDP(**m.config).observation.gate
+    batch = _batch()
+    with torch.no_grad():
+        assert not torch.allclose(m.predict(batch["obs"], batch["actions"], (1,))[1], batch["obs"])
+        m.observation.net[-1].bias[-1] = -1e4  # the gate's logit: closed
+        pred = m.predict(batch["obs"], batch["actions"], (1, 3))
+    for h in (1, 3):
+        assert torch.equal(pred[h], batch["obs"])  # persistence, whatever the other outputs say
+    with pytest.raises(ValueError, match="delta"):
+        hc.HapticPOMDP(5, 3, change_gate=True)

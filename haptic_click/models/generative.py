@@ -90,6 +90,9 @@ class ObservationModel(nn.Module):
             location is the conditional median (a change that most steps do not have, such as a
             sensor update between plateaus, is predicted as none) and which a step at contact
             pulls less than a square does.
+        gate: multiply ``g_mu`` by a learned scalar ``sigmoid(g_gate(s_t, c_t))`` per frame, so
+            that a decoder of the frame's change can say "no change at all" (a sensor that holds
+            every channel between its updates) without cancelling ``D`` outputs one by one.
     """
 
     def __init__(
@@ -101,6 +104,7 @@ class ObservationModel(nn.Module):
         context_dim: int = 0,
         zero_init_mean: bool = False,
         noise: str = "gaussian",
+        gate: bool = False,
     ):
         super().__init__()
         if noise not in OBSERVATION_NOISES:
@@ -109,7 +113,8 @@ class ObservationModel(nn.Module):
         self.obs_dim = obs_dim
         self.std_floor = std_floor
         self.context_dim = int(context_dim)
-        self.net = mlp(latent_dim + self.context_dim, hidden_dim, 2 * obs_dim)
+        self.gate = bool(gate)
+        self.net = mlp(latent_dim + self.context_dim, hidden_dim, 2 * obs_dim + int(self.gate))
         if zero_init_mean:
             last = self.net[-1]
             nn.init.zeros_(last.weight[:obs_dim])
@@ -135,7 +140,10 @@ class ObservationModel(nn.Module):
                     "(the previous frame) beside the state: pass it"
                 )
             state = torch.cat([state, context.expand(*state.shape[:-1], -1)], dim=-1)
-        mean, raw_std = self.net(state).split(self.obs_dim, dim=-1)
+        out = self.net(state)
+        mean, raw_std = out[..., : self.obs_dim], out[..., self.obs_dim : 2 * self.obs_dim]
+        if self.gate:
+            mean = mean * torch.sigmoid(out[..., -1:])
         return mean, positive_std(raw_std, self.std_floor)
 
     def log_prob(self, obs: torch.Tensor, state: torch.Tensor, context: torch.Tensor | None = None) -> torch.Tensor:

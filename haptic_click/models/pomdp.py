@@ -79,6 +79,9 @@ class HapticPOMDP(LatentGaussianModel):
         observation_noise: ``"gaussian"`` (the paper) or ``"laplace"`` (`ObservationModel`'s
             ``noise``: the decoder's mean is a conditional median, the L2 error's choice when
             most steps do not change).
+        change_gate: with ``observation_mode="delta"``, the decoded change is scaled by a learned
+            gate in (0, 1) per frame (`ObservationModel`'s ``gate``): "no change" is one output
+            driven to 0, not ``D`` outputs held at 0; off = the plain decoder.
     """
 
     def __init__(
@@ -99,6 +102,7 @@ class HapticPOMDP(LatentGaussianModel):
         decoder_reads_frame: bool = False,
         persistence_init: bool = False,
         observation_noise: str = "gaussian",
+        change_gate: bool = False,
     ):
         super().__init__()
         check_sizes(
@@ -114,6 +118,8 @@ class HapticPOMDP(LatentGaussianModel):
             raise ValueError(f"observation_mode must be 'absolute' or 'delta', got {observation_mode!r}")
         if persistence_init and observation_mode != "delta":
             raise ValueError("persistence_init needs observation_mode='delta' (a decoder of the frame's change)")
+        if change_gate and observation_mode != "delta":
+            raise ValueError("change_gate needs observation_mode='delta' (a decoder of the frame's change)")
         self.observation_mode = str(observation_mode)
         self.recognition_change = bool(recognition_change)
         self.decoder_reads_frame = bool(decoder_reads_frame)
@@ -128,6 +134,8 @@ class HapticPOMDP(LatentGaussianModel):
         for key, on in (("decoder_reads_frame", decoder_reads_frame), ("persistence_init", persistence_init)):
             if on:  # only when on: the configs of earlier models stay as they were
                 self._config[key] = True
+        if change_gate:
+            self._config["change_gate"] = True
         if observation_noise != "gaussian":
             self._config["observation_noise"] = str(observation_noise)
         self.continuous_actions = bool(continuous_actions)
@@ -143,6 +151,7 @@ class HapticPOMDP(LatentGaussianModel):
                 context_dim=obs_dim if decoder_reads_frame else 0,
                 zero_init_mean=bool(persistence_init),
                 noise=observation_noise,
+                gate=bool(change_gate),
             )
             self.reward = RewardModel(latent_dim, hidden_dim, reward_head, n_reward_classes, std_floor)
             self.recognition = RecognitionNet(
