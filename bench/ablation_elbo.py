@@ -94,6 +94,10 @@ VARIANTS.update(
         "C0 + L2 frame overshooting 10": (_C0[0], {**_C0[1], "overshooting": 10, "overshooting_loss": "l2"}),
         "C0 + reward weight 200": (_C0[0], {**_C0[1], "reward_weight": 200.0}),
         "C0 + Laplace + change gate": ({**_C0[0], "observation_noise": "laplace", "change_gate": True}, _C0[1]),
+        "C0 + Laplace + change gate + L2 frame overshooting 5": (
+            {**_C0[0], "observation_noise": "laplace", "change_gate": True},
+            {**_C0[1], "overshooting_loss": "l2"},
+        ),
     }
 )
 """Variants: (HapticPOMDP keyword arguments, ELBOConfig overrides); "C0" = the last session's best."""

@@ -19,13 +19,20 @@ import sys
 import time
 from pathlib import Path
 
+_C0 = dict(
+    ours_decoder_reads_frame=True, ours_persistence_init=True, ours_overshooting=5, ours_overshooting_target="frame"
+)
 HELPERS = {
-    "ours (today)": {},
-    "ours + reads o_t-1 + persistence init + frame overshooting 5": dict(
-        ours_decoder_reads_frame=True, ours_persistence_init=True, ours_overshooting=5, ours_overshooting_target="frame"
+    "ours (today)": ({}, {}, {}),
+    "ours + reads o_t-1 + persistence init + frame overshooting 5": (_C0, {}, {}),
+    "  + Laplace decoder + change gate + L2 frame overshooting": (
+        _C0,
+        {"observation_noise": "laplace", "change_gate": True},
+        {"overshooting_loss": "l2"},
     ),
 }
-"""Rows of ours: ReproduceConfig overrides."""
+"""Rows of ours: (ReproduceConfig overrides, HapticPOMDP options, ELBOConfig options) -- the last two
+have no ReproduceConfig field yet."""
 
 
 def run(channels: int, continuous: bool, seed: int, epochs: int, hidden: int) -> dict:
@@ -50,9 +57,10 @@ def run(channels: int, continuous: bool, seed: int, epochs: int, hidden: int) ->
         "last_frame": (LastFramePredictor(d, a, **c), None),
         "lstm": (LSTMPredictor(d, a, hidden_dim=hidden, seed=seed, **c), None),
     }
-    for name, over in HELPERS.items():
+    for name, (over, model_kw, elbo_kw) in HELPERS.items():
         cfg = ReproduceConfig(hidden_dim=hidden, elbo=hc.ELBOConfig(epochs=epochs, patience=15), **over)
-        rows[name] = (cfg.ours_model(d, a, seed, **c), cfg.ours_elbo(seed))
+        model = hc.HapticPOMDP(**{**cfg.ours_model(d, a, seed, **c).config, **model_kw})
+        rows[name] = (model, dataclasses.replace(cfg.ours_elbo(seed), **elbo_kw))
     out = {}
     for name, (model, elbo) in rows.items():
         t0 = time.perf_counter()

@@ -23,6 +23,9 @@ from haptic_click.reproduce import ReproduceConfig
 PREDICTION_HELPERS = dict(
     ours_decoder_reads_frame=True, ours_persistence_init=True, ours_overshooting=5, ours_overshooting_target="frame"
 )
+#: HapticPOMDP / ELBOConfig options without a ReproduceConfig field yet (the best measured on these data)
+MODEL_OPTIONS = dict(observation_noise="laplace", change_gate=True)
+ELBO_OPTIONS = dict(overshooting_loss="l2")
 
 
 @pytest.mark.parametrize("channels,continuous", [(48, False), (96, True)])
@@ -49,16 +52,18 @@ def _held_out_errors(channels, continuous, seed=0):
         hidden_dim=32, elbo=hc.ELBOConfig(epochs=25, patience=10, batch_size=16), **PREDICTION_HELPERS
     )
     model = cfg.ours_model(data.obs_dim, data.n_actions, seed, continuous_actions=continuous)
-    hc.train_elbo(model, train, val, dataclasses.replace(cfg.ours_elbo(seed)), progress=False)
+    model = hc.HapticPOMDP(**{**model.config, **MODEL_OPTIONS})
+    hc.train_elbo(model, train, val, dataclasses.replace(cfg.ours_elbo(seed), **ELBO_OPTIONS), progress=False)
     last = LastFramePredictor(data.obs_dim, data.n_actions, continuous_actions=continuous)
     return prediction_error(model, val), prediction_error(last, val)
 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 11 target not met: 1-step 1.48-1.58 vs persistence 1.33 (5 and 10 "
-    "steps are below it); ours' RMS error is below persistence's, but on plateaus the frame does "
-    "not change and any predicted change costs L2 (median error 0.13 vs 0)",
+    reason="issue 11 target not met by 0.2 %: 1-step 1.337 vs persistence 1.334 (5 and 10 steps "
+    "4.927 / 6.827 below 4.939 / 6.857). The Laplace decoder, its change gate and L2 frame "
+    "overshooting cut the error on plateau steps (64 %, where persistence is exact) from 0.35 "
+    "to 0.007, but on the sensor's update steps ours is no better than persistence (3.661 vs 3.663)",
 )
 @pytest.mark.parametrize("channels,continuous", [(48, False)])
 def test_ours_at_or_below_persistence_on_real_like_data(channels, continuous):
