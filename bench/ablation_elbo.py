@@ -10,6 +10,12 @@ rotating frames) and the training time. Means over seeds; every run is kept in
     python bench/ablation_elbo.py [--knobs stirrer fan] [--seeds 0 1 2] [--epochs 100]
     python bench/ablation_elbo.py --variants "paper ELBO (none)" "delta decoder"
     python bench/ablation_elbo.py --sizes     # latent and hidden sizes
+    python bench/ablation_elbo.py --out ablation_pred.json --append --epochs 40 --variants "C0 + Laplace decoder"
+
+``--append`` keeps the runs already in the results file and runs only the missing
+(knob, seed, variant, epochs) jobs, so a sweep can grow over sessions. "C0" is the best
+configuration of the previous session (decoder reads o_{t-1}, persistence init, frame
+overshooting 5 on top of ours); `bench/results/ablation_pred.json` holds those rows.
 """
 
 from __future__ import annotations
