@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -36,6 +35,7 @@ import numpy as np
 
 from haptic_click.store.fileio import atomic_write_text
 import numba
+from report import machine, run_timed, write_report
 
 from haptic_click.data import collect
 from haptic_click.sim import ENV_IDS, KNOBS, BatchSim, KnobEnv, KnobVectorEnv
@@ -392,19 +392,10 @@ def main(argv: list[str] | None = None) -> dict:
         "target_collect_100_100_s": 0.1,
         "target_compile_s": 10.0,
         "target_dataset_s": 10.0,
-        "cpu_count": os.cpu_count(),
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "python": sys.version.split()[0],
-        "platform": platform.platform(),
+        **machine(numpy=np.__version__, numba=numba.__version__),
     }
-    out = Path(args.out)
-    atomic_write_text(out, json.dumps(report, indent=2) + "\n")
-    print(f"wrote {out}")
-    return report
+    return write_report(args.out, report)
 
 
 if __name__ == "__main__":
-    t0 = time.perf_counter()
-    main()
-    print(f"total {time.perf_counter() - t0:.1f} s")
+    run_timed(main)

@@ -11,20 +11,16 @@ Run: ``python bench/bench_train.py [--epochs 4]``.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import resource
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from haptic_click.store.fileio import atomic_write_text
 from haptic_click.models import HapticPOMDP, LSTMPredictor, NonRecurrent
 from haptic_click.learn.train import ELBOConfig, train_elbo
+from report import machine, run_timed, write_report
 
 N_SEQ, MEAN_LEN, OBS_DIM, N_ACTIONS = 400, 60, 44, 3
 
@@ -110,19 +106,11 @@ def main(argv: list[str] | None = None) -> dict:
         "target_epoch_s": 2.0,
         "peak_rss_mib": peak_rss,
         "torch_threads": torch.get_num_threads(),
-        "cpu_count": os.cpu_count(),
-        "torch": torch.__version__,
-        "python": sys.version.split()[0],
-        "platform": platform.platform(),
+        **machine(torch=torch.__version__),
     }
     print(f"peak RSS {peak_rss:.0f} MiB (whole process, ru_maxrss)")
-    out = Path(args.out)
-    atomic_write_text(out, json.dumps(report, indent=2) + "\n")
-    print(f"wrote {out}")
-    return report
+    return write_report(args.out, report)
 
 
 if __name__ == "__main__":
-    t0 = time.perf_counter()
-    main()
-    print(f"total {time.perf_counter() - t0:.1f} s")
+    run_timed(main)
