@@ -377,13 +377,7 @@ def test_run_with_a_corrupted_model_is_a_one_line_error(run_dir, tmp_path, capsy
         assert "model.pt" in err
 
 
-@pytest.mark.parametrize(
-    "damage",
-    [
-        "truncated",
-        "garbage",
-    ],
-)
+@pytest.mark.parametrize("damage", ["truncated", "garbage"])
 def test_run_with_a_corrupted_q_is_a_one_line_error(q_run, tmp_path, capsys, damage):
     run = _copy_run(q_run[0], tmp_path / "badq", with_q=True)
     blob = (run / "q.pt").read_bytes()

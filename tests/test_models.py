@@ -7,21 +7,9 @@ import pytest
 import torch
 from torch.distributions import Categorical, Normal, kl_divergence
 
-from haptic_click.models import (
-    ChancePredictor,
-    HapticPOMDP,
-    LossOptions,
-    LSTMPredictor,
-    NonRecurrent,
-    sequence_elbo,
-)
+from haptic_click.models import ChancePredictor, HapticPOMDP, LossOptions, LSTMPredictor, NonRecurrent, sequence_elbo
 from haptic_click.models.base import future_actions, one_hot
-from haptic_click.models.gaussian import (
-    gaussian_kl,
-    gaussian_log_prob,
-    kl_to_standard_normal,
-    standard_normal,
-)
+from haptic_click.models.gaussian import gaussian_kl, gaussian_log_prob, kl_to_standard_normal, standard_normal
 from haptic_click.models.generative import RewardModel
 
 D, A = 6, 3

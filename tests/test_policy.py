@@ -112,14 +112,7 @@ def test_online_states_equal_offline_features_on_the_recorded_actions(stirrer, n
 
 
 @pytest.mark.parametrize(
-    "bad",
-    [
-        np.zeros(43),
-        np.zeros((2, D)),
-        np.zeros((1, 1, D)),
-        np.zeros(()),
-        np.zeros((1, D + 1)),
-    ],
+    "bad", [np.zeros(43), np.zeros((2, D)), np.zeros((1, 1, D)), np.zeros(()), np.zeros((1, D + 1))]
 )
 def test_act_rejects_wrong_shapes(bad):
     policy = tiny_policy()

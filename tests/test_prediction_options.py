@@ -144,8 +144,7 @@ def test_laplace_decoder_scores_the_median_and_round_trips():
     at_mean = laplace_log_prob(x, torch.full((4, 1), 0.75), scale).sum()
     assert at_median > at_mean
     assert torch.allclose(
-        laplace_log_prob(x, torch.zeros(4, 1), scale),
-        torch.distributions.Laplace(0.0, 1.0).log_prob(x).sum(-1),
+        laplace_log_prob(x, torch.zeros(4, 1), scale), torch.distributions.Laplace(0.0, 1.0).log_prob(x).sum(-1)
     )
     m = _model(observation_noise="laplace")
     assert m.config["observation_noise"] == "laplace" and "observation_noise" not in _model().config

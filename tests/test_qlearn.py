@@ -481,15 +481,7 @@ def test_load_q_gives_a_clear_error_on_a_bad_file(tmp_path, kind):
     assert str(path) in msg and "Q-network" in msg
 
 
-@pytest.mark.parametrize(
-    "kind",
-    [
-        "truncated",
-        "foreign_dict",
-        "garbage",
-        "text",
-    ],
-)
+@pytest.mark.parametrize("kind", ["truncated", "foreign_dict", "garbage", "text"])
 def test_load_q_error_is_one_line_without_unsafe_advice(tmp_path, kind):
     path = tmp_path / "q.pt"
     _write_bad(path, kind)

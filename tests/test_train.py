@@ -11,12 +11,7 @@ import torch
 from stubs import StubRepresentation
 
 from haptic_click.evaluate import prediction_error, prediction_errors
-from haptic_click.models import (
-    ChancePredictor,
-    HapticPOMDP,
-    LSTMPredictor,
-    NonRecurrent,
-)
+from haptic_click.models import ChancePredictor, HapticPOMDP, LSTMPredictor, NonRecurrent
 from haptic_click.learn.train import (
     CheckpointError,
     ELBOConfig,
@@ -161,8 +156,7 @@ def test_checkpoint_round_trip(model, tmp_path):
         assert torch.equal(loaded.state_dict()[key], value)
     with torch.no_grad():
         torch.testing.assert_close(
-            loaded.predict(data["obs"], data["actions"], (2,))[2],
-            model.predict(data["obs"], data["actions"], (2,))[2],
+            loaded.predict(data["obs"], data["actions"], (2,))[2], model.predict(data["obs"], data["actions"], (2,))[2]
         )
     assert read_checkpoint(path)["extra"] == {"note": "x", "tuple": [1, 2]}
     with pytest.raises(FileExistsError):

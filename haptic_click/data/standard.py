@@ -21,9 +21,7 @@ from .dataset import DatasetError, HapticDataset
 DEFAULT = "knobs-v2"
 """The standard dataset of `load_standard`, `reproduce` and the notebooks."""
 
-STANDARD = {
-    "knobs-v2": {"knobs": KNOB_NAMES, "n_success": 200, "n_failure": 200, "seed": 0, "batch_size": 256},
-}
+STANDARD = {"knobs-v2": {"knobs": KNOB_NAMES, "n_success": 200, "n_failure": 200, "seed": 0, "batch_size": 256}}
 """Recipes of the standard datasets: `collect(knob, n_success, n_failure, seed, batch_size)`."""
 
 CALIBRATION_EPISODES = 400

@@ -16,11 +16,7 @@ __all__ = ["prediction_error", "prediction_errors"]
 
 
 def prediction_errors(
-    model: Representation,
-    dataset: Any,
-    horizons: Sequence[int] = (1, 5, 10),
-    batch_size: int = 64,
-    seed: int = 0,
+    model: Representation, dataset: Any, horizons: Sequence[int] = (1, 5, 10), batch_size: int = 64, seed: int = 0
 ) -> dict[int, np.ndarray]:
     """Per-step L2 errors of the ``h``-step predictions of every held-out sequence.
 
@@ -63,11 +59,7 @@ def prediction_errors(
 
 
 def prediction_error(
-    model: Representation,
-    dataset: Any,
-    horizons: Sequence[int] = (1, 5, 10),
-    batch_size: int = 64,
-    seed: int = 0,
+    model: Representation, dataset: Any, horizons: Sequence[int] = (1, 5, 10), batch_size: int = 64, seed: int = 0
 ) -> dict[int, tuple[float, float]]:
     """Mean and std of the ``h``-step prediction error (Table I, left).
 

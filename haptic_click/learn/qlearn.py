@@ -36,13 +36,7 @@ from ..store.checkpoint import load_q, save_q  # noqa: F401  (re-exported)
 from ..data.dataset import HapticDataset
 from ..models.base import Representation, seeded_init
 from ..models.qnetwork import QEnsemble, QNetwork
-from .transitions import (
-    Transitions,
-    allowed_actions,
-    bellman_targets,
-    explore_transitions,
-    recorded_transitions,
-)
+from .transitions import Transitions, allowed_actions, bellman_targets, explore_transitions, recorded_transitions
 
 
 @dataclass

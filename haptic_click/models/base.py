@@ -186,10 +186,7 @@ class Representation(nn.Module, abc.ABC):
 
     @abc.abstractmethod
     def loss(
-        self,
-        batch: Batch,
-        generator: torch.Generator | None = None,
-        options: LossOptions | None = None,
+        self, batch: Batch, generator: torch.Generator | None = None, options: LossOptions | None = None
     ) -> tuple[torch.Tensor, dict[str, float]]:
         """Training objective on a batch.
 
@@ -207,11 +204,7 @@ class Representation(nn.Module, abc.ABC):
 
     @abc.abstractmethod
     def features(
-        self,
-        obs: Any,
-        actions: Any,
-        sample: bool = False,
-        generator: torch.Generator | None = None,
+        self, obs: Any, actions: Any, sample: bool = False, generator: torch.Generator | None = None
     ) -> torch.Tensor:
         """Per-step state for Q-learning (causal).
 
@@ -238,11 +231,7 @@ class Representation(nn.Module, abc.ABC):
 
     @abc.abstractmethod
     def step(
-        self,
-        feat: torch.Tensor,
-        action: Any,
-        sample: bool = False,
-        generator: torch.Generator | None = None,
+        self, feat: torch.Tensor, action: Any, sample: bool = False, generator: torch.Generator | None = None
     ) -> torch.Tensor:
         """Learned one-step transition in feature space.
 
@@ -259,11 +248,7 @@ class Representation(nn.Module, abc.ABC):
 
     @abc.abstractmethod
     def predict(
-        self,
-        obs: Any,
-        actions: Any,
-        horizons: Sequence[int] = (1, 5, 10),
-        generator: torch.Generator | None = None,
+        self, obs: Any, actions: Any, horizons: Sequence[int] = (1, 5, 10), generator: torch.Generator | None = None
     ) -> dict[int, torch.Tensor]:
         """Mean prediction of ``o_{t+h}`` from ``o_<=t, a_<=t`` and ``a_{t+1..t+h}``.
 

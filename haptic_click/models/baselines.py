@@ -25,13 +25,7 @@ from .base import (
     future_actions,
     seeded_init,
 )
-from .gaussian import (
-    gaussian_kl,
-    kl_to_standard_normal,
-    mlp,
-    positive_std,
-    standard_normal,
-)
+from .gaussian import gaussian_kl, kl_to_standard_normal, mlp, positive_std, standard_normal
 from .generative import ObservationModel, TransitionModel
 from .latent_gaussian import LatentGaussianModel
 

@@ -8,15 +8,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from .base import (
-    OnlineFilter,
-    Representation,
-    action_config,
-    as_obs,
-    batch_mask,
-    check_horizons,
-    check_sizes,
-)
+from .base import OnlineFilter, Representation, action_config, as_obs, batch_mask, check_horizons, check_sizes
 
 
 class ChancePredictor(Representation):

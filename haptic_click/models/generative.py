@@ -36,12 +36,7 @@ class TransitionModel(nn.Module):
     """
 
     def __init__(
-        self,
-        latent_dim: int,
-        n_actions: int,
-        hidden_dim: int,
-        std_floor: float = 0.0,
-        identity_init: bool = False,
+        self, latent_dim: int, n_actions: int, hidden_dim: int, std_floor: float = 0.0, identity_init: bool = False
     ):
         super().__init__()
         self.latent_dim = latent_dim
@@ -179,12 +174,7 @@ class RewardModel(nn.Module):
     """
 
     def __init__(
-        self,
-        latent_dim: int,
-        hidden_dim: int,
-        head: str = "categorical",
-        n_classes: int = 3,
-        std_floor: float = 0.0,
+        self, latent_dim: int, hidden_dim: int, head: str = "categorical", n_classes: int = 3, std_floor: float = 0.0
     ):
         super().__init__()
         if head not in REWARD_HEADS:

@@ -13,11 +13,7 @@ from typing import Any
 
 import torch
 
-from .base import (
-    Representation,
-    check_horizons,
-    future_actions,
-)
+from .base import Representation, check_horizons, future_actions
 from .gaussian import standard_normal
 
 

@@ -11,15 +11,7 @@ from typing import Any
 
 import torch
 
-from .base import (
-    Batch,
-    LossOptions,
-    OnlineFilter,
-    action_config,
-    batch_mask,
-    check_sizes,
-    seeded_init,
-)
+from .base import Batch, LossOptions, OnlineFilter, action_config, batch_mask, check_sizes, seeded_init
 from .elbo import OVERSHOOT_LOSSES, OVERSHOOT_TARGETS, ELBOOptions, sequence_elbo
 from .generative import ObservationModel, RewardModel, TransitionModel
 from .latent_gaussian import LatentGaussianModel

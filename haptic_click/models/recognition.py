@@ -56,10 +56,7 @@ class RecognitionNet(nn.Module):
         self.merge = mlp(hidden_dim + action_hidden_dim, hidden_dim, 2 * latent_dim)
 
     def forward(
-        self,
-        obs: torch.Tensor,
-        action_onehot: torch.Tensor,
-        state: RecognitionState | None = None,
+        self, obs: torch.Tensor, action_onehot: torch.Tensor, state: RecognitionState | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, RecognitionState]:
         """Filtered posterior of every step.
 

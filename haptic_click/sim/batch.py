@@ -25,13 +25,7 @@ from .compiled_step import SENSOR_HZ, CompiledStep
 from .draws import draw_batch
 from .kernel import FLAG_KEYS, INT_KEYS, TIME_KEYS, resolve_kernel
 from .knobs import KnobSpec, get_knob
-from .physics import (
-    CONTROL_DT,
-    FAILURES,
-    KnobDynamics,
-    draw_knob_params,
-    widen,
-)
+from .physics import CONTROL_DT, FAILURES, KnobDynamics, draw_knob_params, widen
 from .sensor import Normaliser, SensorChain, draw_sensor_params
 from .tactile import Tactile, draw_grasp_params
 from .reference_step import TRUTH_STEP_KEYS, ReferenceStep, _bad_actions, _validate_actions  # noqa: F401
