@@ -17,9 +17,6 @@ from ..learn.qlearn import QNetwork
 from ..sim.controller import NominalPlan
 
 
-_PHASE_INDEX = np.arange(64)[None, :]  # phase indices, as a row to compare with [n, 1] floors
-
-
 def _as_frames(obs, n: int, obs_dim: int) -> tuple[np.ndarray, bool]:
     x = np.asarray(obs, dtype=np.float32)
     single = x.ndim == 1
@@ -123,7 +120,7 @@ class LatentQPolicy:
         else:
             floor = self.phase if self.hold_steps is None else np.maximum(self.phase, 1)
             # the greedy phase at or after the floor (the first of equal values, as argmax picks it)
-            a = np.where(_PHASE_INDEX[:, : qv.shape[1]] >= floor[:, None], qv, -np.inf).argmax(axis=1)
+            a = np.where(np.arange(qv.shape[1])[None, :] >= floor[:, None], qv, -np.inf).argmax(axis=1)
         self.phase = np.maximum(self.phase, a)
         return int(a[0]) if single else a
 
