@@ -115,7 +115,7 @@ def explore_transitions(
     a = torch.where(explore, rand, greedy)
     same = a == a_rec
     dev = torch.nonzero(~same).squeeze(1)  # only the deviations need the learned transition
-    s2, r = d_gt.s2[idx].clone(), d_gt.r[idx].clone()
+    s2, r = d_gt.s2[idx], d_gt.r[idx]  # index copies: writing the deviations leaves d_gt as it is
     with torch.no_grad():
         imagined = model.step(s[dev], a[dev])
         s2[dev] = imagined
