@@ -12,6 +12,22 @@ from .reference_step import SENSOR_HZ, _bad_actions
 from .sensor import _FSAT, COUNTS_MAX
 
 
+def pad_edges(col_z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct column edges of the pad (adjacent columns share one) and each column side's edge.
+
+    Args:
+        col_z: [3] column centres (mm).
+
+    Returns:
+        zedge [U] float64, the distinct values of `col_z + 2.8` and `col_z - 2.8` (mm, each
+        computed as the reference computes it); zmap [6] int64, the index in zedge of the
+        upper edge of columns 0-2, then of their lower edges.
+    """
+    edges = [float(c + 2.8) for c in col_z] + [float(c - 2.8) for c in col_z]
+    zedge = list(dict.fromkeys(edges))  # the same float to the last bit: one tanh
+    return np.array(zedge), np.array([zedge.index(e) for e in edges], dtype=np.int64)
+
+
 class CompiledStep:
     """`BatchSim`'s step through `kernel.step_physics` and `kernel.step_sense` (`kernel="numba"`)."""
 
@@ -20,11 +36,12 @@ class CompiledStep:
         n = self.n
         self._W = np.zeros((n, kernel.N_SCRATCH))
         self._E = np.zeros(n)
-        self._zargs = np.zeros((n, 2, kernel.N_ZARGS))
+        self._zedge, self._zmap = pad_edges(GEO_F[:3])
+        self._targ = np.zeros(n * 2 * (len(self._zedge) + 2))
         self._contact = np.zeros((n, 2, 3))
         radius_m = self.spec.diameter_mm / 2000.0
         self._K = np.array(
-            [_GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, DT, DT / 0.03, radius_m, CONTROL_DT, SENSOR_HZ, *GEO_F[:3]]
+            [_GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, DT, DT / 0.03, radius_m, CONTROL_DT, SENSOR_HZ]
         )
         self._K2 = np.array(
             [
@@ -42,7 +59,7 @@ class CompiledStep:
     def _step_compiled(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """`step` with the compiled kernels: two calls, numpy's tanh and exp between them."""
         d, tac, sen = self.dyn, self.tactile, self.sensor
-        bad = kernel.step_physics(
+        m = kernel.step_physics(
             a,
             self._flags,
             self._ints,
@@ -58,14 +75,16 @@ class CompiledStep:
             SUBSTEPS,
             self._W,
             self._E,
-            self._zargs,
+            self._zedge,
+            self._targ,
             self._contact,
         )
-        if bad >= 0:
+        if m < 0:
             _bad_actions(a)
         self._draw_noise(self._private, self._shared_rows)
         if self.spec.shape != "bar":  # a bar's forces do not depend on the blur across the pad
-            np.tanh(self._zargs, out=self._zargs)
+            targ = self._targ[: m * 2 * (len(self._zedge) + 2)]  # the running episodes' arguments
+            np.tanh(targ, out=targ)
         np.exp(self._E, out=self._E)
         n = self.n
         truth_f, truth_b, out = np.empty((3, n), np.float32), np.empty((3, n), bool), np.empty((3, n), np.int8)
@@ -85,7 +104,8 @@ class CompiledStep:
             self.normalise.scale,
             self._W,
             self._E,
-            self._zargs,
+            self._targ,
+            self._zmap,
             self._contact,
             self.obs,
             self.raw,

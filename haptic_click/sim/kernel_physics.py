@@ -179,9 +179,9 @@ def advance(P, tab0, table, K, state, slipping, cmd, hist, wall_max, th_max, sli
 
 
 @njit(cache=True)
-def _contact_row(G, b, radius_m, thg, ring, turning, time_s, col_z, zargs, contact):
-    """Episode b's rows of `zargs` and `contact` (`step_physics`): its fingers' contact state and the blur
-    arguments that move with it (the contact of `Tactile.forces`)."""
+def _contact_row(G, b, radius_m, thg, ring, turning, time_s, zedge, targ, at, contact):
+    """Episode b's contact state (into `contact`) and the blur arguments that move with it (into
+    `targ[at:at + 2 * U]`, finger by finger; `step_physics`): the contact of `Tactile.forces`."""
     direction, offset, oa = G[b, 0], G[b, 2], G[b, 3]
     turn = direction * thg
     ey = offset * (math.cos(oa - turn) - math.cos(oa))
@@ -192,26 +192,26 @@ def _contact_row(G, b, radius_m, thg, ring, turning, time_s, col_z, zargs, conta
     per_finger = 0.5 * direction * ring
     roll = G[b, 8] * per_finger / (2 * radius_m) * 0.5
     s = G[b, 14]
+    n_edges = zedge.shape[0]
     for f in range(2):
         z_c = G[b, 9 + f] + (1.0 - 2.0 * f) * ez + roll
         contact[b, f, 0], contact[b, f, 1], contact[b, f, 2] = normal, per_finger, z_c
-        for c in range(3):
-            x = (col_z[c] + 2.8 - z_c) / s
-            zargs[b, f, c] = 0.7978845608 * (x + 0.044715 * (x * x * x))
-            x = (col_z[c] - 2.8 - z_c) / s
-            zargs[b, f, 3 + c] = 0.7978845608 * (x + 0.044715 * (x * x * x))
+        o = at + f * (n_edges + 2)
+        for u in range(n_edges):
+            x = (zedge[u] - z_c) / s
+            targ[o + u] = 0.7978845608 * (x + 0.044715 * (x * x * x))
         x = (z_c - 6.0) / 2.0
-        zargs[b, f, 6] = 0.7978845608 * (x + 0.044715 * (x * x * x))
+        targ[o + n_edges] = 0.7978845608 * (x + 0.044715 * (x * x * x))
         x = (-z_c - 6.0) / 2.0
-        zargs[b, f, 7] = 0.7978845608 * (x + 0.044715 * (x * x * x))
+        targ[o + n_edges + 1] = 0.7978845608 * (x + 0.044715 * (x * x * x))
 
 
 @njit(cache=True)
-def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_sub, W, E, zargs, contact):
+def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_sub, W, E, zedge, targ, contact):
     """First half of one control step of the running episodes: phase, substeps, contact, sample clock.
 
     Repeats `BatchSim.step` of the numpy reference up to the cover blur's tanh
-    (evaluated next by numpy, on `zargs`) and the creep decay's exp (on `E`).
+    (evaluated next by numpy, on `targ`) and the creep decay's exp (on `E`).
     Finished episodes are left as they are.
 
     Args:
@@ -220,21 +220,23 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
             `INT_KEYS`, `TIME_KEYS` (updated).
         P, tab0, table, state, slipping: as `advance` (state, slipping updated).
         G: [B, 16] grasp matrix; Q: [B, 5] sensor amplitudes (`SENSOR_SCALARS`).
-        K: [11] grid start, grid step, largest grid index, physics dt, wrist gain, contact radius,
-            control period, sensor rate, the 3 pad column centres.
+        K: [8] grid start, grid step, largest grid index, physics dt, wrist gain, contact radius,
+            control period, sensor rate.
         n_sub: substeps per control period.
         W: [B, 8] out: the period's summary (columns `W_*`) for `step_sense`.
         E: [B] out: -dt / tau of the creep decay.
-        zargs: [B, 2, 8] out: per finger, the tanh arguments at the column edges and the sides.
+        zedge: [U] the distinct column edges along the pad (mm; `pad_edges`).
+        targ: [>= 2 (U + 2) M] out: the tanh arguments of the M running episodes, in their order,
+            per finger the U edges and the 2 sides.
         contact: [B, 2, 3] out: normal force, torque carried, contact line z_c per finger.
 
     Returns:
-        -1, or the index of the first invalid action.
+        M, the number of running episodes, or -1 - b for the first invalid action a[b].
     """
     n = a.shape[0]
     for b in range(n):
         if a[b] < 0 or a[b] > 2:
-            return b
+            return -1 - b
     grid0, grid_step, x_max, dt, omg_gain, radius_m, control_dt, sensor_hz = K[:8]
     ibuf, fbuf = np.empty((2, n), dtype=np.int64), np.empty((4, n))
     rows, idx = ibuf[0], ibuf[1]
@@ -271,14 +273,13 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
         th_max,
         slipped,
     )
-    col_z = K[8:11]
+    width = 2 * (zedge.shape[0] + 2)
     for j in range(m):
         b = rows[j]
         si = ints[b, STEP_INDEX]
         time_s = si * control_dt + (idx[b] + 1) * dt
-        _contact_row(
-            G, b, radius_m, W[b, W_THG], W[b, W_RING], W[b, W_OMG] / F[b, SPEED], time_s, col_z, zargs, contact
-        )
+        turning = W[b, W_OMG] / F[b, SPEED]
+        _contact_row(G, b, radius_m, W[b, W_THG], W[b, W_RING], turning, time_s, zedge, targ, j * width, contact)
         t0 = F[b, PHASE_T0]
         sample = t0 + math.floor(((si + 1) * control_dt - t0) * sensor_hz) / sensor_hz
         dts = max(sample - F[b, LAST_SAMPLE], 0.0)
@@ -287,4 +288,4 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
         E[b] = -dts / Q[b, 4]
         W[b, W_SQRT_DT], W[b, W_WALL] = math.sqrt(dts), wall_max[b]
         W[b, W_THMAX], W[b, W_SLIPPED] = th_max[b], slipped[b]  # slipped: 1.0 or 0.0
-    return -1
+    return m

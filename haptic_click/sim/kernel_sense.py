@@ -44,26 +44,33 @@ from .columns import (
 
 
 @njit(cache=True)
-def _forces_row(G, b, bar, contact, ztanh, wx, geo_f, geo_i, out):
+def _forces_row(G, b, bar, contact, ztanh, at, zmap, n_edges, wx, geo_f, geo_i, out):
     """Force on each of episode b's 44 cells (into `out` [44]) from its contact state and evaluated blur.
 
-    geo_f: column centres (3), tip weights (4), half the pad's width; geo_i: pad cells (15),
-    side(+z), side(-z), tip cells (4), back.
+    ztanh[at:at + 2 (U + 2)]: per finger the tanh of its U = `n_edges` distinct column edges and
+    its 2 sides; zmap [6]: the edge of each column's upper (3) and lower (3) side. geo_f: column centres (3),
+    tip weights (4), half the pad's width; geo_i: pad cells (15), side(+z), side(-z), tip cells
+    (4), back.
     """
     half_width, g0, g1, g2 = geo_f[7], geo_f[0], geo_f[1], geo_f[2]
     w = 2 * half_width
     for f in range(2):
         o = 22 * f
-        normal, torque, z = contact[b, f, 0], contact[b, f, 1], ztanh[b, f]
+        normal, torque = contact[b, f, 0], contact[b, f, 1]
         if bar:
             slope = 12.0 * 1000.0 * torque / (normal * w**2)
             wz0, wz1, wz2 = max(1.0 + slope * g0, 0.0), max(1.0 + slope * g1, 0.0), max(1.0 + slope * g2, 0.0)
             total = wz0 + wz1 + wz2
             wz0, wz1, wz2 = wz0 / total, wz1 / total, wz2 / total
+            side_p, side_n = 0.0, 0.0
         else:
-            wz0 = max((0.5 * (1.0 + z[0]) - 0.5 * (1.0 + z[3])) * (1.0 + 8.0 * torque * g0 / half_width), 0.0)
-            wz1 = max((0.5 * (1.0 + z[1]) - 0.5 * (1.0 + z[4])) * (1.0 + 8.0 * torque * g1 / half_width), 0.0)
-            wz2 = max((0.5 * (1.0 + z[2]) - 0.5 * (1.0 + z[5])) * (1.0 + 8.0 * torque * g2 / half_width), 0.0)
+            z = at + f * (n_edges + 2)
+            z0, z1, z2 = ztanh[z + zmap[0]], ztanh[z + zmap[1]], ztanh[z + zmap[2]]
+            z3, z4, z5 = ztanh[z + zmap[3]], ztanh[z + zmap[4]], ztanh[z + zmap[5]]
+            wz0 = max((0.5 * (1.0 + z0) - 0.5 * (1.0 + z3)) * (1.0 + 8.0 * torque * g0 / half_width), 0.0)
+            wz1 = max((0.5 * (1.0 + z1) - 0.5 * (1.0 + z4)) * (1.0 + 8.0 * torque * g1 / half_width), 0.0)
+            wz2 = max((0.5 * (1.0 + z2) - 0.5 * (1.0 + z5)) * (1.0 + 8.0 * torque * g2 / half_width), 0.0)
+            side_p, side_n = 0.5 * (1.0 + ztanh[z + n_edges]), 0.5 * (1.0 + ztanh[z + n_edges + 1])
         for r in range(5):
             out[o + geo_i[3 * r]] = normal * wx[b, r] * wz0
             out[o + geo_i[3 * r + 1]] = normal * wx[b, r] * wz1
@@ -73,7 +80,6 @@ def _forces_row(G, b, bar, contact, ztanh, wx, geo_f, geo_i, out):
             out[o + geo_i[15]] = 0.05 * normal + 4.0 * max(torque, 0.0)
             out[o + geo_i[16]] = 0.05 * normal + 4.0 * max(-torque, 0.0)
         else:
-            side_p, side_n = 0.5 * (1.0 + ztanh[b, f, 6]), 0.5 * (1.0 + ztanh[b, f, 7])
             out[o + geo_i[15]] = 0.2 * normal * side_p + shear * (1.0 if torque > 0 else 0.0)
             out[o + geo_i[16]] = 0.2 * normal * side_n + shear * (1.0 if torque < 0 else 0.0)
         for t in range(4):
@@ -117,7 +123,8 @@ def step_sense(
     norm_scale,
     W,
     E,
-    zargs,
+    ztanh,
+    zmap,
     contact,
     obs,
     raw,
@@ -131,7 +138,7 @@ def step_sense(
     """Second half of one control step: cell forces, sensor read, normalisation, expert labels.
 
     Repeats the rest of the numpy reference's `BatchSim.step` for the
-    running episodes, after `step_physics` and numpy's tanh of `zargs` and
+    running episodes, after `step_physics` and numpy's tanh of `targ` and
     exp of `E`.
 
     Args:
@@ -140,7 +147,9 @@ def step_sense(
         noise: [B, R, 2, 44] standard normal draws read ahead; noise_at: [B] int64 next read (updated).
             This step's draws are `noise[b, min(noise_at[b], R - 1)]` (white noise, random walk).
         norm_offset, norm_scale: [B, 44] the normalisation.
-        W, E, zargs, contact: from `step_physics`, E and zargs through exp and tanh.
+        W, E, contact: from `step_physics`, E through exp; ztanh: its `targ` through tanh.
+        zmap: [6] int64 the edge (index into `step_physics`'s zedge) of each column's upper (3)
+            and lower (3) side.
         obs: [B, 44] float32, raw: [B, 44] int32: the latest frames (updated for running episodes).
         truth_f: [3, B] float32 out: knob angle, wrist angle, contact torque.
         truth_b: [3, B] bool out: click, slip, wall (False for finished episodes).
@@ -153,6 +162,8 @@ def step_sense(
     settle, max_steps, switch, bar = K2[4], K2[5], K2[6] > 0.5, K2[7] > 0.5
     ahead = noise.shape[1]
     force = np.empty(fsat.shape[0])
+    n_edges = int(zmap.max()) + 1
+    j = 0  # the running episodes in order: their rows of ztanh
     for b in range(flags.shape[0]):
         ints[b, EP_T] += 1
         slot = min(noise_at[b], ahead - 1)
@@ -162,7 +173,8 @@ def step_sense(
             truth_b[0, b], truth_b[1, b], truth_b[2, b] = False, False, False
             out[0, b], out[1, b], out[2, b] = 0, 0, 0
             continue
-        _forces_row(G, b, bar, contact, zargs, wx, geo_f, geo_i, force)
+        _forces_row(G, b, bar, contact, ztanh, j * 2 * (n_edges + 2), zmap, n_edges, wx, geo_f, geo_i, force)
+        j += 1
         _sensor_row(
             S, Q, b, fsat, force, 1.0 - E[b], W[b, W_SQRT_DT], noise[b, slot, 0], noise[b, slot, 1], counts_max, raw[b]
         )
