@@ -66,6 +66,10 @@ class BatchSim(ReferenceStep, CompiledStep):
         kernel: "numba" (the compiled core, `kernel.py`) or "numpy" (the
             reference); None reads `$HAPTIC_CLICK_KERNEL` (default "numba").
             Both give the same episodes.
+        draw_ahead: generators handed in as seeds draw their noise `NOISE_AHEAD` reads at
+            once too (else read by read), and each is put back to just after its episode's
+            last read when the episode ends (and by `sync_generators`): for a caller that
+            draws nothing from them while their episodes run, the streams are the same.
     """
 
     def __init__(
@@ -76,8 +80,10 @@ class BatchSim(ReferenceStep, CompiledStep):
         settle_steps: int = 6,
         calib_steps: int = 10,
         kernel: str | None = None,
+        draw_ahead: bool = False,
     ):
         self.spec = get_knob(knob)
+        self.draw_ahead = bool(draw_ahead)
         self.kernel = resolve_kernel(kernel)
         if len(seeds) == 0:
             raise ValueError("BatchSim needs at least one seed")
@@ -104,7 +110,7 @@ class BatchSim(ReferenceStep, CompiledStep):
     last_sample = _column("_times", kernel.LAST_SAMPLE, "[B] time of the latest sensor read (s).")
 
     # ------------------------------------------------------------------ reset
-    ROW_STATE = ("_flags", "_ints", "_times", "obs", "raw", "truth", "_shared", "_noise", "_noise_at")
+    ROW_STATE = ("_flags", "_ints", "_times", "obs", "raw", "truth", "_shared", "_lent", "_noise", "_noise_at")
     """Attributes holding per-episode arrays (episodes on axis 0), for `reset_rows`."""
 
     def reset(self) -> np.ndarray:
@@ -112,8 +118,11 @@ class BatchSim(ReferenceStep, CompiledStep):
         n = self.n
         self.rngs = [np.random.default_rng(s) for s in self.seeds]
         # a generator handed in is shared with the caller: draw its noise read by read (only
-        # for running episodes); one made here from a seed draws NOISE_AHEAD reads at once
-        self._shared = np.array([isinstance(s, np.random.Generator) for s in self.seeds])
+        # for running episodes); one made here from a seed draws NOISE_AHEAD reads at once, and
+        # so does a lent one (`draw_ahead`), whose state before the block is kept to put it back
+        given = np.array([isinstance(s, np.random.Generator) for s in self.seeds])
+        self._shared, self._lent = given & (not self.draw_ahead), given & self.draw_ahead
+        self._before_block: list[dict | None] = [None] * n
         self._noise = np.zeros((n, NOISE_AHEAD, 2, N_TAXELS))
         self._noise_at = np.full(n, NOISE_AHEAD)
         self._flags = np.zeros((n, len(FLAG_KEYS)), dtype=bool)
@@ -174,12 +183,33 @@ class BatchSim(ReferenceStep, CompiledStep):
             at, done = self._noise_at[private], self.done[private]
             empty = private[(at == NOISE_AHEAD) & ~done]
             for b in empty:
+                if self._lent[b]:
+                    self._before_block[b] = self.rngs[b].bit_generator.state
                 self.rngs[b].standard_normal((NOISE_AHEAD, 2, N_TAXELS), out=self._noise[b])
             self._noise_at[empty] = 0
         done = self._flags[:, kernel.DONE]
         for b, draw, out in shared:  # the generator's standard_normal, the buffer's last read
             if not done[b]:
                 draw(out=out)
+
+    def _give_back(self, rows) -> None:
+        """Put the lent generators of episodes `rows` back to just after their episode's last read."""
+        for b in rows:
+            state = self._before_block[b]
+            if state is not None:
+                self._before_block[b] = None
+                used = int(self._noise_at[b])  # the block's reads taken (the episode has ended or is left)
+                if used < NOISE_AHEAD:
+                    self.rngs[b].bit_generator.state = state
+                    self.rngs[b].standard_normal((used, 2, N_TAXELS))
+
+    def sync_generators(self) -> None:
+        """Put every lent generator (`draw_ahead`) back to just after its episode's latest read.
+
+        Call it before drawing from them while their episodes still run (an ended episode's
+        generator is put back when it ends); the episodes must not be stepped afterwards.
+        """
+        self._give_back(np.flatnonzero(self._lent & ~self.done))
 
     def reset_rows(self, rows, seeds: Sequence) -> np.ndarray:
         """Start new episodes in `rows` from `seeds`; the other episodes carry on.
@@ -205,7 +235,9 @@ class BatchSim(ReferenceStep, CompiledStep):
             raise ValueError(f"rows must be distinct indices in [0, {self.n}), one per seed; got {rows!r}")
         if len(rows) == 0:
             return np.zeros((0, N_TAXELS), np.float32)
-        sub = BatchSim(self.spec, seeds, self.max_steps, self.settle_steps, self.calib_steps, self.kernel)
+        sub = BatchSim(
+            self.spec, seeds, self.max_steps, self.settle_steps, self.calib_steps, self.kernel, self.draw_ahead
+        )
         obs = sub.reset()
         width = max(self.dyn.table_w.shape[1], sub.dyn.table_w.shape[1])  # detent windows of one width
         self.dyn.table_w, sub.dyn.table_w = widen(self.dyn.table_w, width), widen(sub.dyn.table_w, width)
@@ -221,7 +253,7 @@ class BatchSim(ReferenceStep, CompiledStep):
                 for key in a if isinstance(a, dict) else [None]:
                     (a if key is None else a[key])[rows] = b if key is None else b[key]
         for i, b in enumerate(rows):
-            self.seeds[b], self.rngs[b] = seeds[i], sub.rngs[i]
+            self.seeds[b], self.rngs[b], self._before_block[b] = seeds[i], sub.rngs[i], sub._before_block[i]
         self._index_generators()
         return obs
 
@@ -247,8 +279,12 @@ class BatchSim(ReferenceStep, CompiledStep):
         if self.kernel == "numba":
             if not (type(actions) is np.ndarray and actions.dtype == np.int64 and actions.shape == (self.n,)):
                 actions = _validate_actions(actions, self.n, check_range=False)
-            return self._step_compiled(actions)  # the kernel checks the range
-        return self._step_reference(_validate_actions(actions, self.n))
+            out = self._step_compiled(actions)  # the kernel checks the range
+        else:
+            out = self._step_reference(_validate_actions(actions, self.n))
+        if self.draw_ahead:
+            self._give_back(np.flatnonzero(self._lent & (out[2] | out[3])))  # the episodes that ended
+        return out
 
     @property
     def failure(self) -> list[str | None]:

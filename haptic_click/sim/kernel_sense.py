@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernel_physics import _rint
 from .columns import (
     BREAK,
     CLICKED,
@@ -103,7 +102,7 @@ def _sensor_row(S, Q, b, fsat, force, decay, sqrt_dt, white, walk, counts_max, r
         base = S[b, 4, i] + drift * sqrt_dt * walk[i]
         S[b, 4, i] = base
         c = S[b, 1, i] + S[b, 0, i] * (loaded + cr) + base + noise * white[i]
-        raw[i] = np.int32(min(max(_rint(c), 0.0), counts_max))
+        raw[i] = np.int32(min(max(np.rint(c), 0.0), counts_max))
 
 
 @njit(cache=True)

@@ -80,10 +80,12 @@ class KnobVectorEnv(gym.vector.VectorEnv):
             obs [N, 44] float32 and the infos.
         """
         seeds = self._seed_list(seed)
+        if self.sim is not None:
+            self.sim.sync_generators()  # the running episodes' generators, to just after their last read
         for i, s in enumerate(seeds):
             if s is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(s)
-        self.sim = BatchSim(self.knob, list(self._rngs), max_steps=self.max_steps, kernel=self.kernel)
+        self.sim = BatchSim(self.knob, list(self._rngs), max_steps=self.max_steps, kernel=self.kernel, draw_ahead=True)
         obs = self.sim.reset()
         self._ended[:] = False
         return obs, self._infos()
