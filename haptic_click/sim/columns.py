@@ -35,8 +35,8 @@ DONE, CLICKED, SUCCESS, TERMINATED, TRUNCATED = range(5)
 PHASE, STEP_INDEX, EP_T, CLICK_STEP, STOP_STEP, STOP_COUNT, CODE = range(7)
 PHASE_T0, LAST_SAMPLE, SPEED, CLICK_ANGLE, WINDOW_LO, WINDOW_HI, BREAK = range(7)
 # columns of the per-step scratch W [B, 11] handed from `step_physics` to `step_sense`
-W_THG, W_RING, W_OMG, W_WALL, W_THMAX, W_TH0, W_SQRT_DT, W_SLIPPED = range(8)
-N_SCRATCH = 8
+W_THG, W_RING, W_OMG, W_WALL, W_THMAX, W_TH0, W_SQRT_DT, W_SLIPPED, W_DECAY = range(9)
+N_SCRATCH = 9
 # failure codes: 1 + the index in `physics.FAILURES` (checked there)
 SLIP, NEAR_BREAKING, WALL_PUSH, EXCESSIVE, SECOND_CLICK, STUCK, INSUFFICIENT, TIMEOUT = range(1, 9)
 N_ZARGS = 8  # per finger, the blur arguments that move with the contact line: 3 + 3 column edges, 2 sides

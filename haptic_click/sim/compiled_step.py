@@ -1,4 +1,4 @@
-"""The compiled `BatchSim.step` (a mixin): two kernel calls with numpy's tanh and exp between them."""
+"""The compiled `BatchSim.step` (a mixin): two kernel calls with numpy's tanh between them."""
 
 from __future__ import annotations
 
@@ -35,29 +35,25 @@ class CompiledStep:
         """The compiled step's scratch arrays and constants (after `reset`, `reset_rows`)."""
         n = self.n
         self._W = np.zeros((n, kernel.N_SCRATCH))
-        self._E = np.zeros(n)
-        self._zedge, self._zmap = pad_edges(GEO_F[:3])
-        self._targ = np.zeros(n * 2 * (len(self._zedge) + 2))
+        zedge, zmap = pad_edges(GEO_F[:3])
+        self._targ_width = 2 * (len(zedge) + 2)  # tanh arguments per episode
+        self._targ = np.zeros(n * self._targ_width)
         self._contact = np.zeros((n, 2, 3))
         radius_m = self.spec.diameter_mm / 2000.0
-        self._K = np.array(
-            [_GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, DT, DT / 0.03, radius_m, CONTROL_DT, SENSOR_HZ]
-        )
-        self._K2 = np.array(
+        grid = [_GRID[0], GRID_DEG * DEG, len(_GRID) - 1.001, DT, DT / 0.03]
+        self._K = np.array([*grid, radius_m, CONTROL_DT, SENSOR_HZ, SUBSTEPS, *zedge])
+        self._C = np.concatenate(
             [
-                TOUCH_NM,
-                SLIP_FAIL_DEG * DEG,
-                0.1 * DEG,
-                COUNTS_MAX,
-                self.settle_steps,
-                self.max_steps,
-                float(self.spec.mechanism == "switch"),
-                float(self.spec.shape == "bar"),
+                [TOUCH_NM, SLIP_FAIL_DEG * DEG, 0.1 * DEG, COUNTS_MAX, self.settle_steps, self.max_steps],
+                [float(self.spec.mechanism == "switch"), float(self.spec.shape == "bar")],
+                GEO_F,
+                _FSAT,
             ]
         )
+        self._CI = np.concatenate([GEO_I, zmap])
 
     def _step_compiled(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """`step` with the compiled kernels: two calls, numpy's tanh and exp between them."""
+        """`step` with the compiled kernels: two calls, numpy's tanh between them."""
         d, tac, sen = self.dyn, self.tactile, self.sensor
         m = kernel.step_physics(
             a,
@@ -72,22 +68,19 @@ class CompiledStep:
             tac.G,
             sen.Q,
             self._K,
-            SUBSTEPS,
             self._W,
-            self._E,
-            self._zedge,
             self._targ,
             self._contact,
         )
         if m < 0:
             _bad_actions(a)
-        self._draw_noise(self._private, self._shared_rows)
+        if self._shared_rows or len(self._private):
+            self._draw_noise(self._private, self._shared_rows)
         if self.spec.shape != "bar":  # a bar's forces do not depend on the blur across the pad
-            targ = self._targ[: m * 2 * (len(self._zedge) + 2)]  # the running episodes' arguments
+            targ = self._targ[: m * self._targ_width]  # the running episodes' arguments
             np.tanh(targ, out=targ)
-        np.exp(self._E, out=self._E)
         n = self.n
-        truth_f, truth_b, out = np.empty((3, n), np.float32), np.empty((3, n), bool), np.empty((3, n), np.int8)
+        truth_f, out = np.empty((3, n), np.float32), np.empty((6, n), np.int8)
         kernel.step_sense(
             self._flags,
             self._ints,
@@ -97,42 +90,49 @@ class CompiledStep:
             tac.wx,
             sen.S,
             sen.Q,
-            _FSAT,
             self._noise,
             self._noise_at,
             self.normalise.offset,
             self.normalise.scale,
             self._W,
-            self._E,
             self._targ,
-            self._zmap,
             self._contact,
             self.obs,
             self.raw,
             truth_f,
-            truth_b,
             out,
-            self._K2,
-            GEO_F,
-            GEO_I,
+            self._C,
+            self._CI,
         )
         self.t += 1
-        self._truth_tables = truth_f, truth_b
-        self.truth = dict(zip(TRUTH_STEP_KEYS, (*truth_f, *truth_b)))
-        return self.obs.copy(), out[0], out[1].view(bool), out[2].view(bool)
+        self._truth_tables, self._truth_dict = (truth_f, out), None  # `truth` builds its dict when asked
+        flags = out.view(bool)
+        return self.obs.copy(), out[0], flags[1], flags[2]
+
+    @property
+    def truth(self) -> dict[str, np.ndarray]:
+        """The latest step's ground truth, `TRUTH_STEP_KEYS` -> [B] (float32 angles and torque, bool events)."""
+        if self._truth_dict is None:
+            truth_f, out = self._truth_tables
+            self._truth_dict = dict(zip(TRUTH_STEP_KEYS, (*truth_f, *out[3:].view(bool))))
+        return self._truth_dict
+
+    @truth.setter
+    def truth(self, value: dict[str, np.ndarray]) -> None:
+        self._truth_dict = value
 
     def episode_info(self, b: int) -> dict:
         """Episode b's `success`, `failure`, `click_step` and step truth (`TRUTH_STEP_KEYS`) as Python values."""
-        flags, ints = self._flags[b].tolist(), self._ints[b].tolist()
-        code = ints[kernel.CODE]
+        ints = self._ints[b]
+        code = int(ints[kernel.CODE])
         info = {
-            "success": flags[kernel.SUCCESS],
+            "success": bool(self._flags[b, kernel.SUCCESS]),
             "failure": FAILURES[code - 1] if code else None,
-            "click_step": ints[kernel.CLICK_STEP],
+            "click_step": int(ints[kernel.CLICK_STEP]),
         }
-        if self.kernel == "numba" and self.t > 0:  # the compiled step's tables: one read per table
-            truth_f, truth_b = self._truth_tables
-            info.update(zip(TRUTH_STEP_KEYS, truth_f[:, b].tolist() + truth_b[:, b].tolist()))
+        if self.kernel == "numba" and self._truth_dict is None:  # the compiled step's tables: one read each
+            truth_f, out = self._truth_tables
+            info.update(zip(TRUTH_STEP_KEYS, truth_f[:, b].tolist() + out[3:, b].view(bool).tolist()))
         else:
             info.update((k, self.truth[k][b].item()) for k in TRUTH_STEP_KEYS)
         return info

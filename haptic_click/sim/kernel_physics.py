@@ -22,6 +22,7 @@ from .columns import (
     STEP_INDEX,
     W_OMG,
     W_RING,
+    W_DECAY,
     W_SLIPPED,
     W_SQRT_DT,
     W_TH0,
@@ -207,12 +208,11 @@ def _contact_row(G, b, radius_m, thg, ring, turning, time_s, zedge, targ, at, co
 
 
 @njit(cache=True)
-def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_sub, W, E, zedge, targ, contact):
+def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, W, targ, contact):
     """First half of one control step of the running episodes: phase, substeps, contact, sample clock.
 
     Repeats `BatchSim.step` of the numpy reference up to the cover blur's tanh
-    (evaluated next by numpy, on `targ`) and the creep decay's exp (on `E`).
-    Finished episodes are left as they are.
+    (evaluated next by numpy, on `targ`). Finished episodes are left as they are.
 
     Args:
         a: [B] int64 actions; nothing is changed if one is not 0, 1 or 2.
@@ -220,12 +220,11 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
             `INT_KEYS`, `TIME_KEYS` (updated).
         P, tab0, table, state, slipping: as `advance` (state, slipping updated).
         G: [B, 16] grasp matrix; Q: [B, 5] sensor amplitudes (`SENSOR_SCALARS`).
-        K: [8] grid start, grid step, largest grid index, physics dt, wrist gain, contact radius,
-            control period, sensor rate.
-        n_sub: substeps per control period.
-        W: [B, 8] out: the period's summary (columns `W_*`) for `step_sense`.
-        E: [B] out: -dt / tau of the creep decay.
-        zedge: [U] the distinct column edges along the pad (mm; `pad_edges`).
+        K: [9 + U] grid start, grid step, largest grid index, physics dt, wrist gain, contact
+            radius, control period, sensor rate, substeps per control period, then the U
+            distinct column edges along the pad (mm; `compiled_step.pad_edges`).
+        W: [B, 9] out: the period's summary (columns `W_*`) for `step_sense`, with the creep
+            decay 1 - exp(-dt / tau) (the C library's exp, numpy's on this path too).
         targ: [>= 2 (U + 2) M] out: the tanh arguments of the M running episodes, in their order,
             per finger the U edges and the 2 sides.
         contact: [B, 2, 3] out: normal force, torque carried, contact line z_c per finger.
@@ -238,13 +237,13 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
         if a[b] < 0 or a[b] > 2:
             return -1 - b
     grid0, grid_step, x_max, dt, omg_gain, radius_m, control_dt, sensor_hz = K[:8]
+    n_sub, zedge = int(K[8]), K[9:]
     ibuf, fbuf = np.empty((2, n), dtype=np.int64), np.empty((4, n))
     rows, idx = ibuf[0], ibuf[1]
     cmd, wall_max, th_max, slipped = fbuf[0], fbuf[1], fbuf[2], fbuf[3]
     m = 0
     for b in range(n):
         if flags[b, DONE]:
-            E[b] = 0.0
             continue
         rows[m] = b
         m += 1
@@ -285,7 +284,7 @@ def step_physics(a, flags, ints, F, P, tab0, table, state, slipping, G, Q, K, n_
         dts = max(sample - F[b, LAST_SAMPLE], 0.0)
         F[b, LAST_SAMPLE] = sample
         ints[b, STEP_INDEX] = si + 1
-        E[b] = -dts / Q[b, 4]
+        W[b, W_DECAY] = 1.0 - math.exp(-dts / Q[b, 4])
         W[b, W_SQRT_DT], W[b, W_WALL] = math.sqrt(dts), wall_max[b]
         W[b, W_THMAX], W[b, W_SLIPPED] = th_max[b], slipped[b]  # slipped: 1.0 or 0.0
     return m

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .kernel_physics import _rint
+
 from .columns import (
     BREAK,
     CLICKED,
@@ -34,6 +36,7 @@ from .columns import (
     WALL_PUSH,
     WINDOW_HI,
     WINDOW_LO,
+    W_DECAY,
     W_SLIPPED,
     W_SQRT_DT,
     W_TH0,
@@ -102,7 +105,7 @@ def _sensor_row(S, Q, b, fsat, force, decay, sqrt_dt, white, walk, counts_max, r
         base = S[b, 4, i] + drift * sqrt_dt * walk[i]
         S[b, 4, i] = base
         c = S[b, 1, i] + S[b, 0, i] * (loaded + cr) + base + noise * white[i]
-        raw[i] = np.int32(min(max(np.rint(c), 0.0), counts_max))
+        raw[i] = np.int32(min(max(_rint(c), 0.0), counts_max))
 
 
 @njit(cache=True)
@@ -115,50 +118,47 @@ def step_sense(
     wx,
     S,
     Q,
-    fsat,
     noise,
     noise_at,
     norm_offset,
     norm_scale,
     W,
-    E,
     ztanh,
-    zmap,
     contact,
     obs,
     raw,
     truth_f,
-    truth_b,
     out,
-    K2,
-    geo_f,
-    geo_i,
+    C,
+    CI,
 ):
     """Second half of one control step: cell forces, sensor read, normalisation, expert labels.
 
     Repeats the rest of the numpy reference's `BatchSim.step` for the
-    running episodes, after `step_physics` and numpy's tanh of `targ` and
-    exp of `E`.
+    running episodes, after `step_physics` and numpy's tanh of `targ`.
 
     Args:
         flags, ints, F, state, G: as `step_physics` (flags, ints updated).
-        wx: [B, 5] pad row weights. S, Q: the sensor tables (S updated); fsat: [44] saturation forces.
+        wx: [B, 5] pad row weights. S, Q: the sensor tables (S updated).
         noise: [B, R, 2, 44] standard normal draws read ahead; noise_at: [B] int64 next read (updated).
             This step's draws are `noise[b, min(noise_at[b], R - 1)]` (white noise, random walk).
         norm_offset, norm_scale: [B, 44] the normalisation.
-        W, E, contact: from `step_physics`, E through exp; ztanh: its `targ` through tanh.
-        zmap: [6] int64 the edge (index into `step_physics`'s zedge) of each column's upper (3)
-            and lower (3) side.
+        W, contact: from `step_physics`; ztanh: its `targ` through tanh.
         obs: [B, 44] float32, raw: [B, 44] int32: the latest frames (updated for running episodes).
         truth_f: [3, B] float32 out: knob angle, wrist angle, contact torque.
-        truth_b: [3, B] bool out: click, slip, wall (False for finished episodes).
-        out: [3, B] int8 out: reward, terminated, truncated (0 for finished episodes).
-        K2: [8] wall touch torque (N·m), slip failure offset (rad), advancing threshold (rad),
-            counts range, settle steps, max steps, switch (1.0) or wells (0.0), bar (1.0) or not.
-        geo_f, geo_i: the fingertip geometry (see `_forces_row`).
+        out: [6, B] int8 out: reward, terminated, truncated, then the truth's click, slip, wall
+            (0 for finished episodes).
+        C: [16 + 44] wall touch torque (N·m), slip failure offset (rad), advancing threshold
+            (rad), counts range, settle steps, max steps, switch (1.0) or wells (0.0), bar (1.0)
+            or not, the fingertip geometry `geo_f` (8, see `_forces_row`), the cells'
+            saturation forces (44).
+        CI: [22 + 6] int64 the fingertip geometry `geo_i` (see `_forces_row`), then the edge
+            (index into `step_physics`'s column edges) of each column's upper (3) and lower
+            (3) side.
     """
-    touch, slip_fail, adv, counts_max = K2[0], K2[1], K2[2], K2[3]
-    settle, max_steps, switch, bar = K2[4], K2[5], K2[6] > 0.5, K2[7] > 0.5
+    touch, slip_fail, adv, counts_max = C[0], C[1], C[2], C[3]
+    settle, max_steps, switch, bar = C[4], C[5], C[6] > 0.5, C[7] > 0.5
+    geo_f, fsat, geo_i, zmap = C[8:16], C[16:], CI[:22], CI[22:]
     ahead = noise.shape[1]
     force = np.empty(fsat.shape[0])
     n_edges = int(zmap.max()) + 1
@@ -169,13 +169,23 @@ def step_sense(
         noise_at[b] += 1
         truth_f[0, b], truth_f[1, b], truth_f[2, b] = state[b, 0], state[b, 2], state[b, 7]
         if flags[b, DONE]:
-            truth_b[0, b], truth_b[1, b], truth_b[2, b] = False, False, False
-            out[0, b], out[1, b], out[2, b] = 0, 0, 0
+            for r in range(6):
+                out[r, b] = 0
             continue
         _forces_row(G, b, bar, contact, ztanh, j * 2 * (n_edges + 2), zmap, n_edges, wx, geo_f, geo_i, force)
         j += 1
         _sensor_row(
-            S, Q, b, fsat, force, 1.0 - E[b], W[b, W_SQRT_DT], noise[b, slot, 0], noise[b, slot, 1], counts_max, raw[b]
+            S,
+            Q,
+            b,
+            fsat,
+            force,
+            W[b, W_DECAY],
+            W[b, W_SQRT_DT],
+            noise[b, slot, 0],
+            noise[b, slot, 1],
+            counts_max,
+            raw[b],
         )
         for i in range(force.shape[0]):
             obs[b, i] = np.float32(min(max((raw[b, i] - norm_offset[b, i]) / norm_scale[b, i], -1.0), 1.0))
@@ -228,5 +238,5 @@ def step_sense(
         flags[b, TERMINATED] |= terminal
         flags[b, TRUNCATED] |= trunc
         flags[b, DONE] = terminal or trunc
-        truth_b[0, b], truth_b[1, b], truth_b[2, b] = click_now, W[b, W_SLIPPED] > 0.0, wall
         out[0, b], out[1, b], out[2, b] = reward, terminal, trunc
+        out[3, b], out[4, b], out[5, b] = click_now, W[b, W_SLIPPED] > 0.0, wall
