@@ -110,7 +110,7 @@ class LatentQPolicy:
     def act(self, obs):
         """o_t -> a_{t+1} (int for one frame, else [n] int64)."""
         x, single = _as_frames(obs, self.n, self.model.obs_dim)
-        with torch.no_grad():
+        with torch.inference_mode():  # no autograd bookkeeping at all (the same values as no_grad)
             feat = self.filter.step(torch.from_numpy(x), torch.from_numpy(self.phase))
             qv = self.q(feat).numpy()
         self.last_q = qv
