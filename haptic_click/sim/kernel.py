@@ -28,10 +28,9 @@ The two halves live in `kernel_physics.py` and `kernel_sense.py`, the
 tables' columns in `columns.py` (all importable from here). The functions
 are compiled on first use and cached on disk (`cache=True`, next to their
 files in `__pycache__`; numba falls back to a per-user cache directory when
-that is not writable). The substep is written once, `kernel_physics._substep`
-on a tuple of scalars, inlined into `_substeps`, which steps two episodes at a
-time with their states in registers; the per-episode helpers are called once
-per step.
+that is not writable). The substep loop is written out once, in
+`kernel_physics._substeps` (a call per substep costs several times the
+substep); the per-episode helpers are called once per step.
 """
 
 from __future__ import annotations

@@ -42,104 +42,62 @@ def _rint(x):
     return float(f)
 
 
-@njit(cache=True, inline="always")
-def _substep(s, p, table, b, k, at, grid0, grid_step, x_max, dt, omg_gain):
-    """One substep of one episode: its state tuple `s` in, the next out (the reference's operations in order).
-
-    s: th, om, thg, omg, delta, ring, ring_v, tc, slipping, slipped, wall_max, th_max and the
-    thg, ring, omg kept at substep `at`; p: the row of `P`, the commanded speed, the table's
-    first grid index (as floats); table[b]: the episode's detent window.
-    """
-    th, om, thg, omg, delta, ring, ring_v, tc, slipping, slid, wall_max, th_max, q0, q1, q2 = s
-    omg += (p[12] - omg) * omg_gain
-    thg += omg * dt
-    twist = thg - th - delta
-    tc = p[0] * twist
-    over = abs(tc) > (p[1] if slipping > 0.0 else p[2])
-    if over:
-        tc = (1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)) * p[1]
-        delta = thg - th - tc / p[0]
-        slid = 1.0
-    pen = max(th - p[3], 0.0) + min(th - p[4], 0.0)
-    tw = p[5] * pen + p[6] * om if pen != 0.0 else 0.0
-    fr = p[7] * om / math.sqrt(om * om + 4e-4)
-    x = min(max((th - grid0) / grid_step, 0.0), x_max)
-    i = int(x)
-    f = x - i
-    j = i - int(p[13])  # the table's window (zero outside)
-    w = table.shape[1]
-    t0 = table[b, j] if j >= 0 and j < w else 0.0
-    t1 = table[b, j + 1] if j + 1 >= 0 and j + 1 < w else 0.0
-    det = t0 + f * (t1 - t0)
-    acc = (tc - det - tw - fr - p[8] * om) * p[9]
-    om = om + acc * dt
-    th = th + om * dt
-    ring_v += (p[10] * (tc - ring) - p[11] * ring_v) * dt
-    ring += ring_v * dt
-    wall_max = max(wall_max, abs(tw))
-    th_max = max(th_max, th)
-    if k == at:
-        q0, q1, q2 = thg, ring, omg
-    return (th, om, thg, omg, delta, ring, ring_v, tc, 1.0 if over else 0.0, slid, wall_max, th_max, q0, q1, q2)
-
-
-@njit(cache=True, inline="always")
-def _load(P, tab0, state, slipping, cmd, b):
-    """Episode b's state tuple and parameter tuple for `_substep`."""
-    s = (
-        state[b, 0], state[b, 1], state[b, 2], state[b, 3], state[b, 4], state[b, 5], state[b, 6], state[b, 7],
-        1.0 if slipping[b] else 0.0, 0.0, 0.0, state[b, 0], 0.0, 0.0, 0.0,
-    )  # fmt: skip
-    p = (
-        P[b, 0], P[b, 1], P[b, 2], P[b, 3], P[b, 4], P[b, 5], P[b, 6], P[b, 7], P[b, 8], P[b, 9], P[b, 10], P[b, 11],
-        cmd[b], float(tab0[b]),
-    )  # fmt: skip
-    return s, p
-
-
-@njit(cache=True, inline="always")
-def _store(s, b, state, slipping, wall_max, th_max, slipped, keep, at):
-    """Write episode b's state tuple back (and its kept values when `at` is a substep)."""
-    for c in range(8):
-        state[b, c] = s[c]
-    slipping[b], slipped[b], wall_max[b], th_max[b] = s[8] > 0.0, s[9] > 0.0, s[10], s[11]
-    if at >= 0:
-        keep[b, 0], keep[b, 1], keep[b, 2] = s[12], s[13], s[14]
-
-
-@njit(cache=True, inline="always")
-def _record(hist, b, k, s):
-    hist[b, 0, k], hist[b, 1, k], hist[b, 2, k], hist[b, 3, k] = s[0], s[2], s[5], s[3]
-
-
 @njit(cache=True)
 def _substeps(P, tab0, table, K, state, slipping, rows, cmd, n_sub, idx, keep, hist, wall_max, th_max, slipped):
     """The substeps of one control period for episodes `rows` (their rows of `state`, `slipping` updated).
 
-    Two episodes at a time, their states in registers (`_substep` on tuples, inlined): the two
-    independent chains of floating-point operations overlap in the CPU, and nothing goes
-    through memory between substeps. Args as `advance`, plus: K [5] grid start, grid step,
-    largest grid index, physics dt, wrist gain; rows [M] int64 the episodes stepped; idx [B]
-    the substep whose th_g, ring, om_g go to keep [B, 3]; hist [B, 4, S or 0] th, thg, ring,
-    omg of every substep (not kept when its last axis is empty).
+    The body is written out here, once, rather than called per substep (a call per substep is
+    several times slower). Args as `advance`, plus: K [5] grid start, grid step, largest grid
+    index, physics dt, wrist gain; rows [M] int64 the episodes stepped; idx [B] the substep
+    whose th_g, ring, om_g go to keep [B, 3]; hist [B, 4, S or 0] th, thg, ring, omg of every
+    substep (not kept when its last axis is empty).
     """
     grid0, grid_step, x_max, dt, omg_gain = K[0], K[1], K[2], K[3], K[4]
     m = rows.shape[0]
-    record = hist.shape[2] > 0
-    for j in range(0, m, 2):  # an odd last episode is run twice and stored once
-        b0, b1 = rows[j], rows[min(j + 1, m - 1)]
-        s0, p0 = _load(P, tab0, state, slipping, cmd, b0)
-        s1, p1 = _load(P, tab0, state, slipping, cmd, b1)
-        a0, a1 = idx[b0], idx[b1]
-        for k in range(n_sub):
-            s0 = _substep(s0, p0, table, b0, k, a0, grid0, grid_step, x_max, dt, omg_gain)
-            s1 = _substep(s1, p1, table, b1, k, a1, grid0, grid_step, x_max, dt, omg_gain)
+    w, record = table.shape[1], hist.shape[2] > 0
+    for j in range(m):
+        b = rows[j]
+        wall_max[b], th_max[b], slipped[b] = 0.0, state[b, 0], False
+    # substeps outside, episodes inside: the episodes' independent chains overlap in the CPU
+    for k in range(n_sub):
+        for jj in range(m):
+            b = rows[jj]
+            th, om, thg, omg = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
+            delta, ring, ring_v = state[b, 4], state[b, 5], state[b, 6]
+            k_s, kin = P[b, 0], P[b, 1]
+            omg += (cmd[b] - omg) * omg_gain
+            thg += omg * dt
+            twist = thg - th - delta
+            tc = k_s * twist
+            over = abs(tc) > (kin if slipping[b] else P[b, 2])
+            slipping[b] = over
+            if over:
+                tc = (1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)) * kin
+                delta = thg - th - tc / k_s
+                slipped[b] = True
+            pen = max(th - P[b, 3], 0.0) + min(th - P[b, 4], 0.0)
+            tw = P[b, 5] * pen + P[b, 6] * om if pen != 0.0 else 0.0
+            fr = P[b, 7] * om / math.sqrt(om * om + 4e-4)
+            x = min(max((th - grid0) / grid_step, 0.0), x_max)
+            i = int(x)
+            f = x - i
+            j = i - tab0[b]  # the table's window (zero outside)
+            t0 = table[b, j] if j >= 0 and j < w else 0.0
+            t1 = table[b, j + 1] if j + 1 >= 0 and j + 1 < w else 0.0
+            det = t0 + f * (t1 - t0)
+            acc = (tc - det - tw - fr - P[b, 8] * om) * P[b, 9]
+            om = om + acc * dt
+            th = th + om * dt
+            ring_v += (P[b, 10] * (tc - ring) - P[b, 11] * ring_v) * dt
+            ring += ring_v * dt
+            state[b, 0], state[b, 1], state[b, 2], state[b, 3] = th, om, thg, omg
+            state[b, 4], state[b, 5], state[b, 6], state[b, 7] = delta, ring, ring_v, tc
+            wall_max[b] = max(wall_max[b], abs(tw))
+            th_max[b] = max(th_max[b], th)
+            if k == idx[b]:
+                keep[b, 0], keep[b, 1], keep[b, 2] = thg, ring, omg
             if record:
-                _record(hist, b0, k, s0)
-                _record(hist, b1, k, s1)
-        _store(s0, b0, state, slipping, wall_max, th_max, slipped, keep, a0)
-        if j + 1 < m:
-            _store(s1, b1, state, slipping, wall_max, th_max, slipped, keep, a1)
+                hist[b, 0, k], hist[b, 1, k], hist[b, 2, k], hist[b, 3, k] = th, thg, ring, omg
 
 
 @njit(cache=True)
