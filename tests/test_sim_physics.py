@@ -12,6 +12,7 @@ from haptic_click.sim import physics
 from haptic_click.sim.batch import TRUTH_STEP_KEYS, BatchSim
 from haptic_click.sim.episodes import rollout
 from haptic_click.sim.controller import ChanceController
+from haptic_click.sim.detent import stack_params, wells_windows
 from haptic_click.sim.fingertip import LAYOUT, N_CELLS, N_TAXELS, FingertipLayout, contact_forces, load_layout
 from haptic_click.sim.knobs import DEG, KNOBS, switch_torque, wells_torque
 from haptic_click.sim.physics import FAILURES, GRID_DEG, KnobDynamics, _GRID, detent_table, draw_knob_params
@@ -207,6 +208,21 @@ def test_detent_tables(knob, seed):
                 assert at(k * sp - 0.5 * cap) < 0.0  # pulls forward into the well
         between = (_GRID > free + cap + 1e-9) & (_GRID < free + sp - cap - 1e-9)
         assert np.all(table[between] == 0.0)  # stuck in between: no torque
+
+
+def test_compiled_wells_windows_are_the_numpy_function_bit_for_bit():
+    """`detent.wells_windows` (the tables' compiled pass) against `knobs.wells_torque` on 300 episodes."""
+    spec, rng = KNOBS["fan"], np.random.default_rng(3)
+    p = stack_params([draw_knob_params(spec, rng) for _ in range(300)])
+    u = rng.uniform(-0.5, 3.0, (300, 400))
+    u[:, :5] = np.outer(p["spacing"], [0.0, 0.5, 1.0, 1.5, 2.0]) + p["free_travel"][:, None]  # on the ties of round()
+    keys = ("free_travel", "spacing", "capture", "detent_peak", "snap")
+    got = np.empty(u.shape)
+    wells_windows(u, *(p[k] for k in keys), float(spec.n_wells), got)
+    q = {k: p[k][:, None] for k in keys}
+    want = wells_torque(u - q["free_travel"], q["spacing"], q["capture"], q["detent_peak"], q["snap"], spec.n_wells)
+    np.testing.assert_array_equal(got, want)
+    assert (want > 0).any() and (want < 0).any()
 
 
 # Regression test (was a bug in physics.draw_knob_params): the design asks for a snap-through, i.e. the detent

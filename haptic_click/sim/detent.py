@@ -8,8 +8,10 @@ read the same windows.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from .knobs import DEG, KnobSpec, switch_torque, wells_torque
+from .kernel_physics import _rint
+from .knobs import DEG, KnobSpec, switch_torque
 
 GRID_DEG = 0.05  # resolution of the tabulated detent profile
 GRID_LO_DEG = -20.0
@@ -75,10 +77,39 @@ def detent_windows(
     if spec.mechanism == "switch":
         values = switch_torque(u, q("click_start"), q("click_width"), q("peak_fraction"), q("detent_peak"), q("snap"))
     else:
-        values = wells_torque(
-            u - q("free_travel"), q("spacing"), q("capture"), q("detent_peak"), q("snap"), spec.n_wells
-        )
+        values = np.empty(u.shape)
+        keys = ("free_travel", "spacing", "capture", "detent_peak", "snap")
+        wells_windows(u, *(np.asarray(p[k], dtype=np.float64) for k in keys), float(spec.n_wells), values)
     return cols[:, 0].copy(), values
+
+
+@njit(cache=True, error_model="numpy")
+def wells_windows(u, free_travel, spacing, capture, peak, snap, n_wells, out):
+    """`knobs.wells_torque(u - free_travel, spacing, capture, peak, snap, n_wells)` in one compiled pass.
+
+    The operations of the numpy function in its order (IEEE division, as numpy's), element by
+    element: the same values to the last bit (`tests/test_sim_physics.py`), several times faster.
+
+    Args:
+        u: [B, W] travel angles (rad); free_travel, spacing, capture, peak, snap: [B] per episode.
+        n_wells: the number of wells (as a float).
+        out: [B, W] the torque (N·m).
+    """
+    for b in range(u.shape[0]):
+        sp, cap, pk, sn = spacing[b], capture[b], peak[b], snap[b]
+        top, scale = cap - sn, -0.6 * pk
+        for j in range(u.shape[1]):
+            x = u[b, j] - free_travel[b]
+            k = min(max(_rint(x / sp), 0.0), n_wells - 1.0)
+            d = x - k * sp  # offset from the nearest well
+            fwd = pk * d / top if d < top else pk * min(max((cap - d) / sn, 0.0), 1.0)
+            if d > cap:
+                fwd = 0.0
+            y = min(max(-d / cap, 0.0), 1.0)
+            back = scale * (y / 0.9 if y < 0.9 else (1.0 - y) / 0.1)
+            if k == 0.0 and d < 0.0:
+                back = 0.0
+            out[b, j] = fwd if d >= 0.0 else back
 
 
 def window_value(start: np.ndarray, values: np.ndarray, rows: np.ndarray, i: np.ndarray) -> np.ndarray:
