@@ -49,13 +49,17 @@ class ReproduceConfig:
     ours_overshooting_target: str = "step"
     """What ours' multi-step loss scores when `ours_overshooting` > 0 (`ELBOConfig.overshooting_target`):
     "frame" = the predicted frames o_t + decoded changes, what Table I measures."""
-    q: QConfig = field(default_factory=lambda: QConfig(gamma=0.98, ensemble=5))
+    q: QConfig = field(
+        default_factory=lambda: QConfig(gamma=0.98, ensemble=5, ensemble_training="joint", deviation_done=True)
+    )
     """Q-learning of ours and of the learned baselines (`ours_no_explore`: the same, without
     exploration): Algorithm 1 with gamma 0.98 (chosen by `bench/ablation_control.py`: 0.9 makes
-    "stop now" and "stop one step later" nearly equal in value), five Q-networks averaged (one
-    network's success swings by tens of points with its seed: 46.5-99.5 % on one fan run). The
-    quick run trains its five jointly (`QConfig.ensemble_training`: about half the time of five
-    separate runs; `bench/ablation_q_seeds.py`)."""
+    "stop now" and "stop one step later" nearly equal in value), an imagined deviation that ends
+    there (`QConfig.deviation_done`: bootstrapping it from Q at the imagined state made stopping
+    before the click look good; `bench/ablation_quick.py`: fan seed 1 44.5 -> 100 %), five
+    Q-networks averaged (one network's success swings by tens of points with its seed: 46.5-99.5 %
+    on one fan run), trained jointly (`QConfig.ensemble_training`: about half the time of five
+    separate runs, and as good on the fan model measured; `bench/ablation_q_seeds.py`)."""
     q_paper: QConfig = field(default_factory=QConfig)
     """Q-learning of `ours_paper`: the paper's Algorithm 1 as written."""
     fixed_hold: bool = True
@@ -107,7 +111,7 @@ class ReproduceConfig:
                 quick=True,
                 episodes=100,
                 elbo=ELBOConfig(epochs=40, patience=None, lr=3e-3),
-                q=QConfig(iterations=100, gamma=0.98, ensemble=5, ensemble_training="joint"),
+                q=QConfig(iterations=100, gamma=0.98, ensemble=5, ensemble_training="joint", deviation_done=True),
                 q_paper=QConfig(iterations=100),
             )
         else:

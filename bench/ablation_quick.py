@@ -1,0 +1,167 @@
+"""What does a change of the quick run's settings do to `ours`: its probe, its success and its CPU time?
+
+For each knob:seed and each variant (a name and overrides of `ReproduceConfig.preset(True)`), trains
+`ours` at that budget, scores its "clicked yet" probe on the held-out split, trains its Q ensemble and
+runs it closed loop on episodes of the "tune" stream (never the episodes `reproduce` reports). Prints
+one line per run with the CPU seconds of the ELBO and of Q-learning, and writes JSON (`--out`);
+asserts nothing. With ``--cache DIR`` a trained `ours` (and its probe) is kept per knob, seed and
+non-Q overrides, so variants that change only Q-learning share one ELBO run.
+
+An override is ``key=value``: a field of `ReproduceConfig` (``hidden_dim=64``), of its `ELBOConfig`
+(``elbo.epochs=20``) or of its `QConfig` (``q.imagined_reward=model``); values are Python literals,
+else strings. Variants run in parallel processes (one torch thread each).
+
+    python bench/ablation_quick.py --variants base "h64:hidden_dim=64" "lr1e-3:elbo.lr=0.001" \
+        [--pairs speaker:0 fan:1] [--episodes 200] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import itertools
+import json
+import multiprocessing
+import time
+from pathlib import Path
+
+PAIRS = ["stirrer:0", "speaker:0", "fan:0", "stirrer:1", "speaker:1", "fan:1"]
+
+
+def parse_variant(text: str) -> tuple[str, dict]:
+    """``"name:key=value,key=value"`` (or a bare name: no overrides) -> (name, {key: value})."""
+    name, _, rest = text.partition(":")
+    overrides = {}
+    for item in filter(None, rest.split(",")):
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise SystemExit(f"variant {text!r}: {item!r} is not key=value")
+        try:
+            overrides[key.strip()] = ast.literal_eval(value.strip())
+        except (ValueError, SyntaxError):
+            overrides[key.strip()] = value.strip()
+    return name, overrides
+
+
+def configure(overrides: dict):
+    """The quick preset with `overrides` applied (``elbo.`` and ``q.`` keys go to those configs)."""
+    from haptic_click.reproduce import ReproduceConfig
+
+    cfg = ReproduceConfig.preset(True)
+    top = {k: v for k, v in overrides.items() if "." not in k}
+    for part in ("elbo", "q"):
+        sub = {k.split(".", 1)[1]: v for k, v in overrides.items() if k.startswith(part + ".")}
+        if sub:
+            top[part] = dataclasses.replace(getattr(cfg, part), **sub)
+    unknown = [k for k in overrides if "." in k and k.split(".", 1)[0] not in ("elbo", "q")]
+    if unknown:
+        raise SystemExit(f"unknown override(s) {unknown}: use a ReproduceConfig field, elbo.<field> or q.<field>")
+    return dataclasses.replace(cfg, **top)
+
+
+def trained_ours(cfg, knob: str, seed: int, train, val, cache: str | None, key: dict):
+    """`ours` trained at `cfg` with its validation loss, probe and ELBO CPU time, from `cache` if there."""
+    from haptic_click.evaluate.latent import clicked_probe
+    from haptic_click.learn.train import train_elbo
+    from haptic_click.store.checkpoint import load_checkpoint, save_checkpoint
+    from haptic_click.store.fileio import atomic_write_text
+
+    stem = None
+    if cache:
+        import hashlib
+
+        digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+        stem = Path(cache) / f"{knob}_{seed}_{digest}"
+        if stem.with_suffix(".json").exists():
+            return load_checkpoint(stem.with_suffix(".pt")), json.loads(stem.with_suffix(".json").read_text())
+    model = cfg.ours_model(train.obs_dim, train.n_actions, seed)
+    t0 = time.process_time()
+    hist = train_elbo(model, train, val, cfg.ours_elbo(seed), progress=False)
+    scores = {"elbo_cpu_s": round(time.process_time() - t0, 1), "val_loss": hist["val"]["loss"][-1]}
+    scores["probe"] = clicked_probe(model, train, val, seed=seed)
+    if stem is not None:
+        stem.parent.mkdir(parents=True, exist_ok=True)
+        save_checkpoint(model, stem.with_suffix(".pt"), overwrite=True)
+        atomic_write_text(stem.with_suffix(".json"), json.dumps(scores))
+    return model, scores
+
+
+def run(job: tuple) -> dict:
+    """One (knob, seed, variant): ELBO (or the cached model), probe, Q ensemble, tune-stream success."""
+    knob, seed, name, overrides, episodes, cache = job
+    import torch
+
+    from haptic_click.control.closed_loop import closed_loop
+    from haptic_click.control.policy import LatentQPolicy, plan_hold_steps
+    from haptic_click.data.standard import dataset_for_seed
+    from haptic_click.learn.qlearn import train_q
+
+    torch.set_num_threads(1)
+    cfg = configure(overrides)
+    data = dataset_for_seed(knob, seed)
+    train, val = data.split(cfg.val_fraction, seed=seed)
+    key = {"knob": knob, "seed": seed, **{k: v for k, v in overrides.items() if not k.startswith("q.")}}
+    model, scores = trained_ours(cfg, knob, seed, train, val, cache, key)
+    t1 = time.process_time()
+    q, _ = train_q(model, train, True, dataclasses.replace(cfg.q, seed=seed), progress=False)
+    t2 = time.process_time()
+    hold = plan_hold_steps(train) if cfg.fixed_hold else None
+    r = closed_loop(LatentQPolicy(model, q, hold_steps=hold), knob, episodes, seed=seed, stream="tune")
+    return {
+        "knob": knob,
+        "seed": seed,
+        "variant": name,
+        "overrides": overrides,
+        **scores,
+        "q_cpu_s": round(t2 - t1, 1),
+        "rate": r["rate"],
+        "failures": r["failures"],
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", nargs="+", default=["base"], help="name:key=value,key=value")
+    ap.add_argument("--pairs", nargs="+", default=PAIRS, help="knob:seed")
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--cache", default=None, help="folder of trained `ours` models shared by Q-only variants")
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "ablation_quick.json"))
+    args = ap.parse_args()
+    from haptic_click.store.fileio import atomic_write_text
+
+    variants = [parse_variant(v) for v in args.variants]
+    for _, overrides in variants:
+        configure(overrides)  # a bad override fails here, before any training
+    jobs = [
+        (knob, int(seed), name, overrides, args.episodes, args.cache)
+        for (name, overrides), pair in itertools.product(variants, args.pairs)
+        for knob, seed in [pair.split(":")]
+    ]
+    runs = []
+    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
+        for r in pool.imap_unordered(run, jobs):
+            print(
+                f"{r['variant']:>12s} {r['knob']:>8s} seed {r['seed']}: probe {r['probe']:.3f}, "
+                f"success {100 * r['rate']:5.1f} % {r['failures']} (CPU: ELBO {r['elbo_cpu_s']:.0f} s, "
+                f"Q {r['q_cpu_s']:.0f} s)",
+                flush=True,
+            )
+            runs.append(r)
+            atomic_write_text(
+                Path(args.out),
+                json.dumps({"script": "bench/ablation_quick.py", "args": vars(args), "runs": runs}, indent=1),
+            )
+    for name, _ in variants:
+        mine = [r for r in runs if r["variant"] == name]
+        rates = [100 * r["rate"] for r in mine]
+        print(
+            f"{name:>12s}: success mean {sum(rates) / len(rates):.1f} %, min {min(rates):.1f} %, "
+            f"CPU per pair {sum(r['elbo_cpu_s'] + r['q_cpu_s'] for r in mine) / len(mine):.0f} s"
+        )
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
