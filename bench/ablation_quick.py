@@ -53,8 +53,12 @@ def configure(overrides: dict):
     for part in ("elbo", "q"):
         sub = {k.split(".", 1)[1]: v for k, v in overrides.items() if k.startswith(part + ".")}
         if sub:
-            top[part] = dataclasses.replace(getattr(cfg, part), **sub)
+            try:
+                top[part] = dataclasses.replace(getattr(cfg, part), **sub)
+            except TypeError as err:
+                raise SystemExit(f"bad {part}. override in {overrides}: {err}") from None
     unknown = [k for k in overrides if "." in k and k.split(".", 1)[0] not in ("elbo", "q")]
+    unknown += [k for k in top if k not in {f.name for f in dataclasses.fields(cfg)}]
     if unknown:
         raise SystemExit(f"unknown override(s) {unknown}: use a ReproduceConfig field, elbo.<field> or q.<field>")
     return dataclasses.replace(cfg, **top)
