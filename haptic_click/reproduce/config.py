@@ -111,7 +111,7 @@ class ReproduceConfig:
                 quick=True,
                 episodes=100,
                 elbo=ELBOConfig(epochs=40, patience=None, lr=3e-3),
-                q=QConfig(iterations=100, gamma=0.98, ensemble=5, ensemble_training="joint", deviation_done=True),
+                q=dataclasses.replace(cls().q, iterations=100),  # the full run's Q-learning, fewer iterations
                 q_paper=QConfig(iterations=100),
             )
         else:
