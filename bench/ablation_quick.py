@@ -64,8 +64,12 @@ def configure(overrides: dict):
     return dataclasses.replace(cfg, **top)
 
 
-def trained_ours(cfg, knob: str, seed: int, train, val, cache: str | None, key: dict):
-    """`ours` trained at `cfg` with its validation loss, probe and ELBO CPU time, from `cache` if there."""
+def trained_ours(cfg, knob: str, seed: int, train, val, cache: str | None):
+    """`ours` trained at `cfg` with its validation loss, probe and ELBO CPU time, from `cache` if there.
+
+    The cache key is the whole resolved configuration except Q-learning's, so a changed preset
+    never serves a model trained under another one.
+    """
     from haptic_click.evaluate.latent import clicked_probe
     from haptic_click.learn.train import train_elbo
     from haptic_click.store.checkpoint import load_checkpoint, save_checkpoint
@@ -75,6 +79,7 @@ def trained_ours(cfg, knob: str, seed: int, train, val, cache: str | None, key: 
     if cache:
         import hashlib
 
+        key = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in ("q", "q_paper")}
         digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
         stem = Path(cache) / f"{knob}_{seed}_{digest}"
         if stem.with_suffix(".json").exists():
@@ -105,8 +110,7 @@ def run(job: tuple) -> dict:
     cfg = configure(overrides)
     data = dataset_for_seed(knob, seed)
     train, val = data.split(cfg.val_fraction, seed=seed)
-    key = {"knob": knob, "seed": seed, **{k: v for k, v in overrides.items() if not k.startswith("q.")}}
-    model, scores = trained_ours(cfg, knob, seed, train, val, cache, key)
+    model, scores = trained_ours(cfg, knob, seed, train, val, cache)
     t1 = time.process_time()
     q, _ = train_q(model, train, True, dataclasses.replace(cfg.q, seed=seed), progress=False)
     t2 = time.process_time()
@@ -138,6 +142,10 @@ def main() -> None:
     variants = [parse_variant(v) for v in args.variants]
     for _, overrides in variants:
         configure(overrides)  # a bad override fails here, before any training
+    for pair in args.pairs:
+        knob, colon, seed = pair.partition(":")
+        if not colon or not seed.isdigit():
+            raise SystemExit(f"--pairs {pair!r}: expected knob:seed, e.g. speaker:0")
     jobs = [
         (knob, int(seed), name, overrides, args.episodes, args.cache)
         for (name, overrides), pair in itertools.product(variants, args.pairs)
