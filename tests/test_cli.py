@@ -332,6 +332,39 @@ def test_evaluate_closed_loop(q_run):
     assert set(res["timing"]) == {"mean_s", "std_s", "n"}
 
 
+def test_qlearn_trains_reproduces_q_settings_by_default(q_run):
+    from haptic_click.reproduce import ReproduceConfig
+
+    q = json.loads((q_run[0] / "run.json").read_text())["q"]
+    want = ReproduceConfig().q
+    assert (q["gamma"], q["ensemble"], q["deviation_done"]) == (want.gamma, want.ensemble, want.deviation_done)
+    assert q["iterations"] == 2 and q["explore"] is True
+    assert isinstance(q["hold_steps"], int) and q["hold_steps"] >= 0
+
+
+def test_qlearn_paper_is_algorithm_1_as_written(run_dir, tmp_path, capsys):
+    from haptic_click.learn.qlearn import QConfig
+
+    run = _copy_run(run_dir[0], tmp_path / "paper")
+    rc, _, err = in_process(["qlearn", "--run", run, "--iterations", 1, "--paper", "--quiet"], capsys)
+    assert rc == 0, err
+    q = json.loads((run / "run.json").read_text())["q"]
+    paper = QConfig()
+    assert (q["gamma"], q["ensemble"], q["deviation_done"]) == (paper.gamma, 1, False)
+    assert q["hold_steps"] is None
+
+
+@pytest.mark.parametrize("hold", [-1, 2.5, "8", True])
+def test_evaluate_closed_loop_with_a_bad_hold_is_a_one_line_error(q_run, tmp_path, capsys, hold):
+    run = _copy_run(q_run[0], tmp_path / "hold", with_q=True)
+    info = json.loads((run / "run.json").read_text())
+    info["q"]["hold_steps"] = hold
+    (run / "run.json").write_text(json.dumps(info))
+    rc, _, err = in_process(["evaluate", "closed-loop", "--run", run, "--episodes", 2], capsys)
+    assert_clean_error(rc, err)
+    assert "hold_steps" in err
+
+
 def _copy_run(src, dst, with_q=False):
     dst.mkdir()
     for name in ("model.pt", "history.json", "run.json") + (("q.pt",) if with_q else ()):

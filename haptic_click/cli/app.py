@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument("--epochs", type=pos_int, default=40)
     t.add_argument("--optimizer", choices=("adam", "adadelta"), default="adam")
-    t.add_argument("--lr", type=pos_float, default=None, help="learning rate (default 1e-3 for adam)")
+    t.add_argument("--lr", type=pos_float, default=None, help="learning rate (default: reproduce's 3e-3 for adam)")
     t.add_argument("--batch-size", type=pos_int, default=None, help="sequences per batch (default 32)")
     t.add_argument("--patience", type=pos_int, default=None, help="early-stopping patience (default 20)")
     t.add_argument("--free-nats", type=nonneg_float, default=None, help="free nats (default: ours 3, else 0)")
@@ -94,8 +94,13 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=nonneg_int, default=0)
     q = sub.add_parser("qlearn", help="offline deep Q-learning (Algorithm 1) on a run's representation")
     q.add_argument("--run", required=True)
-    q.add_argument("--iterations", type=pos_int, default=150)
+    q.add_argument("--iterations", type=pos_int, default=None, help="outer iterations (default 150)")
     q.add_argument("--no-explore", action="store_true", help="train on D_gt alone")
+    q.add_argument(
+        "--paper",
+        action="store_true",
+        help="Algorithm 1 as written (gamma 0.9, one network, Q picks every phase); default: reproduce's ours",
+    )
     q.add_argument("--force", action="store_true")
     q.add_argument("--quiet", action="store_true")
     r = sub.add_parser("reproduce", help="train and evaluate every row of Tables I and II")

@@ -99,7 +99,8 @@ def _model_and_elbo(args, data):
     from ..learn.train import ELBOConfig
 
     base = ReproduceConfig()
-    elbo = ELBOConfig(epochs=args.epochs, optimizer=args.optimizer, lr=args.lr)  # patience 20 unless given
+    lr = args.lr if args.lr is not None else (base.elbo.lr if args.optimizer == base.elbo.optimizer else None)
+    elbo = ELBOConfig(epochs=args.epochs, optimizer=args.optimizer, lr=lr)  # patience 20 unless given
     for flag, key in (("batch_size", "batch_size"), ("patience", "patience"), ("free_nats", "free_nats")):
         if getattr(args, flag) is not None:
             elbo = dataclasses.replace(elbo, **{key: getattr(args, flag)})
@@ -236,8 +237,23 @@ def cmd_evaluate(args) -> None:
             "closed-loop evaluation feeds the simulator's frames unnormalised and is not supported"
         )
     q = load_q(Path(args.run) / FILES["q"])
-    r = closed_loop(LatentQPolicy(model, q), info["knob"], args.episodes, seed=args.seed)
+    hold = (info.get("q") or {}).get("hold_steps")  # runs of 0.1.0 have none: Q picks every phase
+    if hold is not None and (isinstance(hold, bool) or not isinstance(hold, int) or hold < 0):
+        raise CLIError(f"{Path(args.run) / 'run.json'}: q.hold_steps must be a non-negative integer, got {hold!r}")
+    r = closed_loop(LatentQPolicy(model, q, hold_steps=hold), info["knob"], args.episodes, seed=args.seed)
     print(json.dumps({k: r[k] for k in ("rate", "ci95", "episodes", "failures", "timing")}))
+
+
+def _q_settings(paper: bool, train):
+    """``(QConfig, hold_steps)``: `reproduce`'s ``ours`` (its Q-learning, the recorded plans' hold),
+    or with `paper` Algorithm 1 as written, Q choosing every phase (``ours_paper``)."""
+    from ..control.policy import plan_hold_steps
+    from ..reproduce.config import ReproduceConfig
+
+    base = ReproduceConfig()
+    if paper:
+        return base.q_paper, None
+    return base.q, (plan_hold_steps(train) if base.fixed_hold else None)
 
 
 def cmd_qlearn(args) -> None:
@@ -246,7 +262,7 @@ def cmd_qlearn(args) -> None:
 
     from ..store.checkpoint import save_q
     from ..store.fileio import output_folder
-    from ..learn.qlearn import QConfig, train_q
+    from ..learn.qlearn import train_q
     from ..store.runs import FILES, load_splits, write_manifest
 
     run = Path(args.run)
@@ -258,11 +274,12 @@ def cmd_qlearn(args) -> None:
     with output_folder(run):
         info, model = _load_run(args.run, ignore=("q",))  # whatever q.pt is, it is replaced
         train, _ = load_splits(info, args.run)
-        cfg = QConfig(iterations=args.iterations, seed=info["seed"])
+        cfg, hold = _q_settings(args.paper, train)
+        cfg = dataclasses.replace(cfg, seed=info["seed"], **({"iterations": args.iterations} if args.iterations else {}))
         q, hist = train_q(model, train, explore=not args.no_explore, config=cfg, progress=not args.quiet)
         save_q(q, qpath, overwrite=True)
         fields = {k: v for k, v in info.items() if k not in ("format", "schema_version", "files", "versions")}
-        fields["q"] = {**dataclasses.asdict(cfg), "explore": not args.no_explore}
+        fields["q"] = {**dataclasses.asdict(cfg), "explore": not args.no_explore, "hold_steps": hold}
         write_manifest(run, fields, roles=(*(r for r in info["files"] if r != "q"), "q"))
     print(f"Q-network written to {qpath} (final loss {hist['loss'][-1]:.4f})")
 
