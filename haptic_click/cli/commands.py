@@ -275,7 +275,8 @@ def cmd_qlearn(args) -> None:
         info, model = _load_run(args.run, ignore=("q",))  # whatever q.pt is, it is replaced
         train, _ = load_splits(info, args.run)
         cfg, hold = _q_settings(args.paper, train)
-        cfg = dataclasses.replace(cfg, seed=info["seed"], **({"iterations": args.iterations} if args.iterations else {}))
+        budget = {"iterations": args.iterations} if args.iterations else {}
+        cfg = dataclasses.replace(cfg, seed=info["seed"], **budget)
         q, hist = train_q(model, train, explore=not args.no_explore, config=cfg, progress=not args.quiet)
         save_q(q, qpath, overwrite=True)
         fields = {k: v for k, v in info.items() if k not in ("format", "schema_version", "files", "versions")}

@@ -24,8 +24,11 @@ class ReproduceConfig:
     """Knobs to run."""
     episodes: int = 200
     """Closed-loop evaluation episodes per cell and seed."""
-    elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=100, patience=15))
-    """Training of the representations (ours adds the `ours_*` helpers; `ours_paper` uses it as is)."""
+    elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=40, patience=None, lr=3e-3))
+    """Training of the representations (ours adds the `ours_*` helpers; `ours_paper` uses it as is):
+    40 epochs at Adam's 3e-3. 40 epochs at 1e-3 stop far from convergence (ours' "clicked yet" probe
+    0.91 on the speaker); 100 at 1e-3 with early stopping cost 2.2x the CPU and gave worse speaker
+    policies on the tune stream (79-81 % against 88 %, `bench/ablation_quick.py`)."""
     ours_free_nats: float = 3.0
     """Free nats of ours' KL terms (a later-work helper, chosen by the ablation; 0 = the paper's ELBO)."""
     ours_identity_init: bool = True
@@ -104,13 +107,10 @@ class ReproduceConfig:
     def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":
         """The full (3 seeds) or the `--quick` (seed 0) budget."""
         if quick:
-            # 40 epochs at Adam's 1e-3 stop far from convergence (ours' "clicked yet" probe 0.91 on the
-            # speaker, 0-25 % success on seed 1); at 3e-3 they reach the full run's states (0.96-0.99)
             base = cls(
                 seeds=(0,),
                 quick=True,
                 episodes=100,
-                elbo=ELBOConfig(epochs=40, patience=None, lr=3e-3),
                 q=dataclasses.replace(cls().q, iterations=100),  # the full run's Q-learning, fewer iterations
                 q_paper=QConfig(iterations=100),
             )
