@@ -79,7 +79,8 @@ def trained_ours(cfg, knob: str, seed: int, train, val, cache: str | None):
     if cache:
         import hashlib
 
-        key = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in ("q", "q_paper")}
+        # unset (None) fields are left out, so a new optional field keeps the older models' keys
+        key = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in ("q", "q_paper") and v is not None}
         digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
         stem = Path(cache) / f"{knob}_{seed}_{digest}"
         if stem.with_suffix(".json").exists():
@@ -103,13 +104,12 @@ def run(job: tuple) -> dict:
 
     from haptic_click.control.closed_loop import closed_loop
     from haptic_click.control.policy import LatentQPolicy, plan_hold_steps
-    from haptic_click.data.standard import dataset_for_seed
+    from haptic_click.reproduce.pipeline import knob_data
     from haptic_click.learn.qlearn import train_q
 
     torch.set_num_threads(1)
     cfg = configure(overrides)
-    data = dataset_for_seed(knob, seed)
-    train, val = data.split(cfg.val_fraction, seed=seed)
+    train, val = knob_data(knob, cfg, seed)
     model, scores = trained_ours(cfg, knob, seed, train, val, cache)
     t1 = time.process_time()
     q, _ = train_q(model, train, True, dataclasses.replace(cfg.q, seed=seed), progress=False)
@@ -125,6 +125,7 @@ def run(job: tuple) -> dict:
         "q_cpu_s": round(t2 - t1, 1),
         "rate": r["rate"],
         "failures": r["failures"],
+        "stop_delay_s": r["timing"],
     }
 
 

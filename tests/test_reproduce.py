@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from haptic_click import cli
@@ -60,6 +62,19 @@ def test_cli_seed_lists():
     for bad in ("", "1,1", "-1", "a"):
         with pytest.raises(argparse.ArgumentTypeError):
             cli.types.seed_list(bad)
+
+
+def test_knob_data_collects_the_size_asked_for_fresh_per_seed():
+    from haptic_click.reproduce.pipeline import knob_data
+
+    cfg = dataclasses.replace(ReproduceConfig.preset(quick=True), data_episodes=5, val_fraction=0.2)
+    train, val = knob_data("stirrer", cfg, 0)
+    assert len(train) + len(val) == 10 and len(val) == 2
+    assert int(train.success.sum() + val.success.sum()) == 5
+    again, _ = knob_data("stirrer", cfg, 0)
+    np.testing.assert_array_equal(again.obs, train.obs)
+    other, _ = knob_data("stirrer", cfg, 1)
+    assert not np.array_equal(other.obs[:, :5], train.obs[:, :5])
 
 
 def test_presets():

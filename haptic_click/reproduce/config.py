@@ -72,6 +72,9 @@ class ReproduceConfig:
     """State size of ours and of the non-recurrent encoder."""
     hidden_dim: int = 128
     """Hidden width of the networks (LSTMs included)."""
+    data_episodes: int | None = None
+    """Successes and failures (each) collected per knob and seed; None = the standard dataset's
+    200 + 200 (knobs-v2 itself for seed 0)."""
     val_fraction: float = 0.2
     """Held-out share of the sequences (prediction error, early stopping, the probe)."""
     workers: int = 3

@@ -21,6 +21,7 @@ from typing import Any
 
 from ..control.closed_loop import closed_loop
 from ..control.policy import LatentQPolicy, ThresholdPolicy, fit_timer, plan_hold_steps
+from ..data.collection import collect
 from ..data.standard import dataset_for_seed
 from ..evaluate.latent import clicked_probe
 from ..evaluate.prediction import prediction_error
@@ -41,7 +42,11 @@ from .workers import run_parallel
 def knob_data(knob: str, cfg: ReproduceConfig, seed: int):
     """Step 0: one seed's data of a knob (`dataset_for_seed`: the standard set for seed 0, else a fresh
     collection of its size), split into ``(train, val)`` as every row sees it."""
-    return dataset_for_seed(knob, seed).split(cfg.val_fraction, seed=seed)
+    if cfg.data_episodes is None:
+        data = dataset_for_seed(knob, seed)
+    else:
+        data = collect(knob, cfg.data_episodes, cfg.data_episodes, seed=seed, progress=False)
+    return data.split(cfg.val_fraction, seed=seed)
 
 
 def build_models(
