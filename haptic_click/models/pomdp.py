@@ -160,8 +160,8 @@ class HapticPOMDP(LatentGaussianModel):
         """What the observation LSTM reads: ``o_t``, or ``[o_t, o_t - o_{t-1}]`` (`recognition_change`).
 
         Args:
-            obs: ``[B, T, D]`` frames.
-            prev: ``[B, T, D]`` the frames one step earlier (zeros before the first).
+            obs: ``[B, T, D]`` frames (``[B, D]`` for one step).
+            prev: the frames one step earlier, of the same shape (zeros before the first).
         """
         return torch.cat([obs, obs - prev], dim=-1) if self.recognition_change else obs
 
@@ -276,11 +276,10 @@ class POMDPFilter(OnlineFilter):
     @torch.no_grad()
     def step(self, obs, prev_action):
         """``mu_t`` of ``q(s_t | o_<=t, a_<=t)``, ``[B, S]``."""
-        o = self.model.obs_tensor(obs).reshape(self.batch_size, 1, -1)
+        o = self.model.obs_tensor(obs).reshape(self.batch_size, -1)
         prev = torch.zeros_like(o) if self.prev is None else self.prev
         self.prev = o
-        a = self.model.embed_actions(prev_action).reshape(self.batch_size, 1, -1)
-        mean, self.std, self.state = self.model.recognition(self.model.recognition_inputs(o, prev), a, self.state)
-        self.std = self.std[:, 0]
+        a = self.model.embed_actions(prev_action).reshape(self.batch_size, -1)
+        mean, self.std, self.state = self.model.recognition.step(self.model.recognition_inputs(o, prev), a, self.state)
         self.t += 1
-        return mean[:, 0]
+        return mean

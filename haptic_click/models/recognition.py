@@ -4,7 +4,7 @@ Two LSTMs, one over the observations and one over the one-hot actions,
 whose outputs an MLP merges into the mean and std of a diagonal Gaussian. It
 is a causal filter: step ``t`` never sees ``o_{t+1}`` or later, so all steps
 are computed in one pass and the same network runs online, one step at a
-time (`RecognitionState`).
+time (`RecognitionState`, `RecognitionNet.step`).
 """
 
 from __future__ import annotations
@@ -25,6 +25,29 @@ class RecognitionState:
 
     obs: LSTMState | None = None
     act: LSTMState | None = None
+
+
+def lstm_step(lstm: nn.LSTM, x: torch.Tensor, state: LSTMState | None) -> LSTMState:
+    """One time step of a one-layer ``nn.LSTM`` by its cell (``torch.lstm_cell``).
+
+    For one step at a small batch the cell is several times cheaper than
+    ``nn.LSTM``'s oneDNN path; the values agree to float rounding.
+
+    Args:
+        lstm: a one-layer, unidirectional LSTM with biases.
+        x: ``[B, I]`` input of the step.
+        state: ``(h, c)``, each ``[1, B, H]`` (``None`` = zeros, as ``nn.LSTM``).
+
+    Returns:
+        ``(h, c)`` after the step, each ``[1, B, H]``.
+    """
+    if state is None:
+        zeros = x.new_zeros(x.shape[0], lstm.hidden_size)
+        h, c = zeros, zeros
+    else:
+        h, c = state[0][0], state[1][0]
+    h, c = torch.lstm_cell(x, (h, c), lstm.weight_ih_l0, lstm.weight_hh_l0, lstm.bias_ih_l0, lstm.bias_hh_l0)
+    return h[None], c[None]
 
 
 class RecognitionNet(nn.Module):
@@ -72,6 +95,28 @@ class RecognitionNet(nn.Module):
         state = state or RecognitionState()
         h_obs, obs_state = self.obs_lstm(obs, state.obs)
         h_act, act_state = self.act_lstm(action_onehot, state.act)
+        return (*self._posterior(h_obs, h_act), RecognitionState(obs_state, act_state))
+
+    def step(
+        self, obs: torch.Tensor, action_onehot: torch.Tensor, state: RecognitionState | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, RecognitionState]:
+        """`forward` of one time step, by the LSTMs' cells (`lstm_step`): the online filter's update.
+
+        Args:
+            obs: ``[B, D]``.
+            action_onehot: ``[B, A]`` (``a_t``).
+            state: LSTM state after earlier steps (``None`` = start of episodes).
+
+        Returns:
+            ``(mean, std, state)``: ``[B, S]`` each, and the state after the step.
+        """
+        state = state or RecognitionState()
+        obs_state = lstm_step(self.obs_lstm, obs, state.obs)
+        act_state = lstm_step(self.act_lstm, action_onehot, state.act)
+        return (*self._posterior(obs_state[0][0], act_state[0][0]), RecognitionState(obs_state, act_state))
+
+    def _posterior(self, h_obs: torch.Tensor, h_act: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(mean, std)`` of the merging MLP on both LSTMs' outputs ``[..., H]``."""
         out = self.merge(torch.cat([h_obs, h_act], dim=-1))
         mean, raw_std = out.split(self.latent_dim, dim=-1)
-        return mean, positive_std(raw_std, self.std_floor), RecognitionState(obs_state, act_state)
+        return mean, positive_std(raw_std, self.std_floor)
