@@ -12,7 +12,7 @@ from haptic_click.sim import physics
 from haptic_click.sim.batch import TRUTH_STEP_KEYS, BatchSim
 from haptic_click.sim.episodes import rollout
 from haptic_click.sim.controller import ChanceController
-from haptic_click.sim.detent import stack_params, wells_windows
+from haptic_click.sim.detent import stack_params, switch_windows, wells_windows
 from haptic_click.sim.fingertip import LAYOUT, N_CELLS, N_TAXELS, FingertipLayout, contact_forces, load_layout
 from haptic_click.sim.knobs import DEG, KNOBS, switch_torque, wells_torque
 from haptic_click.sim.physics import FAILURES, GRID_DEG, KnobDynamics, _GRID, detent_table, draw_knob_params
@@ -208,6 +208,22 @@ def test_detent_tables(knob, seed):
                 assert at(k * sp - 0.5 * cap) < 0.0  # pulls forward into the well
         between = (_GRID > free + cap + 1e-9) & (_GRID < free + sp - cap - 1e-9)
         assert np.all(table[between] == 0.0)  # stuck in between: no torque
+
+
+@pytest.mark.parametrize("knob", [k for k in KNOB_NAMES if KNOBS[k].mechanism == "switch"])
+def test_compiled_switch_windows_are_the_numpy_function_bit_for_bit(knob):
+    """`detent.switch_windows` (the tables' compiled pass) against `knobs.switch_torque` on 300 episodes."""
+    spec, rng = KNOBS[knob], np.random.default_rng(3)
+    p = stack_params([draw_knob_params(spec, rng) for _ in range(300)])
+    keys = ("click_start", "click_width", "peak_fraction", "detent_peak", "snap")
+    q = {k: p[k][:, None] for k in keys}
+    lo, hi = q["click_start"] - 0.01, q["click_start"] + q["click_width"] + q["snap"] + 0.01
+    u = lo + (hi - lo) * rng.random((300, 400))
+    u_peak = q["click_start"] + q["peak_fraction"] * q["click_width"]
+    u[:, :4] = np.concatenate([q["click_start"], u_peak, u_peak + q["snap"], q["click_start"] + q["click_width"]], 1)
+    got = np.empty(u.shape)
+    switch_windows(u, *(p[k] for k in keys), got)  # on the branches' edges too
+    np.testing.assert_array_equal(got.view(np.int64), switch_torque(u, *(q[k] for k in keys)).view(np.int64))
 
 
 def test_compiled_wells_windows_are_the_numpy_function_bit_for_bit():

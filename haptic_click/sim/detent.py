@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from .kernel_physics import _rint
-from .knobs import DEG, KnobSpec, switch_torque
+from .knobs import DEG, KnobSpec
 
 GRID_DEG = 0.05  # resolution of the tabulated detent profile
 GRID_LO_DEG = -20.0
@@ -73,14 +73,42 @@ def detent_windows(
     width = int((np.minimum(np.searchsorted(_GRID, hi) + 2, len(_GRID)) - first).max())
     cols = np.minimum(first, len(_GRID) - width)[:, None] + np.arange(width)  # [B, W] grid indices
     u = _GRID[cols]
-    q = lambda key: p[key][:, None]  # noqa: E731
+    values = np.empty(u.shape)
     if spec.mechanism == "switch":
-        values = switch_torque(u, q("click_start"), q("click_width"), q("peak_fraction"), q("detent_peak"), q("snap"))
+        keys = ("click_start", "click_width", "peak_fraction", "detent_peak", "snap")
+        switch_windows(u, *(np.asarray(p[k], dtype=np.float64) for k in keys), values)
     else:
-        values = np.empty(u.shape)
         keys = ("free_travel", "spacing", "capture", "detent_peak", "snap")
         wells_windows(u, *(np.asarray(p[k], dtype=np.float64) for k in keys), float(spec.n_wells), values)
     return cols[:, 0].copy(), values
+
+
+@njit(cache=True, error_model="numpy")
+def switch_windows(u, start, width, frac, peak, snap, out):
+    """`knobs.switch_torque(u, start, width, frac, peak, snap)` in one compiled pass.
+
+    The operations of the numpy function in its order, element by element, each
+    element computing only the branch it takes: the same values to the last bit
+    (`tests/test_sim_physics.py`), several times faster.
+
+    Args:
+        u: [B, W] travel angles (rad); start, width, frac, peak, snap: [B] per episode.
+        out: [B, W] the torque (N·m).
+    """
+    for b in range(u.shape[0]):
+        st, pk, sn = start[b], peak[b], snap[b]
+        fw, u_peak, end = frac[b] * width[b], st + frac[b] * width[b], st + width[b]
+        drop_scale, back_scale, back_span, snap_end = 1.5 * pk, -0.5 * pk, end - u_peak - sn, u_peak + sn
+        for j in range(u.shape[1]):
+            x = u[b, j]
+            if x < u_peak:
+                out[b, j] = pk * min(max((x - st) / fw, 0.0), 1.0) ** 1.5 if x > st else 0.0
+            elif x < snap_end:
+                out[b, j] = pk - drop_scale * min(max((x - u_peak) / sn, 0.0), 1.0)
+            elif x < end:
+                out[b, j] = back_scale * min(max((end - x) / back_span, 0.0), 1.0)
+            else:
+                out[b, j] = 0.0
 
 
 @njit(cache=True, error_model="numpy")
