@@ -71,22 +71,33 @@ class ChanceController(NominalPlan):
         self.seeds = list(seed) if self.per_episode else None
         self.rng = None if self.per_episode else np.random.default_rng(seed)
         self.hold_steps = hold_steps
+        # plans from seeds (not from generators, which move on) are the same at every reset: drawn once
+        self._plans = None
+        self._fixed = self.per_episode and not any(
+            isinstance(s, (np.random.Generator, np.random.BitGenerator)) for s in self.seeds
+        )
         self.reset(len(self.seeds) if self.per_episode else 1)
 
     def reset(self, n: int = 1) -> None:
         """Draw the plan of `n` new episodes."""
         super().reset(n)
+        if self.per_episode and n != len(self.seeds):
+            raise ValueError(f"this controller has plans for {len(self.seeds)} episodes, asked for {n}")
+        if self._plans is None or not self._fixed:
+            self._plans = self._draw_plans(n)
+        self.hold, self.rotate = self._plans
+
+    def _draw_plans(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(hold, rotate)`` [n] of `n` new episodes, from their generators (or the one stream)."""
         lo, hi = self.spec.chance_rotation_deg
         if self.per_episode:
-            if n != len(self.seeds):
-                raise ValueError(f"this controller has plans for {len(self.seeds)} episodes, asked for {n}")
             rngs = [np.random.default_rng(s) for s in self.seeds]
-            self.hold = np.array([r.integers(self.hold_steps[0], self.hold_steps[1] + 1) for r in rngs])
+            hold = np.array([r.integers(self.hold_steps[0], self.hold_steps[1] + 1) for r in rngs])
             amount = np.array([r.uniform(lo, hi) for r in rngs])
         else:
-            self.hold = self.rng.integers(self.hold_steps[0], self.hold_steps[1] + 1, n)
+            hold = self.rng.integers(self.hold_steps[0], self.hold_steps[1] + 1, n)
             amount = self.rng.uniform(lo, hi, n)
-        self.rotate = np.maximum(np.rint(amount / self.spec.rotation_speed_dps / 0.05), 1).astype(np.int64)
+        return hold, np.maximum(np.rint(amount / self.spec.rotation_speed_dps / 0.05), 1).astype(np.int64)
 
 
 class ClickOracle:
