@@ -128,14 +128,23 @@ def collect_arrays(
 
 
 def _gather(spec: KnobSpec, keep, seed: int, n_run: int) -> dict:
-    t_max = max(int(out["lengths"][b]) for _, out, b in keep)
+    lengths = np.array([out["lengths"][b] for _, out, b in keep])
+    t_max = int(lengths.max())
+    after = np.arange(t_max)[None, :] >= lengths[:, None]  # [N, t_max] past each episode's end
+    batches: list[tuple[dict, list[int]]] = []  # the kept rows of each batch, in episode order
+    for _, out, b in keep:
+        if not batches or batches[-1][0] is not out:
+            batches.append((out, []))
+        batches[-1][1].append(b)
 
     def gather(key):
-        rows = []
-        for _, out, b in keep:
-            v = out[key][b][: out["lengths"][b]]
-            rows.append(np.concatenate([v, np.zeros((t_max - len(v),) + v.shape[1:], v.dtype)]))
-        return np.stack(rows)
+        parts = []
+        for out, rows in batches:
+            v = out[key][rows, :t_max]
+            parts.append(np.concatenate([v, np.zeros((len(rows), t_max - v.shape[1]) + v.shape[2:], v.dtype)], 1))
+        x = np.concatenate(parts)
+        x[after] = 0  # zeros after the end (a positive zero, whatever the batch's padding held)
+        return x
 
     truth = {k: gather(k) for k in TRUTH_STEP_KEYS}
     for k in ("failure", "click_step", "stop_step", "direction") + EPISODE_TRUTH_KEYS:
@@ -153,7 +162,7 @@ def _gather(spec: KnobSpec, keep, seed: int, n_run: int) -> dict:
         "obs": gather("obs").astype(np.float32),
         "actions": gather("actions"),
         "rewards": gather("rewards"),
-        "lengths": np.array([out["lengths"][b] for _, out, b in keep]),
+        "lengths": lengths,
         "success": np.array([out["success"][b] for _, out, b in keep]),
         "truth": truth,
         "meta": meta,

@@ -31,6 +31,9 @@ from .columns import (
     W_WALL,
 )
 
+SUBSTEP_TILE = 8
+"""Episodes advanced together through a control period's substeps (`_substeps`)."""
+
 
 @njit(cache=True)
 def _rint(x):
@@ -58,46 +61,49 @@ def _substeps(P, tab0, table, K, state, slipping, rows, cmd, n_sub, idx, keep, h
     for j in range(m):
         b = rows[j]
         wall_max[b], th_max[b], slipped[b] = 0.0, state[b, 0], False
-    # substeps outside, episodes inside: the episodes' independent chains overlap in the CPU
-    for k in range(n_sub):
-        for jj in range(m):
-            b = rows[jj]
-            th, om, thg, omg = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
-            delta, ring, ring_v = state[b, 4], state[b, 5], state[b, 6]
-            k_s, kin = P[b, 0], P[b, 1]
-            omg += (cmd[b] - omg) * omg_gain
-            thg += omg * dt
-            twist = thg - th - delta
-            tc = k_s * twist
-            over = abs(tc) > (kin if slipping[b] else P[b, 2])
-            slipping[b] = over
-            if over:
-                tc = (1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)) * kin
-                delta = thg - th - tc / k_s
-                slipped[b] = True
-            pen = max(th - P[b, 3], 0.0) + min(th - P[b, 4], 0.0)
-            tw = P[b, 5] * pen + P[b, 6] * om if pen != 0.0 else 0.0
-            fr = P[b, 7] * om / math.sqrt(om * om + 4e-4)
-            x = min(max((th - grid0) / grid_step, 0.0), x_max)
-            i = int(x)
-            f = x - i
-            j = i - tab0[b]  # the table's window (zero outside)
-            t0 = table[b, j] if j >= 0 and j < w else 0.0
-            t1 = table[b, j + 1] if j + 1 >= 0 and j + 1 < w else 0.0
-            det = t0 + f * (t1 - t0)
-            acc = (tc - det - tw - fr - P[b, 8] * om) * P[b, 9]
-            om = om + acc * dt
-            th = th + om * dt
-            ring_v += (P[b, 10] * (tc - ring) - P[b, 11] * ring_v) * dt
-            ring += ring_v * dt
-            state[b, 0], state[b, 1], state[b, 2], state[b, 3] = th, om, thg, omg
-            state[b, 4], state[b, 5], state[b, 6], state[b, 7] = delta, ring, ring_v, tc
-            wall_max[b] = max(wall_max[b], abs(tw))
-            th_max[b] = max(th_max[b], th)
-            if k == idx[b]:
-                keep[b, 0], keep[b, 1], keep[b, 2] = thg, ring, omg
-            if record:
-                hist[b, 0, k], hist[b, 1, k], hist[b, 2, k], hist[b, 3, k] = th, thg, ring, omg
+    # substeps outside, episodes inside: the episodes' independent chains overlap in the CPU;
+    # episodes in tiles of SUBSTEP_TILE, whose rows stay in the fastest cache for all substeps
+    for first in range(0, m, SUBSTEP_TILE):
+        last = min(first + SUBSTEP_TILE, m)
+        for k in range(n_sub):
+            for jj in range(first, last):
+                b = rows[jj]
+                th, om, thg, omg = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
+                delta, ring, ring_v = state[b, 4], state[b, 5], state[b, 6]
+                k_s, kin = P[b, 0], P[b, 1]
+                omg += (cmd[b] - omg) * omg_gain
+                thg += omg * dt
+                twist = thg - th - delta
+                tc = k_s * twist
+                over = abs(tc) > (kin if slipping[b] else P[b, 2])
+                slipping[b] = over
+                if over:
+                    tc = (1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)) * kin
+                    delta = thg - th - tc / k_s
+                    slipped[b] = True
+                pen = max(th - P[b, 3], 0.0) + min(th - P[b, 4], 0.0)
+                tw = P[b, 5] * pen + P[b, 6] * om if pen != 0.0 else 0.0
+                fr = P[b, 7] * om / math.sqrt(om * om + 4e-4)
+                x = min(max((th - grid0) / grid_step, 0.0), x_max)
+                i = int(x)
+                f = x - i
+                j = i - tab0[b]  # the table's window (zero outside)
+                t0 = table[b, j] if j >= 0 and j < w else 0.0
+                t1 = table[b, j + 1] if j + 1 >= 0 and j + 1 < w else 0.0
+                det = t0 + f * (t1 - t0)
+                acc = (tc - det - tw - fr - P[b, 8] * om) * P[b, 9]
+                om = om + acc * dt
+                th = th + om * dt
+                ring_v += (P[b, 10] * (tc - ring) - P[b, 11] * ring_v) * dt
+                ring += ring_v * dt
+                state[b, 0], state[b, 1], state[b, 2], state[b, 3] = th, om, thg, omg
+                state[b, 4], state[b, 5], state[b, 6], state[b, 7] = delta, ring, ring_v, tc
+                wall_max[b] = max(wall_max[b], abs(tw))
+                th_max[b] = max(th_max[b], th)
+                if k == idx[b]:
+                    keep[b, 0], keep[b, 1], keep[b, 2] = thg, ring, omg
+                if record:
+                    hist[b, 0, k], hist[b, 1, k], hist[b, 2, k], hist[b, 3, k] = th, thg, ring, omg
 
 
 @njit(cache=True)
