@@ -160,8 +160,11 @@ class BatchSim(ReferenceStep, CompiledStep):
         self.last_sample = sample
         self.step_index += 0 if first else 1
         self._draw_noise(self._private, self._shared_rows)
-        draws = self._noise[self.rows, np.minimum(self._noise_at, NOISE_AHEAD - 1)]
+        slot = np.minimum(self._noise_at, NOISE_AHEAD - 1)
         self._noise_at += 1
+        if self.kernel == "numba":  # the grasp and hold: the compiled sensor rows
+            return self._read_compiled(forces, dt[:, None], slot)
+        draws = self._noise[self.rows, slot]
         return self.sensor.read(forces, dt[:, None], draws[:, 0], draws[:, 1])
 
     def _draw_noise(self, private: np.ndarray, shared: list[int]) -> None:

@@ -52,6 +52,22 @@ class CompiledStep:
         )
         self._CI = np.concatenate([GEO_I, zmap])
 
+    def _read_compiled(self, forces: np.ndarray, dt: np.ndarray, slot: np.ndarray) -> np.ndarray:
+        """`SensorChain.read` of every episode by `kernel.read_sensors` (the creep decay from numpy).
+
+        Args:
+            forces: [B, 44] cell forces (N). dt: [B, 1] time since the previous read (s).
+            slot: [B] each episode's read in the noise buffer.
+
+        Returns:
+            [B, 44] int32 raw counts.
+        """
+        sen, raw = self.sensor, np.empty(forces.shape, np.int32)
+        decay, sqrt_dt = sen.creep_decay(dt)[:, 0], np.sqrt(dt)[:, 0]
+        forces = np.ascontiguousarray(forces, dtype=np.float64)
+        kernel.read_sensors(sen.S, sen.Q, _FSAT, forces, decay, sqrt_dt, self._noise, slot, float(COUNTS_MAX), raw)
+        return raw
+
     def _step_compiled(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """`step` with the compiled kernels: two calls, numpy's tanh between them."""
         d, tac, sen = self.dyn, self.tactile, self.sensor

@@ -40,7 +40,7 @@ import os
 from .columns import *  # noqa: F401,F403  (the tables' columns, as before the split)
 from .columns import __all__ as _COLUMNS
 from .kernel_physics import advance, step_physics
-from .kernel_sense import step_sense
+from .kernel_sense import read_sensors, step_sense
 
 KERNELS = ("numba", "numpy")
 ENV_VAR = "HAPTIC_CLICK_KERNEL"
@@ -59,4 +59,4 @@ def resolve_kernel(kernel: str | None = None) -> str:
     return name
 
 
-__all__ = ["KERNELS", "ENV_VAR", "resolve_kernel", "advance", "step_physics", "step_sense", *_COLUMNS]
+__all__ = ["KERNELS", "ENV_VAR", "resolve_kernel", "advance", "step_physics", "step_sense", "read_sensors", *_COLUMNS]

@@ -109,6 +109,21 @@ def _sensor_row(S, Q, b, fsat, force, decay, sqrt_dt, white, walk, counts_max, r
 
 
 @njit(cache=True)
+def read_sensors(S, Q, fsat, force, decay, sqrt_dt, noise, slot, counts_max, raw):
+    """One read of every episode's sensor chain (`_sensor_row`): `SensorChain.read` compiled.
+
+    Args:
+        S, Q: the sensor tables (S updated). fsat: [44] the cells' saturation forces.
+        force: [B, 44] cell forces (N). decay: [B] creep decay 1 - exp(-dt / tau). sqrt_dt: [B].
+        noise: [B, R, 2, 44] standard normal draws read ahead; slot: [B] int64 each episode's read.
+        counts_max: the counts' range (float). raw: [B, 44] int32 out: the raw counts.
+    """
+    for b in range(force.shape[0]):
+        white, walk = noise[b, slot[b], 0], noise[b, slot[b], 1]
+        _sensor_row(S, Q, b, fsat, force[b], decay[b], sqrt_dt[b], white, walk, counts_max, raw[b])
+
+
+@njit(cache=True)
 def step_sense(
     flags,
     ints,
@@ -161,7 +176,10 @@ def step_sense(
     geo_f, fsat, geo_i, zmap = C[8:16], C[16:], CI[:22], CI[22:]
     ahead = noise.shape[1]
     force = np.empty(fsat.shape[0])
-    n_edges = int(zmap.max()) + 1
+    n_edges = zmap[0] + 1  # the distinct column edges: one more than the largest index
+    for e in zmap:  # a loop: numpy's array max would cost about a second more to compile
+        if e + 1 > n_edges:
+            n_edges = e + 1
     j = 0  # the running episodes in order: their rows of ztanh
     for b in range(flags.shape[0]):
         ints[b, EP_T] += 1

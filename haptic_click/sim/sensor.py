@@ -78,6 +78,10 @@ class SensorChain:
     creep = _row(3, "[B, 44] the creep (fraction of the load).")
     baseline = _row(4, "[B, 44] the baseline random walk (counts).")
 
+    def creep_decay(self, dt: np.ndarray) -> np.ndarray:
+        """[B, 1] the creep's step toward its target over `dt` [B, 1] seconds, ``1 - exp(-dt / tau)``."""
+        return 1.0 - np.exp(-dt / self.p["creep_tau"])
+
     def read(self, force: np.ndarray, dt: np.ndarray, noise: np.ndarray, walk: np.ndarray) -> np.ndarray:
         """Advance the chain by `dt` seconds and read raw counts.
 
@@ -94,7 +98,7 @@ class SensorChain:
         width = p["hysteresis"] * force
         self.play = np.clip(self.play, force - width, force + width)
         loaded = np.minimum(self.play, _FSAT)  # the cell saturates near 30 psi
-        self.creep += (p["creep"] * loaded - self.creep) * (1.0 - np.exp(-dt / p["creep_tau"]))
+        self.creep += (p["creep"] * loaded - self.creep) * self.creep_decay(dt)
         self.baseline += p["drift"] * np.sqrt(dt) * walk
         counts = p["offset"] + p["gain"] * _CPN * (loaded + self.creep) + self.baseline + p["noise"] * noise
         return np.clip(np.rint(counts), 0, COUNTS_MAX).astype(np.int32)
