@@ -11,7 +11,8 @@ numpy's tanh of the cover blur's arguments and exp of the creep decay's,
 then `step_sense` (the cell forces, the sensor chain, the normalisation,
 the expert labels and the episode records), over per-episode tables the
 callers allocate once (`FLAG_KEYS`, `INT_KEYS`, `TIME_KEYS` and the
-matrices of the parts). The kernels repeat the reference's floating-point
+matrices of the parts); `read_sensors` is the sensor chain alone (the reads
+of the grasp and hold at reset). The kernels repeat the reference's floating-point
 operations in the reference's order, so the episodes (frames, labels,
 truth) are the numpy result bit for bit. The two transcendental functions
 where numpy's SIMD loops and the C library differ in the last bit stay in

@@ -60,7 +60,7 @@ def _forces_row(G, b, bar, contact, ztanh, at, zmap, n_edges, wx, geo_f, geo_i, 
         o = 22 * f
         normal, torque = contact[b, f, 0], contact[b, f, 1]
         if bar:
-            slope = 12.0 * 1000.0 * torque / (normal * w**2)
+            slope = 12.0 * 1000.0 * torque / (normal * (w * w))
             wz0, wz1, wz2 = max(1.0 + slope * g0, 0.0), max(1.0 + slope * g1, 0.0), max(1.0 + slope * g2, 0.0)
             total = wz0 + wz1 + wz2
             wz0, wz1, wz2 = wz0 / total, wz1 / total, wz2 / total

@@ -58,8 +58,8 @@ class SensorChain:
         params: dict of stacked per-episode parameters ([B, 44] or [B, 1]).
         force0: [B, 44] cell forces at grasp (the chain starts settled on them).
 
-    This is the numpy reference (and the grasp and hold of every episode); the
-    compiled step reads and advances the same tables `S` and `Q`.
+    This is the numpy reference; the compiled step and the compiled kernel's
+    grasp and hold (`kernel.read_sensors`) read and advance the same tables `S` and `Q`.
     """
 
     ROW_STATE = ("p", "S", "Q")
