@@ -11,7 +11,8 @@ numpy's tanh of the cover blur's arguments and exp of the creep decay's,
 then `step_sense` (the cell forces, the sensor chain, the normalisation,
 the expert labels and the episode records), over per-episode tables the
 callers allocate once (`FLAG_KEYS`, `INT_KEYS`, `TIME_KEYS` and the
-matrices of the parts). The kernels repeat the reference's floating-point
+matrices of the parts); `read_sensors` is the sensor chain alone (the reads
+of the grasp and hold at reset). The kernels repeat the reference's floating-point
 operations in the reference's order, so the episodes (frames, labels,
 truth) are the numpy result bit for bit. The two transcendental functions
 where numpy's SIMD loops and the C library differ in the last bit stay in
@@ -40,7 +41,7 @@ import os
 from .columns import *  # noqa: F401,F403  (the tables' columns, as before the split)
 from .columns import __all__ as _COLUMNS
 from .kernel_physics import advance, step_physics
-from .kernel_sense import step_sense
+from .kernel_sense import read_sensors, step_sense
 
 KERNELS = ("numba", "numpy")
 ENV_VAR = "HAPTIC_CLICK_KERNEL"
@@ -59,4 +60,4 @@ def resolve_kernel(kernel: str | None = None) -> str:
     return name
 
 
-__all__ = ["KERNELS", "ENV_VAR", "resolve_kernel", "advance", "step_physics", "step_sense", *_COLUMNS]
+__all__ = ["KERNELS", "ENV_VAR", "resolve_kernel", "advance", "step_physics", "step_sense", "read_sensors", *_COLUMNS]
