@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import time
 import ipywidgets
 import numpy as np
 import plotly.graph_objects as go
@@ -452,7 +453,7 @@ def test_pca_paths_keep_the_paths_and_the_largest_spread():
 
 
 def test_figure_widgets_follow_the_output_width(monkeypatch):
-    monkeypatch.setattr(app_base, "RESIZE_AGAIN_S", None)  # the delayed second answer: not in a unit test
+    monkeypatch.setattr(app_base, "RESIZE_AGAIN_S", None)  # the delayed answers: not in a unit test
     fig = app_base.figure_widget(go.Figure(go.Scatter(y=[1, 2]), layout=dict(width=700)), height=300)
     assert fig.layout.width is None and fig.layout.autosize and fig.layout.height == 300
     assert fig._config["responsive"]
@@ -469,6 +470,19 @@ def test_figure_widgets_follow_the_output_width(monkeypatch):
     assert fig.layout.width is None and fig.layout.height == 200 and names(fig) == [None]
     stepper = apps.PolicyStepper("stirrer", QPolicy(), seed=2)
     assert stepper.fig.layout.width is None and stepper.fig._config["responsive"]
+
+
+def test_a_first_frame_is_answered_again_after_each_delay(monkeypatch):
+    monkeypatch.setattr(app_base, "RESIZE_AGAIN_S", (0.01, 0.05))
+    fig = app_base.figure_widget(go.Figure(go.Scatter(y=[1, 2])))
+    sent = []
+    fig._send_relayout_msg = lambda data, source_view_id=None: sent.append(data)
+    fig._js2py_traceDeltas = {"trace_deltas": [{"uid": t.uid} for t in fig.data], "trace_edit_id": 0}
+    for _ in range(200):  # the timers' threads, up to 2 s
+        if len(sent) == 3:
+            break
+        time.sleep(0.01)
+    assert sent == [{"autosize": True}] * 3
 
 
 def test_cursor_stays_inside_each_panel():

@@ -10,11 +10,13 @@ import threading
 import ipywidgets as W
 import plotly.graph_objects as go
 
-RESIZE_AGAIN_S: float | None = 1.0
-"""A view's first frame is answered twice: at once, and again this many seconds later (None: once).
+RESIZE_AGAIN_S: tuple[float, ...] | None = (1.0, 4.0, 10.0)
+"""A view's first frame is answered at once and again after each of these delays, in seconds
+(None: once).
 
 On a busy machine the first answer can reach a view before JupyterLab has laid
-its output out (seen once in the live tests); the second one finds it in place.
+its output out (seen in the live tests: once after 0 s, once after 1 s, with two test workers
+and a training job on 2 cores); a later one finds it in place.
 """
 
 
@@ -27,8 +29,8 @@ def figure_widget(fig: go.Figure | None = None, **layout) -> go.FigureWidget:
     window), and when a view reports its first frame (the trace deltas every
     view sends after drawing, tagged with the last edit it has seen: a new
     view repeats a tag already seen, an update brings a new one) the widget
-    asks the views to autosize again, now that they are in the page (and once
-    more `RESIZE_AGAIN_S` later). Updates cost no extra message.
+    asks the views to autosize again, now that they are in the page (and again
+    after each of `RESIZE_AGAIN_S`). Updates cost no extra message.
 
     Args:
         fig: the figure to start from (default: empty).
@@ -46,8 +48,8 @@ def figure_widget(fig: go.Figure | None = None, **layout) -> go.FigureWidget:
         tag = msg.get("trace_edit_id")
         if not seen or tag in seen:  # the first frame ever, or a new view of edits already drawn
             widget._send_relayout_msg({"autosize": True})
-            if RESIZE_AGAIN_S is not None:
-                timer = threading.Timer(RESIZE_AGAIN_S, widget._send_relayout_msg, args=({"autosize": True},))
+            for delay in RESIZE_AGAIN_S or ():
+                timer = threading.Timer(delay, widget._send_relayout_msg, args=({"autosize": True},))
                 timer.daemon = True
                 timer.start()
         seen.add(tag)
