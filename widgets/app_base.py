@@ -10,12 +10,12 @@ import threading
 import ipywidgets as W
 import plotly.graph_objects as go
 
-RESIZE_AGAIN_S: tuple[float, ...] | None = (1.0, 4.0, 10.0)
+RESIZE_AGAIN_S: tuple[float, ...] | None = (1.0, 3.0, 6.0, 12.0, 20.0)
 """A view's first frame is answered at once and again after each of these delays, in seconds
 (None: once).
 
 On a busy machine the first answer can reach a view before JupyterLab has laid
-its output out (seen in the live tests: once after 0 s, once after 1 s, with two test workers
+its output out (seen in the live tests: a figure left at 700 px after the 10 s answer, with two test workers
 and a training job on 2 cores); a later one finds it in place.
 """
 
