@@ -11,6 +11,7 @@ rotating frames) and the training time. Means over seeds; every run is kept in
     python bench/ablation_elbo.py --variants "paper ELBO (none)" "delta decoder"
     python bench/ablation_elbo.py --sizes     # latent and hidden sizes
     python bench/ablation_elbo.py --out ablation_pred.json --append --epochs 40 --variants "C0 + Laplace decoder"
+    python bench/ablation_elbo.py --out ablation_pred3.json --epochs 40 --lr 3e-3   # reproduce's ELBO step
 
 ``--append`` keeps the runs already in the results file and runs only the missing
 (knob, seed, variant, epochs) jobs, so a sweep can grow over sessions. "C0" is the best
@@ -99,6 +100,24 @@ VARIANTS.update(
         "C0 + Laplace decoder": ({**_C0[0], "observation_noise": "laplace"}, _C0[1]),
         "C0 + L2 frame overshooting 10": (_C0[0], {**_C0[1], "overshooting": 10, "overshooting_loss": "l2"}),
         "C0 + reward weight 200": (_C0[0], {**_C0[1], "reward_weight": 200.0}),
+        **{
+            f"C0 + L2 frame overshooting 10 from {n} starts": (
+                _C0[0],
+                {**_C0[1], "overshooting": 10, "overshooting_loss": "l2", "overshooting_starts": n},
+            )
+            for n in (8, 16)
+        },
+        "ours + cosine step": (_OURS[0], {**_OURS[1], "lr_schedule": "cosine"}),
+        "C0 + L2 frame overshooting 10 from 8 starts + cosine step": (
+            _C0[0],
+            {
+                **_C0[1],
+                "overshooting": 10,
+                "overshooting_loss": "l2",
+                "overshooting_starts": 8,
+                "lr_schedule": "cosine",
+            },
+        ),
         "C0 + Laplace + change gate": ({**_C0[0], "observation_noise": "laplace", "change_gate": True}, _C0[1]),
         "C0 + Laplace + change gate + L2 frame overshooting 5": (
             {**_C0[0], "observation_noise": "laplace", "change_gate": True},
@@ -160,7 +179,7 @@ def rollout_diagnostics(model, data, horizons=(1, 5, 10)) -> dict:
 
 
 def job(args) -> dict:
-    knob, seed, name, model_kw, cfg_kw, epochs = args
+    knob, seed, name, model_kw, cfg_kw, epochs, lr = args
     import torch
 
     torch.set_num_threads(1)
@@ -183,7 +202,7 @@ def job(args) -> dict:
         )
         t0 = time.perf_counter()
         hist = hc.train_elbo(
-            model, train, val, hc.ELBOConfig(epochs=epochs, patience=None, seed=seed, **cfg_kw), progress=False
+            model, train, val, hc.ELBOConfig(epochs=epochs, patience=None, seed=seed, lr=lr, **cfg_kw), progress=False
         )
     t = 0.0 if hist is None else time.perf_counter() - t0
     err = prediction_error(model, val)
@@ -200,6 +219,7 @@ def job(args) -> dict:
         "model": model_kw,
         "config": cfg_kw,
         "epochs": epochs,
+        "lr": lr,
         "diagnostics": diag,
     }
 
@@ -209,6 +229,7 @@ def main() -> None:
     ap.add_argument("--knobs", nargs="+", default=["stirrer", "speaker", "fan"], help="knobs to run")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="seeds (new data and models)")
     ap.add_argument("--epochs", type=int, default=100, help="training epochs (no early stopping)")
+    ap.add_argument("--lr", type=float, default=None, help="Adam's step (default: ELBOConfig's, 1e-3)")
     ap.add_argument("--variants", nargs="+", help="a subset of the variants (default: all)")
     ap.add_argument("--sizes", action="store_true", help="sweep latent_dim x hidden_dim instead")
     ap.add_argument("--workers", type=int, default=2, help="parallel processes")
@@ -226,7 +247,7 @@ def main() -> None:
         raise SystemExit(f"unknown variants {sorted(unknown)}; choose from {list(table)}")
     # seed by seed, so that a run cut short still has every row for its first seeds
     jobs = [
-        (k, s, n, *((table[n]) if n in table else ({}, {})), args.epochs)
+        (k, s, n, *((table[n]) if n in table else ({}, {})), args.epochs, args.lr)
         for s in args.seeds
         for k in args.knobs
         for n in list(REFERENCES) + names
@@ -238,9 +259,10 @@ def main() -> None:
         old = json.loads(out.read_text())
         for r in old["runs"]:
             r.setdefault("epochs", old["args"]["epochs"])
+            r.setdefault("lr", None)
         runs = old["runs"]
-        done = {(r["knob"], r["seed"], r["variant"], r["epochs"]) for r in runs}
-        jobs = [j for j in jobs if (j[0], j[1], j[2], j[-1]) not in done]
+        done = {(r["knob"], r["seed"], r["variant"], r["epochs"], r["lr"]) for r in runs}
+        jobs = [j for j in jobs if (j[0], j[1], j[2], j[-2], j[-1]) not in done]
     names = list(dict.fromkeys(names + [r["variant"] for r in runs if r["variant"] not in REFERENCES]))
     n_jobs = len(runs) + len(jobs)
 
@@ -271,7 +293,7 @@ def main() -> None:
     summary = save(partial=False)
     print(f"{'variant':40s} " + " ".join(f"{k + ' 1/5/10, probe':>32s}" for k in args.knobs) + "   time")
     for name, cells in summary.items():
-        times = [r["time_s"] for r in runs if r["variant"] == name]
+        times = [r["time_s"] for r in runs if r["variant"] == name.split(" @ lr ")[0]]
         print(
             f"{name:40s} "
             + " ".join(f"{cells.get(k, '-'):>32s}" for k in args.knobs)
@@ -281,18 +303,20 @@ def main() -> None:
 
 
 def summarise(runs: list[dict], names: list[str], knobs: list[str]) -> dict:
-    """``{variant: {knob: "e1 / e5 / e10, probe (n seeds)"}}``: means over the runs there are."""
+    """``{variant: {knob: "e1 / e5 / e10, probe (n seeds)"}}``: means over the runs there are
+    (a variant trained at another Adam step than the default is its own row, "name @ lr x")."""
     summary = {}
-    for name in names:
+    rows = dict.fromkeys((n, r.get("lr")) for n in names for r in runs if r["variant"] == n)
+    for name, lr in rows:
         cells = {}
         for k in knobs:
-            rs = [r for r in runs if r["variant"] == name and r["knob"] == k]
+            rs = [r for r in runs if r["variant"] == name and r.get("lr") == lr and r["knob"] == k]
             if not rs:
                 continue
             e = [sum(r["prediction"][h][0] for r in rs) / len(rs) for h in ("1", "5", "10")]
             p = sum(r["probe"] for r in rs) / len(rs)
             cells[k] = f"{e[0]:.3f} / {e[1]:.3f} / {e[2]:.3f}, {p:.3f} ({len(rs)} seeds)"
-        summary[name] = cells
+        summary[name if lr is None else f"{name} @ lr {lr:g}"] = cells
     return summary
 
 

@@ -121,8 +121,31 @@ def test_frame_overshooting_scores_the_frames_predict_gives(loss_kind):
     assert torch.allclose(got, want / 2, rtol=1e-4)
 
 
+def test_sampled_overshooting_starts_estimate_the_full_sum_without_bias():
+    """Every start kept gives the full term exactly; n < T random starts, scaled by T / n, average to it."""
+    batch = _batch(b=2, t=8)
+    batch["mask"][1, 6:] = False  # a shorter sequence: its padded starts count as nothing
+    m = _model(decoder_reads_frame=True)
+    noise = torch.zeros(2, 8, 4)
+
+    def term(starts, generator=None):
+        cfg = hc.ELBOConfig(
+            overshooting=3, overshooting_target="frame", overshooting_loss="l2", overshooting_starts=starts
+        )
+        return m.elbo(batch, generator, cfg.loss_options(0), noise=noise)["overshoot_loglik"]
+
+    with torch.no_grad():
+        full = term(None)
+        assert torch.equal(term(8), full) and torch.equal(term(50), full)
+        g = torch.Generator().manual_seed(3)
+        draws = torch.stack([term(3, g) for _ in range(4000)])
+    assert not torch.allclose(draws[0], draws[1])  # the starts are drawn anew each call
+    assert torch.allclose(draws.mean(0), full, rtol=0.03)
+
+
 def test_new_settings_are_validated():
     for bad in (
+        dict(overshooting_starts=0),
         dict(overshooting_target="frames"),
         dict(overshooting_loss="l1"),
         dict(kl_balance=1.0),

@@ -77,6 +77,22 @@ def test_same_seed_same_curve_and_options_are_honoured():
     assert max(h["train"]["grad_norm"]) < 1e6
 
 
+def test_cosine_schedule_lowers_the_step_epoch_by_epoch():
+    data = make_data(n=4)
+    cfg = ELBOConfig(epochs=4, batch_size=4, lr=1e-2, seed=0, lr_schedule="cosine")
+    assert [cfg.epoch_lr(1e-2, e) for e in range(4)] == pytest.approx(
+        [1e-2, 0.5e-2 * (1 + 0.5**0.5), 0.5e-2, 0.5e-2 * (1 - 0.5**0.5)]
+    )
+    cosine = train_elbo(tiny_pomdp(seed=1), data, config=cfg, progress=False)
+    assert cosine["lr"] == pytest.approx([cfg.epoch_lr(1e-2, e) for e in range(4)])
+    flat = train_elbo(tiny_pomdp(seed=1), data, config=dataclasses.replace(cfg, lr_schedule="constant"), progress=False)
+    assert flat["lr"] == [1e-2] * 4
+    assert flat["train"]["loss"][0] == cosine["train"]["loss"][0]  # the same first epoch
+    assert flat["train"]["loss"][1:] != cosine["train"]["loss"][1:]
+    with pytest.raises(ValueError, match="lr_schedule"):
+        dataclasses.replace(cfg, lr_schedule="linear").validate()
+
+
 def test_adadelta_and_baselines_train():
     data = make_data()
     for model in (tiny_pomdp(), NonRecurrent(D, A, latent_dim=4, hidden_dim=16)):

@@ -36,6 +36,7 @@ from ..models.base import batch_mask
 from ..models.elbo import OVERSHOOT_LOSSES, OVERSHOOT_TARGETS, ELBOOptions
 
 OPTIMIZERS = ("adam", "adadelta")
+LR_SCHEDULES = ("constant", "cosine")
 _DEFAULT_LR = {"adam": 1e-3, "adadelta": 1.0}
 
 
@@ -59,6 +60,9 @@ class ELBOConfig:
     """``"adam"`` or ``"adadelta"`` (the paper's)."""
     lr: float | None = None
     """Learning rate; ``None`` = 1e-3 for Adam, 1.0 for AdaDelta."""
+    lr_schedule: str = "constant"
+    """``"constant"``, or ``"cosine"``: the step falls from `lr` to 0 over `epochs` along half a
+    cosine (set at the start of each epoch), so that a large early step need not stay large at the end."""
     weight_decay: float = 0.0
     """L2 weight decay of the optimiser."""
     patience: int | None = 20
@@ -85,6 +89,10 @@ class ELBOConfig:
     """How the ``"frame"`` target is scored: ``"gaussian"`` (its log-density) or ``"l2"`` (the L2
     error of the predicted frame, in units of its predicted std: what Table I measures; its
     minimiser is a median, so rare changes are not smeared over every step)."""
+    overshooting_starts: int | None = None
+    """Roll the ``"frame"`` multi-step loss out from this many random start times per sequence and
+    batch (an unbiased estimate of the sum over every start, at ``n / T`` of its cost); ``None`` =
+    every start."""
     kl_balance: float = 0.0
     """KL balancing ``alpha`` (later work, DreamerV2; 0 = off): ``alpha`` of the transition KL
     trains the prior towards the posterior and is never clamped by `free_nats`, ``1 - alpha``
@@ -101,6 +109,8 @@ class ELBOConfig:
         """Raise ``ValueError`` on an impossible setting."""
         if self.optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         if self.epochs < 0 or self.batch_size < 1:
             raise ValueError("epochs must be >= 0 and batch_size >= 1")
         if self.patience is not None and self.patience < 1:
@@ -113,10 +123,18 @@ class ELBOConfig:
             )
         if self.overshooting_loss not in OVERSHOOT_LOSSES:
             raise ValueError(f"overshooting_loss must be one of {OVERSHOOT_LOSSES}, got {self.overshooting_loss!r}")
+        if self.overshooting_starts is not None and self.overshooting_starts < 1:
+            raise ValueError(f"overshooting_starts must be >= 1 or None, got {self.overshooting_starts}")
         if not 0 <= self.kl_balance < 1:
             raise ValueError(f"kl_balance must be in [0, 1), got {self.kl_balance}")
         if not (self.reward_weight >= 0 and math.isfinite(self.reward_weight)):
             raise ValueError(f"reward_weight must be a finite number >= 0, got {self.reward_weight}")
+
+    def epoch_lr(self, lr: float, epoch: int) -> float:
+        """The optimiser's step in a 0-based epoch, from its initial step `lr` and `lr_schedule`."""
+        if self.lr_schedule == "cosine":
+            return 0.5 * lr * (1.0 + math.cos(math.pi * epoch / max(self.epochs, 1)))
+        return lr
 
     def loss_options(self, epoch: int) -> ELBOOptions:
         """Loss switches for a 0-based epoch (KL weight after annealing)."""
@@ -132,6 +150,7 @@ class ELBOConfig:
             self.kl_balance,
             self.overshooting_target,
             self.overshooting_loss,
+            self.overshooting_starts,
         )
 
 
@@ -191,7 +210,8 @@ def train_elbo(
     Returns:
         History: ``epoch`` (list), ``train`` and ``val`` (dicts of per-epoch
         lists of every term, ``loss`` included; ``val`` empty without data),
-        ``kl_weight``, ``time_s``, ``best_epoch``, ``stopped_early``, ``config``.
+        ``kl_weight``, ``lr`` (the optimiser's step in each epoch), ``time_s``, ``best_epoch``,
+        ``stopped_early``, ``config``.
 
     Raises:
         TrainingError: on a non-finite loss or gradient; the model is restored
@@ -213,7 +233,7 @@ def train_elbo(
         if problem:
             warnings.warn(ScaleWarning(f"{role} data: {problem}"), stacklevel=2)
     history: dict[str, Any] = {
-        "epoch": [], "train": {}, "val": {}, "kl_weight": [], "time_s": [],
+        "epoch": [], "train": {}, "val": {}, "kl_weight": [], "lr": [], "time_s": [],
         "best_epoch": None, "stopped_early": False, "config": dataclasses.asdict(cfg),
     }  # fmt: skip
     params = [p for p in model.parameters() if p.requires_grad]
@@ -243,6 +263,8 @@ def train_elbo(
     for epoch in bar:
         start = time.perf_counter()
         options = cfg.loss_options(epoch)
+        for group in optimizer.param_groups:
+            group["lr"] = cfg.epoch_lr(lr, epoch)
         model.train()
         terms = _run_epoch(model, train, cfg, options, generator, optimizer, epoch, fail)
         val_terms = {}
@@ -254,6 +276,7 @@ def train_elbo(
         good_state = copy.deepcopy(model.state_dict())
         history["epoch"].append(epoch + 1)
         history["kl_weight"].append(options.kl_weight)
+        history["lr"].append(optimizer.param_groups[0]["lr"])
         history["time_s"].append(time.perf_counter() - start)
         for key, values in (("train", terms), ("val", val_terms)):
             for k, v in values.items():

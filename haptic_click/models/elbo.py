@@ -43,6 +43,10 @@ class ELBOOptions(LossOptions):
     without gradient): the L2 error Table I reports, whose minimiser is the conditional
     spatial median, so a change that comes on few steps (a sensor that holds its value
     between updates) is predicted as none, as persistence does, not spread as a mean."""
+    overshoot_starts: int | None = None
+    """Roll the ``"frame"`` overshooting out from this many start times per sequence, drawn
+    uniformly without replacement each batch, and scale the sum by ``T / n`` (an unbiased
+    estimate of the sum over every start at ``n / T`` of its cost); ``None`` = every start."""
 
 
 def sequence_elbo(
@@ -125,6 +129,7 @@ def sequence_elbo(
             transition,
             decoder,
             opts,
+            generator,
         )
     else:
         overshoot = _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob, opts)
@@ -174,7 +179,7 @@ def _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob
     return total / horizon
 
 
-def _overshoot_frames(states, frames, is_delta, action_onehot, mask, transition, decoder, opts):
+def _overshoot_frames(states, frames, is_delta, action_onehot, mask, transition, decoder, opts, generator=None):
     """Multi-step loss on the frames: ``mean_{k=1..K} log N(o_{t+k}; o_hat_{t+k}, var_{t+k})``.
 
     ``o_hat_{t+k}`` is what `predict` gives from ``s_t``: the decoded frame of ``f_mu^k(s_t)``,
@@ -182,7 +187,8 @@ def _overshoot_frames(states, frames, is_delta, action_onehot, mask, transition,
     variances add; the decoder reads ``o_hat_{t+k-1}`` (``o_t`` first). The stds enter without
     gradient: this term trains the predicted means, and the decoder cannot escape it by
     widening its std (measured: with the gradient it doubles ``g_sigma`` and stops predicting
-    any change). Summed over valid ``t``; ``[B]``.
+    any change). Summed over valid ``t`` (or estimated from ``opts.overshoot_starts`` random
+    starts per sequence, drawn with ``generator``); ``[B]``.
     """
     b, t, d = frames.shape
     horizon = int(opts.overshoot_horizon)
@@ -191,20 +197,38 @@ def _overshoot_frames(states, frames, is_delta, action_onehot, mask, transition,
     a_pad = torch.cat([action_onehot, action_onehot[:, -1:].expand(b, horizon, -1)], 1)
     o_pad = torch.cat([frames, frames.new_zeros(b, horizon, d)], 1)
     m_pad = torch.cat([mask, mask.new_zeros(b, horizon)], 1)
-    z, total = states, states.new_zeros(b)
-    frame, var = frames, frames.new_zeros(())
+    starts, scale = _starts(b, t, getattr(opts, "overshoot_starts", None), generator, states.device)
+
+    def at(x, k):  # x[:, t + k] for every start t kept
+        if starts is None:
+            return x[:, k : k + t]
+        return x.gather(1, (starts + k).unsqueeze(-1).expand(-1, -1, x.shape[-1]))
+
+    z, total = at(states, 0), states.new_zeros(b)
+    frame, var = at(frames, 0), frames.new_zeros(())
     for k in range(1, min(horizon, t - 1) + 1):  # later k have no target in this batch
-        z = transition(z, a_pad[:, k : k + t])[0]
+        z = transition(z, at(a_pad, k))[0]
         mean, std = decoder(z, frame)
         std = std.detach()
         if is_delta:
             frame, var = frame + mean, var + std * std
         else:
             frame, var = mean, std * std
+        target = at(o_pad, k)
         if getattr(opts, "overshoot_loss", "gaussian") == "l2":
-            err = torch.linalg.vector_norm(o_pad[:, k : k + t] - frame, dim=-1)
+            err = torch.linalg.vector_norm(target - frame, dim=-1)
             ll = -err * (d / var.expand_as(frame).sum(-1)).sqrt() * d**0.5
         else:
-            ll = gaussian_log_prob(o_pad[:, k : k + t], frame, var.sqrt())
-        total = total + torch.where(m_pad[:, k : k + t], ll, ll.new_zeros(())).sum(1)
-    return total / horizon
+            ll = gaussian_log_prob(target, frame, var.sqrt())
+        valid = at(m_pad.unsqueeze(-1), k).squeeze(-1)
+        total = total + torch.where(valid, ll, ll.new_zeros(())).sum(1)
+    return total * scale / horizon
+
+
+def _starts(b, t, n, generator, device):
+    """``n`` distinct start times per row, uniform (``[B, n]``), and the scale ``t / n`` of their
+    sum; ``(None, 1.0)`` for every start."""
+    if n is None or n >= t:
+        return None, 1.0
+    keys = torch.rand(b, t, generator=generator, device=device)
+    return keys.argsort(dim=1)[:, :n], t / n
