@@ -10,12 +10,14 @@ the file within its time budget.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -737,3 +739,30 @@ def test_stale_normaliser_beside_a_run_is_refused(run_dir, tmp_path, capsys):
     rc, _, err = in_process(["evaluate", "prediction", "--run", run], capsys)
     assert_clean_error(rc, err)
     assert "normaliser.json is not part of the run" in err
+
+
+def test_reproduce_prediction_ours_trains_the_best_predictor(tmp_path, monkeypatch, capsys):
+    """``--prediction-ours`` hands `reproduce` ours as `prediction_ours()` says; without it, the default ours."""
+    import haptic_click.reproduce.pipeline as pipeline
+    from haptic_click.reproduce import ReproduceConfig, prediction_ours
+
+    seen = []
+
+    def fake_reproduce(cfg, out, force=False, progress=True):
+        seen.append(cfg)
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "tables.md").write_text("tables\n")
+        return {"wall_time_s": 0.0}
+
+    monkeypatch.setattr(pipeline, "reproduce", fake_reproduce)
+    for extra in ([], ["--prediction-ours"]):
+        rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--epochs", 3, *extra], capsys)
+        assert rc == 0, err
+    plain, pred = seen
+    assert plain == dataclasses.replace(ReproduceConfig.preset(True), elbo=dataclasses.replace(plain.elbo, epochs=3))
+    want = dataclasses.replace(ReproduceConfig.preset(True), **prediction_ours())
+    assert pred == dataclasses.replace(want, elbo=dataclasses.replace(want.elbo, epochs=3))
+    assert pred.ours_elbo(0).overshooting == 10 and pred.ours_elbo(0).lr_schedule == "cosine"
+    assert pred.ours_model(44, 3, 0).config["decoder_reads_frame"] and not plain.ours_model(44, 3, 0).config.get(
+        "decoder_reads_frame", False
+    )

@@ -117,6 +117,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--episodes", type=pos_int, help="evaluation episodes per cell (override)")
     r.add_argument("--epochs", type=pos_int, help="training epochs (override; for smoke tests)")
     r.add_argument("--q-iterations", type=pos_int, help="Algorithm 1 iterations (override)")
+    r.add_argument(
+        "--prediction-ours",
+        action="store_true",
+        help="train ours as the best predictor measured (reproduce.prediction_ours(): below persistence, "
+        "worse stop policies on two knobs)",
+    )
     r.add_argument("--force", action="store_true")
     r.add_argument("--quiet", action="store_true")
     v = sub.add_parser("view", help="3D viewer of episodes (viser, 127.0.0.1)")

@@ -11,7 +11,7 @@
 
 from __future__ import annotations
 
-from .config import ReproduceConfig
+from .config import ReproduceConfig, prediction_ours
 from .folders import POLICIES, checkpoint_dir, load_policy
 from .pipeline import (
     best_oracle,
@@ -42,6 +42,7 @@ __all__ = [
     "fit_policies",
     "knob_data",
     "load_policy",
+    "prediction_ours",
     "reproduce",
     "run_knob",
     "tables_markdown",

@@ -26,9 +26,10 @@ class ReproduceConfig:
     """Closed-loop evaluation episodes per cell and seed."""
     elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=40, patience=None, lr=3e-3))
     """Training of the representations (ours adds the `ours_*` helpers; `ours_paper` uses it as is):
-    40 epochs at Adam's 3e-3. 40 epochs at 1e-3 stop far from convergence (ours' "clicked yet" probe
-    0.91 on the speaker); 100 at 1e-3 with early stopping cost 2.2x the CPU and gave worse speaker
-    policies on the tune stream (79-81 % against 88 %, `bench/ablation_quick.py`)."""
+    40 epochs at Adam's 3e-3 (`prediction_ours` adds a cosine decay). 40 epochs at 1e-3 stop far
+    from convergence (ours' "clicked yet" probe 0.91 on the speaker); 100 at 1e-3 with early
+    stopping cost 2.2x the CPU and gave worse speaker policies on the tune stream (79-81 % against
+    88 %, `bench/ablation_quick.py`)."""
     ours_free_nats: float = 3.0
     """Free nats of ours' KL terms (a later-work helper, chosen by the ablation; 0 = the paper's ELBO)."""
     ours_identity_init: bool = True
@@ -43,7 +44,8 @@ class ReproduceConfig:
     """Ours' recognition LSTM also reads the change of the frame o_t - o_{t-1} (the paper: o_t only)."""
     ours_decoder_reads_frame: bool = False
     """Ours' decoder also reads the previous frame, p(o_t | s_t, o_{t-1}) (`HapticPOMDP`'s
-    ``decoder_reads_frame``; rollouts feed it their own predictions). False = today's ours."""
+    ``decoder_reads_frame``; rollouts feed it their own predictions). False = today's ours
+    (`prediction_ours` turns it on)."""
     ours_persistence_init: bool = False
     """Ours' delta decoder starts at "no change" (`HapticPOMDP`'s ``persistence_init``)."""
     ours_overshooting: int = 0
@@ -52,6 +54,12 @@ class ReproduceConfig:
     ours_overshooting_target: str = "step"
     """What ours' multi-step loss scores when `ours_overshooting` > 0 (`ELBOConfig.overshooting_target`):
     "frame" = the predicted frames o_t + decoded changes, what Table I measures."""
+    ours_overshooting_loss: str = "gaussian"
+    """How ours' multi-step loss scores a predicted frame (`ELBOConfig.overshooting_loss`): "gaussian"
+    its log-density, "l2" its L2 error in units of its predicted std (what Table I measures)."""
+    ours_overshooting_starts: int | None = None
+    """Random start times per sequence of ours' multi-step loss (`ELBOConfig.overshooting_starts`;
+    None = every start: 2-4x the training time of 8, and no better on the seed-0 ablation)."""
     q: QConfig = field(
         default_factory=lambda: QConfig(gamma=0.98, ensemble=5, ensemble_training="joint", deviation_done=True)
     )
@@ -101,7 +109,12 @@ class ReproduceConfig:
         """The ELBO training of `ours`: `elbo` with ours' free nats and reward weight."""
         extra = {}
         if self.ours_overshooting:  # 0: whatever `elbo` says (off by default)
-            extra = {"overshooting": self.ours_overshooting, "overshooting_target": self.ours_overshooting_target}
+            extra = {
+                "overshooting": self.ours_overshooting,
+                "overshooting_target": self.ours_overshooting_target,
+                "overshooting_loss": self.ours_overshooting_loss,
+                "overshooting_starts": self.ours_overshooting_starts,
+            }
         return dataclasses.replace(
             self.elbo, seed=seed, free_nats=self.ours_free_nats, reward_weight=self.ours_reward_weight, **extra
         )
@@ -122,3 +135,24 @@ class ReproduceConfig:
         if seeds is not None:
             base = dataclasses.replace(base, seeds=tuple(seeds))
         return dataclasses.replace(base, **overrides)
+
+
+def prediction_ours() -> dict:
+    """`ReproduceConfig` overrides of the best *predictor* measured, as new objects on each call.
+
+    Seed 0 of `bench/ablation_elbo.py`: below `last_frame` and the LSTM at 1, 5 and 10 steps on
+    every knob, "clicked yet" probe 0.96-0.99. The decoder reads the last frame and starts at
+    "no change", a 10-step L2 loss scores the predicted frames from 8 random starts per sequence,
+    and Adam's 3e-3 falls to 0 along a cosine (for every representation). Not the default: its
+    stop policies were worse on the stirrer and the speaker (seed 0, "tune" stream,
+    `bench/compare_runs.py`). Use ``ReproduceConfig.preset(quick, **prediction_ours())``.
+    """
+    return {
+        "ours_decoder_reads_frame": True,
+        "ours_persistence_init": True,
+        "ours_overshooting": 10,
+        "ours_overshooting_target": "frame",
+        "ours_overshooting_loss": "l2",
+        "ours_overshooting_starts": 8,
+        "elbo": ELBOConfig(epochs=40, patience=None, lr=3e-3, lr_schedule="cosine"),
+    }
