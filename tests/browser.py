@@ -377,11 +377,20 @@ class JupyterLab:
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(json.dumps(values))
         self._env = {**os.environ, "JUPYTER_RUNTIME_DIR": str(self._state / "runtime"), **(env or {})}
+        base = Path(sys.base_prefix) / "share" / "jupyter"
+        if (
+            sys.prefix != sys.base_prefix
+            and base.is_dir()
+            and any(p.startswith(sys.base_prefix) and p.endswith("site-packages") for p in sys.path)
+        ):
+            # a venv made with --system-site-packages imports the base's packages but would miss
+            # their JupyterLab extensions (the widget managers), kept under the base's share/jupyter
+            paths = [p for p in self._env.get("JUPYTER_PATH", "").split(os.pathsep) if p]
+            self._env["JUPYTER_PATH"] = os.pathsep.join([*paths, str(base)])
         self._cmd = [
             sys.executable,
             "-m",
-            "jupyter",
-            "lab",
+            "jupyterlab",  # not ``jupyter lab``: that runs the first jupyter-lab on PATH, maybe another Python's
             "--no-browser",
             "--expose-app-in-browser",
             "--ServerApp.ip=127.0.0.1",
