@@ -216,7 +216,7 @@ def check_widths(browser: Chromium, cell: str) -> None:
             # known, NOT a layout race: under load plotly's 5 MB widget ESM (imported afresh per figure) can take
             # over 2 s, anywidget 0.11 then fails the model ("[anywidget] Failed to initialize model.") and drops
             # every later kernel message to it: no autosize answer ever arrives, and the figure stops updating
-            pytest.xfail(f"known layout race under load: a figure left at plotly's 700 px: {widths}")
+            pytest.xfail(f"known under load: anywidget's 2 s model-init timeout left a figure at 700 px: {widths}")
         raise AssertionError(f"figures not as wide as their place in the output: {widths}")
 
 
