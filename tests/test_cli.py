@@ -759,7 +759,8 @@ def test_reproduce_prediction_ours_trains_the_best_predictor(tmp_path, monkeypat
         rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--epochs", 3, *extra], capsys)
         assert rc == 0, err
     plain, pred = seen
-    assert plain == dataclasses.replace(ReproduceConfig.preset(True), elbo=dataclasses.replace(plain.elbo, epochs=3))
+    base = ReproduceConfig.preset(True)
+    assert plain == dataclasses.replace(base, elbo=dataclasses.replace(base.elbo, epochs=3))
     want = dataclasses.replace(ReproduceConfig.preset(True), **prediction_ours())
     assert pred == dataclasses.replace(want, elbo=dataclasses.replace(want.elbo, epochs=3))
     assert pred.ours_elbo(0).overshooting == 10 and pred.ours_elbo(0).lr_schedule == "cosine"
