@@ -140,12 +140,13 @@ class ReproduceConfig:
 def prediction_ours() -> dict:
     """`ReproduceConfig` overrides of the best *predictor* measured, as new objects on each call.
 
-    Seed 0 of `bench/ablation_elbo.py`: below `last_frame` and the LSTM at 1, 5 and 10 steps on
-    every knob, "clicked yet" probe 0.96-0.99. The decoder reads the last frame and starts at
-    "no change", a 10-step L2 loss scores the predicted frames from 8 random starts per sequence,
-    and Adam's 3e-3 falls to 0 along a cosine (for every representation). Not the default: its
-    stop policies were worse on the stirrer and the speaker (seed 0, "tune" stream,
-    `bench/compare_runs.py`). Use ``ReproduceConfig.preset(quick, **prediction_ours())``.
+    Below `last_frame` at 1, 5 and 10 steps on every knob for seeds 0-2 (`bench/ablation_elbo.py`,
+    `bench/compare_runs.py`), "clicked yet" probe 0.94-0.99. The decoder reads the last frame and
+    starts at "no change", a 10-step L2 loss scores the predicted frames from 8 random starts per
+    sequence, and the default ELBO step falls to 0 along a cosine (for every representation, the
+    LSTM included, which then predicts as well at 10 steps). Not the default: its stop policies
+    lost 10-12 points on the speaker (seeds 0-1, "tune" stream, `bench/compare_runs.py`).
+    Use ``ReproduceConfig.preset(quick, **prediction_ours())``.
     """
     return {
         "ours_decoder_reads_frame": True,
@@ -154,5 +155,5 @@ def prediction_ours() -> dict:
         "ours_overshooting_target": "frame",
         "ours_overshooting_loss": "l2",
         "ours_overshooting_starts": 8,
-        "elbo": ELBOConfig(epochs=40, patience=None, lr=3e-3, lr_schedule="cosine"),
+        "elbo": dataclasses.replace(ReproduceConfig().elbo, lr_schedule="cosine"),
     }
