@@ -145,7 +145,8 @@ def test_sampled_overshooting_starts_estimate_the_full_sum_without_bias():
 
 def test_new_settings_are_validated():
     for bad in (
-        dict(overshooting_starts=0),
+        dict(overshooting_starts=0, overshooting_target="frame"),
+        dict(overshooting_starts=4),  # the "step" target would ignore it
         dict(overshooting_target="frames"),
         dict(overshooting_loss="l1"),
         dict(kl_balance=1.0),

@@ -125,6 +125,10 @@ class ELBOConfig:
             raise ValueError(f"overshooting_loss must be one of {OVERSHOOT_LOSSES}, got {self.overshooting_loss!r}")
         if self.overshooting_starts is not None and self.overshooting_starts < 1:
             raise ValueError(f"overshooting_starts must be >= 1 or None, got {self.overshooting_starts}")
+        if self.overshooting_starts is not None and self.overshooting_target != "frame":
+            raise ValueError(
+                'overshooting_starts applies to overshooting_target="frame" only (the "step" loss uses every start)'
+            )
         if not 0 <= self.kl_balance < 1:
             raise ValueError(f"kl_balance must be in [0, 1), got {self.kl_balance}")
         if not (self.reward_weight >= 0 and math.isfinite(self.reward_weight)):
