@@ -293,7 +293,8 @@ def main() -> None:
     summary = save(partial=False)
     print(f"{'variant':40s} " + " ".join(f"{k + ' 1/5/10, probe':>32s}" for k in args.knobs) + "   time")
     for name, cells in summary.items():
-        times = [r["time_s"] for r in runs if r["variant"] == name.split(" @ lr ")[0]]
+        variant, _, lr = name.partition(" @ lr ")
+        times = [r["time_s"] for r in runs if r["variant"] == variant and r["lr"] == (float(lr) if lr else None)]
         print(
             f"{name:40s} "
             + " ".join(f"{cells.get(k, '-'):>32s}" for k in args.knobs)
