@@ -12,7 +12,9 @@ fresh episodes of the "tune" stream (never the ones `reproduce` reports):
   (and beside ours' mean), to see whether the click is lost in the latent or earlier;
 - `GRU on raw frames`: a recurrent click detector trained on the frames and their changes with
   the simulator's labels (the same training split): what the frames themselves allow with this
-  much data. Also a diagnostic.
+  much data. Also a diagnostic. `--gru-hidden` sets its width; `--gru-episodes N` adds a row
+  trained instead on N freshly collected labelled episodes (N/2 successes, N/2 failures, seeds
+  never used by the dataset or the tune stream): what more data would allow.
 
 Each detector stops where its probability first exceeds 0.5, 0.8 and 0.95 (all reported: one false
 alarm ends an episode, so the best threshold is above 0.5).
@@ -20,7 +22,8 @@ alarm ends an episode, so the best threshold is above 0.5).
 The gap between `ours` and the probes is Q-learning's; the gap between the probes and the GRU is
 the representation's. Prints a table and writes JSON (`--out`); asserts nothing.
 
-    python bench/diagnose_click.py RUN [--knobs speaker] [--seed 0] [--episodes 400]
+    python bench/diagnose_click.py RUN [--knobs speaker] [--seed 0] [--episodes 400] [--gru-hidden 64]
+        [--gru-episodes 4000]
 """
 
 from __future__ import annotations
@@ -137,7 +140,7 @@ class GRUDetector:
         return torch.sigmoid(lg[:, 0]).numpy()[:, None]
 
 
-def diagnose(run: Path, knob: str, seed: int, episodes: int) -> dict:
+def diagnose(run: Path, knob: str, seed: int, episodes: int, gru_hidden: int = 64, gru_episodes: int = 0) -> dict:
     import torch
 
     from haptic_click.store.checkpoint import load_checkpoint, load_q
@@ -164,13 +167,25 @@ def diagnose(run: Path, knob: str, seed: int, episodes: int) -> dict:
         probe = fit_probe(feats[rotating], labels[rotating].astype(int), kind="classification", seed=seed)
         online = FilterFeatures(model, kind)
         detectors[name] = (online, online.reset, lambda f, p=probe: p.predict_proba(f)[:, 1])
-    gru = GRUDetector(train.obs_dim, seed=seed).fit(train, labels, rotating, seed=seed)
+    gru = GRUDetector(train.obs_dim, hidden=gru_hidden, seed=seed).fit(train, labels, rotating, seed=seed)
     detectors["GRU on raw frames"] = (gru, gru.reset, lambda f: f[:, 0])
+    if gru_episodes:
+        from haptic_click.data import collect
+
+        more = collect(knob, gru_episodes // 2, gru_episodes // 2, seed=GRU_DATA_SEED + seed, progress=False)
+        epochs = max(15, round(60 * len(train) / len(more)))  # about the same number of updates
+        big = GRUDetector(more.obs_dim, hidden=gru_hidden, seed=seed).fit(
+            more, clicked_state(more), more.mask & (more.actions == 1), epochs=epochs, seed=seed
+        )
+        detectors[f"GRU on raw frames, {len(more)} episodes"] = (big, big.reset, lambda f: f[:, 0])
     for name, (features, reset, prob) in detectors.items():
         for threshold in THRESHOLDS:  # a stop needs confidence: the first false alarm ends the episode
             rows[f"{name}, p > {threshold}"] = score(ScorePolicy(features, reset, prob, hold, threshold))
     return {name: {"rate": r["rate"], "ci95": r["ci95"], "failures": r["failures"]} for name, r in rows.items()}
 
+
+GRU_DATA_SEED = 900_000
+"""Dataset seed (plus the run's seed) of `--gru-episodes`' extra data: far from the experiments' seeds."""
 
 THRESHOLDS = (0.5, 0.8, 0.95)
 """Probabilities of "clicked yet" at which the diagnostic detectors stop (each is reported)."""
@@ -182,6 +197,8 @@ def main() -> None:
     ap.add_argument("--knobs", nargs="+", default=["stirrer", "speaker", "fan"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=400)
+    ap.add_argument("--gru-hidden", type=int, default=64, help="width of the GRU click detector")
+    ap.add_argument("--gru-episodes", type=int, default=0, help="also train a GRU on this many fresh labelled episodes")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "diagnose_click.json")
     args = ap.parse_args()
     from haptic_click.store.fileio import atomic_write_text
@@ -189,7 +206,7 @@ def main() -> None:
     t0 = time.time()
     out = {}
     for knob in args.knobs:
-        out[knob] = diagnose(args.run, knob, args.seed, args.episodes)
+        out[knob] = diagnose(args.run, knob, args.seed, args.episodes, args.gru_hidden, args.gru_episodes)
         for name, r in out[knob].items():
             print(
                 f"{knob:8s} {name:52s} {100 * r['rate']:5.1f} %  [{100 * r['ci95'][0]:.1f}, "
