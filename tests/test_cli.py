@@ -231,6 +231,7 @@ PARSER_ERRORS = {
     "zero_iterations": ["qlearn", "--run", "{w}", "--iterations", 0],
     "reproduce_unknown_knob": ["reproduce", "--knobs", "moon", "--out", "{w}/rr"],
     "reproduce_negative_episodes": ["reproduce", "--episodes", -5, "--out", "{w}/rr"],
+    "reproduce_zero_data_episodes": ["reproduce", "--data-episodes", 0, "--out", "{w}/rr"],
     "view_negative_port": ["view", "--port", -1],
     "unknown_command": ["fly"],
 }
@@ -758,7 +759,10 @@ def test_reproduce_prediction_ours_trains_the_best_predictor(tmp_path, monkeypat
     for extra in ([], ["--prediction-ours"]):
         rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--epochs", 3, *extra], capsys)
         assert rc == 0, err
-    plain, pred = seen
+    rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--data-episodes", 800], capsys)
+    assert rc == 0, err
+    plain, pred, more = seen
+    assert more == ReproduceConfig.preset(True, data_episodes=800)
     base = ReproduceConfig.preset(True)
     assert plain == dataclasses.replace(base, elbo=dataclasses.replace(base.elbo, epochs=3))
     want = dataclasses.replace(ReproduceConfig.preset(True), **prediction_ours())

@@ -118,6 +118,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--epochs", type=pos_int, help="training epochs (override; for smoke tests)")
     r.add_argument("--q-iterations", type=pos_int, help="Algorithm 1 iterations (override)")
     r.add_argument(
+        "--data-episodes",
+        type=pos_int,
+        help="successes and failures (each) collected per knob and seed instead of the standard 200 + 200 "
+        "(ReproduceConfig.data_episodes; 800 lifts the speaker, at 4x the training time)",
+    )
+    r.add_argument(
         "--prediction-ours",
         action="store_true",
         help="train ours as the best predictor measured (reproduce.prediction_ours(): below persistence, "

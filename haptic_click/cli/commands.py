@@ -304,6 +304,8 @@ def cmd_reproduce(args) -> None:
         cfg = dataclasses.replace(cfg, episodes=args.episodes)
     if args.epochs:
         cfg = dataclasses.replace(cfg, elbo=dataclasses.replace(cfg.elbo, epochs=args.epochs))
+    if args.data_episodes:
+        cfg = dataclasses.replace(cfg, data_episodes=args.data_episodes)
     if args.q_iterations:
         cfg = dataclasses.replace(
             cfg,
