@@ -82,7 +82,8 @@ class ReproduceConfig:
     """Hidden width of the networks (LSTMs included)."""
     data_episodes: int | None = None
     """Successes and failures (each) collected per knob and seed; None = the standard dataset's
-    200 + 200 (knobs-v2 itself for seed 0)."""
+    200 + 200 (knobs-v2 itself for seed 0). 800 lifted ours' speaker policy from 89-90 % to 94-96 %
+    on the "tune" stream (seeds 0-1, `bench/ablation_quick.py`) at about 4x the training time."""
     val_fraction: float = 0.2
     """Held-out share of the sequences (prediction error, early stopping, the probe)."""
     workers: int = 3
