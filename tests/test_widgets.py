@@ -4,6 +4,10 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import hashlib
+import re
+import shutil
+import subprocess
 import time
 import ipywidgets
 import numpy as np
@@ -11,13 +15,14 @@ import plotly.graph_objects as go
 import plotly.io as pio
 import pytest
 import torch
+from plotly.basewidget import BaseFigureWidget
 
 import haptic_click as hc
 from haptic_click import latent
 from haptic_click.models import HapticPOMDP, LSTMPredictor
 from haptic_click.sim import FAILURES, LAYOUT
 from haptic_click.sim.stats import wilson_interval
-from haptic_click.widgets import app_base, apps, episodes, explorer, figures
+from haptic_click.widgets import app_base, apps, episodes, explorer, figures, plotly_bundle
 from haptic_click.widgets.style import pressure_colors, traces_named
 
 
@@ -483,6 +488,110 @@ def test_a_first_frame_is_answered_again_after_each_delay(monkeypatch):
             break
         time.sleep(0.01)
     assert sent == [{"autosize": True}] * 3
+
+
+def test_figure_widgets_load_plotly_once_per_page():
+    fig = app_base.figure_widget(go.Figure(go.Scatter(y=[1, 2])))
+    assert isinstance(fig, plotly_bundle.SharedBundleFigureWidget)
+    assert isinstance(apps.PolicyStepper("stirrer", QPolicy(), seed=2).fig, plotly_bundle.SharedBundleFigureWidget)
+    assert len(fig._esm.encode()) < 50_000  # each figure's own module: not plotly's 5 MB bundle
+    source = fig._bundle_source
+    assert source.code == str(BaseFigureWidget._esm) and len(source.code) > 1_000_000  # the bundle, once per kernel
+    assert source.sha256 == hashlib.sha256(source.code.encode()).hexdigest()
+    assert app_base.figure_widget()._bundle_source is source
+    assert fig.get_state()["_bundle_source"] == f"IPY_MODEL_{source.model_id}"
+    assert len(repr(source)) < 100
+    # every change plotly's front end listens to waits for the bundle (its listeners, read from the bundle)
+    listened = set(re.findall(r'model\.on\("change:(\w+)"', source.code))
+    assert listened and listened <= set(plotly_bundle.MODEL_EVENTS)
+    source.close()  # e.g. Widget.close_all(): the next figure brings a new one
+    assert app_base.figure_widget()._bundle_source is not source
+
+
+FRONT_END = r"""
+import assert from "node:assert/strict";
+import { readFileSync } from "node:fs";
+
+let release;  // the page's import of plotly's bundle, finished when the test says
+globalThis[Symbol.for("haptic_click.plotly_bundles")] = new Map([["abc", new Promise((r) => (release = r))]]);
+const plotly = () => {  // like plotly's: its model mirrors the messages in the data and layout
+  let model;
+  return {
+    initialize(args) {
+      model = args.model;
+      model.on("change:_py2js_addTraces", () => {
+        const msg = model.get("_py2js_addTraces");
+        if (msg) model.get("_widget_data").push(...msg.trace_data);
+      });
+      model.on("change:_py2js_relayout", () => {
+        const msg = model.get("_py2js_relayout");
+        if (msg) Object.assign(model.get("_widget_layout"), msg.relayout_data);
+      });
+    },
+    render({ el }) {
+      el.drawn = structuredClone([model.get("_widget_data").map((t) => t.name), model.get("_widget_layout")]);
+    },
+  };
+};
+function kernelModel(state) {  // a model as the widget manager makes it; set() is a message from the kernel
+  const on = new Map();
+  return {
+    get: (name) => state[name],
+    set(name, value) {
+      state[name] = value;
+      for (const f of on.get(`change:${name}`) ?? []) f();
+    },
+    save_changes() {},
+    send() {},
+    on: (event, f) => on.set(event, [...(on.get(event) ?? []), f]),
+    off: (event, f) => on.set(event, (on.get(event) ?? []).filter((g) => g !== f)),
+    widget_manager: {
+      async get_model(id) {
+        assert.equal(id, "src");
+        return { get: (name) => ({ sha256: "abc", code: "" })[name] };
+      },
+    },
+  };
+}
+const esm = readFileSync(process.argv[2], "utf8");
+const widget = (await import("data:text/javascript;base64," + Buffer.from(esm).toString("base64"))).default;
+const empty = { _py2js_addTraces: null, _py2js_relayout: null, _bundle_source: "IPY_MODEL_src" };
+const model = kernelModel({ ...empty, _widget_data: [{ name: "a" }], _widget_layout: { height: 300 } });
+const figure = widget();
+figure.initialize({ model });
+// before the bundle is in: a trace added, the figure displayed (its whole data sent again), a relayout
+model.set("_py2js_addTraces", { trace_data: [{ name: "b" }] });
+model.set("_py2js_addTraces", null);
+model.set("_widget_data", [{ name: "a" }, { name: "b" }]);
+model.set("_py2js_relayout", { relayout_data: { autosize: true } });
+model.set("_py2js_relayout", null);
+const el = {};
+const rendering = figure.render({ model, el, signal: new AbortController().signal });
+await new Promise((r) => setTimeout(r, 20));
+assert.equal(el.drawn, undefined, "a view was drawn before plotly's bundle was in");
+release({ default: plotly });
+await rendering;
+assert.deepEqual(el.drawn, [["a", "b"], { height: 300, autosize: true }]);
+model.set("_py2js_relayout", { relayout_data: { height: 200 } });  // now straight to plotly's model
+assert.equal(model.get("_widget_layout").height, 200);
+const second = widget(), other = kernelModel({ ...empty, _widget_data: [{ name: "c" }], _widget_layout: {} });
+second.initialize({ model: other });  // the bundle is in: no second import
+const el2 = {};
+await second.render({ model: other, el: el2 });
+assert.deepEqual(el2.drawn, [["c"], {}]);
+console.log("ok");
+"""
+
+
+@pytest.mark.skipif(shutil.which("node") is None, reason="needs node to run the figures' ES module")
+def test_figure_module_hands_the_kernels_messages_to_plotly_in_order(tmp_path):
+    """Changes that reach a figure before plotly's bundle is in are replayed on the model as it was then."""
+    esm = tmp_path / "figure.mjs"
+    esm.write_text(plotly_bundle.ESM)
+    harness = tmp_path / "harness.mjs"
+    harness.write_text(FRONT_END)
+    run = subprocess.run(["node", str(harness), str(esm)], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr
 
 
 def test_cursor_stays_inside_each_panel():

@@ -12,7 +12,8 @@ heavy: the names below load their submodule on first use.
 - ``haptic_click.widgets.apps``: ipywidgets apps on ``FigureWidget``, one module
   each (``TactileScrubber`` of ``scrubber``, ``LatentExplorer`` of ``explorer``,
   ``PolicyStepper`` of ``stepper``, ``KnobLab`` of ``knob_lab``); ``app_base`` what
-  they share (figure widgets as wide as the output);
+  they share (figure widgets as wide as the output, each a ``SharedBundleFigureWidget``
+  of ``plotly_bundle``: the page loads plotly's 5 MB front end once, not once per figure);
 - ``haptic_click.widgets.episodes``: episode dicts from datasets, simulator
   runs and closed-loop policy runs (numpy only; the keys in ``episode_schema``);
 - ``haptic_click.widgets.viewer``: the viser 3D scene of the gripper turning a

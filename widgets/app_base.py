@@ -10,6 +10,8 @@ import threading
 import ipywidgets as W
 import plotly.graph_objects as go
 
+from .plotly_bundle import SharedBundleFigureWidget
+
 RESIZE_AGAIN_S: tuple[float, ...] | None = (1.0, 3.0, 6.0, 12.0, 20.0)
 """A view's first frame is answered at once and again after each of these delays, in seconds
 (None: once).
@@ -22,6 +24,10 @@ and a training job on 2 cores); a later one finds it in place.
 
 def figure_widget(fig: go.Figure | None = None, **layout) -> go.FigureWidget:
     """A ``FigureWidget`` as wide as the cell's output, whatever the figure's ``height``.
+
+    It is a `SharedBundleFigureWidget`: plotly's 5 MB front end is loaded once per
+    page, not once per figure, so the figure's model initialises in time even on a
+    busy machine (see `plotly_bundle`).
 
     plotly's widget draws its first frame before JupyterLab has put it in the
     page, so without this it stays at plotly's default 700 px. The figure has
@@ -36,7 +42,7 @@ def figure_widget(fig: go.Figure | None = None, **layout) -> go.FigureWidget:
         fig: the figure to start from (default: empty).
         **layout: layout properties to set (e.g. ``height=300``).
     """
-    widget = go.FigureWidget(fig)
+    widget = SharedBundleFigureWidget(fig)
     widget.update_layout(autosize=True, width=None, **layout)
     widget._config = {**(widget._config or {}), "responsive": True}
     seen: set = set()
