@@ -219,6 +219,11 @@ class Chromium:
             raise RuntimeError(f"{expression!r} threw: {result['exceptionDetails'].get('text')}")
         return result.get("result", {}).get("value")
 
+    def errors(self) -> list[str]:
+        """The JS exceptions and console errors of the page since it was loaded."""
+        report = self._report("", True, None, None)
+        return report.exceptions + report.console_errors
+
     # -- input ------------------------------------------------------------------------------------
 
     def mouse(self, kind: str, x: float, y: float, buttons: int = 0) -> None:

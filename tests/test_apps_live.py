@@ -208,16 +208,16 @@ def changed(
 
 
 def check_widths(browser: Chromium, cell: str) -> None:
-    """Every figure of the app is as wide as its place (it resizes once the kernel answers its first frame)."""
+    """Every figure of the app is as wide as its place (it resizes once the kernel answers its first frame).
+
+    A figure whose widget model failed to initialise (anywidget gives it 2 s) never gets the kernel's
+    answers: it stays at plotly's default 700 px and stops updating, so any such error fails here too.
+    """
     fits = f"hc.widths({js(cell)}).every(([w, room]) => Math.abs(w - room) <= 0.05 * room)"
-    if not browser.wait_for(f"hc.widths({js(cell)}).length > 0 && {fits}", ACT_TIMEOUT):
-        widths = browser.evaluate(f"hc.widths({js(cell)})")
-        if widths and all(w == 700 or abs(w - room) <= 0.05 * room for w, room in widths):
-            # known, NOT a layout race: under load plotly's 5 MB widget ESM (imported afresh per figure) can take
-            # over 2 s, anywidget 0.11 then fails the model ("[anywidget] Failed to initialize model.") and drops
-            # every later kernel message to it: no autosize answer ever arrives, and the figure stops updating
-            pytest.xfail(f"known under load: anywidget's 2 s model-init timeout left a figure at 700 px: {widths}")
-        raise AssertionError(f"figures not as wide as their place in the output: {widths}")
+    fitted = browser.wait_for(f"hc.widths({js(cell)}).length > 0 && {fits}", ACT_TIMEOUT)
+    failed = [e for e in browser.errors() if "[anywidget]" in e or "[haptic_click]" in e]
+    assert not failed, f"widget models failed in the page: {failed}"
+    assert fitted, f"figures not as wide as their place in the output: {browser.evaluate(f'hc.widths({js(cell)})')}"
 
 
 def drag_slider(browser: Chromium, cell: str, label: str, dx: float) -> None:
