@@ -173,7 +173,7 @@ def diagnose(run: Path, knob: str, seed: int, episodes: int, gru_hidden: int = 6
         from haptic_click.data import collect
 
         more = collect(knob, gru_episodes // 2, gru_episodes // 2, seed=GRU_DATA_SEED + seed, progress=False)
-        epochs = max(15, round(60 * len(train) / len(more)))  # about the same number of updates
+        epochs = max(15, round(60 * len(train) / len(more)))  # the sequences 60 epochs of `train` see, >= 15 epochs
         big = GRUDetector(more.obs_dim, hidden=gru_hidden, seed=seed).fit(
             more, clicked_state(more), more.mask & (more.actions == 1), epochs=epochs, seed=seed
         )

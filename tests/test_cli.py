@@ -742,10 +742,10 @@ def test_stale_normaliser_beside_a_run_is_refused(run_dir, tmp_path, capsys):
     assert "normaliser.json is not part of the run" in err
 
 
-def test_reproduce_prediction_ours_trains_the_best_predictor(tmp_path, monkeypatch, capsys):
-    """``--prediction-ours`` hands `reproduce` ours as `prediction_ours()` says; without it, the default ours."""
+@pytest.fixture
+def reproduce_configs(monkeypatch):
+    """The configs `reproduce` is called with, in order (it only writes a stub tables.md)."""
     import haptic_click.reproduce.pipeline as pipeline
-    from haptic_click.reproduce import ReproduceConfig, prediction_ours
 
     seen = []
 
@@ -756,13 +756,26 @@ def test_reproduce_prediction_ours_trains_the_best_predictor(tmp_path, monkeypat
         return {"wall_time_s": 0.0}
 
     monkeypatch.setattr(pipeline, "reproduce", fake_reproduce)
+    return seen
+
+
+def test_reproduce_data_episodes_sets_the_data_size(tmp_path, reproduce_configs, capsys):
+    """``--data-episodes N`` hands `reproduce` the preset with ``data_episodes=N`` and nothing else changed."""
+    from haptic_click.reproduce import ReproduceConfig
+
+    rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--data-episodes", 800], capsys)
+    assert rc == 0, err
+    assert reproduce_configs == [ReproduceConfig.preset(True, data_episodes=800)]
+
+
+def test_reproduce_prediction_ours_trains_the_best_predictor(tmp_path, reproduce_configs, capsys):
+    """``--prediction-ours`` hands `reproduce` ours as `prediction_ours()` says; without it, the default ours."""
+    from haptic_click.reproduce import ReproduceConfig, prediction_ours
+
     for extra in ([], ["--prediction-ours"]):
         rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--epochs", 3, *extra], capsys)
         assert rc == 0, err
-    rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--data-episodes", 800], capsys)
-    assert rc == 0, err
-    plain, pred, more = seen
-    assert more == ReproduceConfig.preset(True, data_episodes=800)
+    plain, pred = reproduce_configs
     base = ReproduceConfig.preset(True)
     assert plain == dataclasses.replace(base, elbo=dataclasses.replace(base.elbo, epochs=3))
     want = dataclasses.replace(ReproduceConfig.preset(True), **prediction_ours())
