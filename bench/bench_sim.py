@@ -8,7 +8,8 @@ Every figure is measured for the compiled kernel (the default, top-level keys)
 and for the numpy reference (``numpy_*`` keys) in the same run:
 
 - the median ``KnobEnv.step`` time (µs) over many steps of full episodes (one episode);
-- the median ``BatchSim.step`` time for a batch of 256 and its cost per episode-step;
+- the median ``BatchSim.step`` time for a batch of 256 and its cost per episode-step (the fastest
+  of 3 fresh batches; the slowest is kept too);
 - ``collect`` rates (batched): simulated episodes per second and kept episodes per second;
 - the wall time to build the standard dataset, ``collect`` called once per knob;
 - ``collect(100, 100)`` per knob, and the vector env's env-steps per second at 256 envs;
@@ -80,21 +81,27 @@ def time_env_step(knob: str, steps: int, kernel: str) -> dict[str, float]:
     }
 
 
-def time_batch_step(knob: str, kernel: str, batch: int = 256, steps: int = 40) -> dict[str, float]:
-    """Median ms of one ``BatchSim.step`` for `batch` rotating episodes."""
-    sim = BatchSim(knob, list(range(batch)), max_steps=10 * steps, kernel=kernel)
-    sim.reset()
-    times = []
-    for t in range(steps):
-        start = time.perf_counter()
-        sim.step(np.full(batch, 0 if t < 3 else 1))
-        times.append(time.perf_counter() - start)
-    ms, mean = 1e3 * float(np.median(times)), 1e3 * float(np.mean(times))
+def time_batch_step(knob: str, kernel: str, batch: int = 256, steps: int = 40, repeats: int = 3) -> dict[str, float]:
+    """Median ms of one ``BatchSim.step`` for `batch` rotating episodes (the fastest of `repeats` fresh batches)."""
+    medians, means = [], []
+    for _ in range(repeats):
+        sim = BatchSim(knob, list(range(batch)), max_steps=10 * steps, kernel=kernel)
+        sim.reset()
+        times = []
+        for t in range(steps):
+            start = time.perf_counter()
+            sim.step(np.full(batch, 0 if t < 3 else 1))
+            times.append(time.perf_counter() - start)
+        medians.append(float(np.median(times)))
+        means.append(float(np.mean(times)))
+    ms, mean = 1e3 * min(medians), 1e3 * min(means)
     # the median step draws no noise block (private generators draw 16 reads at once); the mean does
     return {
         "batch": batch,
+        "repeats": repeats,
         "median_ms": ms,
         "mean_ms": mean,
+        "median_ms_slowest_repeat": 1e3 * max(medians),
         "us_per_episode_step": 1e3 * ms / batch,
         "mean_us_per_episode_step": 1e3 * mean / batch,
     }

@@ -8,6 +8,7 @@ from haptic_click.sim.batch import TRUTH_STEP_KEYS, BatchSim
 from haptic_click.data import collect
 from haptic_click.sim.knobs import KNOBS
 from haptic_click.sim.physics import FAILURES
+from haptic_click.sim.episodes import BATCH_MIN, next_batch
 from haptic_click.sim.seeding import PURPOSES, episode_seeds
 
 KNOB_NAMES = sorted(KNOBS)
@@ -104,6 +105,27 @@ def test_episodes_replay_from_their_seed_stream(knob):
         assert bool(sim.success[0]) == bool(ds.success[i])
         assert (sim.failure[0] or "") == ds.truth["failure"][i]
     assert ds.actions[:, 0].tolist() == [0] * len(ds) and ds.rewards[:, 0].tolist() == [0] * len(ds)
+
+
+def test_the_data_does_not_depend_on_the_batch_schedule():
+    """Batches of 7 (many, the last ones partly unused) keep the same episodes as the adaptive default."""
+    a, b = collect("fan", 6, 4, seed=3, progress=False), collect("fan", 6, 4, seed=3, batch_size=7, progress=False)
+    xa, xb = arrays_of(a), arrays_of(b)
+    assert xa.keys() == xb.keys()
+    assert all(np.array_equal(xa[k], xb[k]) for k in xa)
+    assert b.meta["episodes_run"] % 7 == 0 or b.meta["episodes_run"] == a.meta["episodes_run"]
+
+
+def test_next_batch_runs_what_is_still_missing():
+    want = {True: 100, False: 100}
+    assert next_batch({True: 0, False: 0}, {True: 0, False: 0}, want, 256) == 200  # none kept unrun
+    assert next_batch({True: 0, False: 0}, {True: 0, False: 0}, {True: 900, False: 0}, 256) == 256
+    # 60 of 200 succeeded: 40 more successes at (60 + 1) / 202 need 1.2 * 40 * 202 / 61 = 159 episodes
+    assert next_batch({True: 60, False: 140}, {True: 60, False: 100}, want, 256) == 159
+    assert next_batch({True: 99, False: 140}, {True: 99, False: 100}, want, 256) == BATCH_MIN
+    assert next_batch({True: 0, False: 200}, {True: 0, False: 100}, want, 256) == 256  # capped
+    with pytest.raises(ValueError, match="batch_size"):
+        collect("stirrer", 1, 1, batch_size=0, progress=False)
 
 
 def test_only_successes_or_only_failures():

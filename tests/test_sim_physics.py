@@ -222,7 +222,7 @@ def test_compiled_switch_windows_are_the_numpy_function_bit_for_bit(knob):
     u_peak = q["click_start"] + q["peak_fraction"] * q["click_width"]
     u[:, :4] = np.concatenate([q["click_start"], u_peak, u_peak + q["snap"], q["click_start"] + q["click_width"]], 1)
     got = np.empty(u.shape)
-    switch_windows(u, *(p[k] for k in keys), got)  # on the branches' edges too
+    switch_windows(u.ravel(), 400 * np.arange(300), *(p[k] for k in keys), got)  # on the branches' edges too
     np.testing.assert_array_equal(got.view(np.int64), switch_torque(u, *(q[k] for k in keys)).view(np.int64))
 
 
@@ -234,7 +234,7 @@ def test_compiled_wells_windows_are_the_numpy_function_bit_for_bit():
     u[:, :5] = np.outer(p["spacing"], [0.0, 0.5, 1.0, 1.5, 2.0]) + p["free_travel"][:, None]  # on the ties of round()
     keys = ("free_travel", "spacing", "capture", "detent_peak", "snap")
     got = np.empty(u.shape)
-    wells_windows(u, *(p[k] for k in keys), float(spec.n_wells), got)
+    wells_windows(u.ravel(), 400 * np.arange(300), *(p[k] for k in keys), float(spec.n_wells), got)
     q = {k: p[k][:, None] for k in keys}
     want = wells_torque(u - q["free_travel"], q["spacing"], q["capture"], q["detent_peak"], q["snap"], spec.n_wells)
     np.testing.assert_array_equal(got, want)

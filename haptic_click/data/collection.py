@@ -21,7 +21,9 @@ def collect(
     Episodes run in batches; every episode (its physics and its plan) draws
     from its own seed, and the first `n_success` successes and the first
     `n_failure` failures in episode order are kept, so the result does not
-    depend on `batch_size`.
+    depend on `batch_size`. After the first batch, each is sized to what is
+    still missing at the outcome rates seen so far (`sim.episodes.next_batch`),
+    so few episodes run past the last one kept (``meta["episodes_run"]``).
 
     Args:
         knob: knob name or spec.

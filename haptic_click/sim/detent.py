@@ -71,36 +71,36 @@ def detent_windows(
     lo, hi = detent_support(spec, p)
     first = np.maximum(np.searchsorted(_GRID, lo) - 2, 0)
     width = int((np.minimum(np.searchsorted(_GRID, hi) + 2, len(_GRID)) - first).max())
-    cols = np.minimum(first, len(_GRID) - width)[:, None] + np.arange(width)  # [B, W] grid indices
-    u = _GRID[cols]
-    values = np.empty(u.shape)
+    first = np.minimum(first, len(_GRID) - width).astype(np.int64)  # window b: grid[first[b]:first[b] + width]
+    values = np.empty((len(first), width))
     if spec.mechanism == "switch":
         keys = ("click_start", "click_width", "peak_fraction", "detent_peak", "snap")
-        switch_windows(u, *(np.asarray(p[k], dtype=np.float64) for k in keys), values)
+        switch_windows(_GRID, first, *(np.asarray(p[k], dtype=np.float64) for k in keys), values)
     else:
         keys = ("free_travel", "spacing", "capture", "detent_peak", "snap")
-        wells_windows(u, *(np.asarray(p[k], dtype=np.float64) for k in keys), float(spec.n_wells), values)
-    return cols[:, 0].copy(), values
+        wells_windows(_GRID, first, *(np.asarray(p[k], dtype=np.float64) for k in keys), float(spec.n_wells), values)
+    return first, values
 
 
 @njit(cache=True, error_model="numpy")
-def switch_windows(u, start, width, frac, peak, snap, out):
-    """`knobs.switch_torque(u, start, width, frac, peak, snap)` in one compiled pass.
+def switch_windows(grid, first, start, width, frac, peak, snap, out):
+    """`knobs.switch_torque(u, start, width, frac, peak, snap)` in one compiled pass, u[b, j] = grid[first[b] + j].
 
     The operations of the numpy function in its order, element by element, each
     element computing only the branch it takes: the same values to the last bit
     (`tests/test_sim_physics.py`), several times faster.
 
     Args:
-        u: [B, W] travel angles (rad); start, width, frac, peak, snap: [B] per episode.
-        out: [B, W] the torque (N·m).
+        grid: [G] travel angles (rad); first: [B] int64 where each episode's window starts in it.
+        start, width, frac, peak, snap: [B] per episode.
+        out: [B, W] the torque (N·m) at grid[first[b]:first[b] + W].
     """
-    for b in range(u.shape[0]):
+    for b in range(out.shape[0]):
         st, pk, sn = start[b], peak[b], snap[b]
         fw, u_peak, end = frac[b] * width[b], st + frac[b] * width[b], st + width[b]
         drop_scale, back_scale, back_span, snap_end = 1.5 * pk, -0.5 * pk, end - u_peak - sn, u_peak + sn
-        for j in range(u.shape[1]):
-            x = u[b, j]
+        for j in range(out.shape[1]):
+            x = grid[first[b] + j]
             if x < u_peak:
                 out[b, j] = pk * min(max((x - st) / fw, 0.0), 1.0) ** 1.5 if x > st else 0.0
             elif x < snap_end:
@@ -112,22 +112,24 @@ def switch_windows(u, start, width, frac, peak, snap, out):
 
 
 @njit(cache=True, error_model="numpy")
-def wells_windows(u, free_travel, spacing, capture, peak, snap, n_wells, out):
-    """`knobs.wells_torque(u - free_travel, spacing, capture, peak, snap, n_wells)` in one compiled pass.
+def wells_windows(grid, first, free_travel, spacing, capture, peak, snap, n_wells, out):
+    """`knobs.wells_torque(u - free_travel, spacing, capture, peak, snap, n_wells)` in one compiled pass,
+    u[b, j] = grid[first[b] + j].
 
     The operations of the numpy function in its order (IEEE division, as numpy's), element by
     element: the same values to the last bit (`tests/test_sim_physics.py`), several times faster.
 
     Args:
-        u: [B, W] travel angles (rad); free_travel, spacing, capture, peak, snap: [B] per episode.
+        grid: [G] travel angles (rad); first: [B] int64 where each episode's window starts in it.
+        free_travel, spacing, capture, peak, snap: [B] per episode.
         n_wells: the number of wells (as a float).
-        out: [B, W] the torque (N·m).
+        out: [B, W] the torque (N·m) at grid[first[b]:first[b] + W].
     """
-    for b in range(u.shape[0]):
+    for b in range(out.shape[0]):
         sp, cap, pk, sn = spacing[b], capture[b], peak[b], snap[b]
         top, scale = cap - sn, -0.6 * pk
-        for j in range(u.shape[1]):
-            x = u[b, j] - free_travel[b]
+        for j in range(out.shape[1]):
+            x = grid[first[b] + j] - free_travel[b]
             k = min(max(_rint(x / sp), 0.0), n_wells - 1.0)
             d = x - k * sp  # offset from the nearest well
             fwd = pk * d / top if d < top else pk * min(max((cap - d) / sn, 0.0), 1.0)

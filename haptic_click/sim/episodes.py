@@ -3,6 +3,8 @@ collected its data), as numpy arrays; the data layer wraps them (`haptic_click.d
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -104,20 +106,24 @@ def collect_arrays(
     spec = get_knob(knob)
     if n_success < 0 or n_failure < 0 or n_success + n_failure == 0:
         raise ValueError("n_success and n_failure must be >= 0 and not both 0")
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size!r}")
     keep: list[tuple[int, dict, int]] = []
-    got = {True: 0, False: 0}
+    got = {True: 0, False: 0}  # kept
+    seen = {True: 0, False: 0}  # run
     want = {True: n_success, False: n_failure}
     start = 0
     bar = tqdm(total=n_success + n_failure, desc=f"collect {spec.name}", disable=not progress)
     while got[True] < n_success or got[False] < n_failure:
         if start >= max_episodes:
             raise RuntimeError(f"collect: only {got} after {start} episodes of {spec.name}")
-        stop = start + batch_size
+        stop = min(start + next_batch(seen, got, want, batch_size), max_episodes)
         sim = BatchSim(spec, episode_seeds(seed, "collect", start, stop))
         ctrl = ChanceController(spec, episode_seeds(seed, "controller", start, stop))
         out = rollout(sim, ctrl)
         for b in range(sim.n):
             ok = bool(out["success"][b])
+            seen[ok] += 1
             if got[ok] < want[ok]:
                 got[ok] += 1
                 keep.append((start + b, out, b))
@@ -125,6 +131,35 @@ def collect_arrays(
         start = stop
     bar.close()
     return _gather(spec, keep, seed, start)
+
+
+BATCH_MIN = 16
+"""The smallest batch `collect_arrays` runs (a batch has a fixed cost, about 40 episodes' worth)."""
+
+
+def next_batch(seen: dict, got: dict, want: dict, batch_size: int) -> int:
+    """How many episodes `collect_arrays` runs next: about what is still missing, at most `batch_size`.
+
+    The first batch is the episodes still wanted (none can be kept without being run); later
+    ones are 1.2 x the episodes that the outcome rates so far (smoothed: (k + 1) / (n + 2))
+    expect to give the missing successes and failures. Which episodes are kept does not depend
+    on this (episode order), only how many are run past the last one kept.
+
+    Args:
+        seen: {True: successes, False: failures} among the episodes run so far.
+        got: the same, kept. want: the same, asked for.
+        batch_size: the largest batch.
+
+    Returns:
+        the next batch's size, in [`BATCH_MIN`, batch_size].
+    """
+    run = seen[True] + seen[False]
+    missing = {ok: want[ok] - got[ok] for ok in (True, False) if want[ok] > got[ok]}
+    if run == 0:
+        need = sum(missing.values())
+    else:
+        need = 1.2 * max(m * (run + 2) / (seen[ok] + 1) for ok, m in missing.items())
+    return int(min(batch_size, max(BATCH_MIN, math.ceil(need))))
 
 
 def _gather(spec: KnobSpec, keep, seed: int, n_run: int) -> dict:
