@@ -745,7 +745,7 @@ def test_stale_normaliser_beside_a_run_is_refused(run_dir, tmp_path, capsys):
 @pytest.fixture
 def reproduce_configs(monkeypatch):
     """The configs `reproduce` is called with, in order (it only writes a stub tables.md)."""
-    import haptic_click.reproduce.pipeline as pipeline
+    import haptic_click.reproduce.run as run
 
     seen = []
 
@@ -755,7 +755,7 @@ def reproduce_configs(monkeypatch):
         (Path(out) / "tables.md").write_text("tables\n")
         return {"wall_time_s": 0.0}
 
-    monkeypatch.setattr(pipeline, "reproduce", fake_reproduce)
+    monkeypatch.setattr(run, "reproduce", fake_reproduce)
     return seen
 
 

@@ -81,3 +81,68 @@ def test_presets():
     assert ReproduceConfig.preset(quick=True).seeds == (0,)
     assert ReproduceConfig.preset(quick=False).seeds == (0, 1, 2)
     assert ReproduceConfig.preset(quick=True, seeds=(4, 5)).seeds == (4, 5)
+
+
+# -- the task graph ------------------------------------------------------------------------------
+def tiny_config(**kw) -> ReproduceConfig:
+    """The quick preset on the stirrer cut to seconds: 5 evaluation episodes, 1 epoch, 2 Q iterations."""
+    cfg = ReproduceConfig.preset(quick=True, knobs=("stirrer",), data_episodes=6, episodes=5, **kw)
+    return dataclasses.replace(
+        cfg,
+        elbo=dataclasses.replace(cfg.elbo, epochs=1),
+        q=dataclasses.replace(cfg.q, iterations=2),
+        q_paper=dataclasses.replace(cfg.q_paper, iterations=2),
+    )
+
+
+def test_the_task_graph_gives_run_knobs_result_and_files(tmp_path):
+    """One (knob, seed) as tasks, in one process, equals `run_knob` (the steps in sequence), files included."""
+    import json
+
+    from haptic_click.reproduce import run_knob
+    from haptic_click.reproduce.jobs import knob_result, knob_tasks, run_task
+    from haptic_click.reproduce.workers import run_graph
+
+    cfg = tiny_config()
+    want = run_knob("stirrer", cfg, tmp_path / "seq", seed=1, progress=False)
+    done = run_graph(run_task, knob_tasks("stirrer", 1, cfg, tmp_path / "graph"), workers=1)
+    got = knob_result("stirrer", 1, done, tmp_path / "graph")
+    assert json.dumps(got, default=float) == json.dumps(want, default=float)  # the values and their order
+    seq = json.loads((tmp_path / "seq" / "stirrer" / "policies.json").read_text())
+    graph = json.loads((tmp_path / "graph" / "policies.json").read_text())
+    assert graph == seq and set(graph) == {"non_recurrent", "lstm", "ours_no_explore", "ours", "ours_paper"}
+
+
+class _T:
+    def __init__(self, deps, cost):
+        self.deps, self.cost, self.args = tuple(deps), cost, None
+
+
+def test_critical_paths_order_and_checks():
+    from haptic_click.reproduce.workers import critical_paths
+
+    tasks = {"a": _T([], 1.0), "b": _T(["a"], 5.0), "c": _T(["a"], 2.0), "d": _T(["c"], 10.0)}
+    assert critical_paths(tasks) == {"a": 13.0, "b": 5.0, "c": 12.0, "d": 10.0}
+    with pytest.raises(ValueError, match="not a task"):
+        critical_paths({"a": _T(["z"], 1.0)})
+    with pytest.raises(ValueError, match="cycle"):
+        critical_paths({"a": _T(["b"], 1.0), "b": _T(["a"], 1.0)})
+
+
+def _sum_inputs(args, inputs):
+    """A task for `run_graph` in spawned workers: its own number plus its inputs' results."""
+    if args == "boom":
+        raise ZeroDivisionError("task failed")
+    return args + sum(inputs.values())
+
+
+def test_run_graph_in_workers_matches_one_process_and_raises_a_tasks_error():
+    from haptic_click.reproduce.jobs import Task
+    from haptic_click.reproduce.workers import run_graph
+
+    tasks = {i: Task(i, tuple(range(max(0, i - 2), i)), float(i % 3)) for i in range(8)}
+    serial = run_graph(_sum_inputs, tasks, workers=1)
+    assert serial[0] == 0 and serial[2] == 2 + serial[0] + serial[1]
+    assert run_graph(_sum_inputs, tasks, workers=2) == serial
+    with pytest.raises(ZeroDivisionError, match="task failed"):
+        run_graph(_sum_inputs, {**tasks, 8: Task("boom", (7,), 1.0)}, workers=2)

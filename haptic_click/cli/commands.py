@@ -290,7 +290,7 @@ def cmd_reproduce(args) -> None:
     import dataclasses
 
     from ..reproduce.config import ReproduceConfig, prediction_ours
-    from ..reproduce.pipeline import reproduce
+    from ..reproduce.run import reproduce
 
     if args.seed is not None and args.seeds is not None:
         raise CLIError("give --seed or --seeds, not both")

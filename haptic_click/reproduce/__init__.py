@@ -2,11 +2,12 @@
 
 * `config.py`: `ReproduceConfig`, its full and quick presets;
 * `pipeline.py`: the steps of one knob (`knob_data`, `build_models`,
-  `train_models`, `fit_policies` with `blind_policies`, `evaluate_rows`, together `run_knob`), and
-  `reproduce` over knobs and seeds;
+  `train_models`, `fit_policies` with `blind_policies` and `fit_row`, `evaluate_rows`, together `run_knob`);
+* `jobs.py`: the same steps as a graph of small tasks per (knob, seed);
+* `run.py`: `reproduce` over knobs and seeds, the tasks run in parallel;
 * `tables.py`: `aggregate` over seeds and `tables_markdown`, beside the paper's numbers (`PAPER`);
 * `folders.py`: the layout of a reproduce folder (`checkpoint_dir`) and `load_policy` from it;
-* `workers.py`: the knob x seed jobs in parallel processes.
+* `workers.py`: a task graph in parallel processes (`run_graph`).
 """
 
 from __future__ import annotations
@@ -19,11 +20,12 @@ from .pipeline import (
     build_models,
     evaluate_rows,
     fit_policies,
+    fit_row,
     knob_data,
-    reproduce,
     run_knob,
     train_models,
 )
+from .run import reproduce
 from .tables import KNOBS, PAPER, PROBED, ROWS, aggregate, tables_markdown
 
 __all__ = [
@@ -40,6 +42,7 @@ __all__ = [
     "checkpoint_dir",
     "evaluate_rows",
     "fit_policies",
+    "fit_row",
     "knob_data",
     "load_policy",
     "prediction_ours",

@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import time
 from pathlib import Path
 from typing import Any
 
@@ -31,12 +29,10 @@ from ..models import ChancePredictor, HapticPOMDP, LastFramePredictor, LSTMPredi
 from ..sim import ChanceController, ClickOracle
 from ..sim.seeding import episode_seeds
 from ..store.checkpoint import save_checkpoint, save_q
-from ..store.fileio import atomic_write_text, output_folder, sha256_file
-from ..store.runs import versions
+from ..store.fileio import atomic_write_text, sha256_file
 from .config import ReproduceConfig
 from .folders import POLICIES
-from .tables import PROBED, ROWS, aggregate, tables_markdown
-from .workers import run_parallel
+from .tables import PROBED, ROWS
 
 
 def knob_data(knob: str, cfg: ReproduceConfig, seed: int):
@@ -80,7 +76,7 @@ def train_models(
     """Step 2: train every model (in place), score its prediction error and its "clicked yet" probe.
 
     Args:
-        models: from `build_models`.
+        models: from `build_models` (or some of them).
         train, val: the knob's training and held-out sequences.
         folder: where the learned models' checkpoints go (``<row>.pt``); None = nowhere.
 
@@ -97,7 +93,8 @@ def train_models(
         if folder is not None and name not in ("chance", "last_frame"):
             save_checkpoint(model, folder / f"{name}.pt", overwrite=True)
     for name in PROBED:
-        res["probe"][name] = clicked_probe(models[name], train, val, seed=seed)
+        if name in models:
+            res["probe"][name] = clicked_probe(models[name], train, val, seed=seed)
     return res
 
 
@@ -111,6 +108,52 @@ def blind_policies(train, knob: str, seed: int) -> dict[str, Any]:
     }
 
 
+LEARNED_ROWS = {
+    "non_recurrent": ("non_recurrent", True),
+    "lstm": ("lstm", True),
+    "ours_no_explore": ("ours", False),
+    "ours": ("ours", True),
+    "ours_paper": ("ours_paper", True),
+}
+"""The rows learned by Algorithm 1: row -> (the representation it reads, exploration on)."""
+
+
+def fit_row(
+    row: str, model, train, cfg: ReproduceConfig, seed: int, folder: Path | None = None, progress: bool = True
+) -> LatentQPolicy:
+    """Algorithm 1 for one learned row (`LEARNED_ROWS`) on its trained representation.
+
+    `ours_paper` learns with `cfg.q_paper` and picks every phase itself; the other rows use
+    `cfg.q` and, with `cfg.fixed_hold`, hold for the recorded plans' median hold. With a
+    `folder`, the Q-network goes to ``q_<row>.pt``.
+    """
+    _, explore = LEARNED_ROWS[row]
+    if row == "ours_paper":
+        qcfg, hold = dataclasses.replace(cfg.q_paper, seed=seed), None
+    else:
+        qcfg, hold = dataclasses.replace(cfg.q, seed=seed), plan_hold_steps(train) if cfg.fixed_hold else None
+    q, _ = train_q(model, train, explore=explore, config=qcfg, progress=progress)
+    if folder is not None:
+        save_q(q, folder / f"q_{row}.pt", overwrite=True)
+    return LatentQPolicy(model, q, name=row, hold_steps=hold)
+
+
+def write_policies(folder: Path, holds: dict[str, int | None]) -> None:
+    """``policies.json`` in `folder`: every learned row's model and Q files with their digests and
+    hold (row -> hold steps or None); written after them, as it vouches for the files it names."""
+    entries = {}
+    for row, hold in holds.items():
+        name = LEARNED_ROWS[row][0]
+        files = (f"{name}.pt", f"q_{row}.pt")
+        entries[row] = {
+            "model": files[0],
+            "q": files[1],
+            "hold_steps": hold,
+            "sha256": {f: sha256_file(folder / f) for f in files},
+        }
+    atomic_write_text(folder / POLICIES, json.dumps(entries, indent=1))
+
+
 def fit_policies(
     models: dict[str, Any],
     train,
@@ -120,7 +163,7 @@ def fit_policies(
     folder: Path | None = None,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Step 3: the blind rows (chance, timer, threshold) and Algorithm 1 for every learned row.
+    """Step 3: the blind rows (chance, timer, threshold) and Algorithm 1 for every learned row (`fit_row`).
 
     With a `folder`, each row's Q-network goes to ``q_<row>.pt`` and, last, ``policies.json``
     names every learned row's files with their digests (what `load_policy` reads back).
@@ -128,50 +171,34 @@ def fit_policies(
     Returns:
         Row name -> policy, in `ROWS` order except the oracle.
     """
-    hold = plan_hold_steps(train) if cfg.fixed_hold else None
     policies: dict[str, Any] = blind_policies(train, knob, seed)
-    q_ours = dataclasses.replace(cfg.q, seed=seed)
-    learned = {
-        "non_recurrent": ("non_recurrent", q_ours, True, hold),
-        "lstm": ("lstm", q_ours, True, hold),
-        "ours_no_explore": ("ours", q_ours, False, hold),
-        "ours": ("ours", q_ours, True, hold),
-        "ours_paper": ("ours_paper", dataclasses.replace(cfg.q_paper, seed=seed), True, None),
-    }
-    for row, (name, qcfg, explore, row_hold) in learned.items():
-        q, _ = train_q(models[name], train, explore=explore, config=qcfg, progress=progress)
-        if folder is not None:
-            save_q(q, folder / f"q_{row}.pt", overwrite=True)
-        policies[row] = LatentQPolicy(models[name], q, name=row, hold_steps=row_hold)
+    for row, (name, _) in LEARNED_ROWS.items():
+        policies[row] = fit_row(row, models[name], train, cfg, seed, folder, progress)
     if folder is not None:
-        atomic_write_text(
-            folder / POLICIES,
-            json.dumps(  # written last: it vouches for the files it names
-                {
-                    row: {
-                        "model": f"{name}.pt",
-                        "q": f"q_{row}.pt",
-                        "hold_steps": h,
-                        "sha256": {f: sha256_file(folder / f) for f in (f"{name}.pt", f"q_{row}.pt")},
-                    }
-                    for row, (name, _, _, h) in learned.items()
-                },
-                indent=1,
-            ),
-        )
+        write_policies(folder, {row: policies[row].hold_steps for row in LEARNED_ROWS})
     return {row: policies[row] for row in ROWS if row in policies}
 
 
-def evaluate_rows(policies: dict[str, Any], knob: str, cfg: ReproduceConfig, seed: int) -> dict[str, Any]:
-    """Step 4: every row closed loop on the seed's evaluation episodes, and the oracle beside them.
+def evaluate_rows(
+    policies: dict[str, Any], knob: str, cfg: ReproduceConfig, seed: int, oracle: bool = True
+) -> dict[str, Any]:
+    """Step 4: the rows of `policies` closed loop on the seed's evaluation episodes, and the oracle beside them.
+
+    Args:
+        policies: row name -> policy (any rows of `ROWS` but the oracle).
+        oracle: run the click oracle too (its hold is the timer's: `policies` must hold "timer").
 
     Returns:
-        ``{"success": ..., "timing": ..., "timer_plan": [hold, rotate]}`` as in ``results.json``.
+        ``{"success": ..., "timing": ...}`` in `ROWS` order, with ``"timer_plan": [hold, rotate]`` when
+        `policies` holds the timer, as in ``results.json``.
     """
-    runs = {row: closed_loop(policies[row], knob, cfg.episodes, seed=seed) for row in ROWS if row != "oracle"}
-    runs["oracle"] = best_oracle(knob, cfg.episodes, seed, hold=policies["timer"].hold)
+    runs = {row: closed_loop(policies[row], knob, cfg.episodes, seed=seed) for row in ROWS if row in policies}
+    if oracle:
+        runs["oracle"] = best_oracle(knob, cfg.episodes, seed, hold=policies["timer"].hold)
     res: dict[str, Any] = {"success": {}, "timing": {}}
     for row in ROWS:
+        if row not in runs:
+            continue
         r = runs[row]
         res["success"][row] = {
             "rate": r["rate"],
@@ -181,8 +208,19 @@ def evaluate_rows(policies: dict[str, Any], knob: str, cfg: ReproduceConfig, see
             **({"k": r["k"]} if "k" in r else {}),
         }
         res["timing"][row] = r["timing"]
-    res["timer_plan"] = [int(policies["timer"].hold), int(policies["timer"].rotate)]
+    if "timer" in policies:
+        res["timer_plan"] = [int(policies["timer"].hold), int(policies["timer"].rotate)]
     return res
+
+
+def best_oracle(knob: str, episodes: int, seed: int, hold: int, delays=(0, 1, 2, 3)) -> dict[str, Any]:
+    """The click oracle with the best delay k in `delays` on the evaluation episodes (an upper bound)."""
+    best = None
+    for k in delays:
+        r = closed_loop(ClickOracle(k, hold=int(hold)), knob, episodes, seed=seed)
+        if best is None or r["rate"] > best["rate"]:
+            best = {**r, "k": k}
+    return best
 
 
 def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress: bool = True) -> dict[str, Any]:
@@ -200,74 +238,3 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress
         "probe": scores["probe"],
         "timer_plan": rows["timer_plan"],
     }
-
-
-def best_oracle(knob: str, episodes: int, seed: int, hold: int, delays=(0, 1, 2, 3)) -> dict[str, Any]:
-    """The click oracle with the best delay k in `delays` on the evaluation episodes (an upper bound)."""
-    best = None
-    for k in delays:
-        r = closed_loop(ClickOracle(k, hold=int(hold)), knob, episodes, seed=seed)
-        if best is None or r["rate"] > best["rate"]:
-            best = {**r, "k": k}
-    return best
-
-
-def _run_job(job) -> dict[str, Any]:
-    """One (knob, seed) in a worker process: one torch thread (small models; 2 cores)."""
-    import torch
-
-    knob, seed, cfg, out, progress = job
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        return run_knob(knob, cfg, out, seed=seed, progress=progress)
-    finally:
-        torch.set_num_threads(threads)
-
-
-def reproduce(
-    cfg: ReproduceConfig, out: str | os.PathLike, force: bool = False, progress: bool = True
-) -> dict[str, Any]:
-    """Run everything and write `results.json` and `tables.md` into `out`.
-
-    Seed `s` writes its checkpoints under `out/seed_<s>/<knob>/`.
-
-    Raises:
-        FileExistsError: `out/results.json` exists and `force` is False.
-    """
-    out = Path(out)
-    if (out / "results.json").exists() and not force:
-        raise FileExistsError(f"{out / 'results.json'} exists; pass --force to overwrite")
-    if not cfg.seeds:
-        raise ValueError("ReproduceConfig.seeds is empty")
-    with output_folder(out):
-        return _reproduce(cfg, out, progress)
-
-
-def _reproduce(cfg: ReproduceConfig, out: Path, progress: bool) -> dict[str, Any]:
-    for name in ("results.json", "tables.md"):  # the old results go first: never beside new checkpoints
-        (out / name).unlink(missing_ok=True)
-    for s in cfg.seeds:
-        for k in cfg.knobs:
-            (out / f"seed_{s}" / k / POLICIES).unlink(missing_ok=True)
-    t0 = time.time()
-    jobs = [(k, s, cfg, out / f"seed_{s}", False) for s in cfg.seeds for k in cfg.knobs]
-    if cfg.workers > 1 and len(jobs) > 1:
-        done = run_parallel(_run_job, jobs, min(cfg.workers, len(jobs)))
-    else:
-        done = [_run_job(j[:4] + (progress,)) for j in jobs]
-    per_seed: dict[int, dict[str, Any]] = {}
-    for (knob, seed, *_), r in zip(jobs, done):
-        per_seed.setdefault(seed, {})[knob] = r
-    results: dict[str, Any] = aggregate(per_seed)
-    results["seeds"] = {
-        str(s): {knob: {k: v for k, v in r.items() if k != "history"} for knob, r in runs.items()}
-        for s, runs in per_seed.items()
-    }
-    results["histories"] = {str(s): {knob: r["history"] for knob, r in runs.items()} for s, runs in per_seed.items()}
-    results["config"] = dataclasses.asdict(cfg)
-    results["versions"] = versions()
-    results["wall_time_s"] = time.time() - t0
-    atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=float))
-    atomic_write_text(out / "tables.md", tables_markdown(results))
-    return results
