@@ -87,8 +87,9 @@ class ReproduceConfig:
     val_fraction: float = 0.2
     """Held-out share of the sequences (prediction error, early stopping, the probe)."""
     workers: int = 3
-    """(knob, seed) jobs run in parallel processes (one torch thread each); results do not depend on it.
-    Three on two cores finish the quick run's three knobs together (two would leave one knob for last)."""
+    """Worker processes for `reproduce`'s tasks (one torch thread each; `reproduce.jobs`); 1 runs them
+    in this process. The results do not depend on it. Three on two cores kept both busy (98 % of the
+    full run's wall time)."""
 
     def ours_model(self, obs_dim: int, n_actions: int, seed: int, continuous_actions: bool = False) -> HapticPOMDP:
         """The `ours` representation of these settings, untrained (phases, or continuous actions of width A)."""
