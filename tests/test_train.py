@@ -271,3 +271,57 @@ def test_works_with_haptic_dataset():
     h = train_elbo(model, ds, ds, ELBOConfig(epochs=2, batch_size=4), progress=False)
     assert len(h["val"]["elbo"]) == 2
     assert set(prediction_error(model, ds, (1, 3))) == {1, 3}
+
+
+# -- swap_halves: each sequence also as the other fingertip felt it ----------------------------------
+def _dataset(n=6, seed=0):
+    from haptic_click.data import HapticDataset
+
+    b = make_data(n=n, seed=seed)
+    return HapticDataset(
+        b["obs"].numpy(), b["actions"].numpy(), b["rewards"].numpy(), b["lengths"].numpy(), np.zeros(n, bool)
+    )
+
+
+def test_with_swapped_halves_adds_each_sequence_with_its_halves_exchanged():
+    from haptic_click.learn.train import with_swapped_halves
+
+    ds = _dataset()
+    both = with_swapped_halves(ds)
+    n, h = len(ds), D // 2
+    assert len(both) == 2 * n
+    np.testing.assert_array_equal(both.obs[:n], ds.obs)
+    np.testing.assert_array_equal(both.obs[n:, :, :h], ds.obs[..., h:])
+    np.testing.assert_array_equal(both.obs[n:, :, h:], ds.obs[..., :h])
+    for field in ("actions", "rewards", "lengths"):
+        np.testing.assert_array_equal(getattr(both, field)[n:], getattr(ds, field))
+    assert not np.shares_memory(both.obs, ds.obs)
+    with pytest.raises(ValueError, match="even observation width"):
+        odd = ds.subset(np.arange(n))
+        odd.obs = odd.obs[..., :5]
+        with_swapped_halves(odd)
+    with pytest.raises(ValueError, match="HapticDataset"):
+        with_swapped_halves(make_data())
+
+
+def test_swap_halves_trains_on_the_doubled_set_and_leaves_validation_alone():
+    """The option is exactly training on `with_swapped_halves(train)`, with the same validation curve's data."""
+    from haptic_click.learn.train import with_swapped_halves
+
+    train, val = _dataset(seed=0), _dataset(n=4, seed=1)
+    cfg = ELBOConfig(epochs=2, batch_size=4, seed=3)
+    a = train_elbo(tiny_pomdp(seed=1), train, val, dataclasses.replace(cfg, swap_halves=True), progress=False)
+    b = train_elbo(tiny_pomdp(seed=1), with_swapped_halves(train), val, cfg, progress=False)
+    plain = train_elbo(tiny_pomdp(seed=1), train, val, cfg, progress=False)
+    assert a["train"] == b["train"] and a["val"] == b["val"]
+    assert a["train"]["loss"] != plain["train"]["loss"]
+    with pytest.raises(ValueError, match="HapticDataset"):
+        train_elbo(tiny_pomdp(seed=1), make_data(), None, dataclasses.replace(cfg, swap_halves=True), progress=False)
+
+
+def test_reproduce_turns_swap_halves_on_for_ours_only():
+    from haptic_click.reproduce import ReproduceConfig
+
+    cfg = ReproduceConfig(ours_swap_halves=True)
+    assert cfg.ours_elbo(0).swap_halves and not cfg.elbo.swap_halves
+    assert not ReproduceConfig().ours_elbo(0).swap_halves

@@ -30,6 +30,7 @@ from ..store.checkpoint import (  # noqa: F401  (re-exported: the checkpoint API
     save_checkpoint,
 )
 from ..data.batches import iterate_batches  # noqa: F401  (re-exported: its former home)
+from ..data.dataset import HapticDataset
 from ..data.normalise import ScaleWarning, check_scale
 from ..models import Representation
 from ..models.base import batch_mask
@@ -104,6 +105,12 @@ class ELBOConfig:
     """Multiplier of the reward log-likelihood ``log p(r_t | s_t)`` (1 = the ELBO). The labels
     are the only signal that says whether the click has happened; the 44 observation terms
     outweigh one reward term, so a weight > 1 makes the state keep the click."""
+    swap_halves: bool = False
+    """Train also on a copy of every training sequence with the first and the second half of its
+    channels exchanged (`with_swapped_halves`; the validation data stay as they are): for two
+    fingertip arrays, each grasp as the other finger felt it. The knobs' two pads are drawn
+    alike but not mirror-exactly (one offset moves both contact lines), so the copies are
+    plausible grasps rather than exact ones. Twice the sequences per epoch, twice the time."""
 
     def validate(self) -> None:
         """Raise ``ValueError`` on an impossible setting."""
@@ -156,6 +163,25 @@ class ELBOConfig:
             self.overshooting_loss,
             self.overshooting_starts,
         )
+
+
+def with_swapped_halves(data: HapticDataset) -> HapticDataset:
+    """`data` followed by a copy of each sequence whose first and second halves of channels are exchanged.
+
+    For the knobs' frames (``D = 44``) the halves are the two fingertips' 22 cells
+    (`ELBOConfig.swap_halves`); actions, rewards and the truth are the sequence's own.
+
+    Raises:
+        ValueError: not a `HapticDataset` (a batch dict), or an odd observation width.
+    """
+    if not isinstance(data, HapticDataset):
+        raise ValueError(f"swap_halves needs a HapticDataset to train on, got {type(data).__name__}")
+    if data.obs_dim % 2:
+        raise ValueError(f"swap_halves needs an even observation width (two arrays), got {data.obs_dim}")
+    half = data.obs_dim // 2
+    mirror = data.subset(np.arange(len(data)))
+    mirror.obs = np.concatenate([data.obs[..., half:], data.obs[..., :half]], axis=-1)
+    return HapticDataset.concat([data, mirror])
 
 
 def _epoch_seed(seed: int, epoch: int) -> int:
@@ -236,6 +262,8 @@ def train_elbo(
         problem = check_scale(part)
         if problem:
             warnings.warn(ScaleWarning(f"{role} data: {problem}"), stacklevel=2)
+    if cfg.swap_halves:
+        train = with_swapped_halves(train)
     history: dict[str, Any] = {
         "epoch": [], "train": {}, "val": {}, "kl_weight": [], "lr": [], "time_s": [],
         "best_epoch": None, "stopped_early": False, "config": dataclasses.asdict(cfg),

@@ -48,6 +48,10 @@ class ReproduceConfig:
     (`prediction_ours` turns it on)."""
     ours_persistence_init: bool = False
     """Ours' delta decoder starts at "no change" (`HapticPOMDP`'s ``persistence_init``)."""
+    ours_swap_halves: bool = False
+    """Ours' ELBO trains also on every sequence with the two fingertips' cells exchanged
+    (`ELBOConfig.swap_halves`): twice the sequences for the representation, at twice ours'
+    training time (Q-learning and the probes use the recorded sequences only)."""
     ours_overshooting: int = 0
     """Horizon K of ours' multi-step loss (`ELBOConfig.overshooting`; 0 = that of `elbo`, off
     by default: today's ours)."""
@@ -108,10 +112,10 @@ class ReproduceConfig:
         )
 
     def ours_elbo(self, seed: int) -> ELBOConfig:
-        """The ELBO training of `ours`: `elbo` with ours' free nats and reward weight."""
-        extra = {}
+        """The ELBO training of `ours`: `elbo` with ours' free nats, reward weight and helpers."""
+        extra = {"swap_halves": True} if self.ours_swap_halves else {}
         if self.ours_overshooting:  # 0: whatever `elbo` says (off by default)
-            extra = {
+            extra |= {
                 "overshooting": self.ours_overshooting,
                 "overshooting_target": self.ours_overshooting_target,
                 "overshooting_loss": self.ours_overshooting_loss,
