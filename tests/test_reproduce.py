@@ -89,6 +89,7 @@ def tiny_config(**kw) -> ReproduceConfig:
     cfg = ReproduceConfig.preset(quick=True, knobs=("stirrer",), data_episodes=6, episodes=5, **kw)
     return dataclasses.replace(
         cfg,
+        ours_epochs=1,
         elbo=dataclasses.replace(cfg.elbo, epochs=1),
         q=dataclasses.replace(cfg.q, iterations=2),
         q_paper=dataclasses.replace(cfg.q_paper, iterations=2),

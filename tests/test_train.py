@@ -322,6 +322,9 @@ def test_swap_halves_trains_on_the_doubled_set_and_leaves_validation_alone():
 def test_reproduce_turns_swap_halves_on_for_ours_only():
     from haptic_click.reproduce import ReproduceConfig
 
-    cfg = ReproduceConfig(ours_swap_halves=True)
-    assert cfg.ours_elbo(0).swap_halves and not cfg.elbo.swap_halves
-    assert not ReproduceConfig().ours_elbo(0).swap_halves
+    for quick in (False, True):
+        cfg = ReproduceConfig.preset(quick)
+        assert cfg.ours_swap_halves and cfg.ours_elbo(0).swap_halves and not cfg.elbo.swap_halves
+        assert cfg.ours_elbo(0).epochs == cfg.ours_epochs == 20 and cfg.elbo.epochs == 40
+    off = ReproduceConfig()  # your own recordings: their halves need not be two arrays
+    assert not off.ours_elbo(0).swap_halves and off.ours_elbo(0).epochs == off.elbo.epochs

@@ -302,8 +302,8 @@ def cmd_reproduce(args) -> None:
         cfg = dataclasses.replace(cfg, knobs=tuple(args.knobs))
     if args.episodes:
         cfg = dataclasses.replace(cfg, episodes=args.episodes)
-    if args.epochs:
-        cfg = dataclasses.replace(cfg, elbo=dataclasses.replace(cfg.elbo, epochs=args.epochs))
+    if args.epochs:  # every representation's, ours' too
+        cfg = dataclasses.replace(cfg, elbo=dataclasses.replace(cfg.elbo, epochs=args.epochs), ours_epochs=args.epochs)
     if args.data_episodes:
         cfg = dataclasses.replace(cfg, data_episodes=args.data_episodes)
     if args.q_iterations:

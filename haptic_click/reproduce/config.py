@@ -50,8 +50,16 @@ class ReproduceConfig:
     """Ours' delta decoder starts at "no change" (`HapticPOMDP`'s ``persistence_init``)."""
     ours_swap_halves: bool = False
     """Ours' ELBO trains also on every sequence with the two fingertips' cells exchanged
-    (`ELBOConfig.swap_halves`): twice the sequences for the representation, at twice ours'
-    training time (Q-learning and the probes use the recorded sequences only)."""
+    (`ELBOConfig.swap_halves`; Q-learning and the probes use the recorded sequences only). On in
+    the knobs' presets (`preset`, what `reproduce` runs), off here: the halves of your own
+    recordings need not be two arrays. With `ours_epochs` 20 it costs what 40 epochs of the
+    recorded sequences cost, and on the "tune"
+    stream (quick preset, 300 episodes) it lifted the speaker from 89.7 / 88.7 / 86.3 % to
+    94.3 / 92.0 / 91.0 % (seeds 0-2), the fan (seed 0) from 96.0 to 99.7 %, the stirrer from
+    94.0 to 95.0 %; with 40 epochs (twice the time) 95.0 / 90.3 / 90.0, 95.7 and 96.0 %."""
+    ours_epochs: int | None = None
+    """Ours' training epochs (None = those of `elbo`; 20 in the presets): 20 passes over the doubled
+    sequences of `ours_swap_halves` are as many steps as `elbo`'s 40 over the recorded ones."""
     ours_overshooting: int = 0
     """Horizon K of ours' multi-step loss (`ELBOConfig.overshooting`; 0 = that of `elbo`, off
     by default: today's ours)."""
@@ -112,8 +120,10 @@ class ReproduceConfig:
         )
 
     def ours_elbo(self, seed: int) -> ELBOConfig:
-        """The ELBO training of `ours`: `elbo` with ours' free nats, reward weight and helpers."""
+        """The ELBO training of `ours`: `elbo` with ours' epochs, free nats, reward weight and helpers."""
         extra = {"swap_halves": True} if self.ours_swap_halves else {}
+        if self.ours_epochs is not None:
+            extra["epochs"] = self.ours_epochs
         if self.ours_overshooting:  # 0: whatever `elbo` says (off by default)
             extra |= {
                 "overshooting": self.ours_overshooting,
@@ -127,7 +137,8 @@ class ReproduceConfig:
 
     @classmethod
     def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":
-        """The full (3 seeds) or the `--quick` (seed 0) budget."""
+        """The full (3 seeds) or the `--quick` (seed 0) budget, ours with the knobs' `ours_swap_halves`."""
+        knobs = {"ours_swap_halves": True, "ours_epochs": 20}
         if quick:
             base = cls(
                 seeds=(0,),
@@ -135,9 +146,10 @@ class ReproduceConfig:
                 episodes=100,
                 q=dataclasses.replace(cls().q, iterations=100),  # the full run's Q-learning, fewer iterations
                 q_paper=QConfig(iterations=100),
+                **knobs,
             )
         else:
-            base = cls()
+            base = cls(**knobs)
         if seeds is not None:
             base = dataclasses.replace(base, seeds=tuple(seeds))
         return dataclasses.replace(base, **overrides)
