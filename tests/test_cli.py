@@ -777,9 +777,11 @@ def test_reproduce_prediction_ours_trains_the_best_predictor(tmp_path, reproduce
         assert rc == 0, err
     plain, pred = reproduce_configs
     base = ReproduceConfig.preset(True)
-    assert plain == dataclasses.replace(base, elbo=dataclasses.replace(base.elbo, epochs=3))
+    # --epochs sets every representation's epochs, ours' own (`ours_epochs`) too
+    assert plain == dataclasses.replace(base, elbo=dataclasses.replace(base.elbo, epochs=3), ours_epochs=3)
+    assert plain.ours_elbo(0).epochs == 3
     want = dataclasses.replace(ReproduceConfig.preset(True), **prediction_ours())
-    assert pred == dataclasses.replace(want, elbo=dataclasses.replace(want.elbo, epochs=3))
+    assert pred == dataclasses.replace(want, elbo=dataclasses.replace(want.elbo, epochs=3), ours_epochs=3)
     assert pred.ours_elbo(0).overshooting == 10 and pred.ours_elbo(0).lr_schedule == "cosine"
     assert pred.ours_model(44, 3, 0).config["decoder_reads_frame"] and not plain.ours_model(44, 3, 0).config.get(
         "decoder_reads_frame", False
