@@ -37,6 +37,7 @@ def test_regenerates_into_the_cache_as_recorded(tmp_path, monkeypatch):
         # one contact torque). The recipe must still give the same labels, phases and outcomes, and
         # the same floats to rounding.
         assert set(got["files"]) == set(want["files"])
+        assert ds.meta == ref.meta  # the recipe's bookkeeping too (episodes run: `collect`'s batches)
         for name in ("actions", "rewards", "lengths", "success"):
             np.testing.assert_array_equal(getattr(ds, name), getattr(ref, name), err_msg=name)
         np.testing.assert_allclose(ds.obs, ref.obs, rtol=1e-5, atol=1e-6)
