@@ -113,7 +113,7 @@ def test_the_data_does_not_depend_on_the_batch_schedule():
     xa, xb = arrays_of(a), arrays_of(b)
     assert xa.keys() == xb.keys()
     assert all(np.array_equal(xa[k], xb[k]) for k in xa)
-    assert b.meta["episodes_run"] % 7 == 0 or b.meta["episodes_run"] == a.meta["episodes_run"]
+    assert b.meta["episodes_run"] % 7 == 0  # every batch was 7: batch_size caps the sizing
 
 
 def test_next_batch_runs_what_is_still_missing():

@@ -112,6 +112,9 @@ def test_the_task_graph_gives_run_knobs_result_and_files(tmp_path):
     seq = json.loads((tmp_path / "seq" / "stirrer" / "policies.json").read_text())
     graph = json.loads((tmp_path / "graph" / "policies.json").read_text())
     assert graph == seq and set(graph) == {"non_recurrent", "lstm", "ours_no_explore", "ours", "ours_paper"}
+    from haptic_click.reproduce.pipeline import REPRESENTATIONS, build_models
+
+    assert tuple(build_models(cfg, 44, 3, 0)) == REPRESENTATIONS  # the graph's training tasks, one per model
 
 
 class _T:

@@ -53,10 +53,10 @@ class ReproduceConfig:
     (`ELBOConfig.swap_halves`; Q-learning and the probes use the recorded sequences only). On in
     the knobs' presets (`preset`, what `reproduce` runs), off here: the halves of your own
     recordings need not be two arrays. With `ours_epochs` 20 it costs what 40 epochs of the
-    recorded sequences cost, and on the "tune"
-    stream (quick preset, 300 episodes) it lifted the speaker from 89.7 / 88.7 / 86.3 % to
-    94.3 / 92.0 / 91.0 % (seeds 0-2), the fan (seed 0) from 96.0 to 99.7 %, the stirrer from
-    94.0 to 95.0 %; with 40 epochs (twice the time) 95.0 / 90.3 / 90.0, 95.7 and 96.0 %."""
+    recorded sequences cost, and on the "tune" stream (quick preset, 300 episodes) it lifted the
+    speaker from 89.7 / 88.7 / 86.3 % to 94.3 / 92.0 / 91.0 % (seeds 0-2), the fan (seed 0) from
+    96.0 to 99.7 %, the stirrer from 94.0 to 95.0 %; with 40 epochs (twice the time) 95.0 / 90.3 /
+    90.0, 95.7 and 96.0 % (`bench/results/ablation_swap.json`)."""
     ours_epochs: int | None = None
     """Ours' training epochs (None = those of `elbo`; 20 in the presets): 20 passes over the doubled
     sequences of `ours_swap_halves` are as many steps as `elbo`'s 40 over the recorded ones."""

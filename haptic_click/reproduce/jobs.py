@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 from .config import ReproduceConfig
 from .pipeline import (
     LEARNED_ROWS,
+    REPRESENTATIONS,
     blind_policies,
     build_models,
     evaluate_rows,
@@ -26,9 +27,6 @@ from .pipeline import (
     write_policies,
 )
 from .tables import PROBED, ROWS
-
-REPRESENTATIONS = ("ours", "ours_paper", "lstm", "non_recurrent", "chance", "last_frame")
-"""The models of `build_models`, in its order (the order of the prediction table)."""
 
 COST = {
     ("data", None): 1.0,

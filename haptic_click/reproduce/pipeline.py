@@ -45,6 +45,10 @@ def knob_data(knob: str, cfg: ReproduceConfig, seed: int):
     return data.split(cfg.val_fraction, seed=seed)
 
 
+REPRESENTATIONS = ("ours", "ours_paper", "lstm", "non_recurrent", "chance", "last_frame")
+"""The models `build_models` returns, in its order (the order of the prediction table)."""
+
+
 def build_models(
     cfg: ReproduceConfig, obs_dim: int, n_actions: int, seed: int, continuous_actions: bool = False
 ) -> dict[str, Any]:

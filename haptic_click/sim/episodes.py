@@ -151,7 +151,7 @@ def next_batch(seen: dict, got: dict, want: dict, batch_size: int) -> int:
         batch_size: the largest batch.
 
     Returns:
-        the next batch's size, in [`BATCH_MIN`, batch_size].
+        the next batch's size: at most `batch_size`, at least `BATCH_MIN` (or `batch_size` if smaller).
     """
     run = seen[True] + seen[False]
     missing = {ok: want[ok] - got[ok] for ok in (True, False) if want[ok] > got[ok]}

@@ -61,7 +61,7 @@ def _substeps(P, tab0, table, K, state, slipping, rows, cmd, n_sub, idx, keep, h
     # substeps outside, episodes inside: the episodes' independent chains overlap in the CPU.
     # Episodes go in tiles of SUBSTEP_TILE, each tile's state and parameters copied to one small
     # contiguous block for all substeps (rows: the 8 state columns, the 12 parameters, then
-    # slipping, the largest wall torque, the largest angle, slipped as 0.0 / 1.0): 13 % faster
+    # slipping, the largest wall torque, the largest angle, slipped as 0.0 / 1.0): 6-12 % faster
     # than reading the episodes' rows of `state` and `P` at every substep, with the same values.
     tile = np.empty((24, SUBSTEP_TILE))
     rb, t0 = np.empty(SUBSTEP_TILE, np.int64), np.empty(SUBSTEP_TILE, np.int64)
