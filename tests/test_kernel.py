@@ -78,7 +78,7 @@ def test_unknown_kernels_are_one_line_errors(monkeypatch):
 
 @pytest.mark.parametrize("kernel", ["numba", "numpy"])
 def test_noise_drawn_ahead_equals_noise_drawn_per_read(kernel):
-    """Seeds (noise drawn 16 reads ahead) and the same seeds' generators (drawn read by read) agree."""
+    """Seeds (private generators) and the same seeds' generators handed in (shared with the caller) agree."""
     seeds = list(range(6))
     a = BatchSim("speaker", seeds, kernel=kernel)
     b = BatchSim("speaker", [np.random.default_rng(s) for s in seeds], kernel=kernel)
@@ -87,6 +87,40 @@ def test_noise_drawn_ahead_equals_noise_drawn_per_read(kernel):
         act = np.full(6, 0 if t < 4 else (1 if t < 20 + 2 * np.arange(6).max() else 2))
         for x, y in zip(a.step(act), b.step(act)):
             np.testing.assert_array_equal(x, y)
+
+
+def test_callers_generators_are_where_numpys_draws_leave_them():
+    """The compiled step draws a handed-in PCG64 generator's noise from its state and hands the
+    state back each step; one over another bit generator is drawn by numpy read by read. Drawing
+    from them between steps, the episodes and the generators are the reference's."""
+    makers = [np.random.default_rng, lambda s: np.random.Generator(np.random.Philox(s))]
+    runs = {}
+    for kernel in ("numba", "numpy"):
+        gens = [makers[s % 2](s) for s in range(4)]
+        sim = BatchSim("fan", gens, kernel=kernel)
+        frames, extra = [sim.reset()], []
+        for t in range(40):
+            frames.append(sim.step(np.full(4, 0 if t < 4 else (1 if t < 30 else 2)))[0])
+            extra.append([g.random() for g in gens[::3]])  # the caller draws from two of them
+        runs[kernel] = (np.stack(frames), np.array(extra), np.array([g.random(5) for g in gens]))
+    np.testing.assert_array_equal(runs["numba"][0], runs["numpy"][0])
+    np.testing.assert_array_equal(runs["numba"][1], runs["numpy"][1])
+    np.testing.assert_array_equal(runs["numba"][2], runs["numpy"][2])  # the generators' next draws
+
+
+def test_lent_generators_are_handed_back_after_their_last_read():
+    """`draw_ahead`: the kernels' state of a lent generator is put back when its episode ends."""
+    states = {}
+    for kernel in ("numba", "numpy"):
+        gens = [np.random.default_rng(s) for s in range(3)]
+        sim = BatchSim("stirrer", gens, kernel=kernel, draw_ahead=True)
+        sim.reset()
+        for t in range(12):
+            sim.step(np.array([0 if t < 3 else 2, 0, 0]))  # episode 0 stops and ends
+        ended = bool(sim.done[0])
+        sim.sync_generators()
+        states[kernel] = (ended, [g.bit_generator.state for g in gens])
+    assert states["numba"][0] and states["numba"] == states["numpy"]
 
 
 @pytest.mark.parametrize("kernel", ["numba", "numpy"])

@@ -30,7 +30,7 @@ from .sensor import Normaliser, SensorChain, draw_sensor_params
 from .tactile import Tactile, draw_grasp_params
 from .reference_step import TRUTH_STEP_KEYS, ReferenceStep, _bad_actions, _validate_actions  # noqa: F401
 
-NOISE_AHEAD = 16  # reads of noise drawn at once from an episode's own generator
+NOISE_AHEAD = 16  # reads of noise the numpy reference draws at once from an episode's own generator
 
 
 def draw_episode(spec: KnobSpec, rng: np.random.Generator) -> tuple[dict, dict, dict]:
@@ -66,10 +66,12 @@ class BatchSim(ReferenceStep, CompiledStep):
         kernel: "numba" (the compiled core, `kernel.py`) or "numpy" (the
             reference); None reads `$HAPTIC_CLICK_KERNEL` (default "numba").
             Both give the same episodes.
-        draw_ahead: generators handed in as seeds draw their noise `NOISE_AHEAD` reads at
-            once too (else read by read), and each is put back to just after its episode's
-            last read when the episode ends (and by `sync_generators`): for a caller that
-            draws nothing from them while their episodes run, the streams are the same.
+        draw_ahead: generators handed in as seeds are lent, not shared: they are put back to
+            just after their episode's last read when the episode ends (and by
+            `sync_generators`), not after every step; for a caller that draws nothing from
+            them while their episodes run, the streams are the same. (The compiled kernel
+            draws a PCG64 generator's noise from its state, `CompiledStep._prepare_draws`;
+            the numpy reference draws `NOISE_AHEAD` reads at once from private and lent ones.)
     """
 
     def __init__(
@@ -110,16 +112,32 @@ class BatchSim(ReferenceStep, CompiledStep):
     last_sample = _column("_times", kernel.LAST_SAMPLE, "[B] time of the latest sensor read (s).")
 
     # ------------------------------------------------------------------ reset
-    ROW_STATE = ("_flags", "_ints", "_times", "obs", "raw", "truth", "_shared", "_lent", "_noise", "_noise_at")
+    ROW_STATE = (
+        "_flags",
+        "_ints",
+        "_times",
+        "obs",
+        "raw",
+        "truth",
+        "_shared",
+        "_lent",
+        "_noise",
+        "_noise_at",
+        "_pcg",
+        "_native",
+        "_noise1",
+    )
     """Attributes holding per-episode arrays (episodes on axis 0), for `reset_rows`."""
 
     def reset(self) -> np.ndarray:
         """Grasp, hold for the calibration window, and return o_0 [B, 44] float32."""
         n = self.n
         self.rngs = [np.random.default_rng(s) for s in self.seeds]
-        # a generator handed in is shared with the caller: draw its noise read by read (only
-        # for running episodes); one made here from a seed draws NOISE_AHEAD reads at once, and
-        # so does a lent one (`draw_ahead`), whose state before the block is kept to put it back
+        # a generator handed in is shared with the caller: its stream is where the episode's reads
+        # leave it after every step; a lent one (`draw_ahead`) when its episode ends. The numpy
+        # reference draws a shared one read by read, a private or lent one NOISE_AHEAD reads at
+        # once (a lent one's state before the block is kept to put it back); the compiled step:
+        # `_prepare_draws`
         given = np.array([isinstance(s, np.random.Generator) for s in self.seeds])
         self._shared, self._lent = given & (not self.draw_ahead), given & self.draw_ahead
         self._before_block: list[dict | None] = [None] * n
@@ -128,8 +146,9 @@ class BatchSim(ReferenceStep, CompiledStep):
         self._flags = np.zeros((n, len(FLAG_KEYS)), dtype=bool)
         self._ints = np.zeros((n, len(INT_KEYS)), dtype=np.int64)
         self._times = np.zeros((n, len(TIME_KEYS)))
-        self._index_generators()
         knob, grasp, self.sp = draw_batch(draw_episode, self.spec, self.rngs)
+        self._prepare_draws()  # the compiled step's noise: from the generators' states
+        self._index_generators()
         self.dyn = KnobDynamics(self.spec, knob, self.kernel)
         self.kp = self.dyn.p
         self.tactile = Tactile(self.spec, grasp, self.kp)
@@ -148,6 +167,7 @@ class BatchSim(ReferenceStep, CompiledStep):
         self.click_step = -1
         self.stop_step = -1
         self.truth = self._truth(np.ones(n, bool), np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
+        self._store_synced(self._synced)
         self._prepare_kernel()
         return self.obs.copy()
 
@@ -159,11 +179,11 @@ class BatchSim(ReferenceStep, CompiledStep):
         dt = np.maximum(sample - self.last_sample, 0.0) if not first else np.zeros(self.n)
         self.last_sample = sample
         self.step_index += 0 if first else 1
+        if self.kernel == "numba":  # the grasp and hold: the compiled sensor rows
+            return self._read_compiled(forces, dt[:, None])
         self._draw_noise(self._private, self._shared_rows)
         slot = np.minimum(self._noise_at, NOISE_AHEAD - 1)
         self._noise_at += 1
-        if self.kernel == "numba":  # the grasp and hold: the compiled sensor rows
-            return self._read_compiled(forces, dt[:, None], slot)
         draws = self._noise[self.rows, slot]
         return self.sensor.read(forces, dt[:, None], draws[:, 0], draws[:, 1])
 
@@ -197,6 +217,9 @@ class BatchSim(ReferenceStep, CompiledStep):
 
     def _give_back(self, rows) -> None:
         """Put the lent generators of episodes `rows` back to just after their episode's last read."""
+        if self.kernel == "numba":  # the kernels drew from the generators' states: hand those back
+            self._store_synced(rows[self._native[rows]])
+            return
         for b in rows:
             state = self._before_block[b]
             if state is not None:
@@ -261,6 +284,7 @@ class BatchSim(ReferenceStep, CompiledStep):
         return obs
 
     def _index_generators(self) -> None:
+        self._index_draws()
         self._shared_rows = [
             (b, self.rngs[b].standard_normal, self._noise[b, NOISE_AHEAD - 1]) for b in np.flatnonzero(self._shared)
         ]  # episodes drawing read by read

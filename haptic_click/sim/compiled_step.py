@@ -6,7 +6,8 @@ import numpy as np
 
 from . import kernel
 from .columns import TRUTH_STEP_KEYS
-from .fingertip import GEO_F, GEO_I
+from .fingertip import GEO_F, GEO_I, N_TAXELS
+from .pcg64 import is_pcg64, pcg_state, set_pcg_state
 from .physics import CONTROL_DT, DEG, DT, FAILURES, GRID_DEG, SLIP_FAIL_DEG, SUBSTEPS, TOUCH_NM, _GRID
 from .reference_step import SENSOR_HZ, _bad_actions
 from .sensor import _FSAT, COUNTS_MAX
@@ -52,12 +53,48 @@ class CompiledStep:
         )
         self._CI = np.concatenate([GEO_I, zmap])
 
-    def _read_compiled(self, forces: np.ndarray, dt: np.ndarray, slot: np.ndarray) -> np.ndarray:
+    def _prepare_draws(self) -> None:
+        """The compiled step's noise sources, after the parameter draws (at `reset`).
+
+        The kernels draw the reads of an episode whose generator is a PCG64 (numpy's default)
+        from its state (`pcg64.standard_normals`, numpy's stream bit for bit), kept in `_pcg`
+        ([B, 4] uint64, `_native` [B] bool). A generator handed in by the caller gets that
+        state back after every step (`draw_ahead`: when its episode ends), so it stays where
+        numpy's draws would leave it. Any other generator's reads are drawn by numpy into
+        `_noise1` [B, 2, 44], read by read. The numpy reference draws its own (`_draw_noise`).
+        """
+        n = self.n
+        self._native = np.zeros(n, bool)
+        self._pcg = np.zeros((n, 4), np.uint64)
+        self._noise1 = np.zeros((n, 2, N_TAXELS))
+        if self.kernel == "numba":
+            self._native[:] = [is_pcg64(g) for g in self.rngs]
+            for b in np.flatnonzero(self._native):
+                self._pcg[b] = pcg_state(self.rngs[b])
+
+    def _index_draws(self) -> None:
+        """The episodes whose reads numpy draws (`_foreign`), and the caller's generators synced each step."""
+        native = self._native if self.kernel == "numba" else np.ones(self.n, bool)
+        self._foreign = [(b, self.rngs[b].standard_normal, self._noise1[b]) for b in np.flatnonzero(~native)]
+        self._synced = np.flatnonzero(native & self._shared) if self.kernel == "numba" else np.zeros(0, np.int64)
+
+    def _draw_foreign(self) -> None:
+        """numpy's draws for this read of the running episodes with other generators than PCG64."""
+        done = self._flags[:, kernel.DONE]
+        for b, draw, out in self._foreign:
+            if not done[b]:
+                draw(out=out)
+
+    def _store_synced(self, rows: np.ndarray) -> None:
+        """Give generators `rows` (PCG64, the caller's) the state the kernels have drawn them to."""
+        for b in rows:
+            set_pcg_state(self.rngs[b], self._pcg[b])
+
+    def _read_compiled(self, forces: np.ndarray, dt: np.ndarray) -> np.ndarray:
         """`SensorChain.read` of every episode by `kernel.read_sensors` (the creep decay from numpy).
 
         Args:
             forces: [B, 44] cell forces (N). dt: [B, 1] time since the previous read (s).
-            slot: [B] each episode's read in the noise buffer.
 
         Returns:
             [B, 44] int32 raw counts.
@@ -65,12 +102,18 @@ class CompiledStep:
         sen, raw = self.sensor, np.empty(forces.shape, np.int32)
         decay, sqrt_dt = sen.creep_decay(dt)[:, 0], np.sqrt(dt)[:, 0]
         forces = np.ascontiguousarray(forces, dtype=np.float64)
-        kernel.read_sensors(sen.S, sen.Q, _FSAT, forces, decay, sqrt_dt, self._noise, slot, float(COUNTS_MAX), raw)
+        self._draw_foreign()
+        kernel.read_sensors(
+            sen.S, sen.Q, _FSAT, forces, decay, sqrt_dt, self._pcg, self._native, self._noise1, float(COUNTS_MAX), raw
+        )
         return raw
 
     def _step_compiled(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """`step` with the compiled kernels: two calls, numpy's tanh between them."""
         d, tac, sen = self.dyn, self.tactile, self.sensor
+        synced = self._synced[~self._flags[self._synced, kernel.DONE]]  # the caller may have drawn since
+        for b in synced:
+            self._pcg[b] = pcg_state(self.rngs[b])
         m = kernel.step_physics(
             a,
             self._flags,
@@ -90,8 +133,8 @@ class CompiledStep:
         )
         if m < 0:
             _bad_actions(a)
-        if self._shared_rows or len(self._private):
-            self._draw_noise(self._private, self._shared_rows)
+        if self._foreign:
+            self._draw_foreign()
         if self.spec.shape != "bar":  # a bar's forces do not depend on the blur across the pad
             targ = self._targ[: m * self._targ_width]  # the running episodes' arguments
             np.tanh(targ, out=targ)
@@ -106,8 +149,9 @@ class CompiledStep:
             tac.wx,
             sen.S,
             sen.Q,
-            self._noise,
-            self._noise_at,
+            self._pcg,
+            self._native,
+            self._noise1,
             self.normalise.offset,
             self.normalise.scale,
             self._W,
@@ -120,6 +164,7 @@ class CompiledStep:
             self._C,
             self._CI,
         )
+        self._store_synced(synced)
         self.t += 1
         self._truth_tables, self._truth_dict = (truth_f, out), None  # `truth` builds its dict when asked
         flags = out.view(bool)

@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 
 from .kernel_physics import _rint
+from .pcg64 import standard_normals
 
 from .columns import (
     BREAK,
@@ -109,18 +110,32 @@ def _sensor_row(S, Q, b, fsat, force, decay, sqrt_dt, white, walk, counts_max, r
 
 
 @njit(cache=True)
-def read_sensors(S, Q, fsat, force, decay, sqrt_dt, noise, slot, counts_max, raw):
+def _read_noise(pcg, native, noise, b, out):
+    """Episode b's draws for one read into `out` [2, 44] (white noise, random walk).
+
+    A generator the kernels can draw (`native[b]`, PCG64) gives its next 88 standard normals,
+    as numpy's `standard_normal((2, 44))` would; any other has put them in `noise[b]` before.
+    """
+    if native[b]:
+        standard_normals(pcg, b, out.reshape(-1))
+    else:
+        out[:] = noise[b]
+
+
+@njit(cache=True)
+def read_sensors(S, Q, fsat, force, decay, sqrt_dt, pcg, native, noise, counts_max, raw):
     """One read of every episode's sensor chain (`_sensor_row`): `SensorChain.read` compiled.
 
     Args:
         S, Q: the sensor tables (S updated). fsat: [44] the cells' saturation forces.
         force: [B, 44] cell forces (N). decay: [B] creep decay 1 - exp(-dt / tau). sqrt_dt: [B].
-        noise: [B, R, 2, 44] standard normal draws read ahead; slot: [B] int64 each episode's read.
+        pcg, native, noise: each episode's draws (`_read_noise`; pcg advanced).
         counts_max: the counts' range (float). raw: [B, 44] int32 out: the raw counts.
     """
+    draws = np.empty((2, fsat.shape[0]))
     for b in range(force.shape[0]):
-        white, walk = noise[b, slot[b], 0], noise[b, slot[b], 1]
-        _sensor_row(S, Q, b, fsat, force[b], decay[b], sqrt_dt[b], white, walk, counts_max, raw[b])
+        _read_noise(pcg, native, noise, b, draws)
+        _sensor_row(S, Q, b, fsat, force[b], decay[b], sqrt_dt[b], draws[0], draws[1], counts_max, raw[b])
 
 
 @njit(cache=True)
@@ -133,8 +148,9 @@ def step_sense(
     wx,
     S,
     Q,
+    pcg,
+    native,
     noise,
-    noise_at,
     norm_offset,
     norm_scale,
     W,
@@ -155,8 +171,7 @@ def step_sense(
     Args:
         flags, ints, F, state, G: as `step_physics` (flags, ints updated).
         wx: [B, 5] pad row weights. S, Q: the sensor tables (S updated).
-        noise: [B, R, 2, 44] standard normal draws read ahead; noise_at: [B] int64 next read (updated).
-            This step's draws are `noise[b, min(noise_at[b], R - 1)]` (white noise, random walk).
+        pcg, native, noise: each running episode's draws for its read (`_read_noise`; pcg advanced).
         norm_offset, norm_scale: [B, 44] the normalisation.
         W, contact: from `step_physics`; ztanh: its `targ` through tanh.
         obs: [B, 44] float32, raw: [B, 44] int32: the latest frames (updated for running episodes).
@@ -174,8 +189,7 @@ def step_sense(
     touch, slip_fail, adv, counts_max = C[0], C[1], C[2], C[3]
     settle, max_steps, switch, bar = C[4], C[5], C[6] > 0.5, C[7] > 0.5
     geo_f, fsat, geo_i, zmap = C[8:16], C[16:], CI[:22], CI[22:]
-    ahead = noise.shape[1]
-    force = np.empty(fsat.shape[0])
+    force, draws = np.empty(fsat.shape[0]), np.empty((2, fsat.shape[0]))
     n_edges = zmap[0] + 1  # the distinct column edges: one more than the largest index
     for e in zmap:  # a loop: numpy's array max would cost about a second more to compile
         if e + 1 > n_edges:
@@ -183,8 +197,6 @@ def step_sense(
     j = 0  # the running episodes in order: their rows of ztanh
     for b in range(flags.shape[0]):
         ints[b, EP_T] += 1
-        slot = min(noise_at[b], ahead - 1)
-        noise_at[b] += 1
         truth_f[0, b], truth_f[1, b], truth_f[2, b] = state[b, 0], state[b, 2], state[b, 7]
         if flags[b, DONE]:
             for r in range(6):
@@ -192,19 +204,8 @@ def step_sense(
             continue
         _forces_row(G, b, bar, contact, ztanh, j * 2 * (n_edges + 2), zmap, n_edges, wx, geo_f, geo_i, force)
         j += 1
-        _sensor_row(
-            S,
-            Q,
-            b,
-            fsat,
-            force,
-            W[b, W_DECAY],
-            W[b, W_SQRT_DT],
-            noise[b, slot, 0],
-            noise[b, slot, 1],
-            counts_max,
-            raw[b],
-        )
+        _read_noise(pcg, native, noise, b, draws)
+        _sensor_row(S, Q, b, fsat, force, W[b, W_DECAY], W[b, W_SQRT_DT], draws[0], draws[1], counts_max, raw[b])
         for i in range(force.shape[0]):
             obs[b, i] = np.float32(min(max((raw[b, i] - norm_offset[b, i]) / norm_scale[b, i], -1.0), 1.0))
         # the expert labels
