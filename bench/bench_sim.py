@@ -8,8 +8,8 @@ Every figure is measured for the compiled kernel (the default, top-level keys)
 and for the numpy reference (``numpy_*`` keys) in the same run:
 
 - the median ``KnobEnv.step`` time (µs) over many steps of full episodes (one episode);
-- the median ``BatchSim.step`` time for a batch of 256 and its cost per episode-step (the fastest
-  of 3 fresh batches; the slowest is kept too);
+- the mean and median ``BatchSim.step`` time for a batch of 256 and their cost per episode-step (the
+  fastest of 3 fresh batches; the slowest is kept too); the target is on the mean;
 - ``collect`` rates (batched): simulated episodes per second and kept episodes per second;
 - the wall time to build the standard dataset, ``collect`` called once per knob;
 - ``collect(100, 100)`` per knob, and the vector env's env-steps per second at 256 envs;
@@ -95,7 +95,8 @@ def time_batch_step(knob: str, kernel: str, batch: int = 256, steps: int = 40, r
         medians.append(float(np.median(times)))
         means.append(float(np.mean(times)))
     ms, mean = 1e3 * min(medians), 1e3 * min(means)
-    # the median step draws no noise block (private generators draw 16 reads at once); the mean does
+    # the mean is the cost per step (the target's figure): the numpy reference draws its noise 16 reads
+    # at once, so its median step draws none; the compiled step draws every step's itself
     return {
         "batch": batch,
         "repeats": repeats,
@@ -345,7 +346,10 @@ def main(argv: list[str] | None = None) -> dict:
                 f"{r['vector_env'][k]['env_steps_per_s']:.0f} env-steps/s"
             )
         print(f"KnobEnv.step median over knobs {r['env_step_median_us']:.0f} µs (target <= 50 µs)")
-        print(f"BatchSim.step B=256 {r['batch_step_us_per_episode_step']:.2f} µs per episode-step (target <= 2)")
+        print(
+            f"BatchSim.step B=256 mean {r['batch_step_mean_us_per_episode_step']:.2f} µs per episode-step "
+            f"(target <= 2; median {r['batch_step_us_per_episode_step']:.2f})"
+        )
         print(f"vector env 256 envs {r['vector_env_steps_per_s']:.0f} env-steps/s (target >= 100000)")
         print(f"collect(100, 100) slowest knob {r['collect_100_100_max_s']:.3f} s (target <= 0.1 s)")
         print(
@@ -362,8 +366,8 @@ def main(argv: list[str] | None = None) -> dict:
     nb, npy = res["numba"], res["numpy"]
     rows = [
         ("KnobEnv.step median (µs)", "<= 50", "env_step_median_us", "{:.1f}"),
-        ("BatchSim.step B=256, median (µs per episode-step)", "<= 2", "batch_step_us_per_episode_step", "{:.2f}"),
-        ("BatchSim.step B=256, mean (µs per episode-step)", "", "batch_step_mean_us_per_episode_step", "{:.2f}"),
+        ("BatchSim.step B=256, mean (µs per episode-step)", "<= 2", "batch_step_mean_us_per_episode_step", "{:.2f}"),
+        ("BatchSim.step B=256, median (µs per episode-step)", "", "batch_step_us_per_episode_step", "{:.2f}"),
         ("vector env, 256 envs (env-steps/s)", ">= 100000", "vector_env_steps_per_s", "{:.0f}"),
         ("collect(100, 100), slowest knob (s)", "<= 0.1", "collect_100_100_max_s", "{:.3f}"),
         (f"standard dataset 3 x ({ns} + {nf}) (s)", "<= 10", "dataset_3x200_s", "{:.2f}"),

@@ -90,9 +90,8 @@ def test_noise_drawn_ahead_equals_noise_drawn_per_read(kernel):
 
 
 def test_callers_generators_are_where_numpys_draws_leave_them():
-    """The compiled step draws a handed-in PCG64 generator's noise from its state and hands the
-    state back each step; one over another bit generator is drawn by numpy read by read. Drawing
-    from them between steps, the episodes and the generators are the reference's."""
+    """Generators shared with the caller (PCG64 or another bit generator) are drawn read by read:
+    drawing from them between steps, the episodes and the generators are the reference's."""
     makers = [np.random.default_rng, lambda s: np.random.Generator(np.random.Philox(s))]
     runs = {}
     for kernel in ("numba", "numpy"):

@@ -23,6 +23,7 @@ from . import kernel
 from .fingertip import N_TAXELS
 from .compiled_step import SENSOR_HZ, CompiledStep
 from .draws import draw_batch
+from .pcg64 import set_pcg_state
 from .kernel import FLAG_KEYS, INT_KEYS, TIME_KEYS, resolve_kernel
 from .knobs import KnobSpec, get_knob
 from .physics import CONTROL_DT, FAILURES, KnobDynamics, draw_knob_params, widen
@@ -167,7 +168,6 @@ class BatchSim(ReferenceStep, CompiledStep):
         self.click_step = -1
         self.stop_step = -1
         self.truth = self._truth(np.ones(n, bool), np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
-        self._store_synced(self._synced)
         self._prepare_kernel()
         return self.obs.copy()
 
@@ -217,8 +217,9 @@ class BatchSim(ReferenceStep, CompiledStep):
 
     def _give_back(self, rows) -> None:
         """Put the lent generators of episodes `rows` back to just after their episode's last read."""
-        if self.kernel == "numba":  # the kernels drew from the generators' states: hand those back
-            self._store_synced(rows[self._native[rows]])
+        if self.kernel == "numba":  # the kernels drew from the lent generators' states: hand those back
+            for b in rows[self._native[rows]]:
+                set_pcg_state(self.rngs[b], self._pcg[b])
             return
         for b in rows:
             state = self._before_block[b]

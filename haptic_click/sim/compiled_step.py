@@ -7,7 +7,7 @@ import numpy as np
 from . import kernel
 from .columns import TRUTH_STEP_KEYS
 from .fingertip import GEO_F, GEO_I, N_TAXELS
-from .pcg64 import is_pcg64, pcg_state, set_pcg_state
+from .pcg64 import is_pcg64, pcg_state
 from .physics import CONTROL_DT, DEG, DT, FAILURES, GRID_DEG, SLIP_FAIL_DEG, SUBSTEPS, TOUCH_NM, _GRID
 from .reference_step import SENSOR_HZ, _bad_actions
 from .sensor import _FSAT, COUNTS_MAX
@@ -57,11 +57,12 @@ class CompiledStep:
         """The compiled step's noise sources, after the parameter draws (at `reset`).
 
         The kernels draw the reads of an episode whose generator is a PCG64 (numpy's default)
-        from its state (`pcg64.standard_normals`, numpy's stream bit for bit), kept in `_pcg`
-        ([B, 4] uint64, `_native` [B] bool). A generator handed in by the caller gets that
-        state back after every step (`draw_ahead`: when its episode ends), so it stays where
-        numpy's draws would leave it. Any other generator's reads are drawn by numpy into
-        `_noise1` [B, 2, 44], read by read. The numpy reference draws its own (`_draw_noise`).
+        made here or lent (`draw_ahead`) from its state (`pcg64.standard_normals`, numpy's
+        stream bit for bit), kept in `_pcg` ([B, 4] uint64, `_native` [B] bool); a lent
+        generator gets that state back when its episode ends. A generator shared with the
+        caller, or over another bit generator, is drawn by numpy into `_noise1` [B, 2, 44],
+        read by read (handing a state back and forth each step costs more than its 88 draws).
+        The numpy reference draws its own (`_draw_noise`).
         """
         n = self.n
         self._native = np.zeros(n, bool)
@@ -69,26 +70,21 @@ class CompiledStep:
         self._noise1 = np.zeros((n, 2, N_TAXELS))
         if self.kernel == "numba":
             self._native[:] = [is_pcg64(g) for g in self.rngs]
+            self._native &= ~self._shared
             for b in np.flatnonzero(self._native):
                 self._pcg[b] = pcg_state(self.rngs[b])
 
     def _index_draws(self) -> None:
-        """The episodes whose reads numpy draws (`_foreign`), and the caller's generators synced each step."""
+        """The episodes whose reads numpy draws, read by read (`_foreign`: index, draw, buffer)."""
         native = self._native if self.kernel == "numba" else np.ones(self.n, bool)
         self._foreign = [(b, self.rngs[b].standard_normal, self._noise1[b]) for b in np.flatnonzero(~native)]
-        self._synced = np.flatnonzero(native & self._shared) if self.kernel == "numba" else np.zeros(0, np.int64)
 
     def _draw_foreign(self) -> None:
-        """numpy's draws for this read of the running episodes with other generators than PCG64."""
+        """numpy's draws for this read of the running episodes that the kernels do not draw."""
         done = self._flags[:, kernel.DONE]
         for b, draw, out in self._foreign:
             if not done[b]:
                 draw(out=out)
-
-    def _store_synced(self, rows: np.ndarray) -> None:
-        """Give generators `rows` (PCG64, the caller's) the state the kernels have drawn them to."""
-        for b in rows:
-            set_pcg_state(self.rngs[b], self._pcg[b])
 
     def _read_compiled(self, forces: np.ndarray, dt: np.ndarray) -> np.ndarray:
         """`SensorChain.read` of every episode by `kernel.read_sensors` (the creep decay from numpy).
@@ -111,9 +107,6 @@ class CompiledStep:
     def _step_compiled(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """`step` with the compiled kernels: two calls, numpy's tanh between them."""
         d, tac, sen = self.dyn, self.tactile, self.sensor
-        synced = self._synced[~self._flags[self._synced, kernel.DONE]]  # the caller may have drawn since
-        for b in synced:
-            self._pcg[b] = pcg_state(self.rngs[b])
         m = kernel.step_physics(
             a,
             self._flags,
@@ -164,7 +157,6 @@ class CompiledStep:
             self._C,
             self._CI,
         )
-        self._store_synced(synced)
         self.t += 1
         self._truth_tables, self._truth_dict = (truth_f, out), None  # `truth` builds its dict when asked
         flags = out.view(bool)

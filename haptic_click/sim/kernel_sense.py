@@ -111,15 +111,19 @@ def _sensor_row(S, Q, b, fsat, force, decay, sqrt_dt, white, walk, counts_max, r
 
 @njit(cache=True)
 def _read_noise(pcg, native, noise, b, out):
-    """Episode b's draws for one read into `out` [2, 44] (white noise, random walk).
+    """Episode b's draws for one read into `out` [88]: 44 white noise, then 44 random walk.
 
-    A generator the kernels can draw (`native[b]`, PCG64) gives its next 88 standard normals,
+    A generator the kernels draw (`native[b]`, PCG64) gives its next 88 standard normals,
     as numpy's `standard_normal((2, 44))` would; any other has put them in `noise[b]` before.
+    (Loops, not slice assignment or reshape: those cost seconds of compile time.)
     """
     if native[b]:
-        standard_normals(pcg, b, out.reshape(-1))
+        standard_normals(pcg, b, out)
     else:
-        out[:] = noise[b]
+        k = noise.shape[2]
+        for i in range(k):
+            out[i] = noise[b, 0, i]
+            out[k + i] = noise[b, 1, i]
 
 
 @njit(cache=True)
@@ -132,10 +136,11 @@ def read_sensors(S, Q, fsat, force, decay, sqrt_dt, pcg, native, noise, counts_m
         pcg, native, noise: each episode's draws (`_read_noise`; pcg advanced).
         counts_max: the counts' range (float). raw: [B, 44] int32 out: the raw counts.
     """
-    draws = np.empty((2, fsat.shape[0]))
+    k = fsat.shape[0]
+    draws = np.empty(2 * k)
     for b in range(force.shape[0]):
         _read_noise(pcg, native, noise, b, draws)
-        _sensor_row(S, Q, b, fsat, force[b], decay[b], sqrt_dt[b], draws[0], draws[1], counts_max, raw[b])
+        _sensor_row(S, Q, b, fsat, force[b], decay[b], sqrt_dt[b], draws[:k], draws[k:], counts_max, raw[b])
 
 
 @njit(cache=True)
@@ -189,7 +194,8 @@ def step_sense(
     touch, slip_fail, adv, counts_max = C[0], C[1], C[2], C[3]
     settle, max_steps, switch, bar = C[4], C[5], C[6] > 0.5, C[7] > 0.5
     geo_f, fsat, geo_i, zmap = C[8:16], C[16:], CI[:22], CI[22:]
-    force, draws = np.empty(fsat.shape[0]), np.empty((2, fsat.shape[0]))
+    k = fsat.shape[0]
+    force, draws = np.empty(k), np.empty(2 * k)
     n_edges = zmap[0] + 1  # the distinct column edges: one more than the largest index
     for e in zmap:  # a loop: numpy's array max would cost about a second more to compile
         if e + 1 > n_edges:
@@ -205,7 +211,7 @@ def step_sense(
         _forces_row(G, b, bar, contact, ztanh, j * 2 * (n_edges + 2), zmap, n_edges, wx, geo_f, geo_i, force)
         j += 1
         _read_noise(pcg, native, noise, b, draws)
-        _sensor_row(S, Q, b, fsat, force, W[b, W_DECAY], W[b, W_SQRT_DT], draws[0], draws[1], counts_max, raw[b])
+        _sensor_row(S, Q, b, fsat, force, W[b, W_DECAY], W[b, W_SQRT_DT], draws[:k], draws[k:], counts_max, raw[b])
         for i in range(force.shape[0]):
             obs[b, i] = np.float32(min(max((raw[b, i] - norm_offset[b, i]) / norm_scale[b, i], -1.0), 1.0))
         # the expert labels

@@ -16,6 +16,8 @@ increment's (`pcg_state`, `set_pcg_state` move it between a `Generator` and such
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from llvmlite import ir
 from numba import int64, njit, types, uint64
@@ -71,7 +73,7 @@ def _mulhi(typingctx, a, b):
     return sig, codegen
 
 
-@njit(inline="always")
+@njit
 def _advance(hi, lo, inc_hi, inc_lo):
     """One PCG64 step: the new state (hi, lo) and its XSL-RR output (uint64)."""
     new_lo = lo * _M_LO
@@ -83,7 +85,7 @@ def _advance(hi, lo, inc_hi, inc_lo):
     return hi2, lo2, (x >> r) | (x << ((uint64(64) - r) & uint64(63)))
 
 
-@njit(inline="always")
+@njit
 def _double(u):
     """numpy's `next_double`: the top 53 bits of an output as a double in [0, 1)."""
     return int64(u >> uint64(11)) * (1.0 / 9007199254740992.0)
@@ -114,15 +116,15 @@ def standard_normals(pcg, b, out):
             if idx == 0:  # the tail beyond the base layer
                 while True:
                     hi, lo, u = _advance(hi, lo, inc_hi, inc_lo)
-                    xx = -_NOR_INV_R * np.log1p(-_double(u))
+                    xx = -_NOR_INV_R * math.log1p(-_double(u))
                     hi, lo, u = _advance(hi, lo, inc_hi, inc_lo)
-                    yy = -np.log1p(-_double(u))
+                    yy = -math.log1p(-_double(u))
                     if yy + yy > xx * xx:
                         x = -(_NOR_R + xx) if (rabs >> uint64(8)) & uint64(1) else _NOR_R + xx
                         break
                 break
             hi, lo, u = _advance(hi, lo, inc_hi, inc_lo)
-            if (fi[idx - 1] - fi[idx]) * _double(u) + fi[idx] < np.exp(-0.5 * x * x):
+            if (fi[idx - 1] - fi[idx]) * _double(u) + fi[idx] < math.exp(-0.5 * x * x):
                 break
         out[i] = x
     pcg[b, 0], pcg[b, 1] = hi, lo
