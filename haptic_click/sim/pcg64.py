@@ -108,9 +108,8 @@ def standard_normals(pcg, b, out):
             idx = r & uint64(0xFF)
             r >>= uint64(8)
             rabs = (r >> uint64(1)) & uint64(0x000FFFFFFFFFFFFF)
-            x = int64(rabs) * wi[idx]
-            if r & uint64(1):
-                x = -x
+            # the sign without a branch (a coin flip mispredicts half the time): times +-1 is exact
+            x = (int64(rabs) * wi[idx]) * (1.0 - 2.0 * float(r & uint64(1)))
             if rabs < ki[idx]:
                 break  # 99.3 % of draws
             if idx == 0:  # the tail beyond the base layer
