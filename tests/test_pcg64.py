@@ -45,3 +45,41 @@ def test_only_pcg64_generators_are_drawn_here():
     assert not is_pcg64(np.random.Generator(np.random.Philox(0)))
     with pytest.raises(ValueError, match="PCG64"):
         pcg_state(np.random.Generator(np.random.MT19937(0)))
+
+
+def test_seeded_states_are_pcg64s_seeding():
+    from haptic_click.sim.pcg64 import seeded_states
+    from haptic_click.sim.seeding import episode_seeds
+
+    seqs = episode_seeds(3, "collect", 0, 300) + episode_seeds(2**40 + 5, "controller", 10**6, 10**6 + 50)
+    seqs += [np.random.SeedSequence(s) for s in (0, 1, 2**32, 2**70 + 3)] + [np.random.SeedSequence()]
+    out = np.empty((len(seqs), 4), np.uint64)
+    seeded_states(np.stack([s.pool for s in seqs]), out)
+    for b, s in enumerate(seqs):
+        assert np.array_equal(out[b], pcg_state(np.random.default_rng(s))), b
+
+
+def test_uniform_doubles_are_random():
+    from haptic_click.sim.pcg64 import uniform_doubles
+
+    gens = [np.random.default_rng(s) for s in range(20)]
+    rows = np.stack([pcg_state(g) for g in gens])
+    out = np.zeros((20, 1000))
+    uniform_doubles(rows, np.array([4, 0, 17]), out)
+    assert not out[1].any()
+    for b in (4, 0, 17):
+        assert np.array_equal(out[b], gens[b].random(1000))
+        assert np.array_equal(rows[b], pcg_state(gens[b]))
+    assert np.array_equal(rows[1], pcg_state(gens[1]))  # rows not asked for stay
+
+
+def test_seeded_generators_start_where_default_rng_does():
+    from haptic_click.sim.pcg64 import seeded_generators
+    from haptic_click.sim.seeding import episode_seeds
+
+    seeds = episode_seeds(1, "controller", 5, 40) + [3, np.uint32(9)]
+    got = [(g.integers(4, 13), g.uniform(2.0, 5.0), g.standard_normal()) for g in seeded_generators(seeds)]
+    ref = [(g.integers(4, 13), g.uniform(2.0, 5.0), g.standard_normal()) for g in map(np.random.default_rng, seeds)]
+    assert got == ref
+    assert seeded_generators([np.random.default_rng(0)]) is None
+    assert seeded_generators([np.random.SeedSequence(0, pool_size=8)]) is None

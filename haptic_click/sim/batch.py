@@ -22,7 +22,7 @@ import numpy as np
 from . import kernel
 from .fingertip import N_TAXELS
 from .compiled_step import SENSOR_HZ, CompiledStep
-from .draws import draw_batch
+from .draws import draw_batch, draw_count
 from .pcg64 import set_pcg_state
 from .kernel import FLAG_KEYS, INT_KEYS, TIME_KEYS, resolve_kernel
 from .knobs import KnobSpec, get_knob
@@ -133,7 +133,11 @@ class BatchSim(ReferenceStep, CompiledStep):
     def reset(self) -> np.ndarray:
         """Grasp, hold for the calibration window, and return o_0 [B, 44] float32."""
         n = self.n
-        self.rngs = [np.random.default_rng(s) for s in self.seeds]
+        self._pcg = np.zeros((n, 4), np.uint64)  # the compiled step's PCG64 states (`CompiledStep`)
+        if self.kernel == "numba":  # the episodes seeded here: their states, not generators
+            self.rngs, u = self._seed_states(draw_count(draw_episode, self.spec))
+        else:
+            self.rngs, u = [np.random.default_rng(s) for s in self.seeds], None
         # a generator handed in is shared with the caller: its stream is where the episode's reads
         # leave it after every step; a lent one (`draw_ahead`) when its episode ends. The numpy
         # reference draws a shared one read by read, a private or lent one NOISE_AHEAD reads at
@@ -147,7 +151,7 @@ class BatchSim(ReferenceStep, CompiledStep):
         self._flags = np.zeros((n, len(FLAG_KEYS)), dtype=bool)
         self._ints = np.zeros((n, len(INT_KEYS)), dtype=np.int64)
         self._times = np.zeros((n, len(TIME_KEYS)))
-        knob, grasp, self.sp = draw_batch(draw_episode, self.spec, self.rngs)
+        knob, grasp, self.sp = draw_batch(draw_episode, self.spec, self.rngs, u)
         self._prepare_draws()  # the compiled step's noise: from the generators' states
         self._index_generators()
         self.dyn = KnobDynamics(self.spec, knob, self.kernel)

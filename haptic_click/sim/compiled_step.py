@@ -7,7 +7,7 @@ import numpy as np
 from . import kernel
 from .columns import TRUTH_STEP_KEYS
 from .fingertip import GEO_F, GEO_I, N_TAXELS
-from .pcg64 import is_pcg64, pcg_state
+from .pcg64 import is_pcg64, pcg_state, seeded_states, uniform_doubles
 from .physics import CONTROL_DT, DEG, DT, FAILURES, GRID_DEG, SLIP_FAIL_DEG, SUBSTEPS, TOUCH_NM, _GRID
 from .reference_step import SENSOR_HZ, _bad_actions
 from .sensor import _FSAT, COUNTS_MAX
@@ -53,12 +53,46 @@ class CompiledStep:
         )
         self._CI = np.concatenate([GEO_I, zmap])
 
+    def _seed_states(self, count: int) -> tuple[list, np.ndarray]:
+        """The compiled step's generators, and the parameter draws of the episodes seeded here.
+
+        An episode seeded by an int or a `SeedSequence` gets no `Generator`: its PCG64 state
+        (`_pcg`) is the one `default_rng(seed)` would start from (`pcg64.seeded_states`, from
+        the seed sequence's pool), and its parameter draws are made from it here
+        (`pcg64.uniform_doubles`), numpy's draws bit for bit at a fraction of the cost of a
+        generator. Any other seed gets `default_rng(seed)`, as in the numpy reference.
+
+        Args:
+            count: the parameter draws of an episode (`draws.draw_count`).
+
+        Returns:
+            rngs: per episode its generator, or None for the episodes seeded here.
+            u: [B, draw_count] the parameter draws of those episodes (the other rows unset).
+        """
+        rngs, pools, rows = [], [], []
+        for b, s in enumerate(self.seeds):
+            seq = np.random.SeedSequence(s) if s is None or isinstance(s, (int, np.integer)) else s
+            if isinstance(seq, np.random.SeedSequence) and seq.pool_size == 4:
+                rngs.append(None)
+                pools.append(seq.pool)
+                rows.append(b)
+            else:
+                rngs.append(np.random.default_rng(s))
+        u = np.empty((self.n, count))
+        if rows:
+            rows = np.array(rows, dtype=np.int64)
+            states = np.empty((len(rows), 4), np.uint64)
+            seeded_states(np.stack(pools), states)
+            self._pcg[rows] = states
+            uniform_doubles(self._pcg, rows, u)
+        return rngs, u
+
     def _prepare_draws(self) -> None:
         """The compiled step's noise sources, after the parameter draws (at `reset`).
 
-        The kernels draw the reads of an episode whose generator is a PCG64 (numpy's default)
-        made here or lent (`draw_ahead`) from its state (`pcg64.standard_normals`, numpy's
-        stream bit for bit), kept in `_pcg` ([B, 4] uint64, `_native` [B] bool); a lent
+        The kernels draw the reads of an episode seeded here (`_seed_states`) or whose
+        generator is a lent PCG64 (`draw_ahead`) from its state (`pcg64.standard_normals`,
+        numpy's stream bit for bit), kept in `_pcg` ([B, 4] uint64, `_native` [B] bool); a lent
         generator gets that state back when its episode ends. A generator shared with the
         caller, or over another bit generator, is drawn by numpy into `_noise1` [B, 2, 44],
         read by read (handing a state back and forth each step costs more than its 88 draws).
@@ -66,13 +100,14 @@ class CompiledStep:
         """
         n = self.n
         self._native = np.zeros(n, bool)
-        self._pcg = np.zeros((n, 4), np.uint64)
         self._noise1 = np.zeros((n, 2, N_TAXELS))
         if self.kernel == "numba":
-            self._native[:] = [is_pcg64(g) for g in self.rngs]
-            self._native &= ~self._shared
-            for b in np.flatnonzero(self._native):
-                self._pcg[b] = pcg_state(self.rngs[b])
+            for b, g in enumerate(self.rngs):
+                if g is None:
+                    self._native[b] = True  # its state is already past its parameter draws
+                elif is_pcg64(g) and not self._shared[b]:
+                    self._native[b] = True
+                    self._pcg[b] = pcg_state(g)
 
     def _index_draws(self) -> None:
         """The episodes whose reads numpy draws, read by read (`_foreign`: index, draw, buffer)."""

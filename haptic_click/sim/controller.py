@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .knobs import KnobSpec, get_knob
+from .pcg64 import seeded_generators
 
 
 class NominalPlan:
@@ -91,9 +92,10 @@ class ChanceController(NominalPlan):
         """``(hold, rotate)`` [n] of `n` new episodes, from their generators (or the one stream)."""
         lo, hi = self.spec.chance_rotation_deg
         if self.per_episode:
-            rngs = [np.random.default_rng(s) for s in self.seeds]
-            hold = np.array([r.integers(self.hold_steps[0], self.hold_steps[1] + 1) for r in rngs])
-            amount = np.array([r.uniform(lo, hi) for r in rngs])
+            rngs = seeded_generators(self.seeds) or (np.random.default_rng(s) for s in self.seeds)
+            hold, amount = np.empty(n, np.int64), np.empty(n)
+            for b, r in enumerate(rngs):  # each episode's generator: its hold, then its amount
+                hold[b], amount[b] = r.integers(self.hold_steps[0], self.hold_steps[1] + 1), r.uniform(lo, hi)
         else:
             hold = self.rng.integers(self.hold_steps[0], self.hold_steps[1] + 1, n)
             amount = self.rng.uniform(lo, hi, n)

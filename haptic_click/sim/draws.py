@@ -47,21 +47,28 @@ class BatchDraws:
         return low + (high - low) * self._next(size)
 
 
-def draw_batch(draw: Callable, spec, rngs: Sequence[np.random.Generator]):
+def draw_batch(draw: Callable, spec, rngs: Sequence[np.random.Generator | None], u: np.ndarray | None = None):
     """`draw(spec, rng)` for every generator at once: its draws from each, then `draw(spec, BatchDraws)`.
 
     Args:
         draw: the parameter draws of one episode, given the knob and a generator (or a `BatchDraws`).
         spec: the knob (a `KnobSpec`, hashable).
-        rngs: B generators (each advanced by `draw_count(draw, spec)` draws).
+        rngs: B generators (each advanced by `draw_count(draw, spec)` draws), or None where `u`
+            already holds that episode's draws.
+        u: [B, draw_count(draw, spec)] the draws of the episodes whose generator is None (the
+            other rows are filled here); None: every episode has a generator.
 
     Returns:
         what `draw` returns (dicts), with [B, ...] arrays: row b what `draw(spec, rngs[b])` gives.
     """
     n = draw_count(draw, spec)
-    u = np.empty((len(rngs), n))
+    if u is None:
+        u = np.empty((len(rngs), n))
+    if u.shape != (len(rngs), n):
+        raise ValueError(f"draw_batch: u must be [{len(rngs)}, {n}], got {u.shape}")
     for b, rng in enumerate(rngs):
-        rng.random(out=u[b])
+        if rng is not None:
+            rng.random(out=u[b])
     draws = BatchDraws(u)
     out = draw(spec, draws)
     if draws.k != n:

@@ -17,6 +17,7 @@ increment's (`pcg_state`, `set_pcg_state` move it between a `Generator` and such
 from __future__ import annotations
 
 import math
+from typing import Iterator
 
 import numpy as np
 from llvmlite import ir
@@ -50,6 +51,36 @@ def pcg_state(generator: np.random.Generator) -> np.ndarray:
     s = generator.bit_generator.state["state"]
     a, c = s["state"], s["inc"]
     return np.array([a >> 64, a & _MASK64, c >> 64, c & _MASK64], dtype=np.uint64)
+
+
+def seeded_generators(seeds) -> Iterator[np.random.Generator] | None:
+    """One `Generator`, set in turn to where `default_rng(s)` starts for each seed (an iterator).
+
+    About 6 µs a seed cheaper than making its generator. Use each before taking the next:
+    ``for rng in seeded_generators(seeds): ...``.
+
+    Returns:
+        the iterator, or None unless every seed is an int (or None) or a `SeedSequence` of the default pool.
+    """
+    seqs = [np.random.SeedSequence(s) if s is None or isinstance(s, (int, np.integer)) else s for s in seeds]
+    if not all(isinstance(q, np.random.SeedSequence) and q.pool_size == 4 for q in seqs):
+        return None
+    states = np.empty((len(seqs), 4), np.uint64)
+    if seqs:
+        seeded_states(np.stack([q.pool for q in seqs]), states)
+    return _walk(states)
+
+
+def _walk(states: np.ndarray):
+    generator = np.random.Generator(np.random.PCG64(0))
+    for hi, lo, inc_hi, inc_lo in states.tolist():
+        generator.bit_generator.state = {
+            "bit_generator": "PCG64",
+            "state": {"state": (hi << 64) | lo, "inc": (inc_hi << 64) | inc_lo},
+            "has_uint32": 0,
+            "uinteger": 0,
+        }
+        yield generator
 
 
 def set_pcg_state(generator: np.random.Generator, row: np.ndarray) -> None:
@@ -127,3 +158,54 @@ def standard_normals(pcg, b, out):
                 break
         out[i] = x
     pcg[b, 0], pcg[b, 1] = hi, lo
+
+
+_INIT_B, _MULT_B = np.uint64(0x8B51F9DD), np.uint64(0x58F38DED)
+"""`numpy.random.SeedSequence.generate_state`'s hash constants (32-bit)."""
+
+
+@njit(cache=True)
+def seeded_states(pools, out):
+    """The PCG64 states of `numpy.random.PCG64(seed_seq)` for seed sequences with these pools.
+
+    `PCG64` takes 4 uint64 words from `seed_seq.generate_state(4, np.uint64)` (8 hashed 32-bit
+    words of the pool, in little-endian pairs): the first two are the initial state, the last
+    two the stream (increment `2 * stream + 1`); it steps, adds the initial state and steps.
+
+    Args:
+        pools: [B, 4] uint32, each `SeedSequence.pool`.
+        out: [B, 4] uint64 out: the states (state high, low; increment high, low).
+    """
+    mask = uint64(0xFFFFFFFF)
+    words = np.empty(8, np.uint64)
+    for b in range(pools.shape[0]):
+        h = _INIT_B
+        for i in range(8):
+            v = (uint64(pools[b, i % 4]) ^ h) & mask
+            h = (h * _MULT_B) & mask
+            v = (v * h) & mask
+            words[i] = v ^ (v >> uint64(16))
+        seed_hi, seed_lo = words[0] | (words[1] << uint64(32)), words[2] | (words[3] << uint64(32))
+        stream_hi, stream_lo = words[4] | (words[5] << uint64(32)), words[6] | (words[7] << uint64(32))
+        inc_hi, inc_lo = (stream_hi << uint64(1)) | (stream_lo >> uint64(63)), (stream_lo << uint64(1)) | uint64(1)
+        hi, lo, _ = _advance(uint64(0), uint64(0), inc_hi, inc_lo)
+        lo2 = lo + seed_lo
+        hi = hi + seed_hi + (uint64(1) if lo2 < lo else uint64(0))
+        hi, lo, _ = _advance(hi, lo2, inc_hi, inc_lo)
+        out[b, 0], out[b, 1], out[b, 2], out[b, 3] = hi, lo, inc_hi, inc_lo
+
+
+@njit(cache=True)
+def uniform_doubles(pcg, rows, out):
+    """Fill `out[b]` with the next `random()` draws of generator row `b` of `pcg`, for b in `rows` (advanced).
+
+    Args:
+        pcg: [B, 4] uint64 PCG64 states. rows: [R] int64. out: [B, n] float64 (the other rows untouched).
+    """
+    for j in range(rows.shape[0]):
+        b = rows[j]
+        hi, lo, inc_hi, inc_lo = pcg[b, 0], pcg[b, 1], pcg[b, 2], pcg[b, 3]
+        for i in range(out.shape[1]):
+            hi, lo, u = _advance(hi, lo, inc_hi, inc_lo)
+            out[b, i] = _double(u)
+        pcg[b, 0], pcg[b, 1] = hi, lo
