@@ -113,7 +113,7 @@ def _advance(hi, lo, inc_hi, inc_lo):
     hi2 = new_hi + inc_hi + (uint64(1) if lo2 < new_lo else uint64(0))
     x = hi2 ^ lo2
     r = hi2 >> uint64(58)
-    return hi2, lo2, (x >> r) | (x << ((uint64(64) - r) & uint64(63)))
+    return hi2, lo2, (x >> r) | (x << ((uint64(0) - r) & uint64(63)))
 
 
 @njit
