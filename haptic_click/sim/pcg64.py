@@ -27,7 +27,6 @@ from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat
 
 MULTIPLIER = 0x2360ED051FC65DA44385DF649FCCF645
 """PCG64's 128-bit LCG multiplier (numpy's `PCG64`)."""
-_M_HI, _M_LO = np.uint64(MULTIPLIER >> 64), np.uint64(MULTIPLIER & (2**64 - 1))
 _KI = np.asarray(ki_double, dtype=np.uint64)
 _WI = np.asarray(wi_double, dtype=np.float64)
 _FI = np.asarray(fi_double, dtype=np.float64)
@@ -92,14 +91,24 @@ def set_pcg_state(generator: np.random.Generator, row: np.ndarray) -> None:
 
 
 @intrinsic
-def _mulhi(typingctx, a, b):
-    """The high 64 bits of the 128-bit product of two uint64 (one multiply instruction)."""
-    sig = types.uint64(types.uint64, types.uint64)
+def _lcg(typingctx, hi, lo, inc_hi, inc_lo):
+    """The 128-bit LCG step `state * MULTIPLIER + inc (mod 2**128)` in LLVM's 128-bit integers.
+
+    Takes and returns the state as (high, low) uint64 words; the compiler emits the three
+    multiplies and the carry chain of the 128-bit arithmetic.
+    """
+    sig = types.UniTuple(types.uint64, 2)(types.uint64, types.uint64, types.uint64, types.uint64)
 
     def codegen(context, builder, signature, args):
-        wide = ir.IntType(128)
-        product = builder.mul(builder.zext(args[0], wide), builder.zext(args[1], wide))
-        return builder.trunc(builder.lshr(product, ir.Constant(wide, 64)), ir.IntType(64))
+        wide, narrow = ir.IntType(128), ir.IntType(64)
+        shift = ir.Constant(wide, 64)
+
+        def join(high, low):
+            return builder.or_(builder.shl(builder.zext(high, wide), shift), builder.zext(low, wide))
+
+        state = builder.add(builder.mul(join(args[0], args[1]), ir.Constant(wide, MULTIPLIER)), join(args[2], args[3]))
+        new_hi, new_lo = builder.trunc(builder.lshr(state, shift), narrow), builder.trunc(state, narrow)
+        return context.make_tuple(builder, signature.return_type, (new_hi, new_lo))
 
     return sig, codegen
 
@@ -107,10 +116,7 @@ def _mulhi(typingctx, a, b):
 @njit
 def _advance(hi, lo, inc_hi, inc_lo):
     """One PCG64 step: the new state (hi, lo) and its XSL-RR output (uint64)."""
-    new_lo = lo * _M_LO
-    new_hi = hi * _M_LO + lo * _M_HI + _mulhi(lo, _M_LO)
-    lo2 = new_lo + inc_lo
-    hi2 = new_hi + inc_hi + (uint64(1) if lo2 < new_lo else uint64(0))
+    hi2, lo2 = _lcg(hi, lo, inc_hi, inc_lo)
     x = hi2 ^ lo2
     r = hi2 >> uint64(58)
     return hi2, lo2, (x >> r) | (x << ((uint64(0) - r) & uint64(63)))
