@@ -5,7 +5,13 @@ plateaus between sensor updates, per-channel gains a decade apart), built with
 `HapticDataset.from_arrays` and z-scored on the training split, as a user would. Prints the
 held-out L2 error at 1 / 5 / 10 steps of `last_frame`, `lstm`, today's `ours` and ours with
 the prediction helpers (`ReproduceConfig` fields), means over seeds, and saves every run to
-`bench/results/real_like.json`. Not a test: it asserts nothing.
+`bench/results/real_like_<channels>[_continuous].json`. Not a test: it asserts nothing.
+
+Beside them, at one step, a reference that is not learned: the update-aware linear predictor
+(`update_aware_linear`). It is told which steps the sensor updates on, holds the frame on the
+others (exact there), and on an update adds a least-squares combination (fitted on the training
+split) of the last `K` updates' readings. What it gains over persistence is about what any
+predictor can gain at one step on these data.
 
     python bench/bench_real_like.py [--seeds 0 1 2] [--epochs 100] [--channels 48 --continuous]
 """
@@ -61,7 +67,7 @@ def run(channels: int, continuous: bool, seed: int, epochs: int, hidden: int) ->
         cfg = ReproduceConfig(hidden_dim=hidden, elbo=hc.ELBOConfig(epochs=epochs, patience=15), **over)
         model = hc.HapticPOMDP(**{**cfg.ours_model(d, a, seed, **c).config, **model_kw})
         rows[name] = (model, dataclasses.replace(cfg.ours_elbo(seed), **elbo_kw))
-    out = {}
+    out = {"update-aware linear (1 step only)": {"prediction": {"1": update_aware_linear(train, val)}}}
     for name, (model, elbo) in rows.items():
         t0 = time.perf_counter()
         if name != "last_frame":
@@ -70,6 +76,38 @@ def run(channels: int, continuous: bool, seed: int, epochs: int, hidden: int) ->
         err = prediction_error(model, val)
         out[name] = {"prediction": {str(h): m for h, (m, _) in err.items()}, "time_s": time.perf_counter() - t0}
     return out
+
+
+def update_aware_linear(train, val, k: int = 8) -> float:
+    """Held-out 1-step L2 error of the update-aware linear predictor (normalised datasets; see above).
+
+    An update is a step whose frame differs from the one before. On the first `k` updates of a
+    sequence (too little history) and on every other step the prediction is the last frame.
+    """
+    import numpy as np
+
+    def rows(o):  # (the update step t + 1, [D, k] the last k updates' readings minus the frame at t)
+        ups = [0] + (np.flatnonzero(np.abs(np.diff(o, axis=0)).max(1) > 0) + 1).tolist()
+        return {
+            ups[j]: np.stack([o[ups[j - 1 - i]] - o[ups[j - 1]] for i in range(1, k + 1)], 1)
+            for j in range(k + 1, len(ups))
+        }
+
+    def frames(ds):
+        return [ds.obs[i, : ds.lengths[i]].astype(np.float64) for i in range(len(ds))]
+
+    x, y = [], []
+    for o in frames(train):
+        for t1, f in rows(o).items():
+            x.append(f), y.append(o[t1] - o[t1 - 1])
+    coef = np.linalg.lstsq(np.concatenate(x), np.concatenate(y), rcond=None)[0]
+    errors = []
+    for o in frames(val):
+        r = rows(o)
+        for t in range(len(o) - 1):
+            pred = o[t] + r[t + 1] @ coef if t + 1 in r else o[t]
+            errors.append(np.linalg.norm(o[t + 1] - pred))
+    return float(np.mean(errors))
 
 
 def main() -> None:
@@ -91,9 +129,10 @@ def main() -> None:
     )
     summary = {}
     for name in names:
-        e = [sum(runs[s][name]["prediction"][h] for s in args.seeds) / len(args.seeds) for h in ("1", "5", "10")]
+        hs = [h for h in ("1", "5", "10") if h in runs[args.seeds[0]][name]["prediction"]]
+        e = [sum(runs[s][name]["prediction"][h] for s in args.seeds) / len(args.seeds) for h in hs]
         summary[name] = e
-        print(f"  {name:62s} {e[0]:6.3f} / {e[1]:6.3f} / {e[2]:6.3f}")
+        print(f"  {name:62s} " + " / ".join(f"{v:6.3f}" for v in e))
     print(f"wall time {time.time() - t0:.0f} s")
     tag = f"real_like_{args.channels}{'_continuous' if args.continuous else ''}.json"
     atomic_write_text(

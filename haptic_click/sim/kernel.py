@@ -31,7 +31,10 @@ The two halves live in `kernel_physics.py` and `kernel_sense.py`, the
 tables' columns in `columns.py` (all importable from here). The functions
 are compiled on first use and cached on disk (`cache=True`, next to their
 files in `__pycache__`; numba falls back to a per-user cache directory when
-that is not writable). The substep loop is written out once, in
+that is not writable). numba checks a cached function against its own file only:
+after editing a helper that lives in another file (`pcg64.py`, a `kernel_physics` helper
+called from `kernel_sense`), delete the `*.nbi` / `*.nbc` files under `haptic_click/sim/__pycache__`
+or the callers keep the old code (the same values, but stale timings). The substep loop is written out once, in
 `kernel_physics._substeps` (a call per substep costs several times the
 substep); the per-episode helpers are called once per step.
 """

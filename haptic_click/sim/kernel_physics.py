@@ -61,9 +61,9 @@ def _substeps(P, tab0, table, K, state, slipping, rows, cmd, n_sub, idx, keep, h
     # substeps outside, episodes inside: the episodes' independent chains overlap in the CPU.
     # Episodes go in tiles of SUBSTEP_TILE, each tile's state and parameters copied to one small
     # contiguous block for all substeps (rows: the 8 state columns, the 12 parameters, then
-    # slipping, the largest wall torque, the largest angle, slipped as 0.0 / 1.0): 6-12 % faster
+    # slipping, the largest wall torque, the largest angle, slipped as 0.0 / 1.0, then kin / k_s): 6-12 % faster
     # than reading the episodes' rows of `state` and `P` at every substep, with the same values.
-    tile = np.empty((24, SUBSTEP_TILE))
+    tile = np.empty((25, SUBSTEP_TILE))
     rb, t0 = np.empty(SUBSTEP_TILE, np.int64), np.empty(SUBSTEP_TILE, np.int64)
     cm = np.empty(SUBSTEP_TILE)
     for first in range(0, m, SUBSTEP_TILE):
@@ -77,6 +77,7 @@ def _substeps(P, tab0, table, K, state, slipping, rows, cmd, n_sub, idx, keep, h
                 tile[8 + c, jj] = P[b, c]
             tile[20, jj] = 1.0 if slipping[b] else 0.0
             tile[21, jj], tile[22, jj], tile[23, jj] = 0.0, state[b, 0], 0.0
+            tile[24, jj] = P[b, 1] / P[b, 0]  # kin / k_s: the sliding twist (a sign times it is exact)
         for k in range(n_sub):
             for jj in range(n):
                 th, om, thg, omg = tile[0, jj], tile[1, jj], tile[2, jj], tile[3, jj]
@@ -89,8 +90,9 @@ def _substeps(P, tab0, table, K, state, slipping, rows, cmd, n_sub, idx, keep, h
                 over = abs(tc) > (kin if tile[20, jj] > 0.5 else tile[10, jj])
                 # the pads slide: they carry the kinetic limit (both sides computed, then selected:
                 # faster than a branch here)
-                tc_slide = (1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)) * kin
-                delta_slide = thg - th - tc_slide / k_s
+                side = 1.0 if twist > 0.0 else (-1.0 if twist < 0.0 else 0.0)
+                tc_slide = side * kin
+                delta_slide = thg - th - side * tile[24, jj]  # = tc_slide / k_s to the last bit
                 tc, delta = (tc_slide, delta_slide) if over else (tc, delta)
                 tile[20, jj] = 1.0 if over else 0.0
                 tile[23, jj] = 1.0 if over else tile[23, jj]
