@@ -242,3 +242,22 @@ def test_batched_draws_are_each_generators_draws(knob):
                 assert np.asarray(got[key][b]).tobytes() == np.asarray(value, dtype=np.float64).tobytes(), key
         assert mine[b].random() == rng.random()
     assert len(set(batch[0]["direction"])) == (2 if spec.mechanism == "switch" else 1)
+
+
+def test_reused_step_arrays_give_the_same_episodes():
+    """`reuse_arrays`: one pair of label and truth arrays for every step, the same episodes (KnobEnv's)."""
+    import gymnasium as gym
+
+    a, b = BatchSim("speaker", [3, 4]), BatchSim("speaker", [3, 4], reuse_arrays=True)
+    np.testing.assert_array_equal(a.reset(), b.reset())
+    tables = b._step_arrays
+    for t in range(50):
+        act = np.full(2, 0 if t < 5 else (1 if t < 30 else 2))
+        for x, y in zip(a.step(act), b.step(act)):
+            np.testing.assert_array_equal(x, y)
+        assert a.truth.keys() == b.truth.keys() and all(np.array_equal(a.truth[k], b.truth[k]) for k in a.truth)
+        assert b._truth_tables[0] is tables[0] and b._truth_tables[1] is tables[1]
+    env = gym.make("haptic_click/Speaker-v0").unwrapped
+    env.reset(seed=0)
+    env.step(0)
+    assert env.sim.reuse_arrays and env.sim._truth_tables[0] is env.sim._step_arrays[0]

@@ -64,7 +64,9 @@ def _held_out_errors(channels, continuous, seed=0):
     reason="issue 11 target not met by 0.3 %: 1-step 1.338 vs persistence 1.334 (5 and 10 steps "
     "4.927 / 6.828 below 4.939 / 6.857). The Laplace decoder, its change gate and L2 frame "
     "overshooting cut the error on plateau steps (64 %, where persistence is exact) from 0.35 "
-    "to 0.007, but on the sensor's update steps ours is no better than persistence (3.661 vs 3.663)",
+    "to 0.007, but on the sensor's update steps ours is no better than persistence (3.661 vs 3.663). "
+    "No predictor here is: a linear one told the update steps, fitted on the last 8 updates, gets "
+    "1.326 against persistence's 1.324 at one step (bench/bench_real_like.py, 3 seeds)",
 )
 @pytest.mark.parametrize("channels,continuous", [(48, False)])
 def test_ours_at_or_below_persistence_on_real_like_data(channels, continuous):

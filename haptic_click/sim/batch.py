@@ -73,6 +73,10 @@ class BatchSim(ReferenceStep, CompiledStep):
             them while their episodes run, the streams are the same. (The compiled kernel
             draws a PCG64 generator's noise from its state, `CompiledStep._prepare_draws`;
             the numpy reference draws `NOISE_AHEAD` reads at once from private and lent ones.)
+        reuse_arrays: the compiled step writes each step's labels and truth (`step`'s reward,
+            terminated and truncated, `truth`) into the same arrays, overwritten by the next
+            step, instead of new ones: for a caller that reads them before stepping again
+            (`KnobEnv`, which then allocates no array per step but the observation it returns).
     """
 
     def __init__(
@@ -84,9 +88,11 @@ class BatchSim(ReferenceStep, CompiledStep):
         calib_steps: int = 10,
         kernel: str | None = None,
         draw_ahead: bool = False,
+        reuse_arrays: bool = False,
     ):
         self.spec = get_knob(knob)
         self.draw_ahead = bool(draw_ahead)
+        self.reuse_arrays = bool(reuse_arrays)
         self.kernel = resolve_kernel(kernel)
         if len(seeds) == 0:
             raise ValueError("BatchSim needs at least one seed")

@@ -52,6 +52,7 @@ class CompiledStep:
             ]
         )
         self._CI = np.concatenate([GEO_I, zmap])
+        self._step_arrays = (np.empty((3, n), np.float32), np.empty((6, n), np.int8))
 
     def _seed_states(self, count: int) -> tuple[list, np.ndarray]:
         """The compiled step's generators, and the parameter draws of the episodes seeded here.
@@ -167,7 +168,10 @@ class CompiledStep:
             targ = self._targ[: m * self._targ_width]  # the running episodes' arguments
             np.tanh(targ, out=targ)
         n = self.n
-        truth_f, out = np.empty((3, n), np.float32), np.empty((6, n), np.int8)
+        if self.reuse_arrays:  # one pair for every step (`BatchSim(reuse_arrays=True)`)
+            truth_f, out = self._step_arrays
+        else:
+            truth_f, out = np.empty((3, n), np.float32), np.empty((6, n), np.int8)
         kernel.step_sense(
             self._flags,
             self._ints,

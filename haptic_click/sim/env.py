@@ -85,7 +85,9 @@ class KnobEnv(gym.Env):
         if seed is None and self._first_seed is not None:
             seed, self._first_seed = self._first_seed, None
         super().reset(seed=seed)
-        self.sim = BatchSim(self.knob, [self.np_random], max_steps=self.max_steps, kernel=self.kernel)
+        self.sim = BatchSim(
+            self.knob, [self.np_random], max_steps=self.max_steps, kernel=self.kernel, reuse_arrays=True
+        )
         obs = self.sim.reset()[0]
         return obs, self._info()
 

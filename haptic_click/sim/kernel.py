@@ -22,7 +22,7 @@ weights along the pad are fixed by the grasp, `fingertip.pad_weights` at
 reset) and the creep decay `1 - exp(-dt / tau)`. The
 sensor noise is drawn in the kernels from each episode's PCG64 generator
 state by numpy's algorithm (`pcg64.py`: the same draws bit for bit, in about
-half numpy's time), so the seeds' streams do not depend on the kernel; every
+a fifth of numpy's time), so the seeds' streams do not depend on the kernel; every
 other draw stays in numpy. Finished episodes are not
 advanced by the compiled step (their state is no longer observable: the
 reference repeats their last frame and truth).

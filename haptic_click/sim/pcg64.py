@@ -8,7 +8,8 @@ copies of numpy's, `numba.np.random._constants`). `standard_normals` repeats bot
 kernels draw a simulated episode's sensor noise themselves, from the state of that episode's
 generator, and the draws are numpy's bit for bit (`tests/test_pcg64.py` checks millions, and
 that the state ends where numpy's does). numba's own `Generator` support gives the same
-values through a call per 64-bit output, about twice numpy's time; this runs in about half of it.
+values through a call per 64-bit output, about twice numpy's time; here a read's 88 draws take
+about 0.3 µs inside the kernel, numpy's `standard_normal(88)` about 1.7 µs.
 
 The state of one generator is a row of 4 uint64: the state's high and low words, then the
 increment's (`pcg_state`, `set_pcg_state` move it between a `Generator` and such a row).
