@@ -31,12 +31,12 @@ The two halves live in `kernel_physics.py` and `kernel_sense.py`, the
 tables' columns in `columns.py` (all importable from here). The functions
 are compiled on first use and cached on disk (`cache=True`, next to their
 files in `__pycache__`; numba falls back to a per-user cache directory when
-that is not writable). numba checks a cached function against its own file only:
-after editing a helper that lives in another file (`pcg64.py`, a `kernel_physics` helper
-called from `kernel_sense`), delete the `*.nbi` / `*.nbc` files under `haptic_click/sim/__pycache__`
-or the callers keep the old code (the same values, but stale timings). The substep loop is written out once, in
-`kernel_physics._substeps` (a call per substep costs several times the
-substep); the per-episode helpers are called once per step.
+that is not writable). numba checks a cached function against its own file only, and
+the kernels call helpers in other files: importing this module empties the cache when any
+source file of `sim` has changed since it was built (`kernel_cache.refresh_kernels`).
+The substep loop is written out once, in `kernel_physics._substeps` (a call
+per substep costs several times the substep); the per-episode helpers are
+called once per step.
 """
 
 from __future__ import annotations
@@ -47,6 +47,9 @@ from .columns import *  # noqa: F401,F403  (the tables' columns, as before the s
 from .columns import __all__ as _COLUMNS
 from .kernel_physics import advance, step_physics
 from .kernel_sense import read_sensors, step_sense
+from .kernel_cache import refresh_kernels
+
+refresh_kernels()  # numba's cache built from other sources than these is emptied (`kernel_cache`)
 
 KERNELS = ("numba", "numpy")
 ENV_VAR = "HAPTIC_CLICK_KERNEL"
