@@ -7,7 +7,7 @@ import numpy as np
 from . import kernel
 from .columns import TRUTH_STEP_KEYS
 from .fingertip import GEO_F, GEO_I, N_TAXELS
-from .pcg64 import is_pcg64, pcg_state, seeded_states, uniform_doubles
+from .pcg64 import is_pcg64, pcg_state, seed_sequence, seeded_states, uniform_doubles
 from .physics import CONTROL_DT, DEG, DT, FAILURES, GRID_DEG, SLIP_FAIL_DEG, SUBSTEPS, TOUCH_NM, _GRID
 from .reference_step import SENSOR_HZ, _bad_actions
 from .sensor import _FSAT, COUNTS_MAX
@@ -72,8 +72,8 @@ class CompiledStep:
         """
         rngs, pools, rows = [], [], []
         for b, s in enumerate(self.seeds):
-            seq = np.random.SeedSequence(s) if s is None or isinstance(s, (int, np.integer)) else s
-            if isinstance(seq, np.random.SeedSequence) and seq.pool_size == 4:
+            seq = seed_sequence(s)
+            if seq is not None:
                 rngs.append(None)
                 pools.append(seq.pool)
                 rows.append(b)

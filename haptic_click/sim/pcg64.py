@@ -13,6 +13,9 @@ about 0.3 µs inside the kernel, numpy's `standard_normal(88)` about 1.7 µs.
 
 The state of one generator is a row of 4 uint64: the state's high and low words, then the
 increment's (`pcg_state`, `set_pcg_state` move it between a `Generator` and such a row).
+`seeded_states` computes the state `default_rng(seed)` starts from, from the seed sequence's
+pool (`seed_sequence`), without making the generator; `uniform_doubles` are its `random()` draws;
+`seeded_generators` walks one generator through many seeds' starts.
 """
 
 from __future__ import annotations
@@ -53,6 +56,21 @@ def pcg_state(generator: np.random.Generator) -> np.ndarray:
     return np.array([a >> 64, a & _MASK64, c >> 64, c & _MASK64], dtype=np.uint64)
 
 
+def seed_sequence(seed) -> np.random.SeedSequence | None:
+    """The `SeedSequence` that `default_rng(seed)` seeds its PCG64 from, if the kernels can seed from it.
+
+    Returns:
+        it for an int (>= 0), None (fresh entropy) or a `SeedSequence` of the default pool size;
+        None for anything else (a generator, a bit generator, a list of ints), which
+        `default_rng` must handle.
+    """
+    if seed is None or isinstance(seed, (int, np.integer)):
+        return np.random.SeedSequence(seed)
+    if isinstance(seed, np.random.SeedSequence) and seed.pool_size == 4:
+        return seed
+    return None
+
+
 def seeded_generators(seeds) -> Iterator[np.random.Generator] | None:
     """One `Generator`, set in turn to where `default_rng(s)` starts for each seed (an iterator).
 
@@ -60,10 +78,10 @@ def seeded_generators(seeds) -> Iterator[np.random.Generator] | None:
     ``for rng in seeded_generators(seeds): ...``.
 
     Returns:
-        the iterator, or None unless every seed is an int (or None) or a `SeedSequence` of the default pool.
+        the iterator, or None unless `seed_sequence` takes every seed.
     """
-    seqs = [np.random.SeedSequence(s) if s is None or isinstance(s, (int, np.integer)) else s for s in seeds]
-    if not all(isinstance(q, np.random.SeedSequence) and q.pool_size == 4 for q in seqs):
+    seqs = [seed_sequence(s) for s in seeds]
+    if any(q is None for q in seqs):
         return None
     states = np.empty((len(seqs), 4), np.uint64)
     if seqs:
@@ -71,24 +89,23 @@ def seeded_generators(seeds) -> Iterator[np.random.Generator] | None:
     return _walk(states)
 
 
-def _walk(states: np.ndarray):
+def _walk(states: np.ndarray) -> Iterator[np.random.Generator]:
+    """One generator over a PCG64, given each state of `states` [n, 4] in turn (no buffered 32 bits)."""
     generator = np.random.Generator(np.random.PCG64(0))
-    for hi, lo, inc_hi, inc_lo in states.tolist():
-        generator.bit_generator.state = {
-            "bit_generator": "PCG64",
-            "state": {"state": (hi << 64) | lo, "inc": (inc_hi << 64) | inc_lo},
-            "has_uint32": 0,
-            "uinteger": 0,
-        }
+    for row in states:
+        generator.bit_generator.state = {"bit_generator": "PCG64", **_state_dict(row), "has_uint32": 0, "uinteger": 0}
         yield generator
+
+
+def _state_dict(row: np.ndarray) -> dict:
+    """The ``"state"`` entry of `PCG64.state` for the state row `row` [4] uint64."""
+    hi, lo, inc_hi, inc_lo = (int(v) for v in row)
+    return {"state": {"state": (hi << 64) | lo, "inc": (inc_hi << 64) | inc_lo}}
 
 
 def set_pcg_state(generator: np.random.Generator, row: np.ndarray) -> None:
     """Put the PCG64 state `row` [4] uint64 into `generator` (its buffered 32-bit draw is kept)."""
-    full = generator.bit_generator.state
-    hi, lo, inc_hi, inc_lo = (int(v) for v in row)
-    full["state"] = {"state": (hi << 64) | lo, "inc": (inc_hi << 64) | inc_lo}
-    generator.bit_generator.state = full
+    generator.bit_generator.state = {**generator.bit_generator.state, **_state_dict(row)}
 
 
 @intrinsic
