@@ -132,7 +132,6 @@ class BatchSim(ReferenceStep, CompiledStep):
         "_noise_at",
         "_pcg",
         "_native",
-        "_noise1",
     )
     """Attributes holding per-episode arrays (episodes on axis 0), for `reset_rows`."""
 
@@ -295,11 +294,17 @@ class BatchSim(ReferenceStep, CompiledStep):
         return obs
 
     def _index_generators(self) -> None:
-        self._index_draws()
+        """The episodes whose noise numpy draws read by read, and those it draws `NOISE_AHEAD` reads at once.
+
+        Read by read: in the numpy reference the shared generators, in the compiled step every
+        episode the kernels do not draw themselves (`CompiledStep._prepare_draws`); at once:
+        the numpy reference's other episodes (the compiled step has none).
+        """
+        by_read = ~self._native if self.kernel == "numba" else self._shared
         self._shared_rows = [
-            (b, self.rngs[b].standard_normal, self._noise[b, NOISE_AHEAD - 1]) for b in np.flatnonzero(self._shared)
-        ]  # episodes drawing read by read
-        self._private = np.flatnonzero(~self._shared)
+            (b, self.rngs[b].standard_normal, self._noise[b, NOISE_AHEAD - 1]) for b in np.flatnonzero(by_read)
+        ]
+        self._private = np.flatnonzero(~(by_read | self._native))
 
     # ------------------------------------------------------------------- step
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

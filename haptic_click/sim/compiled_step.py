@@ -6,7 +6,7 @@ import numpy as np
 
 from . import kernel
 from .columns import TRUTH_STEP_KEYS
-from .fingertip import GEO_F, GEO_I, N_TAXELS
+from .fingertip import GEO_F, GEO_I
 from .pcg64 import is_pcg64, pcg_state, seed_sequence, seeded_states, uniform_doubles
 from .physics import CONTROL_DT, DEG, DT, FAILURES, GRID_DEG, SLIP_FAIL_DEG, SUBSTEPS, TOUCH_NM, _GRID
 from .reference_step import SENSOR_HZ, _bad_actions
@@ -95,13 +95,11 @@ class CompiledStep:
         generator is a lent PCG64 (`draw_ahead`) from its state (`pcg64.standard_normals`,
         numpy's stream bit for bit), kept in `_pcg` ([B, 4] uint64, `_native` [B] bool); a lent
         generator gets that state back when its episode ends. A generator shared with the
-        caller, or over another bit generator, is drawn by numpy into `_noise1` [B, 2, 44],
-        read by read (handing a state back and forth each step costs more than its 88 draws).
-        The numpy reference draws its own (`_draw_noise`).
+        caller, or over another bit generator, is drawn by numpy read by read, as the numpy
+        reference draws a shared one (`_draw_noise`, into `_noise[b, NOISE_AHEAD - 1]`):
+        handing a state back and forth each step costs more than its 88 draws.
         """
-        n = self.n
-        self._native = np.zeros(n, bool)
-        self._noise1 = np.zeros((n, 2, N_TAXELS))
+        self._native = np.zeros(self.n, bool)
         if self.kernel == "numba":
             for b, g in enumerate(self.rngs):
                 if g is None:
@@ -109,18 +107,6 @@ class CompiledStep:
                 elif is_pcg64(g) and not self._shared[b]:
                     self._native[b] = True
                     self._pcg[b] = pcg_state(g)
-
-    def _index_draws(self) -> None:
-        """The episodes whose reads numpy draws, read by read (`_foreign`: index, draw, buffer)."""
-        native = self._native if self.kernel == "numba" else np.ones(self.n, bool)
-        self._foreign = [(b, self.rngs[b].standard_normal, self._noise1[b]) for b in np.flatnonzero(~native)]
-
-    def _draw_foreign(self) -> None:
-        """numpy's draws for this read of the running episodes that the kernels do not draw."""
-        done = self._flags[:, kernel.DONE]
-        for b, draw, out in self._foreign:
-            if not done[b]:
-                draw(out=out)
 
     def _read_compiled(self, forces: np.ndarray, dt: np.ndarray) -> np.ndarray:
         """`SensorChain.read` of every episode by `kernel.read_sensors` (the creep decay from numpy).
@@ -134,9 +120,9 @@ class CompiledStep:
         sen, raw = self.sensor, np.empty(forces.shape, np.int32)
         decay, sqrt_dt = sen.creep_decay(dt)[:, 0], np.sqrt(dt)[:, 0]
         forces = np.ascontiguousarray(forces, dtype=np.float64)
-        self._draw_foreign()
+        self._draw_noise(self._private, self._shared_rows)
         kernel.read_sensors(
-            sen.S, sen.Q, _FSAT, forces, decay, sqrt_dt, self._pcg, self._native, self._noise1, float(COUNTS_MAX), raw
+            sen.S, sen.Q, _FSAT, forces, decay, sqrt_dt, self._pcg, self._native, self._noise, float(COUNTS_MAX), raw
         )
         return raw
 
@@ -162,8 +148,8 @@ class CompiledStep:
         )
         if m < 0:
             _bad_actions(a)
-        if self._foreign:
-            self._draw_foreign()
+        if self._shared_rows:
+            self._draw_noise(self._private, self._shared_rows)
         if self.spec.shape != "bar":  # a bar's forces do not depend on the blur across the pad
             targ = self._targ[: m * self._targ_width]  # the running episodes' arguments
             np.tanh(targ, out=targ)
@@ -183,7 +169,7 @@ class CompiledStep:
             sen.Q,
             self._pcg,
             self._native,
-            self._noise1,
+            self._noise,
             self.normalise.offset,
             self.normalise.scale,
             self._W,

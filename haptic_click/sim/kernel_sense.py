@@ -114,16 +114,17 @@ def _read_noise(pcg, native, noise, b, out):
     """Episode b's draws for one read into `out` [88]: 44 white noise, then 44 random walk.
 
     A generator the kernels draw (`native[b]`, PCG64) gives its next 88 standard normals,
-    as numpy's `standard_normal((2, 44))` would; any other has put them in `noise[b]` before.
+    as numpy's `standard_normal((2, 44))` would; for any other numpy has put them in
+    `noise[b, R - 1]` (`noise`: [B, R, 2, 44], `BatchSim._draw_noise` read by read).
     (Loops, not slice assignment or reshape: those cost seconds of compile time.)
     """
     if native[b]:
         standard_normals(pcg, b, out)
     else:
-        k = noise.shape[2]
+        r, k = noise.shape[1] - 1, noise.shape[3]
         for i in range(k):
-            out[i] = noise[b, 0, i]
-            out[k + i] = noise[b, 1, i]
+            out[i] = noise[b, r, 0, i]
+            out[k + i] = noise[b, r, 1, i]
 
 
 @njit(cache=True)
