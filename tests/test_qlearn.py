@@ -684,3 +684,58 @@ def test_the_feature_sampler_draws_what_features_draws(model_name):
         assert not torch.equal(draw(True, g_new), draw(True, g_new))
     else:  # deterministic features draw no randomness
         assert torch.equal(g_new.get_state(), g_ref.get_state())
+
+
+# -- the ensemble's batched evaluation ---------------------------------------------
+
+
+def test_stacked_values_are_each_network_on_its_own_states_with_its_own_gradients():
+    from haptic_click.models.qnetwork import stacked_values
+
+    nets = [tiny_q(feature_dim=3, seed=m, hidden=6) for m in range(4)]
+    s = torch.randn(4, 9, 3)
+    out = stacked_values(nets, s)
+    ref = torch.stack([net(s[m]) for m, net in enumerate(nets)])
+    assert out.shape == (4, 9, A) and torch.equal(out, ref)
+    weights = torch.randn(4, 9, A)
+    grads = torch.autograd.grad((out * weights).sum(), [p for net in nets for p in net.parameters()])
+    ref_grads = torch.autograd.grad((ref * weights).sum(), [p for net in nets for p in net.parameters()])
+    for g, r in zip(grads, ref_grads):
+        assert torch.allclose(g, r, atol=1e-6)
+    one = stacked_values(nets[:1], s[:1])
+    assert torch.equal(one, nets[0](s[0])[None])
+
+
+def test_an_ensembles_each_is_every_member_on_any_leading_shape():
+    q = QEnsemble(3, A, 6, size=3)
+    for shape in [(3,), (5, 3), (2, 4, 3)]:
+        s = torch.randn(*shape)
+        assert torch.equal(q.each(s), torch.stack([m(s) for m in q.members]))
+    assert q.networks == list(q.members) and tiny_q().networks[0].hidden == 5
+
+
+def test_dqn_loss_of_an_ensemble_is_the_mean_of_each_members_own_minibatch_loss():
+    """The batched loss against the member-by-member definition: same minibatches, same targets, same number."""
+    data = hand_data()
+    d_gt, _ = recorded_transitions(index_states(data).nan_to_num(0.0), data)
+    cfg = QConfig(batch_size=4, gamma=0.9)
+    q = QEnsemble.of([tiny_q(seed=m) for m in range(3)])
+    q_target = QEnsemble.of([tiny_q(seed=10 + m) for m in range(3)])
+    loss = qlearn.dqn_loss(q, q_target, d_gt, cfg, torch.Generator().manual_seed(5))
+    gen = torch.Generator().manual_seed(5)
+    total = torch.zeros(())
+    for net, target_net in zip(q.members, q_target.members):
+        idx = torch.randint(0, len(d_gt), (cfg.batch_size,), generator=gen)
+        batch = Transitions(*(getattr(d_gt, f.name)[idx] for f in dataclasses.fields(Transitions)))
+        target = bellman_targets(target_net, batch, cfg.gamma)
+        pred = net(batch.s).gather(1, batch.a[:, None]).squeeze(1)
+        total = total + ((target - pred) ** 2).mean()
+    assert torch.equal(loss, total / 3)
+
+
+def test_allowed_actions_of_a_grid_of_phases():
+    phase = torch.tensor([[0, 2], [1, 1]])
+    ok = allowed_actions(phase, 3)
+    assert ok.shape == (2, 2, 3)
+    assert torch.equal(ok[0, 1], allowed_actions(torch.tensor([2]), 3)[0])
+    assert allowed_actions(phase, 3, forward_only=False).all() and allowed_actions(phase, 3, False).shape == (2, 2, 3)

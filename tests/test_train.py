@@ -328,3 +328,41 @@ def test_reproduce_turns_swap_halves_on_for_ours_only():
         assert cfg.ours_elbo(0).epochs == cfg.ours_epochs == 20 and cfg.elbo.epochs == 40
     off = ReproduceConfig()  # your own recordings: their halves need not be two arrays
     assert not off.ours_elbo(0).swap_halves and off.ours_elbo(0).epochs == off.elbo.epochs
+
+
+def test_gain_jitter_multiplies_each_sequence_and_channel_by_one_gain_in_range():
+    from haptic_click.learn.train import gain_jitter
+
+    batch = make_data()
+    out = gain_jitter(batch, 0.2, torch.Generator().manual_seed(0))
+    assert out["obs"] is not batch["obs"] and out["actions"] is batch["actions"] and out["mask"] is batch["mask"]
+    valid = batch["mask"][..., None].expand_as(batch["obs"]) & (batch["obs"].abs() > 1e-3)
+    ratio = torch.where(valid, out["obs"] / batch["obs"].where(valid, torch.ones(())), torch.nan)
+    per_channel = ratio.nanmean(1)  # [B, D]: one gain per sequence and channel
+    assert torch.allclose(ratio[valid], per_channel[:, None].expand_as(ratio)[valid], atol=1e-5)
+    assert per_channel.min() >= 0.8 - 1e-6 and per_channel.max() <= 1.2 + 1e-6
+    assert per_channel.std() > 0.05  # the gains differ between sequences and channels
+    again = gain_jitter(batch, 0.2, torch.Generator().manual_seed(0))
+    assert torch.equal(again["obs"], out["obs"])
+    assert torch.equal(out["obs"][~batch["mask"]], batch["obs"][~batch["mask"]])  # padding stays zero
+
+
+def test_augment_gain_changes_training_only_and_is_validated():
+    from haptic_click.learn.train import _run_epoch
+
+    train, val = _dataset(seed=0), _dataset(n=4, seed=1)
+    cfg = ELBOConfig(epochs=2, batch_size=4, seed=3)
+    plain = train_elbo(tiny_pomdp(seed=1), train, val, cfg, progress=False)
+    jit = dataclasses.replace(cfg, augment_gain=0.15)
+    a = train_elbo(tiny_pomdp(seed=1), train, val, jit, progress=False)
+    b = train_elbo(tiny_pomdp(seed=1), train, val, jit, progress=False)
+    assert a["train"] == b["train"] and a["val"] == b["val"]  # deterministic for a seed
+    assert a["train"]["loss"][0] != plain["train"]["loss"][0]
+    model = tiny_pomdp(seed=1)
+    one = train_elbo(model, train, val, dataclasses.replace(jit, epochs=1), progress=False)
+    with torch.no_grad():  # the validation curve is the trained model's loss on the recorded frames
+        again = _run_epoch(model.eval(), val, jit, None, torch.Generator().manual_seed(jit.seed + 1))
+    assert again["loss"] == one["val"]["loss"][0]
+    for bad in (-0.1, 1.0):
+        with pytest.raises(ValueError, match="augment_gain"):
+            dataclasses.replace(cfg, augment_gain=bad).validate()

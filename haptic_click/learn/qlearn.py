@@ -35,8 +35,15 @@ from tqdm.auto import tqdm
 from ..store.checkpoint import load_q, save_q  # noqa: F401  (re-exported)
 from ..data.dataset import HapticDataset
 from ..models.base import Representation, seeded_init
-from ..models.qnetwork import QEnsemble, QNetwork
-from .transitions import Transitions, allowed_actions, bellman_targets, explore_transitions, recorded_transitions
+from ..models.qnetwork import QEnsemble, QNetwork, stacked_values
+from .transitions import (  # noqa: F401  (bellman_targets re-exported)
+    Transitions,
+    allowed_actions,
+    bellman_targets,
+    explore_transitions,
+    recorded_transitions,
+    td_targets,
+)
 
 
 @dataclass
@@ -117,27 +124,31 @@ class QConfig:
             raise ValueError(f"QConfig.imagined_reward must be 'penalty' or 'model', got {self.imagined_reward!r}")
 
 
-def _minibatch(data: Transitions, size: int, gen: torch.Generator) -> Transitions:
-    idx = torch.randint(0, len(data), (min(size, len(data)),), generator=gen)
+def _minibatches(data: Transitions, count: int, size: int, gen: torch.Generator) -> Transitions:
+    """`count` minibatches of `size` transitions drawn with replacement, stacked: fields ``[count, size, ...]``."""
+    idx = torch.randint(0, len(data), (count, min(size, len(data))), generator=gen)
     return Transitions(*(getattr(data, f.name)[idx] for f in dataclasses.fields(Transitions)))
 
 
 def dqn_loss(
     q: QNetwork | QEnsemble, q_target: QNetwork | QEnsemble, data: Transitions, cfg: QConfig, gen: torch.Generator
 ) -> torch.Tensor:
-    """One minibatch's squared TD error; a jointly trained ensemble sums its members' own losses.
+    """One minibatch's squared TD error; a jointly trained ensemble averages its members' own losses.
 
     Each member of a `QEnsemble` draws its own minibatch and bootstraps from its own target
-    network, so the members are the independent estimates an ensemble needs.
+    network, so the members are the independent estimates an ensemble needs. All members are
+    evaluated at once (`stacked_values`).
     """
-    pairs = list(zip(q.members, q_target.members)) if isinstance(q, QEnsemble) else [(q, q_target)]
+    nets, target_nets = q.networks, q_target.networks
+    batch = _minibatches(data, len(nets), cfg.batch_size, gen)
+    with torch.no_grad():
+        target = td_targets(stacked_values(target_nets, batch.s2), batch, cfg.gamma, cfg.forward_only)
+    pred = stacked_values(nets, batch.s).gather(2, batch.a[..., None]).squeeze(2)
+    per_member = ((target - pred) ** 2).mean(1)
     total = torch.zeros(())
-    for net, target_net in pairs:
-        batch = _minibatch(data, cfg.batch_size, gen)
-        target = bellman_targets(target_net, batch, cfg.gamma, cfg.forward_only)
-        pred = net(batch.s).gather(1, batch.a[:, None]).squeeze(1)
-        total = total + ((target - pred) ** 2).mean()
-    return total / len(pairs)
+    for loss in per_member:  # summed in member order, as one network's loss after another
+        total = total + loss
+    return total / len(nets)
 
 
 def train_q(
@@ -194,7 +205,7 @@ def train_q(
         with seeded_init(cfg.seed):
             q = QNetwork(model.feature_dim, model.n_actions, cfg.hidden)
     q_target = copy.deepcopy(q)
-    opt = torch.optim.Adam(q.parameters(), lr=cfg.lr)
+    opt = torch.optim.Adam(q.parameters(), lr=cfg.lr, foreach=True)  # one op per step for all tensors
     obs = torch.as_tensor(dataset.obs)
     acts = torch.as_tensor(dataset.actions, dtype=torch.long)
     was_training = model.training

@@ -111,6 +111,15 @@ class ELBOConfig:
     fingertip arrays, each grasp as the other finger felt it. The knobs' two pads are drawn
     alike but not mirror-exactly (one offset moves both contact lines), so the copies are
     plausible grasps rather than exact ones. Twice the sequences per epoch, twice the time."""
+    augment_gain: float = 0.0
+    """Each training batch's frames are multiplied, per sequence and channel, by a gain drawn anew
+    every epoch uniformly from ``[1 - g, 1 + g]`` (`gain_jitter`; the validation data stay as they
+    are; 0 = off). For frames normalised as the paper does (the reading at grasp subtracted, a
+    fixed scale per cell), a cell's gain spread (the simulator's 0.85-1.15) multiplies the frame
+    exactly so: each sequence is seen as a differently calibrated sensor would have read it, at no
+    extra cost per epoch. Measured on ours' speaker (quick preset, "tune" stream, seeds 0-2): 0.15
+    and 0.3 both gave 91.0 % against 92.4 % without (`bench/results/ablation_speaker_regularise.json`),
+    so the presets leave it off."""
 
     def validate(self) -> None:
         """Raise ``ValueError`` on an impossible setting."""
@@ -138,6 +147,8 @@ class ELBOConfig:
             )
         if not 0 <= self.kl_balance < 1:
             raise ValueError(f"kl_balance must be in [0, 1), got {self.kl_balance}")
+        if not 0 <= self.augment_gain < 1:
+            raise ValueError(f"augment_gain must be in [0, 1), got {self.augment_gain}")
         if not (self.reward_weight >= 0 and math.isfinite(self.reward_weight)):
             raise ValueError(f"reward_weight must be a finite number >= 0, got {self.reward_weight}")
 
@@ -188,13 +199,28 @@ def _epoch_seed(seed: int, epoch: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(epoch)]).generate_state(1)[0])
 
 
+def gain_jitter(batch: dict[str, torch.Tensor], gain: float, generator: torch.Generator) -> dict[str, torch.Tensor]:
+    """`batch` with its ``obs`` multiplied by gains uniform in ``[1 - gain, 1 + gain]``, one per sequence and channel.
+
+    The other entries are the batch's own (not copied); ``obs`` is a new tensor.
+    """
+    obs = batch["obs"]
+    g = torch.rand(obs.shape[0], 1, obs.shape[-1], generator=generator, dtype=obs.dtype)
+    return {**batch, "obs": obs * (1.0 + gain * (2.0 * g - 1.0))}
+
+
 def _run_epoch(model, data, cfg, options, generator, optimizer=None, epoch=0, on_fail=None):
     """One pass; trains when ``optimizer`` is given. Returns step-weighted mean terms."""
     sums: dict[str, float] = {}
     total = 0
     seed = _epoch_seed(cfg.seed, epoch) if optimizer is not None else None
     part = "training" if optimizer is not None else "validation"
+    jitter = None
+    if optimizer is not None and cfg.augment_gain > 0:  # its own stream: the other draws stay as they were
+        jitter = torch.Generator().manual_seed(_epoch_seed(cfg.seed + 1, epoch))
     for i, batch in enumerate(iterate_batches(data, cfg.batch_size, optimizer is not None, seed)):
+        if jitter is not None:
+            batch = gain_jitter(batch, cfg.augment_gain, jitter)
         loss, terms = model.loss(batch, generator, options)
         terms = {"loss": float(loss.detach()), **terms}
         if not math.isfinite(terms["loss"]):
@@ -276,7 +302,7 @@ def train_elbo(
         raise TrainingError(f"{type(model).__name__} has no trainable parameters")
     lr = cfg.lr if cfg.lr is not None else _DEFAULT_LR[cfg.optimizer]
     opt_cls = torch.optim.Adam if cfg.optimizer == "adam" else torch.optim.Adadelta
-    optimizer = opt_cls(params, lr=lr, weight_decay=cfg.weight_decay)
+    optimizer = opt_cls(params, lr=lr, weight_decay=cfg.weight_decay, foreach=True)  # one op per step for all tensors
     generator = torch.Generator().manual_seed(int(cfg.seed))
     ckpt_dir = Path(checkpoint_dir) if checkpoint_dir is not None else None
     good_state = copy.deepcopy(model.state_dict())

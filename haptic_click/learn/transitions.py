@@ -69,9 +69,11 @@ def recorded_transitions(states: torch.Tensor, data: HapticDataset) -> tuple[Tra
 
 
 def allowed_actions(phase: torch.Tensor, n_actions: int, forward_only: bool = True) -> torch.Tensor:
-    """[M, A] bool: the actions distinct in a state whose current phase is `phase` [M]."""
-    a = torch.arange(n_actions)[None, :]
-    return a >= phase[:, None] if forward_only else torch.ones(len(phase), n_actions, dtype=torch.bool)
+    """[..., A] bool: the actions distinct in a state whose current phase is `phase` [...]."""
+    a = torch.arange(n_actions)
+    if not forward_only:
+        return torch.ones(*phase.shape, n_actions, dtype=torch.bool)
+    return a >= phase[..., None]
 
 
 def explore_transitions(
@@ -107,12 +109,11 @@ def explore_transitions(
     idx = torch.nonzero(from_success).squeeze(1)
     s, a_rec, phase = d_gt.s[idx], d_gt.a[idx], d_gt.phase[idx]
     ok = allowed_actions(phase, q.n_actions, forward_only)
-    with torch.no_grad():
-        greedy = q(s).masked_fill(~ok, -torch.inf).argmax(dim=1)
     u = torch.rand(ok.shape, generator=generator).masked_fill(~ok, -1.0)
-    rand = u.argmax(dim=1)  # uniform among the allowed actions
-    explore = torch.rand(greedy.shape, generator=generator) < epsilon
-    a = torch.where(explore, rand, greedy)
+    a = u.argmax(dim=1)  # uniform among the allowed actions
+    greedy = torch.nonzero(torch.rand(len(idx), generator=generator) >= epsilon).squeeze(1)
+    with torch.no_grad():  # Q only where the greedy action is taken
+        a[greedy] = q(s[greedy]).masked_fill(~ok[greedy], -torch.inf).argmax(dim=1)
     same = a == a_rec
     dev = torch.nonzero(~same).squeeze(1)  # only the deviations need the learned transition
     s2, r = d_gt.s2[idx], d_gt.r[idx]  # index copies: writing the deviations leaves d_gt as it is
@@ -130,6 +131,11 @@ def bellman_targets(q_target: QNetwork, tr: Transitions, gamma: float, forward_o
     With `forward_only` the max runs over `a' >= a` (the phase at `s'` is `a`).
     """
     with torch.no_grad():
-        ok = allowed_actions(torch.maximum(tr.a, tr.phase), q_target.n_actions, forward_only)
-        best = q_target(tr.s2).masked_fill(~ok, -torch.inf).max(dim=1).values
-        return tr.r + gamma * (1.0 - tr.done) * best
+        return td_targets(q_target(tr.s2), tr, gamma, forward_only)
+
+
+def td_targets(next_values: torch.Tensor, tr: Transitions, gamma: float, forward_only: bool = True) -> torch.Tensor:
+    """`bellman_targets` from the target network's values `next_values` [..., A] of `tr.s2` [..., F]."""
+    ok = allowed_actions(torch.maximum(tr.a, tr.phase), next_values.shape[-1], forward_only)
+    best = next_values.masked_fill(~ok, -torch.inf).max(dim=-1).values
+    return tr.r + gamma * (1.0 - tr.done) * best

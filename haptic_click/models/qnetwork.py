@@ -38,6 +38,11 @@ class QNetwork(nn.Module):
         """[..., F] states -> [..., A] action values."""
         return self.net(s)
 
+    @property
+    def networks(self) -> list["QNetwork"]:
+        """The networks whose values are averaged: this one."""
+        return [self]
+
 
 class QEnsemble(nn.Module):
     """The mean of `size` `QNetwork`s of one shape: ``Q(s, a) = mean_m Q_m(s, a)``.
@@ -75,4 +80,31 @@ class QEnsemble(nn.Module):
 
     def each(self, s: torch.Tensor) -> torch.Tensor:
         """[..., F] states -> [M, ..., A]: every member's action values."""
-        return torch.stack([m(s) for m in self.members])
+        flat = s.reshape(1, -1, s.shape[-1]).expand(self.size, -1, -1)
+        return stacked_values(self.networks, flat).reshape(self.size, *s.shape[:-1], self.n_actions)
+
+    @property
+    def networks(self) -> list[QNetwork]:
+        """The members, in order."""
+        return list(self.members)
+
+
+def stacked_values(nets: list[QNetwork], s: torch.Tensor) -> torch.Tensor:
+    """Network ``m``'s action values of its own states ``s[m]``: ``[M, N, F] -> [M, N, A]``.
+
+    One batched matrix product per layer for all ``M`` networks (the same numbers as
+    ``torch.stack([nets[m](s[m]) for m in range(M)])``, with gradients to each network's own
+    parameters), instead of ``M`` small ones: a jointly trained ensemble's updates are bound by
+    the count of operations, not by their size.
+    """
+    if len(nets) == 1:
+        return nets[0](s[0])[None]
+    layers = [[net.net[i] for net in nets] for i in (0, 2)]
+    h = s
+    for k, group in enumerate(layers):
+        w = torch.stack([layer.weight for layer in group]).transpose(1, 2)
+        b = torch.stack([layer.bias for layer in group])[:, None]
+        h = torch.baddbmm(b, h, w)
+        if k == 0:
+            h = torch.relu(h)
+    return h
