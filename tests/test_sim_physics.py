@@ -462,3 +462,33 @@ def test_episode_lengths_consistent_with_termination(knob, seed, n):
 def test_failure_names():
     named = "slip near_breaking wall_push excessive_rotation second_click stuck insufficient_rotation"
     assert set(FAILURES) >= set(named.split())
+
+
+@SETTINGS
+@given(shape=st.sampled_from(["cylinder", "tapered", "bar"]), c=contact)
+def test_mirror_cells_map_a_contact_onto_its_mirror_image(shape, c):
+    """`mirror_cells` is the layout's symmetry across the pad's midline, and `contact_forces` has it too."""
+    from haptic_click.sim.fingertip import MIRROR_Z, mirror_cells
+
+    mirror = mirror_cells()
+    f = forces_of(shape, c)
+    image = forces_of(shape, c, z_c=-c["z_c"], torque=-c["torque"])
+    assert np.allclose(image, f[mirror], rtol=1e-9, atol=1e-12)
+    assert np.array_equal(mirror[mirror], np.arange(N_CELLS))  # an involution
+    assert mirror[_SIDE_P] == _SIDE_N and mirror[LAYOUT.region.index("back")] == LAYOUT.region.index("back")
+    assert np.array_equal(MIRROR_Z, np.concatenate([mirror, mirror + N_CELLS]))
+
+
+def test_mirror_cells_refuse_an_asymmetric_layout():
+    from haptic_click.sim.fingertip import mirror_cells
+
+    center = LAYOUT.center.copy()
+    center[7, 2] += 0.5
+    lopsided = FingertipLayout(LAYOUT.region, center, LAYOUT.size, LAYOUT.normal, LAYOUT.counts_per_n)
+    with pytest.raises(RuntimeError, match="not symmetric"):
+        mirror_cells(lopsided)
+    gains = LAYOUT.counts_per_n.copy()
+    gains[1] = 500.0
+    uneven = FingertipLayout(LAYOUT.region, LAYOUT.center, LAYOUT.size, LAYOUT.normal, gains)
+    with pytest.raises(RuntimeError, match="not symmetric"):
+        mirror_cells(uneven)

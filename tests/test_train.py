@@ -366,3 +366,35 @@ def test_augment_gain_changes_training_only_and_is_validated():
     for bad in (-0.1, 1.0):
         with pytest.raises(ValueError, match="augment_gain"):
             dataclasses.replace(cfg, augment_gain=bad).validate()
+
+
+def test_channel_mirror_trains_on_the_permuted_copies_after_the_swap():
+    from haptic_click.learn.train import with_permuted_channels, with_swapped_halves
+
+    train, val = _dataset(seed=0), _dataset(n=4, seed=1)
+    perm = (0, 2, 1, 3, 5, 4)
+    both = with_permuted_channels(with_swapped_halves(train), perm)
+    n = len(train)
+    assert len(both) == 4 * n
+    np.testing.assert_array_equal(both.obs[2 * n : 3 * n], train.obs[..., list(perm)])
+    np.testing.assert_array_equal(both.obs[3 * n :], with_swapped_halves(train).obs[n:][..., list(perm)])
+    cfg = ELBOConfig(epochs=2, batch_size=4, seed=3, swap_halves=True, channel_mirror=perm)
+    a = train_elbo(tiny_pomdp(seed=1), train, val, cfg, progress=False)
+    plain = dataclasses.replace(cfg, swap_halves=False, channel_mirror=None)
+    b = train_elbo(tiny_pomdp(seed=1), both, val, plain, progress=False)
+    assert a["train"] == b["train"] and a["val"] == b["val"]
+    with pytest.raises(ValueError, match="permutation"):
+        dataclasses.replace(cfg, channel_mirror=(0, 0, 1, 2, 3, 4)).validate()
+    with pytest.raises(ValueError, match="4 channels permuted, the data have 6"):
+        with_permuted_channels(train, (1, 0, 3, 2))
+    with pytest.raises(ValueError, match="HapticDataset"):
+        with_permuted_channels(make_data(), perm)
+
+
+def test_reproduce_ours_mirror_is_the_fingertips_midline_permutation():
+    from haptic_click.reproduce import ReproduceConfig
+    from haptic_click.sim.fingertip import MIRROR_Z
+
+    assert ReproduceConfig.preset(True).ours_elbo(0).channel_mirror is None
+    on = ReproduceConfig.preset(True, ours_mirror=True)
+    assert on.ours_elbo(0).channel_mirror == tuple(MIRROR_Z.tolist()) and on.elbo.channel_mirror is None

@@ -111,6 +111,14 @@ class ELBOConfig:
     fingertip arrays, each grasp as the other finger felt it. The knobs' two pads are drawn
     alike but not mirror-exactly (one offset moves both contact lines), so the copies are
     plausible grasps rather than exact ones. Twice the sequences per epoch, twice the time."""
+    channel_mirror: tuple[int, ...] | None = None
+    """A permutation of the observation channels, ``mirror[i]`` the channel that takes channel
+    ``i``'s place, under which a sequence stays a plausible one with the same actions and
+    rewards: training adds the permuted copy of every sequence (after `swap_halves`, of its
+    copies too: four times the sequences with both). For the knobs' frames,
+    `haptic_click.sim.fingertip.MIRROR_Z`: each fingertip mirrored across its pad's midline,
+    the mirror-image grasp turning the other way. ``None`` = off; the validation data stay as
+    they are."""
     augment_gain: float = 0.0
     """Each training batch's frames are multiplied, per sequence and channel, by a gain drawn anew
     every epoch uniformly from ``[1 - g, 1 + g]`` (`gain_jitter`; the validation data stay as they
@@ -147,6 +155,10 @@ class ELBOConfig:
             )
         if not 0 <= self.kl_balance < 1:
             raise ValueError(f"kl_balance must be in [0, 1), got {self.kl_balance}")
+        if self.channel_mirror is not None:
+            perm = np.asarray(self.channel_mirror)
+            if perm.ndim != 1 or not np.array_equal(np.sort(perm), np.arange(len(perm))):
+                raise ValueError("channel_mirror must be a permutation of 0 .. obs_dim - 1")
         if not 0 <= self.augment_gain < 1:
             raise ValueError(f"augment_gain must be in [0, 1), got {self.augment_gain}")
         if not (self.reward_weight >= 0 and math.isfinite(self.reward_weight)):
@@ -185,14 +197,28 @@ def with_swapped_halves(data: HapticDataset) -> HapticDataset:
     Raises:
         ValueError: not a `HapticDataset` (a batch dict), or an odd observation width.
     """
-    if not isinstance(data, HapticDataset):
-        raise ValueError(f"swap_halves needs a HapticDataset to train on, got {type(data).__name__}")
-    if data.obs_dim % 2:
+    if isinstance(data, HapticDataset) and data.obs_dim % 2:
         raise ValueError(f"swap_halves needs an even observation width (two arrays), got {data.obs_dim}")
-    half = data.obs_dim // 2
-    mirror = data.subset(np.arange(len(data)))
-    mirror.obs = np.concatenate([data.obs[..., half:], data.obs[..., :half]], axis=-1)
-    return HapticDataset.concat([data, mirror])
+    half = getattr(data, "obs_dim", 0) // 2
+    return with_permuted_channels(data, np.roll(np.arange(2 * half), half), "swap_halves")
+
+
+def with_permuted_channels(data: HapticDataset, perm: Any, option: str = "channel_mirror") -> HapticDataset:
+    """`data` followed by a copy of each sequence whose channel ``i`` holds the original's channel ``perm[i]``.
+
+    Actions, rewards and the truth are the sequence's own (`ELBOConfig.channel_mirror`).
+
+    Raises:
+        ValueError: not a `HapticDataset` (a batch dict), or `perm` not a permutation of its channels.
+    """
+    if not isinstance(data, HapticDataset):
+        raise ValueError(f"{option} needs a HapticDataset to train on, got {type(data).__name__}")
+    perm = np.asarray(perm)
+    if not np.array_equal(np.sort(perm), np.arange(data.obs_dim)):
+        raise ValueError(f"{option}: {len(perm)} channels permuted, the data have {data.obs_dim}")
+    copy_ = data.subset(np.arange(len(data)))
+    copy_.obs = data.obs[..., perm]
+    return HapticDataset.concat([data, copy_])
 
 
 def _epoch_seed(seed: int, epoch: int) -> int:
@@ -290,6 +316,8 @@ def train_elbo(
             warnings.warn(ScaleWarning(f"{role} data: {problem}"), stacklevel=2)
     if cfg.swap_halves:
         train = with_swapped_halves(train)
+    if cfg.channel_mirror is not None:
+        train = with_permuted_channels(train, cfg.channel_mirror)
     history: dict[str, Any] = {
         "epoch": [], "train": {}, "val": {}, "kl_weight": [], "lr": [], "time_s": [],
         "best_epoch": None, "stopped_early": False, "config": dataclasses.asdict(cfg),

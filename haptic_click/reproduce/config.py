@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from ..learn.qlearn import QConfig
 from ..learn.train import ELBOConfig
 from ..models import HapticPOMDP
+from ..sim.fingertip import MIRROR_Z
 from .tables import KNOBS
 
 
@@ -57,6 +58,10 @@ class ReproduceConfig:
     speaker from 89.7 / 88.7 / 86.3 % to 94.3 / 92.0 / 91.0 % (seeds 0-2), the fan (seed 0) from
     96.0 to 99.7 %, the stirrer from 94.0 to 95.0 %; with 40 epochs (twice the time) 95.0 / 90.3 /
     90.0, 95.7 and 96.0 % (`bench/results/ablation_swap.json`)."""
+    ours_mirror: bool = False
+    """Ours' ELBO trains also on every sequence (and, with `ours_swap_halves`, every swapped copy)
+    mirrored across the pads' midline (`ELBOConfig.channel_mirror` = `sim.fingertip.MIRROR_Z`):
+    the mirror-image grasp turning the other way. Off by default."""
     ours_epochs: int | None = None
     """Ours' training epochs (None = those of `elbo`; 20 in the presets): 20 passes over the doubled
     sequences of `ours_swap_halves` are as many steps as `elbo`'s 40 over the recorded ones."""
@@ -122,6 +127,8 @@ class ReproduceConfig:
     def ours_elbo(self, seed: int) -> ELBOConfig:
         """The ELBO training of `ours`: `elbo` with ours' epochs, free nats, reward weight and helpers."""
         extra = {"swap_halves": True} if self.ours_swap_halves else {}
+        if self.ours_mirror:
+            extra["channel_mirror"] = tuple(int(i) for i in MIRROR_Z)
         if self.ours_epochs is not None:
             extra["epochs"] = self.ours_epochs
         if self.ours_overshooting:  # 0: whatever `elbo` says (off by default)

@@ -78,6 +78,32 @@ def load_layout() -> FingertipLayout:
 
 LAYOUT = load_layout()
 _PAD = LAYOUT.pad
+
+
+def mirror_cells(layout: FingertipLayout = LAYOUT) -> np.ndarray:
+    """[22] for each cell, the cell at its mirror image across the pad's midline (z -> -z).
+
+    The layout is symmetric so (pad columns, side, tip cells exchanged; the middle column
+    and the back cell are their own images), and so is `contact_forces`: a contact at
+    ``-z_c`` carrying ``-torque`` loads cell ``mirror[i]`` as the original loads cell ``i``.
+
+    Raises:
+        RuntimeError: a layout without that symmetry.
+    """
+    image = layout.center * np.array([1.0, 1.0, -1.0])
+    dist = np.linalg.norm(layout.center[None] - image[:, None], axis=-1)
+    mirror = dist.argmin(axis=1)
+    exact = np.allclose(dist[np.arange(len(mirror)), mirror], 0.0)
+    if not exact or not np.array_equal(np.sort(mirror), np.arange(N_CELLS)):
+        raise RuntimeError("the fingertip layout is not symmetric across the pad's midline")
+    if not np.array_equal(layout.counts_per_n[mirror], layout.counts_per_n):
+        raise RuntimeError("the fingertip layout is not symmetric across the pad's midline")
+    return mirror
+
+
+MIRROR_Z = np.concatenate([mirror_cells(), mirror_cells() + N_CELLS])
+"""[44] channel permutation of a knob frame (both fingers) mirrored across the pads' midline: the
+frame of the mirror-image grasp turning the other way (`ELBOConfig.channel_mirror`)."""
 # pad cells: 6.0 mm along x (row pitch), 5.6 mm across z (column pitch)
 _ROW_X = LAYOUT.center[_PAD, 0].reshape(5, 3)[:, 0]  # 26.5 ... 2.5 mm
 _COL_Z = LAYOUT.center[_PAD, 2].reshape(5, 3)[0]  # +5.6, 0, -5.6 mm
