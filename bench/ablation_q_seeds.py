@@ -36,7 +36,7 @@ def run_pair(knob: str, seed: int, members: int, episodes: int, quick: bool, str
     data = dataset_for_seed(knob, seed)
     train, val = data.split(cfg.val_fraction, seed=seed)
     model = build_models(cfg, data.obs_dim, data.n_actions, seed)["ours"]
-    train_elbo(model, train, val, cfg.ours_elbo(seed), progress=False)
+    train_elbo(model, train, val, cfg.ours_elbo(seed, knob), progress=False)
     hold = plan_hold_steps(train)
     t_elbo = time.time() - t0
     single = dataclasses.replace(cfg.q, ensemble=1, seed=seed)

@@ -87,7 +87,7 @@ def trained_ours(cfg, knob: str, seed: int, train, val, cache: str | None):
             return load_checkpoint(stem.with_suffix(".pt")), json.loads(stem.with_suffix(".json").read_text())
     model = cfg.ours_model(train.obs_dim, train.n_actions, seed)
     t0 = time.process_time()
-    hist = train_elbo(model, train, val, cfg.ours_elbo(seed), progress=False)
+    hist = train_elbo(model, train, val, cfg.ours_elbo(seed, knob), progress=False)
     scores = {"elbo_cpu_s": round(time.process_time() - t0, 1), "val_loss": hist["val"]["loss"][-1]}
     scores["probe"] = clicked_probe(model, train, val, seed=seed)
     if stem is not None:

@@ -78,7 +78,7 @@ rcfg = ReproduceConfig.preset(quick=False)  # what `haptic-click reproduce` does
 SEED = rcfg.seeds[0]  # its first seed: the standard dataset, split with seed 0 as above
 if SMOKE:
     rcfg = dataclasses.replace(rcfg, hidden_dim=32, elbo=dataclasses.replace(rcfg.elbo, epochs=2))
-elbo_cfg = rcfg.ours_elbo(SEED)
+elbo_cfg = rcfg.ours_elbo(SEED, "stirrer")
 model = rcfg.ours_model(44, 3, SEED)
 history = train_elbo(model, train, val, elbo_cfg, progress=False)
 model.eval()

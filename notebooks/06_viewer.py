@@ -107,7 +107,7 @@ if policy is None:
     if SMOKE:
         rcfg = dataclasses.replace(rcfg, hidden_dim=32, elbo=dataclasses.replace(rcfg.elbo, epochs=2))
     model = rcfg.ours_model(44, 3, seed0)
-    train_elbo(model, train, val, rcfg.ours_elbo(seed0), progress=False)
+    train_elbo(model, train, val, rcfg.ours_elbo(seed0, "stirrer"), progress=False)
     q, _ = train_q(model, train, explore=True, progress=False,
                    config=dataclasses.replace(rcfg.q, seed=seed0, iterations=4 if SMOKE else rcfg.q.iterations))
     # as reproduce: hold for the recorded plans' median hold, then Q decides when to stop

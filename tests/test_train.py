@@ -325,7 +325,7 @@ def test_reproduce_turns_swap_halves_on_for_ours_only():
     for quick in (False, True):
         cfg = ReproduceConfig.preset(quick)
         assert cfg.ours_swap_halves and cfg.ours_elbo(0).swap_halves and not cfg.elbo.swap_halves
-        assert cfg.ours_elbo(0).epochs == cfg.ours_epochs == 20 and cfg.elbo.epochs == 40
+        assert cfg.ours_elbo(0).epochs == cfg.ours_epochs == 12 and cfg.elbo.epochs == 40 and cfg.ours_mirror
     off = ReproduceConfig()  # your own recordings: their halves need not be two arrays
     assert not off.ours_elbo(0).swap_halves and off.ours_elbo(0).epochs == off.elbo.epochs
 
@@ -391,10 +391,17 @@ def test_channel_mirror_trains_on_the_permuted_copies_after_the_swap():
         with_permuted_channels(make_data(), perm)
 
 
-def test_reproduce_ours_mirror_is_the_fingertips_midline_permutation():
+def test_reproduce_ours_mirror_is_the_fingertips_midline_permutation_on_knobs_that_turn_both_ways():
     from haptic_click.reproduce import ReproduceConfig
     from haptic_click.sim.fingertip import MIRROR_Z
+    from haptic_click.sim.knobs import KNOBS
 
-    assert ReproduceConfig.preset(True).ours_elbo(0).channel_mirror is None
-    on = ReproduceConfig.preset(True, ours_mirror=True)
-    assert on.ours_elbo(0).channel_mirror == tuple(MIRROR_Z.tolist()) and on.elbo.channel_mirror is None
+    assert [k for k, spec in KNOBS.items() if spec.turns_both_ways] == ["stirrer", "speaker"]
+    on = dataclasses.replace(ReproduceConfig.preset(True), ours_mirror=True)
+    for knob in ("stirrer", "speaker"):
+        assert on.ours_elbo(0, knob).channel_mirror == tuple(MIRROR_Z.tolist())
+    assert on.ours_elbo(0, "fan").channel_mirror is None  # the fan always turns one way
+    assert on.ours_elbo(0).channel_mirror is None  # data not of a knob: your own recordings
+    assert on.elbo.channel_mirror is None  # the other representations train on the recorded sequences
+    off = dataclasses.replace(on, ours_mirror=False)
+    assert off.ours_elbo(0, "speaker").channel_mirror is None

@@ -9,6 +9,7 @@ from ..learn.qlearn import QConfig
 from ..learn.train import ELBOConfig
 from ..models import HapticPOMDP
 from ..sim.fingertip import MIRROR_Z
+from ..sim.knobs import KNOBS as KNOBS_SPEC
 from .tables import KNOBS
 
 
@@ -59,12 +60,21 @@ class ReproduceConfig:
     96.0 to 99.7 %, the stirrer from 94.0 to 95.0 %; with 40 epochs (twice the time) 95.0 / 90.3 /
     90.0, 95.7 and 96.0 % (`bench/results/ablation_swap.json`)."""
     ours_mirror: bool = False
-    """Ours' ELBO trains also on every sequence (and, with `ours_swap_halves`, every swapped copy)
-    mirrored across the pads' midline (`ELBOConfig.channel_mirror` = `sim.fingertip.MIRROR_Z`):
-    the mirror-image grasp turning the other way. Off by default."""
+    """On the knobs that turn both ways (`KnobSpec.turns_both_ways`: the stirrer and the speaker),
+    ours' ELBO trains also on every sequence (and, with `ours_swap_halves`, every swapped copy)
+    mirrored across the pads' midline (`ELBOConfig.channel_mirror` = `sim.fingertip.MIRROR_Z`): the
+    mirror-image grasp turning the other way, as likely an episode there as the grasp itself. The
+    fan always turns one way, so its mirror images are episodes that never happen: with them its
+    policy fell from 99.8 to 62.4 % on the "tune" stream (seeds 0-2, quick preset,
+    `bench/results/ablation_mirror.json`). Off here (your own recordings), on in the presets, with
+    `ours_epochs` 12: on the "tune" stream the stirrer went from 96.3 to 97.8 %, the speaker from
+    92.4 to 93.4 % (seeds 0-2), the fan (12 epochs, no mirror) stayed at 99.6 against 99.8 %, and
+    the three knobs' ELBO together cost what they cost before (1.2x on each switch, 0.6x on the
+    fan). With 20 epochs (twice the CPU on the switches) 97.2 and 94.0 %."""
     ours_epochs: int | None = None
-    """Ours' training epochs (None = those of `elbo`; 20 in the presets): 20 passes over the doubled
-    sequences of `ours_swap_halves` are as many steps as `elbo`'s 40 over the recorded ones."""
+    """Ours' training epochs (None = those of `elbo`; 12 in the presets): 20 passes over the doubled
+    sequences of `ours_swap_halves` would be as many steps as `elbo`'s 40 over the recorded ones;
+    12 over the four copies of `ours_mirror` are 1.2x that, 12 over the fan's two 0.6x."""
     ours_overshooting: int = 0
     """Horizon K of ours' multi-step loss (`ELBOConfig.overshooting`; 0 = that of `elbo`, off
     by default: today's ours)."""
@@ -124,10 +134,11 @@ class ReproduceConfig:
             persistence_init=self.ours_persistence_init,
         )
 
-    def ours_elbo(self, seed: int) -> ELBOConfig:
-        """The ELBO training of `ours`: `elbo` with ours' epochs, free nats, reward weight and helpers."""
+    def ours_elbo(self, seed: int, knob: str | None = None) -> ELBOConfig:
+        """The ELBO training of `ours`: `elbo` with ours' epochs, free nats, reward weight and helpers
+        (`ours_mirror` only for a `knob` that turns both ways; None = data not of a knob)."""
         extra = {"swap_halves": True} if self.ours_swap_halves else {}
-        if self.ours_mirror:
+        if self.ours_mirror and knob is not None and KNOBS_SPEC[knob].turns_both_ways:
             extra["channel_mirror"] = tuple(int(i) for i in MIRROR_Z)
         if self.ours_epochs is not None:
             extra["epochs"] = self.ours_epochs
@@ -144,8 +155,9 @@ class ReproduceConfig:
 
     @classmethod
     def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":
-        """The full (3 seeds) or the `--quick` (seed 0) budget, ours with the knobs' `ours_swap_halves`."""
-        knobs = {"ours_swap_halves": True, "ours_epochs": 20}
+        """The full (3 seeds) or the `--quick` (seed 0) budget, ours with the knobs' `ours_swap_halves`
+        and `ours_mirror`, 12 epochs."""
+        knobs = {"ours_swap_halves": True, "ours_mirror": True, "ours_epochs": 12}
         if quick:
             base = cls(
                 seeds=(0,),

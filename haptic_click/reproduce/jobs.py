@@ -90,7 +90,7 @@ def run_task(args: tuple, inputs: dict) -> Any:
         train, val = inputs[knob, seed, "data", None]
         if kind == "train":
             model = build_models(cfg, train.obs_dim, train.n_actions, seed)[name]
-            return train_models({name: model}, train, val, cfg, seed, folder, progress), model
+            return train_models({name: model}, train, val, cfg, seed, folder, progress, knob), model
         if kind == "q":
             _, model = inputs[knob, seed, "train", LEARNED_ROWS[name][0]]
             policy = fit_row(name, model, train, cfg, seed, folder, progress)

@@ -76,6 +76,7 @@ def train_models(
     seed: int,
     folder: Path | None = None,
     progress: bool = True,
+    knob: str | None = None,
 ) -> dict[str, Any]:
     """Step 2: train every model (in place), score its prediction error and its "clicked yet" probe.
 
@@ -83,6 +84,7 @@ def train_models(
         models: from `build_models` (or some of them).
         train, val: the knob's training and held-out sequences.
         folder: where the learned models' checkpoints go (``<row>.pt``); None = nowhere.
+        knob: the knob the data are of (`ReproduceConfig.ours_elbo`); None = your own recordings.
 
     Returns:
         ``{"prediction": ..., "history": ..., "probe": ...}`` as in ``results.json``.
@@ -90,7 +92,7 @@ def train_models(
     res: dict[str, Any] = {"prediction": {}, "history": {}, "probe": {}}
     base = dataclasses.replace(cfg.elbo, seed=seed)
     for name, model in models.items():
-        hist = train_elbo(model, train, val, cfg.ours_elbo(seed) if name == "ours" else base, progress=progress)
+        hist = train_elbo(model, train, val, cfg.ours_elbo(seed, knob) if name == "ours" else base, progress=progress)
         res["history"][name] = {"train_loss": hist["train"].get("loss", []), "val_loss": hist["val"].get("loss", [])}
         err = prediction_error(model, val)
         res["prediction"][name] = {str(h): [float(m), float(s)] for h, (m, s) in err.items()}
@@ -231,7 +233,7 @@ def run_knob(knob: str, cfg: ReproduceConfig, out: Path, seed: int = 0, progress
     """Every row for one knob and one seed (steps 1-4 above); checkpoints go to `out/<knob>/`."""
     train, val = knob_data(knob, cfg, seed)
     models = build_models(cfg, train.obs_dim, train.n_actions, seed)
-    scores = train_models(models, train, val, cfg, seed, out / knob, progress)
+    scores = train_models(models, train, val, cfg, seed, out / knob, progress, knob)
     policies = fit_policies(models, train, knob, cfg, seed, out / knob, progress)
     rows = evaluate_rows(policies, knob, cfg, seed)
     return {

@@ -84,6 +84,14 @@ class KnobSpec:
         """A copy with some fields changed (as `dataclasses.replace`)."""
         return dataclasses.replace(self, **changes)
 
+    @property
+    def turns_both_ways(self) -> bool:
+        """Whether the physical direction of the turn is drawn per episode: a switch starts at
+        either end (`physics.draw_knob_params`), the wells always turn one way. Where it does,
+        every grasp's mirror image (across the pads' midline, turning the other way) is an
+        episode as likely as the grasp itself (`ReproduceConfig.ours_mirror`)."""
+        return self.mechanism == "switch"
+
     def success_window_deg(self) -> tuple[float, float]:
         """Nominal knob travel range where stopping succeeds (for plots)."""
         if self.mechanism == "switch":
