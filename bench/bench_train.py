@@ -2,7 +2,9 @@
 
 Target: one ELBO epoch over 400 sequences in <= 2 s on 2 CPU cores.
 Also times one online filter step (batch of 1 and of 200 episodes), the
-representation half of a policy step. Prints the figures and writes them to
+representation half of a policy step, and Q-learning on each model's states as
+`reproduce` runs it (its `QConfig`: five networks trained jointly, with exploration; one
+torch thread, as in `reproduce`'s workers). Prints the figures and writes them to
 ``bench/results/train.json`` (atomic). Asserts nothing; the machine may be
 shared, so both the median and the fastest epoch are reported.
 Run: ``python bench/bench_train.py [--epochs 4]``.
@@ -11,6 +13,7 @@ Run: ``python bench/bench_train.py [--epochs 4]``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import resource
 import time
 from pathlib import Path
@@ -61,6 +64,32 @@ def time_epochs(model, data, epochs: int) -> dict[str, float]:
     }
 
 
+def time_q(model, data: dict[str, torch.Tensor], iterations: int) -> dict[str, float]:
+    """CPU seconds of `train_q` with `reproduce`'s Q settings for `iterations`, at one torch thread."""
+    from haptic_click.data import HapticDataset
+    from haptic_click.learn.qlearn import train_q
+    from haptic_click.reproduce import ReproduceConfig
+
+    lengths = data["mask"].sum(1).tolist()
+    ds = HapticDataset.from_arrays(
+        [data["obs"][i, :n].numpy() for i, n in enumerate(lengths)],
+        [data["actions"][i, :n].numpy() for i, n in enumerate(lengths)],
+        [data["rewards"][i, :n].numpy() for i, n in enumerate(lengths)],
+        success=np.arange(len(lengths)) % 2 == 0,
+        n_actions=N_ACTIONS,
+    )
+    cfg = dataclasses.replace(ReproduceConfig().q, iterations=iterations)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        start = time.process_time()
+        train_q(model, ds, explore=True, config=cfg, progress=False)
+        cpu = time.process_time() - start
+    finally:
+        torch.set_num_threads(threads)
+    return {"q_cpu_s": cpu, "q_iterations": iterations, "q_ms_per_iteration": 1e3 * cpu / iterations}
+
+
 def time_filter(model, batch: int, steps: int = 200) -> float:
     """Median milliseconds of one ``filter(batch).step``."""
     filt = model.filter(batch)
@@ -76,6 +105,7 @@ def time_filter(model, batch: int, steps: int = 200) -> float:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--epochs", type=int, default=4)
+    parser.add_argument("--q-iterations", type=int, default=50, help="Q-learning iterations timed per model")
     parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "train.json"))
     args = parser.parse_args(argv)
 
@@ -90,10 +120,12 @@ def main(argv: list[str] | None = None) -> dict:
         r = results[name] = time_epochs(model, data, args.epochs)
         r["filter_step_ms_b1"] = time_filter(model, 1)
         r["filter_step_ms_b200"] = time_filter(model, 200)
+        r.update(time_q(model, data, args.q_iterations))
         print(
             f"{name:14s} epoch {r['epoch_s']:.3f} s (min {r['epoch_s_min']:.3f})  "
             f"{r['sequences_per_s']:.0f} seq/s  filter step {r['filter_step_ms_b1']:.3f} ms "
-            f"(B=200: {r['filter_step_ms_b200']:.3f} ms)  {r['n_params']} params"
+            f"(B=200: {r['filter_step_ms_b200']:.3f} ms)  {r['n_params']} params  "
+            f"Q-learning {r['q_ms_per_iteration']:.0f} ms/iteration"
         )
     peak_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB -> MiB (Linux)
     report = {

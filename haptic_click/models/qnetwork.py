@@ -79,9 +79,13 @@ class QEnsemble(nn.Module):
         return self.each(s).mean(0)
 
     def each(self, s: torch.Tensor) -> torch.Tensor:
-        """[..., F] states -> [M, ..., A]: every member's action values."""
-        flat = s.reshape(1, -1, s.shape[-1]).expand(self.size, -1, -1)
-        return stacked_values(self.networks, flat).reshape(self.size, *s.shape[:-1], self.n_actions)
+        """[..., F] states -> [M, ..., A]: every member's action values.
+
+        Member by member: on many states (a whole transition set) one batched product would
+        hold every member's hidden layer at once, and allocating that costs more than the
+        loop; `stacked_values` is for the members' own minibatches.
+        """
+        return torch.stack([m(s) for m in self.members])
 
     @property
     def networks(self) -> list[QNetwork]:

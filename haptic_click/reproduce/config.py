@@ -21,7 +21,7 @@ class ReproduceConfig:
     """One run per seed: new data (0 = the standard knobs-v2, others freshly collected), splits,
     models and evaluation episodes. Tables report the mean, std and minimum across seeds."""
     quick: bool = False
-    """Small budgets (11 min of CPU, 6 min on 2 idle cores), still >= 100 evaluation episodes per cell."""
+    """Small budgets (9-10 min of CPU, under 5 min on 2 idle cores), still >= 100 evaluation episodes per cell."""
     knobs: tuple[str, ...] = KNOBS
     """Knobs to run."""
     episodes: int = 200
