@@ -706,12 +706,20 @@ def test_stacked_values_are_each_network_on_its_own_states_with_its_own_gradient
     assert torch.equal(one, nets[0](s[0])[None])
 
 
-def test_an_ensembles_each_is_every_member_on_any_leading_shape():
+def test_an_ensembles_each_and_its_minibatch_path_agree_on_any_leading_shape():
+    """`each` (member by member, on shared states) and `stacked_values` (what `dqn_loss` uses) give the same values."""
+    from haptic_click.models.qnetwork import stacked_values
+
     q = QEnsemble(3, A, 6, size=3)
     for shape in [(3,), (5, 3), (2, 4, 3)]:
         s = torch.randn(*shape)
-        assert torch.equal(q.each(s), torch.stack([m(s) for m in q.members]))
-    assert q.networks == list(q.members) and tiny_q().networks[0].hidden == 5
+        flat = s.reshape(1, -1, 3).expand(3, -1, -1)
+        want = stacked_values(q.networks, flat).reshape(3, *shape[:-1], A)
+        assert q.each(s).shape == (3, *shape[:-1], A) and torch.allclose(q.each(s), want, atol=1e-6)
+        assert torch.allclose(q(s), want.mean(0), atol=1e-6)
+    assert q.networks == list(q.members)
+    single = tiny_q()
+    assert single.networks == [single]
 
 
 def test_dqn_loss_of_an_ensemble_is_the_mean_of_each_members_own_minibatch_loss():

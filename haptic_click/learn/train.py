@@ -188,6 +188,11 @@ class ELBOConfig:
         )
 
 
+def _need_dataset(data: Any, option: str) -> None:
+    if not isinstance(data, HapticDataset):
+        raise ValueError(f"{option} needs a HapticDataset to train on, got {type(data).__name__}")
+
+
 def with_swapped_halves(data: HapticDataset) -> HapticDataset:
     """`data` followed by a copy of each sequence whose first and second halves of channels are exchanged.
 
@@ -197,10 +202,10 @@ def with_swapped_halves(data: HapticDataset) -> HapticDataset:
     Raises:
         ValueError: not a `HapticDataset` (a batch dict), or an odd observation width.
     """
-    if isinstance(data, HapticDataset) and data.obs_dim % 2:
+    _need_dataset(data, "swap_halves")
+    if data.obs_dim % 2:
         raise ValueError(f"swap_halves needs an even observation width (two arrays), got {data.obs_dim}")
-    half = getattr(data, "obs_dim", 0) // 2
-    return with_permuted_channels(data, np.roll(np.arange(2 * half), half), "swap_halves")
+    return with_permuted_channels(data, np.roll(np.arange(data.obs_dim), data.obs_dim // 2), "swap_halves")
 
 
 def with_permuted_channels(data: HapticDataset, perm: Any, option: str = "channel_mirror") -> HapticDataset:
@@ -211,8 +216,7 @@ def with_permuted_channels(data: HapticDataset, perm: Any, option: str = "channe
     Raises:
         ValueError: not a `HapticDataset` (a batch dict), or `perm` not a permutation of its channels.
     """
-    if not isinstance(data, HapticDataset):
-        raise ValueError(f"{option} needs a HapticDataset to train on, got {type(data).__name__}")
+    _need_dataset(data, option)
     perm = np.asarray(perm)
     if not np.array_equal(np.sort(perm), np.arange(data.obs_dim)):
         raise ValueError(f"{option}: {len(perm)} channels permuted, the data have {data.obs_dim}")

@@ -9,7 +9,7 @@ from ..learn.qlearn import QConfig
 from ..learn.train import ELBOConfig
 from ..models import HapticPOMDP
 from ..sim.fingertip import MIRROR_Z
-from ..sim.knobs import KNOBS as KNOBS_SPEC
+from ..sim.knobs import get_knob
 from .tables import KNOBS
 
 
@@ -138,7 +138,7 @@ class ReproduceConfig:
         """The ELBO training of `ours`: `elbo` with ours' epochs, free nats, reward weight and helpers
         (`ours_mirror` only for a `knob` that turns both ways; None = data not of a knob)."""
         extra = {"swap_halves": True} if self.ours_swap_halves else {}
-        if self.ours_mirror and knob is not None and KNOBS_SPEC[knob].turns_both_ways:
+        if self.ours_mirror and knob is not None and get_knob(knob).turns_both_ways:
             extra["channel_mirror"] = tuple(int(i) for i in MIRROR_Z)
         if self.ours_epochs is not None:
             extra["epochs"] = self.ours_epochs

@@ -93,15 +93,17 @@ def mirror_cells(layout: FingertipLayout = LAYOUT) -> np.ndarray:
     image = layout.center * np.array([1.0, 1.0, -1.0])
     dist = np.linalg.norm(layout.center[None] - image[:, None], axis=-1)
     mirror = dist.argmin(axis=1)
-    exact = np.allclose(dist[np.arange(len(mirror)), mirror], 0.0)
-    if not exact or not np.array_equal(np.sort(mirror), np.arange(N_CELLS)):
-        raise RuntimeError("the fingertip layout is not symmetric across the pad's midline")
-    if not np.array_equal(layout.counts_per_n[mirror], layout.counts_per_n):
+    symmetric = (
+        np.allclose(dist[np.arange(len(mirror)), mirror], 0.0)  # every cell has an image
+        and np.array_equal(np.sort(mirror), np.arange(N_CELLS))  # a permutation
+        and np.array_equal(layout.counts_per_n[mirror], layout.counts_per_n)  # of the same sensitivity
+    )
+    if not symmetric:
         raise RuntimeError("the fingertip layout is not symmetric across the pad's midline")
     return mirror
 
 
-MIRROR_Z = np.concatenate([mirror_cells(), mirror_cells() + N_CELLS])
+MIRROR_Z = np.concatenate([mirror_cells() + f * N_CELLS for f in range(2)])
 """[44] channel permutation of a knob frame (both fingers) mirrored across the pads' midline: the
 frame of the mirror-image grasp turning the other way (`ELBOConfig.channel_mirror`)."""
 # pad cells: 6.0 mm along x (row pitch), 5.6 mm across z (column pitch)
