@@ -3,7 +3,8 @@
 For each knob:seed and each variant (a name and overrides of `ReproduceConfig.preset(True)`), trains
 `ours` at that budget, scores its "clicked yet" probe on the held-out split, trains its Q ensemble and
 runs it closed loop on episodes of the "tune" stream (never the episodes `reproduce` reports). Prints
-one line per run with the CPU seconds of the ELBO and of Q-learning, and writes JSON (`--out`);
+one line per run with the CPU seconds of the ELBO and of Q-learning and the held-out prediction
+error at 1 / 5 / 10 steps, and writes JSON (`--out`);
 asserts nothing. With ``--cache DIR`` a trained `ours` (and its probe) is kept per knob, seed and
 non-Q overrides, so variants that change only Q-learning share one ELBO run.
 
@@ -84,17 +85,29 @@ def trained_ours(cfg, knob: str, seed: int, train, val, cache: str | None):
         digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
         stem = Path(cache) / f"{knob}_{seed}_{digest}"
         if stem.with_suffix(".json").exists():
-            return load_checkpoint(stem.with_suffix(".pt")), json.loads(stem.with_suffix(".json").read_text())
+            model, scores = load_checkpoint(stem.with_suffix(".pt")), json.loads(stem.with_suffix(".json").read_text())
+            if "prediction" not in scores:  # cached before the prediction error was recorded
+                scores["prediction"] = _prediction(model, val)
+                atomic_write_text(stem.with_suffix(".json"), json.dumps(scores))
+            return model, scores
     model = cfg.ours_model(train.obs_dim, train.n_actions, seed)
     t0 = time.process_time()
     hist = train_elbo(model, train, val, cfg.ours_elbo(seed, knob), progress=False)
     scores = {"elbo_cpu_s": round(time.process_time() - t0, 1), "val_loss": hist["val"]["loss"][-1]}
     scores["probe"] = clicked_probe(model, train, val, seed=seed)
+    scores["prediction"] = _prediction(model, val)
     if stem is not None:
         stem.parent.mkdir(parents=True, exist_ok=True)
         save_checkpoint(model, stem.with_suffix(".pt"), overwrite=True)
         atomic_write_text(stem.with_suffix(".json"), json.dumps(scores))
     return model, scores
+
+
+def _prediction(model, val) -> dict:
+    """Mean held-out L2 error at 1 / 5 / 10 steps, by horizon."""
+    from haptic_click.evaluate.prediction import prediction_error
+
+    return {str(h): float(m) for h, (m, _) in prediction_error(model, val).items()}
 
 
 def run(job: tuple) -> dict:
@@ -155,10 +168,11 @@ def main() -> None:
     runs = []
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         for r in pool.imap_unordered(run, jobs):
+            pred = " / ".join(f"{v:.3f}" for v in r.get("prediction", {}).values()) or "-"
             print(
                 f"{r['variant']:>12s} {r['knob']:>8s} seed {r['seed']}: probe {r['probe']:.3f}, "
                 f"success {100 * r['rate']:5.1f} % {r['failures']} (CPU: ELBO {r['elbo_cpu_s']:.0f} s, "
-                f"Q {r['q_cpu_s']:.0f} s)",
+                f"Q {r['q_cpu_s']:.0f} s), prediction {pred}",
                 flush=True,
             )
             runs.append(r)

@@ -3,8 +3,8 @@
 For each knob and seed present in both folders, loads a learned row's policy from each
 (`haptic_click.reproduce.load_policy`: the models and Q-networks as the run evaluated them) and
 runs it on the same fresh episodes of the "tune" seed stream, never the "evaluate" episodes that
-`reproduce` reports. Use it to judge a change of the representation (e.g. a run with
-``--prediction-ours`` against the default) before paying for the full run. Prints the success
+`reproduce` reports. Use it to judge a change of the representation (a run with a changed
+`ReproduceConfig` against the default) before paying for the full run. Prints the success
 rate, the failure reasons and the stop delay; with ``--prediction`` also each run's held-out
 prediction error at 1 / 5 / 10 steps of `ours` and `lstm` beside `last_frame`, and ours' "clicked
 yet" probe (the runs' models on the held-out split of the standard data for that seed). Writes

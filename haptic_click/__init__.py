@@ -43,6 +43,7 @@ _EXPORTS = {
     "train_q": "learn.qlearn",
     "LatentQPolicy": "control.policy",
     "ThresholdPolicy": "control.policy",
+    "plan_hold_steps": "control.policy",
     "closed_loop": "control.closed_loop",
     "ChanceController": "sim",
     "CheckpointError": "store.checkpoint",

@@ -768,21 +768,25 @@ def test_reproduce_data_episodes_sets_the_data_size(tmp_path, reproduce_configs,
     assert reproduce_configs == [ReproduceConfig.preset(True, data_episodes=800)]
 
 
-def test_reproduce_prediction_ours_trains_the_best_predictor(tmp_path, reproduce_configs, capsys):
-    """``--prediction-ours`` hands `reproduce` ours as `prediction_ours()` says; without it, the default ours."""
-    from haptic_click.reproduce import ReproduceConfig, prediction_ours
+def test_reproduce_epochs_sets_every_representations_epochs(tmp_path, reproduce_configs, capsys):
+    """``--epochs N`` hands `reproduce` the preset with every representation's epochs, ours' own too, at N."""
+    from haptic_click.reproduce import ReproduceConfig
 
-    for extra in ([], ["--prediction-ours"]):
-        rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--epochs", 3, *extra], capsys)
-        assert rc == 0, err
-    plain, pred = reproduce_configs
+    rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--epochs", 3], capsys)
+    assert rc == 0, err
+    (got,) = reproduce_configs
     base = ReproduceConfig.preset(True)
-    # --epochs sets every representation's epochs, ours' own (`ours_epochs`) too
-    assert plain == dataclasses.replace(base, elbo=dataclasses.replace(base.elbo, epochs=3), ours_epochs=3)
-    assert plain.ours_elbo(0).epochs == 3
-    want = dataclasses.replace(ReproduceConfig.preset(True), **prediction_ours())
-    assert pred == dataclasses.replace(want, elbo=dataclasses.replace(want.elbo, epochs=3), ours_epochs=3)
-    assert pred.ours_elbo(0).overshooting == 10 and pred.ours_elbo(0).lr_schedule == "cosine"
-    assert pred.ours_model(44, 3, 0).config["decoder_reads_frame"] and not plain.ours_model(44, 3, 0).config.get(
-        "decoder_reads_frame", False
+    assert got == dataclasses.replace(base, elbo=dataclasses.replace(base.elbo, epochs=3), ours_epochs=3)
+    assert got.ours_elbo(0).epochs == 3
+    # the default ours is the predictor: a 10-step L2 frame loss from 8 starts, the cosine step,
+    # a decoder that reads the last frame and starts at "no change"
+    elbo = got.ours_elbo(0, "speaker")
+    assert (elbo.overshooting, elbo.overshooting_target, elbo.overshooting_loss, elbo.overshooting_starts) == (
+        10,
+        "frame",
+        "l2",
+        8,
     )
+    assert elbo.lr_schedule == "cosine" == got.elbo.lr_schedule
+    config = got.ours_model(44, 3, 0).config
+    assert config["decoder_reads_frame"] and config["persistence_init"]

@@ -266,3 +266,18 @@ def test_page_renders_offline_in_chromium(site_server, chromium, tmp_path, path,
     if path == "replays/":
         fetched = {u: s for u, s in report.responses.items() if u.endswith(".viser")}
         assert fetched and set(fetched.values()) == {200}, f"recording not fetched: {fetched}"
+
+
+def test_readme_example_runs_at_a_tiny_budget():
+    """The README's Python example runs as written, its budgets cut (epochs, Q iterations, episodes)."""
+    readme = (REPO / "README.md").read_text()
+    (code,) = [b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "import haptic_click as hc" in b]
+    small = code.replace("epochs=100", "epochs=1").replace("n_episodes=200", "n_episodes=3")
+    small = small.replace("hc.QConfig(", "hc.QConfig(iterations=2, ").replace(
+        "hc.train_elbo(model, train, val, elbo)", "hc.train_elbo(model, train, val, elbo, progress=False)"
+    )
+    assert small.count("epochs=1,") == 1 and "iterations=2" in small and "n_episodes=3" in small, small
+    out = subprocess.run([sys.executable, "-c", small], capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert out.returncode == 0, out.stderr[-2000:]
+    rate = float(out.stdout.strip().splitlines()[-1])
+    assert 0.0 <= rate <= 1.0

@@ -19,8 +19,8 @@ from haptic_click.models import LastFramePredictor
 from haptic_click.data.normalise import ZScore
 from haptic_click.reproduce import ReproduceConfig
 
-#: the helpers this test trains ours with (ReproduceConfig fields; reproduce's ours has them too, with
-#: a 10-step horizon: 5 is the best measured on these data, 1.338 against 1.380 at one step with 10)
+#: the helpers this test trains ours with (ReproduceConfig fields, the defaults but for a 5-step horizon
+#: instead of 10: 5 is the best measured on these data, 1.338 against 1.380 at one step with 10)
 PREDICTION_HELPERS = dict(
     ours_decoder_reads_frame=True, ours_persistence_init=True, ours_overshooting=5, ours_overshooting_target="frame"
 )
@@ -61,8 +61,8 @@ def _held_out_errors(channels, continuous, seed=0):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 11 target not met by 0.3 %: 1-step 1.338 vs persistence 1.334 (5 and 10 steps "
-    "4.927 / 6.828 below 4.939 / 6.857). The Laplace decoder, its change gate and L2 frame "
+    reason="issue 11 target not met by 0.3 %: 1-step 1.337 vs persistence 1.334 (5 and 10 steps "
+    "4.928 / 6.829 below 4.939 / 6.857). The Laplace decoder, its change gate and L2 frame "
     "overshooting cut the error on plateau steps (64 %, where persistence is exact) from 0.35 "
     "to 0.007, but on the sensor's update steps ours is no better than persistence (3.661 vs 3.663). "
     "No predictor here is: a linear one told the update steps, fitted on the last 8 updates, gets "

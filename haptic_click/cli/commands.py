@@ -289,15 +289,13 @@ def cmd_reproduce(args) -> None:
     """Every row of Tables I and II on the three knobs."""
     import dataclasses
 
-    from ..reproduce.config import ReproduceConfig, prediction_ours
+    from ..reproduce.config import ReproduceConfig
     from ..reproduce.run import reproduce
 
     if args.seed is not None and args.seeds is not None:
         raise CLIError("give --seed or --seeds, not both")
     seeds = args.seeds if args.seeds is not None else ((args.seed,) if args.seed is not None else None)
     cfg = ReproduceConfig.preset(args.quick, seeds=seeds)
-    if args.prediction_ours:
-        cfg = dataclasses.replace(cfg, **prediction_ours())
     if args.knobs:
         cfg = dataclasses.replace(cfg, knobs=tuple(args.knobs))
     if args.episodes:

@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from .config import ReproduceConfig, prediction_ours
+from .config import ReproduceConfig
 from .folders import POLICIES, checkpoint_dir, load_policy
 from .pipeline import (
     best_oracle,
@@ -45,7 +45,6 @@ __all__ = [
     "fit_row",
     "knob_data",
     "load_policy",
-    "prediction_ours",
     "reproduce",
     "run_knob",
     "tables_markdown",

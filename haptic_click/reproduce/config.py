@@ -21,14 +21,17 @@ class ReproduceConfig:
     """One run per seed: new data (0 = the standard knobs-v2, others freshly collected), splits,
     models and evaluation episodes. Tables report the mean, std and minimum across seeds."""
     quick: bool = False
-    """Small budgets (9-10 min of CPU, under 5 min on 2 idle cores), still >= 100 evaluation episodes per cell."""
+    """Small budgets (7-8 min of CPU, about 4 min on 2 idle cores), still >= 100 evaluation episodes per cell."""
     knobs: tuple[str, ...] = KNOBS
     """Knobs to run."""
     episodes: int = 200
     """Closed-loop evaluation episodes per cell and seed."""
-    elbo: ELBOConfig = field(default_factory=lambda: ELBOConfig(epochs=40, patience=None, lr=3e-3))
+    elbo: ELBOConfig = field(
+        default_factory=lambda: ELBOConfig(epochs=40, patience=None, lr=3e-3, lr_schedule="cosine")
+    )
     """Training of the representations (ours adds the `ours_*` helpers; `ours_paper` uses it as is):
-    40 epochs at Adam's 3e-3 (`prediction_ours` adds a cosine decay). 40 epochs at 1e-3 stop far
+    40 epochs from Adam's 3e-3 falling to 0 along a cosine (every representation: the LSTM then
+    predicts better at 10 steps, 0.63 against 0.73 on the stirrer, seed 0). 40 epochs at 1e-3 stop far
     from convergence (ours' "clicked yet" probe 0.91 on the speaker); 100 at 1e-3 with early
     stopping cost 2.2x the CPU and gave worse speaker policies on the tune stream (79-81 % against
     88 %, `bench/ablation_quick.py`)."""
@@ -44,11 +47,13 @@ class ReproduceConfig:
     the frame itself (the paper)."""
     ours_recognition_change: bool = True
     """Ours' recognition LSTM also reads the change of the frame o_t - o_{t-1} (the paper: o_t only)."""
-    ours_decoder_reads_frame: bool = False
+    ours_decoder_reads_frame: bool = True
     """Ours' decoder also reads the previous frame, p(o_t | s_t, o_{t-1}) (`HapticPOMDP`'s
-    ``decoder_reads_frame``; rollouts feed it their own predictions). False = today's ours
-    (`prediction_ours` turns it on)."""
-    ours_persistence_init: bool = False
+    ``decoder_reads_frame``; rollouts feed it their own predictions). With `ours_persistence_init`
+    and ours' 10-step frame loss (`ours_overshooting`), what makes ours a better predictor than
+    persistence (`docs/concepts/elbo.md`); False and those off = ours before (worse than
+    persistence at 5 and 10 steps, as good a stop policy)."""
+    ours_persistence_init: bool = True
     """Ours' delta decoder starts at "no change" (`HapticPOMDP`'s ``persistence_init``)."""
     ours_swap_halves: bool = False
     """Ours' ELBO trains also on every sequence with the two fingertips' cells exchanged
@@ -75,16 +80,16 @@ class ReproduceConfig:
     """Ours' training epochs (None = those of `elbo`; 12 in the presets): 20 passes over the doubled
     sequences of `ours_swap_halves` would be as many steps as `elbo`'s 40 over the recorded ones;
     12 over the four copies of `ours_mirror` are 1.2x that, 12 over the fan's two 0.6x."""
-    ours_overshooting: int = 0
-    """Horizon K of ours' multi-step loss (`ELBOConfig.overshooting`; 0 = that of `elbo`, off
-    by default: today's ours)."""
-    ours_overshooting_target: str = "step"
+    ours_overshooting: int = 10
+    """Horizon K of ours' multi-step loss (`ELBOConfig.overshooting`; 0 = that of `elbo`, off)."""
+    ours_overshooting_target: str = "frame"
     """What ours' multi-step loss scores when `ours_overshooting` > 0 (`ELBOConfig.overshooting_target`):
-    "frame" = the predicted frames o_t + decoded changes, what Table I measures."""
-    ours_overshooting_loss: str = "gaussian"
-    """How ours' multi-step loss scores a predicted frame (`ELBOConfig.overshooting_loss`): "gaussian"
-    its log-density, "l2" its L2 error in units of its predicted std (what Table I measures)."""
-    ours_overshooting_starts: int | None = None
+    "frame" = the predicted frames o_t + decoded changes, what Table I measures; "step" the decoded
+    change of each step."""
+    ours_overshooting_loss: str = "l2"
+    """How ours' multi-step loss scores a predicted frame (`ELBOConfig.overshooting_loss`): "l2" its
+    L2 error in units of its predicted std (what Table I measures), "gaussian" its log-density."""
+    ours_overshooting_starts: int | None = 8
     """Random start times per sequence of ours' multi-step loss (`ELBOConfig.overshooting_starts`;
     None = every start: 2-4x the training time of 8, and no better on the seed-0 ablation)."""
     q: QConfig = field(
@@ -172,25 +177,3 @@ class ReproduceConfig:
         if seeds is not None:
             base = dataclasses.replace(base, seeds=tuple(seeds))
         return dataclasses.replace(base, **overrides)
-
-
-def prediction_ours() -> dict:
-    """`ReproduceConfig` overrides of the best *predictor* measured, as new objects on each call.
-
-    Below `last_frame` at 1, 5 and 10 steps on every knob for seeds 0-2 (`bench/ablation_elbo.py`,
-    `bench/compare_runs.py`), "clicked yet" probe 0.94-0.99. The decoder reads the last frame and
-    starts at "no change", a 10-step L2 loss scores the predicted frames from 8 random starts per
-    sequence, and the default ELBO step falls to 0 along a cosine (for every representation, the
-    LSTM included, which then predicts as well at 10 steps). Not the default: its stop policies
-    lost 10-12 points on the speaker (seeds 0-1, "tune" stream, `bench/compare_runs.py`).
-    Use ``ReproduceConfig.preset(quick, **prediction_ours())``.
-    """
-    return {
-        "ours_decoder_reads_frame": True,
-        "ours_persistence_init": True,
-        "ours_overshooting": 10,
-        "ours_overshooting_target": "frame",
-        "ours_overshooting_loss": "l2",
-        "ours_overshooting_starts": 8,
-        "elbo": dataclasses.replace(ReproduceConfig().elbo, lr_schedule="cosine"),
-    }
