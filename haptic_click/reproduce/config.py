@@ -51,8 +51,9 @@ class ReproduceConfig:
     """Ours' decoder also reads the previous frame, p(o_t | s_t, o_{t-1}) (`HapticPOMDP`'s
     ``decoder_reads_frame``; rollouts feed it their own predictions). With `ours_persistence_init`
     and ours' 10-step frame loss (`ours_overshooting`), what makes ours a better predictor than
-    persistence (`docs/concepts/elbo.md`); False and those off = ours before (worse than
-    persistence at 5 and 10 steps, as good a stop policy)."""
+    persistence (`docs/concepts/elbo.md`); False and those off = ours before: worse than
+    persistence at 5 and 10 steps, its speaker policy half a point better on 1000 "tune" episodes
+    of each of seeds 0-4 (91.6 against 91.1 %, `bench/results/ablation_prediction_default.json`)."""
     ours_persistence_init: bool = True
     """Ours' delta decoder starts at "no change" (`HapticPOMDP`'s ``persistence_init``)."""
     ours_swap_halves: bool = False
