@@ -29,21 +29,22 @@ from .pipeline import (
 from .tables import PROBED, ROWS
 
 COST = {
-    ("data", None): 1.0,
-    ("train", "ours"): 37.0,
-    ("train", "ours_paper"): 31.0,
-    ("train", "lstm"): 15.0,
-    ("train", "non_recurrent"): 20.0,
-    ("train", "chance"): 1.0,
-    ("train", "last_frame"): 0.5,
-    ("q", "lstm"): 29.0,
-    ("q", "non_recurrent"): 12.0,
-    ("q", "ours"): 10.0,
-    ("q", "ours_no_explore"): 11.0,
-    ("q", "ours_paper"): 6.0,
-    ("blind", None): 10.0,
+    ("data", None): 0.1,
+    ("train", "ours"): 40.0,
+    ("train", "ours_paper"): 26.5,
+    ("train", "lstm"): 23.0,
+    ("train", "non_recurrent"): 18.5,
+    ("train", "chance"): 0.1,
+    ("train", "last_frame"): 0.2,
+    ("q", "lstm"): 16.0,
+    ("q", "non_recurrent"): 4.8,
+    ("q", "ours"): 4.7,
+    ("q", "ours_no_explore"): 3.8,
+    ("q", "ours_paper"): 2.2,
+    ("blind", None): 0.2,
 }
-"""Each task's CPU seconds in the quick run (one thread, measured per stage), only to order them."""
+"""Each task's CPU seconds in the quick run (one thread, one process, the mean of the three knobs'
+seed 0), only to order them."""
 
 
 class Task(NamedTuple):
