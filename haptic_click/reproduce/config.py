@@ -21,11 +21,13 @@ class ReproduceConfig:
     """One run per seed: new data (0 = the standard knobs-v2, others freshly collected), splits,
     models and evaluation episodes. Tables report the mean, std and minimum across seeds."""
     quick: bool = False
-    """Small budgets (7-8 min of CPU, about 4 min on 2 idle cores), still >= 100 evaluation episodes per cell."""
+    """Small budgets (7-8 min of CPU, about 4 min on 2 idle cores), still 500 evaluation episodes per cell."""
     knobs: tuple[str, ...] = KNOBS
     """Knobs to run."""
-    episodes: int = 200
-    """Closed-loop evaluation episodes per cell and seed."""
+    episodes: int = 1000
+    """Closed-loop evaluation episodes per cell and seed (500 in the quick preset). An episode costs
+    about a millisecond of CPU, and at a success rate near 90 % a seed's rate moves by about ±2
+    points with 1000 episodes, ±4 with 200, ±6 with 100 (95 % intervals)."""
     elbo: ELBOConfig = field(
         default_factory=lambda: ELBOConfig(epochs=40, patience=None, lr=3e-3, lr_schedule="cosine")
     )
@@ -168,7 +170,7 @@ class ReproduceConfig:
             base = cls(
                 seeds=(0,),
                 quick=True,
-                episodes=100,
+                episodes=500,
                 q=dataclasses.replace(cls().q, iterations=100),  # the full run's Q-learning, fewer iterations
                 q_paper=QConfig(iterations=100),
                 **knobs,
