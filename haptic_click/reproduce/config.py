@@ -21,7 +21,7 @@ class ReproduceConfig:
     """One run per seed: new data (0 = the standard knobs-v2, others freshly collected), splits,
     models and evaluation episodes. Tables report the mean, std and minimum across seeds."""
     quick: bool = False
-    """Small budgets (7-8 min of CPU, about 4 min on 2 idle cores), still 500 evaluation episodes per cell."""
+    """Small budgets (about 8 min of CPU, 4 min on 2 idle cores), still 500 evaluation episodes per cell."""
     knobs: tuple[str, ...] = KNOBS
     """Knobs to run."""
     episodes: int = 1000
