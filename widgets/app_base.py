@@ -12,13 +12,14 @@ import plotly.graph_objects as go
 
 from .plotly_bundle import SharedBundleFigureWidget
 
-RESIZE_AGAIN_S: tuple[float, ...] | None = (1.0, 3.0, 6.0, 12.0, 20.0)
+RESIZE_AGAIN_S: tuple[float, ...] | None = (1.0, 3.0, 6.0, 12.0, 20.0, 30.0, 45.0)
 """A view's first frame is answered at once and again after each of these delays, in seconds
 (None: once).
 
 On a busy machine the first answer can reach a view before JupyterLab has laid
 its output out (seen in the live tests: a figure left at 700 px after the 10 s answer, with two test workers
-and a training job on 2 cores); a later one finds it in place.
+and a training job on 2 cores); a later one finds it in place. 30 and 45 s were added after one
+CI run of the suite left a KnobLab figure at 700 px past the 20 s answer.
 """
 
 
