@@ -189,6 +189,7 @@ class ELBOConfig:
 
 
 def _need_dataset(data: Any, option: str) -> None:
+    """Raise ValueError unless `data` is a `HapticDataset` (what `option` copies channels of)."""
     if not isinstance(data, HapticDataset):
         raise ValueError(f"{option} needs a HapticDataset to train on, got {type(data).__name__}")
 
