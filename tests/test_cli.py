@@ -482,6 +482,11 @@ def check_results_schema(res: dict, knobs) -> None:
     assert isinstance(versions, dict) and {"haptic_click", "python", "numpy", "torch"} <= set(versions)
     assert all(isinstance(v, str) and v for v in versions.values())
     assert isinstance(res["wall_time_s"], float) and res["wall_time_s"] > 0
+    cpu = res["task_cpu_s"]  # "knob/seed/kind[/name]" -> CPU seconds of every task
+    kinds = {k.split("/")[2] for k in cpu}
+    assert {"data", "train", "q", "blind"} == kinds, sorted(cpu)
+    assert {k.split("/")[0] for k in cpu} == set(knobs)
+    assert all(isinstance(v, (int, float)) and v >= 0 for v in cpu.values()), cpu
 
 
 def test_schema_check_rejects_broken_results():
@@ -492,6 +497,7 @@ def test_schema_check_rejects_broken_results():
         "config": {"seeds": [0]},
         "versions": {"haptic_click": "0", "python": "3", "numpy": "1", "torch": "2"},
         "wall_time_s": 1.0,
+        "task_cpu_s": {"fan/0/data": 0.1, "fan/0/train/ours": 2.0, "fan/0/q/ours": 1.0, "fan/0/blind": 0.2},
     }
     check_results_schema(good, ["fan"])
     for breakage in (
@@ -500,6 +506,8 @@ def test_schema_check_rejects_broken_results():
         lambda r: r["success"]["fan"].pop("threshold"),
         lambda r: r["success"]["fan"]["ours"].update(rate=0.9),
         lambda r: r["timing"]["fan"].update(n=2),
+        lambda r: r["task_cpu_s"].pop("fan/0/q/ours"),
+        lambda r: r["task_cpu_s"].update({"fan/0/train/ours": -1.0}),
     ):
         broken = json.loads(json.dumps(good))
         breakage(broken)

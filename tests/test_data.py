@@ -371,6 +371,55 @@ def test_batches_shapes_dtypes_mask():
     assert sorted(seen) == sorted(ds.lengths.tolist())
 
 
+@given(
+    lengths=st.lists(st.integers(1, 60), min_size=1, max_size=90),
+    batch=st.integers(1, 9),
+    groups=st.integers(1, 5),
+    seed=st.integers(0, 2**31),
+)
+@settings(max_examples=60, deadline=None)
+def test_length_grouped_batches_hold_every_sequence_once_and_pad_less(lengths, batch, groups, seed):
+    from haptic_click.data.batches import length_grouped
+
+    lengths = np.asarray(lengths)
+    order = np.random.default_rng(seed).permutation(len(lengths))
+    plain = length_grouped(order, lengths, batch, 1, seed)
+    grouped = length_grouped(order, lengths, batch, groups, seed)
+    assert [list(b) for b in plain] == [list(order[i : i + batch]) for i in range(0, len(order), batch)]
+    assert sorted(np.concatenate(grouped).tolist()) == list(range(len(lengths)))  # each once
+    assert sorted(len(b) for b in grouped) == sorted(len(b) for b in plain)  # the same batch sizes
+    for start in range(0, len(order), groups * batch):  # a run's batches: its sequences sorted
+        run = order[start : start + groups * batch]
+        members = [b for b in grouped if set(b) <= set(run)]
+        assert sum(len(b) for b in members) == len(run)
+        spans = sorted((lengths[b].min(), lengths[b].max()) for b in members)
+        assert all(hi <= lo2 for (_, hi), (lo2, _) in zip(spans, spans[1:]))
+    padded = lambda bs: sum(len(b) * lengths[b].max() for b in bs)  # noqa: E731
+    if len(lengths) % batch == 0:  # equal batches: sorted ones pad the least of any cut of the run
+        assert padded(grouped) <= padded(plain)
+
+
+def test_length_groups_in_datasets_training_and_checks():
+    ds = make_dataset(n=40)
+    plain = list(ds.batches(4, seed=3))
+    grouped = list(ds.batches(4, seed=3, length_groups=5))
+    assert list(ds.batches(4, seed=3, length_groups=1))[0]["obs"].equal(plain[0]["obs"])
+    assert sum(b["mask"].numel() for b in grouped) <= sum(b["mask"].numel() for b in plain)
+    assert sorted(sum((b["lengths"].tolist() for b in grouped), [])) == sorted(ds.lengths.tolist())
+    again = list(ds.batches(4, seed=3, length_groups=5))
+    assert all(a["obs"].equal(b["obs"]) for a, b in zip(grouped, again))  # seeded: the same every time
+    with pytest.raises(ValueError, match="length_groups must be >= 1"):
+        next(ds.batches(4, seed=3, length_groups=0))
+    with pytest.raises(ValueError, match="int seed"):
+        next(ds.batches(4, seed=np.random.default_rng(0), length_groups=2))
+    from haptic_click.data.batches import iterate_batches
+
+    as_dict = ds.to_batch()  # a batch dict groups the same way (its own permutation)
+    got = list(iterate_batches(as_dict, 4, shuffle=True, seed=3, length_groups=5))
+    assert sorted(sum((b["lengths"].tolist() for b in got), [])) == sorted(ds.lengths.tolist())
+    assert all(b["mask"].shape[1] == int(b["lengths"].max()) for b in got)
+
+
 def test_batches_deterministic_and_fresh_memory():
     ds = make_dataset(n=10)
     one = [b["obs"] for b in ds.batches(3, seed=7)]

@@ -107,6 +107,23 @@ def test_a_regression_probe_recovers_a_linear_target_and_not_noise():
     assert latent.probe_score(x[:300], noise[:300], x[300:], noise[300:]) < 0.05
 
 
+def test_the_two_class_probe_reaches_the_optimum_lbfgs_reaches():
+    """Newton steps (the two-class solver) and lbfgs minimise the same convex loss: the same weights."""
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.preprocessing import StandardScaler
+
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(600, 40))
+    y = (x[:, :3].sum(1) + 0.5 * rng.normal(size=600) > 0).astype(int)  # nearly separable
+    fitted = latent.fit_probe(x, y, "classification")
+    est = fitted[-1]
+    assert est.solver == "newton-cholesky"
+    ref = LogisticRegression(max_iter=20000, tol=1e-10).fit(StandardScaler().fit_transform(x), y)
+    np.testing.assert_allclose(est.coef_, ref.coef_, rtol=1e-3, atol=1e-3)
+    three = latent.fit_probe(x, np.digitize(x[:, 0], [-0.5, 0.5]), "classification")
+    assert three[-1].solver == "lbfgs"  # more classes: the default solver
+
+
 def test_the_probe_refuses_training_frames_on_one_side_of_the_click():
     data = clicking_data(seed=6)
     data.truth["click_step"][:] = -1  # nothing ever clicks

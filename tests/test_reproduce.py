@@ -106,7 +106,9 @@ def test_the_task_graph_gives_run_knobs_result_and_files(tmp_path):
 
     cfg = tiny_config()
     want = run_knob("stirrer", cfg, tmp_path / "seq", seed=1, progress=False)
-    done = run_graph(run_task, knob_tasks("stirrer", 1, cfg, tmp_path / "graph"), workers=1)
+    tasks, cpu = knob_tasks("stirrer", 1, cfg, tmp_path / "graph"), {}
+    done = run_graph(run_task, tasks, workers=1, cpu=cpu)
+    assert set(cpu) == set(tasks) and all(v >= 0 for v in cpu.values())
     got = knob_result("stirrer", 1, done, tmp_path / "graph")
     assert json.dumps(got, default=float) == json.dumps(want, default=float)  # the values and their order
     seq = json.loads((tmp_path / "seq" / "stirrer" / "policies.json").read_text())
@@ -147,6 +149,8 @@ def test_run_graph_in_workers_matches_one_process_and_raises_a_tasks_error():
     tasks = {i: Task(i, tuple(range(max(0, i - 2), i)), float(i % 3)) for i in range(8)}
     serial = run_graph(_sum_inputs, tasks, workers=1)
     assert serial[0] == 0 and serial[2] == 2 + serial[0] + serial[1]
-    assert run_graph(_sum_inputs, tasks, workers=2) == serial
+    cpu: dict = {}
+    assert run_graph(_sum_inputs, tasks, workers=2, cpu=cpu) == serial
+    assert set(cpu) == set(tasks) and all(v >= 0 for v in cpu.values())  # each task's time, from its worker
     with pytest.raises(ZeroDivisionError, match="task failed"):
         run_graph(_sum_inputs, {**tasks, 8: Task("boom", (7,), 1.0)}, workers=2)

@@ -93,6 +93,16 @@ def test_cosine_schedule_lowers_the_step_epoch_by_epoch():
         dataclasses.replace(cfg, lr_schedule="linear").validate()
 
 
+def test_length_groups_train_on_every_sequence_with_less_padding():
+    data = make_data(n=12)
+    cfg = ELBOConfig(epochs=1, batch_size=3, seed=0, length_groups=4)
+    hist = train_elbo(tiny_pomdp(seed=1), data, config=cfg, progress=False)
+    plain = train_elbo(tiny_pomdp(seed=1), data, config=dataclasses.replace(cfg, length_groups=1), progress=False)
+    assert math.isfinite(hist["train"]["loss"][0]) and hist["train"]["loss"] != plain["train"]["loss"]
+    with pytest.raises(ValueError, match="length_groups"):
+        dataclasses.replace(cfg, length_groups=0).validate()
+
+
 def test_adadelta_and_baselines_train():
     data = make_data()
     for model in (tiny_pomdp(), NonRecurrent(D, A, latent_dim=4, hidden_dim=16)):

@@ -23,8 +23,42 @@ def batch_mask(batch: Mapping[str, Any]) -> "torch.Tensor":
     return torch.arange(t)[None, :] < torch.as_tensor(batch["lengths"])[:, None]
 
 
+def length_grouped(order: np.ndarray, lengths: np.ndarray, batch_size: int, groups: int, seed: int | None) -> list:
+    """The batches of a shuffled `order`, with the sequences of every `groups` batches sorted by length.
+
+    Each run of ``groups * batch_size`` sequences of `order` is sorted by length (stably) and cut
+    into `groups` batches; the batches are then put in an order drawn from `seed` (so a batch of
+    short sequences is not always first). A batch then pads to a length near its sequences' own,
+    not to the longest of `batch_size` drawn at random; ``groups=1`` gives the batches of `order`
+    unchanged.
+
+    Args:
+        order: ``[N]`` indices of the sequences, already shuffled.
+        lengths: ``[N_all]`` lengths, read at `order`.
+        batch_size: sequences per batch.
+        groups: batches per sorted run (>= 1).
+        seed: seed of the batches' order (groups > 1).
+
+    Returns:
+        A list of index arrays, one per batch.
+    """
+    if groups < 1:
+        raise ValueError(f"length groups must be >= 1, got {groups}")
+    order = np.asarray(order)
+    if groups == 1:
+        return [order[i : i + batch_size] for i in range(0, len(order), batch_size)]
+    run = groups * batch_size
+    out = []
+    for start in range(0, len(order), run):
+        part = order[start : start + run]
+        part = part[np.argsort(np.asarray(lengths)[part], kind="stable")]
+        out += [part[i : i + batch_size] for i in range(0, len(part), batch_size)]
+    perm = np.random.default_rng([int(seed or 0), 7]).permutation(len(out))
+    return [out[i] for i in perm]
+
+
 def iterate_batches(
-    data: Any, batch_size: int, shuffle: bool = False, seed: int | None = None
+    data: Any, batch_size: int, shuffle: bool = False, seed: int | None = None, length_groups: int = 1
 ) -> Iterator[dict[str, torch.Tensor]]:
     """Minibatches of a ``HapticDataset`` or of one batch dict.
 
@@ -35,6 +69,8 @@ def iterate_batches(
         batch_size: sequences per batch.
         shuffle: permute the sequences (seeded).
         seed: seed of the permutation.
+        length_groups: sort the sequences of every this many batches by length (`length_grouped`,
+            with `shuffle` only); 1 = the batches of the permutation as they are.
 
     Yields:
         Dicts with ``obs``, ``actions``, ``rewards``, ``mask``, ``lengths``,
@@ -42,17 +78,21 @@ def iterate_batches(
     """
     import torch
 
+    groups = length_groups if shuffle else 1
     if not isinstance(data, Mapping):
-        yield from data.batches(batch_size, shuffle=shuffle, seed=seed)
+        if groups == 1:  # any object with `.batches` (the dataset's own shuffling)
+            yield from data.batches(batch_size, shuffle=shuffle, seed=seed)
+        else:
+            yield from data.batches(batch_size, shuffle=shuffle, seed=seed, length_groups=groups)
         return
     mask = batch_mask(data)
     n = mask.shape[0]
     if shuffle:
-        order = torch.randperm(n, generator=torch.Generator().manual_seed(int(seed or 0)))
+        order = torch.randperm(n, generator=torch.Generator().manual_seed(int(seed or 0))).numpy()
     else:
-        order = torch.arange(n)
-    for start in range(0, n, batch_size):
-        idx = order[start : start + batch_size]
+        order = np.arange(n)
+    for sel in length_grouped(order, mask.sum(1).numpy(), batch_size, groups, seed):
+        idx = torch.as_tensor(sel)
         m = mask[idx]
         t = max(int(m.sum(1).max()), 1)
         batch = {k: torch.as_tensor(data[k])[idx][:, :t] for k in ("obs", "actions", "rewards")}

@@ -28,7 +28,7 @@ from .check import (  # noqa: F401  (DatasetError is re-exported: its home for u
     pad_ragged,
 )
 from .npzfile import SCHEMA_VERSION, read_dataset, write_dataset  # noqa: F401  (SCHEMA_VERSION: re-exported)
-from .batches import dataset_batch
+from .batches import dataset_batch, length_grouped
 from .splits import concat_fields, split_indices
 
 if TYPE_CHECKING:  # torch loads only when batches are asked for: the simulator needs numpy alone
@@ -272,6 +272,7 @@ class HapticDataset:
         shuffle: bool = True,
         seed: int | np.random.Generator | None = None,
         drop_last: bool = False,
+        length_groups: int = 1,
     ) -> Iterator[dict[str, torch.Tensor]]:
         """One pass of minibatches (dicts as in `to_batch`) over all episodes.
 
@@ -281,13 +282,22 @@ class HapticDataset:
                 same order every time, a Generator a new order on every call.
             seed: int, ``numpy.random.Generator`` or None (fresh entropy).
             drop_last: skip a last, smaller batch.
+            length_groups: with `shuffle`, the episodes of every this many batches are sorted by
+                length before they are cut (`haptic_click.data.batches.length_grouped`: less
+                padding), and the batches are then shuffled; 1 = off. Needs an int `seed`.
         """
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        if length_groups < 1:
+            raise ValueError(f"length_groups must be >= 1, got {length_groups}")
+        if length_groups > 1 and shuffle and not isinstance(seed, (int, np.integer)):
+            raise ValueError("length_groups > 1 needs an int seed (it also orders the batches)")
         n = len(self)
         order = np.random.default_rng(seed).permutation(n) if shuffle else np.arange(n)
         stop = n - n % batch_size if drop_last else n
-        return (self.to_batch(order[i : i + batch_size]) for i in range(0, stop, batch_size))
+        groups = length_groups if shuffle else 1
+        sels = length_grouped(order[:stop], self.lengths, batch_size, groups, seed if groups > 1 else None)
+        return (self.to_batch(sel) for sel in sels)
 
     def summary(self) -> dict[str, Any]:
         """Counts and sizes: episodes, successes, lengths, dimensions, truth names, meta."""

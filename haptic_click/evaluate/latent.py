@@ -162,7 +162,11 @@ def fit_probe(x: np.ndarray, y: np.ndarray, kind: str = "regression", alpha: flo
     if kind == "regression":
         est = Ridge(alpha=alpha)
     elif kind == "classification":
-        est = LogisticRegression(C=1.0 / alpha, max_iter=2000, random_state=seed)
+        # two classes: Newton steps on the exact Hessian reach lbfgs' optimum in about 10
+        # iterations where lbfgs needs hundreds on nearly separable states (the LSTM's
+        # 256 features of the speaker: 9 against 536, 0.4 against 10 s of CPU, the same accuracy)
+        solver = "newton-cholesky" if len(np.unique(y)) == 2 else "lbfgs"
+        est = LogisticRegression(C=1.0 / alpha, max_iter=2000, random_state=seed, solver=solver)
     else:
         raise ValueError(f"kind must be 'regression' or 'classification', got {kind!r}")
     return make_pipeline(StandardScaler(), est).fit(x, y)

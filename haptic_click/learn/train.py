@@ -57,6 +57,11 @@ class ELBOConfig:
     """Maximum number of passes over the training set (early stopping usually ends sooner)."""
     batch_size: int = 32
     """Sequences per minibatch."""
+    length_groups: int = 1
+    """Training batches: the shuffled sequences of every this many batches are sorted by length
+    before they are cut, and the batches are then shuffled (`haptic_click.data.batches.length_grouped`).
+    A batch is padded to its longest sequence, so with sequences of 26-86 steps drawn at random about
+    a third of every step's work is padding; grouped, far less. 1 = off (every batch a random draw)."""
     optimizer: str = "adam"
     """``"adam"`` or ``"adadelta"`` (the paper's)."""
     lr: float | None = None
@@ -137,6 +142,8 @@ class ELBOConfig:
             raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         if self.epochs < 0 or self.batch_size < 1:
             raise ValueError("epochs must be >= 0 and batch_size >= 1")
+        if self.length_groups < 1:
+            raise ValueError(f"length_groups must be >= 1, got {self.length_groups}")
         if self.patience is not None and self.patience < 1:
             raise ValueError("patience must be >= 1 or None")
         if self.kl_anneal_epochs < 0 or self.free_nats < 0 or self.overshooting < 0:
@@ -249,7 +256,8 @@ def _run_epoch(model, data, cfg, options, generator, optimizer=None, epoch=0, on
     jitter = None
     if optimizer is not None and cfg.augment_gain > 0:  # its own stream: the other draws stay as they were
         jitter = torch.Generator().manual_seed(_epoch_seed(cfg.seed + 1, epoch))
-    for i, batch in enumerate(iterate_batches(data, cfg.batch_size, optimizer is not None, seed)):
+    batches = iterate_batches(data, cfg.batch_size, optimizer is not None, seed, cfg.length_groups)
+    for i, batch in enumerate(batches):
         if jitter is not None:
             batch = gain_jitter(batch, cfg.augment_gain, jitter)
         loss, terms = model.loss(batch, generator, options)

@@ -74,33 +74,40 @@ def knob_tasks(knob: str, seed: int, cfg: ReproduceConfig, folder: Path, progres
 
 
 def run_task(args: tuple, inputs: dict) -> Any:
-    """Run one task (in a worker process, or in this one) with one torch thread; `inputs`: its deps' results.
+    """Run one task (in a worker process, or in this one) on one torch and one BLAS thread; `inputs`: its deps' results.
 
     Returns:
         data: ``(train, val)``; train: ``(train_models result, the trained model)``; q and blind:
         the `evaluate_rows` result of their rows.
     """
     import torch
+    from threadpoolctl import threadpool_limits
 
     kind, knob, seed, name, cfg, folder, progress = args
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # small models; one process per core
     try:
-        if kind == "data":
-            return knob_data(knob, cfg, seed)
-        train, val = inputs[knob, seed, "data", None]
-        if kind == "train":
-            model = build_models(cfg, train.obs_dim, train.n_actions, seed)[name]
-            return train_models({name: model}, train, val, cfg, seed, folder, progress, knob), model
-        if kind == "q":
-            _, model = inputs[knob, seed, "train", LEARNED_ROWS[name][0]]
-            policy = fit_row(name, model, train, cfg, seed, folder, progress)
-            return {**evaluate_rows({name: policy}, knob, cfg, seed, oracle=False), "hold_steps": policy.hold_steps}
-        if kind == "blind":
-            return evaluate_rows(blind_policies(train, knob, seed), knob, cfg, seed)
-        raise ValueError(f"unknown task kind {kind!r}")
+        with threadpool_limits(1):  # numpy's and scikit-learn's BLAS too (the probes' solver)
+            return _run(kind, knob, seed, name, cfg, folder, progress, inputs)
     finally:
         torch.set_num_threads(threads)
+
+
+def _run(kind, knob, seed, name, cfg, folder, progress, inputs) -> Any:
+    """`run_task`'s work, by task kind."""
+    if kind == "data":
+        return knob_data(knob, cfg, seed)
+    train, val = inputs[knob, seed, "data", None]
+    if kind == "train":
+        model = build_models(cfg, train.obs_dim, train.n_actions, seed)[name]
+        return train_models({name: model}, train, val, cfg, seed, folder, progress, knob), model
+    if kind == "q":
+        _, model = inputs[knob, seed, "train", LEARNED_ROWS[name][0]]
+        policy = fit_row(name, model, train, cfg, seed, folder, progress)
+        return {**evaluate_rows({name: policy}, knob, cfg, seed, oracle=False), "hold_steps": policy.hold_steps}
+    if kind == "blind":
+        return evaluate_rows(blind_policies(train, knob, seed), knob, cfg, seed)
+    raise ValueError(f"unknown task kind {kind!r}")
 
 
 def knob_result(knob: str, seed: int, done: dict, folder: Path | None) -> dict[str, Any]:

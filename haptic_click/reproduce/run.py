@@ -53,7 +53,8 @@ def _reproduce(cfg: ReproduceConfig, out: Path, progress: bool) -> dict[str, Any
     for s in cfg.seeds:
         for k in cfg.knobs:
             tasks.update(knob_tasks(k, s, cfg, out / f"seed_{s}" / k, progress=progress and not parallel))
-    done = run_graph(run_task, tasks, cfg.workers)
+    cpu: dict = {}
+    done = run_graph(run_task, tasks, cfg.workers, cpu)
     per_seed: dict[int, dict[str, Any]] = {
         s: {k: knob_result(k, s, done, out / f"seed_{s}" / k) for k in cfg.knobs} for s in cfg.seeds
     }
@@ -66,6 +67,7 @@ def _reproduce(cfg: ReproduceConfig, out: Path, progress: bool) -> dict[str, Any
     results["config"] = dataclasses.asdict(cfg)
     results["versions"] = versions()
     results["wall_time_s"] = time.time() - t0
+    results["task_cpu_s"] = {"/".join(str(p) for p in k if p is not None): round(v, 2) for k, v in cpu.items()}
     atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=float))
     atomic_write_text(out / "tables.md", tables_markdown(results))
     return results

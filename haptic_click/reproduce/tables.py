@@ -109,8 +109,8 @@ def tables_markdown(results: dict[str, Any]) -> str:
     lines = [
         "# Reproduction of Tables I and II",
         "",
-        f"Wall time: {results['wall_time_s']:.0f} s. Seeds {', '.join(map(str, seeds))} (each: new data, "
-        f"models and evaluation episodes), quick={results['config']['quick']}.",
+        f"Wall time: {results['wall_time_s']:.0f} s{_cpu_note(results)}. Seeds {', '.join(map(str, seeds))} "
+        f"(each: new data, models and evaluation episodes), quick={results['config']['quick']}.",
         "",
         "## Table I (left): multi-step haptic prediction error (L2 over 44 values, held-out sequences)",
         "",
@@ -215,3 +215,12 @@ def tables_markdown(results: dict[str, Any]) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _cpu_note(results: dict) -> str:
+    """`` (tasks' CPU: N s; training M s)`` from ``task_cpu_s`` (results of earlier versions have none)."""
+    cpu = results.get("task_cpu_s")
+    if not cpu:
+        return ""
+    train = sum(v for k, v in cpu.items() if k.split("/")[2] == "train")
+    return f" (the tasks' CPU: {sum(cpu.values()):.0f} s, of which training the representations {train:.0f} s)"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import multiprocessing
 import queue
 import signal
+import time
 from collections.abc import Callable, Hashable
 from typing import Any
 
@@ -51,14 +52,22 @@ def critical_paths(tasks: dict) -> dict:
     return path
 
 
-def run_graph(fn: Callable[[Any, dict], Any], tasks: dict, workers: int) -> dict:
+def timed_call(fn: Callable[[Any, dict], Any], args: Any, inputs: dict) -> tuple[Any, float]:
+    """``fn(args, inputs)`` and the CPU seconds it took in this process (`time.process_time`)."""
+    start = time.process_time()
+    result = fn(args, inputs)
+    return result, time.process_time() - start
+
+
+def run_graph(fn: Callable[[Any, dict], Any], tasks: dict, workers: int, cpu: dict | None = None) -> dict:
     """Run every task as ``fn(task.args, {dep: its result})`` once the tasks it reads are done.
 
     Of the tasks that can start, the one with the costliest chain after it goes first
     (`critical_paths`). With ``workers > 1`` they run in that many spawned processes
     (`fn` must be a module-level function: it is pickled by name; results come back pickled);
     Ctrl-C / SIGTERM stop them all quietly, and a task's error stops the rest and is raised here.
-    With one worker they run in this process, in the same order.
+    With one worker they run in this process, in the same order. A `cpu` dict receives each
+    task's CPU seconds in the process that ran it (key -> seconds).
 
     Returns:
         key -> result, for every task.
@@ -73,11 +82,12 @@ def run_graph(fn: Callable[[Any, dict], Any], tasks: dict, workers: int) -> dict
     def inputs(k) -> dict:
         return {d: done[d] for d in tasks[k].deps}
 
+    times = cpu if cpu is not None else {}
     if workers <= 1:
         while pending:
             k = next_ready()
             pending.discard(k)
-            done[k] = fn(tasks[k].args, inputs(k))
+            done[k], times[k] = timed_call(fn, tasks[k].args, inputs(k))
         return done
     ctx = multiprocessing.get_context("spawn")
     sigint = signal.signal(signal.SIGINT, signal.SIG_IGN)  # workers are born ignoring Ctrl-C
@@ -93,8 +103,8 @@ def run_graph(fn: Callable[[Any, dict], Any], tasks: dict, workers: int) -> dict
                 pending.discard(k)
                 running += 1
                 pool.apply_async(
-                    fn,
-                    (tasks[k].args, inputs(k)),
+                    timed_call,
+                    (fn, tasks[k].args, inputs(k)),
                     callback=lambda r, k=k: finished.put((k, True, r)),
                     error_callback=lambda e, k=k: finished.put((k, False, e)),
                 )
@@ -109,7 +119,7 @@ def run_graph(fn: Callable[[Any, dict], Any], tasks: dict, workers: int) -> dict
             running -= 1
             if not ok:
                 raise result
-            done[k] = result
+            done[k], times[k] = result
         pool.close()
         return done
     except BaseException:
