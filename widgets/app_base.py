@@ -19,7 +19,9 @@ RESIZE_AGAIN_S: tuple[float, ...] | None = (1.0, 3.0, 6.0, 12.0, 20.0, 30.0, 45.
 On a busy machine the first answer can reach a view before JupyterLab has laid
 its output out (seen in the live tests: a figure left at 700 px after the 10 s answer, with two test workers
 and a training job on 2 cores); a later one finds it in place. 30 and 45 s were added after one
-CI run of the suite left a KnobLab figure at 700 px past the 20 s answer.
+CI run of the suite left a KnobLab figure at 700 px past the 20 s answer. Each view now also
+refits itself in the page whenever its width changes (`plotly_bundle.ESM`'s ``ResizeObserver``),
+which needs no answer at all; these stay for a page where that cannot run.
 """
 
 

@@ -15,7 +15,9 @@ SHA-256) by whichever figure asks first. A figure's ``initialize`` returns at on
 until the bundle is in, the changes plotly's own model listens to are kept, in
 order, and handed to plotly's ``initialize`` when it runs; views wait for it and
 are plotly's own views. The traits, the messages in both directions and the Python
-API are those of ``go.FigureWidget``.
+API are those of ``go.FigureWidget``. Each view also watches its own width (a
+``ResizeObserver``) and refits its figure when JupyterLab lays the output out or
+the panel changes width, with plotly's own handler of ``config.responsive``.
 """
 
 from __future__ import annotations
@@ -52,6 +54,16 @@ async function importBundle(model) {
     BUNDLES.set(key, loading);
   }
   return BUNDLES.get(key);
+}
+
+const WIDTHS = new WeakMap();  // view element -> the width its figure was last fitted to
+
+function followWidth(el) {
+  // a new width (not 0: not laid out yet): plotly's own responsive handler refits the figure
+  const width = Math.round(el.getBoundingClientRect().width);
+  if (!width || WIDTHS.get(el) === width) return;
+  WIDTHS.set(el, width);
+  el.querySelector(".js-plotly-plot")?._responsiveChartHandler?.();
 }
 
 export default () => {
@@ -91,7 +103,15 @@ export default () => {
     },
     async render(view) {
       await ready;
-      if (!view.signal?.aborted) return plotly.render(view);
+      if (view.signal?.aborted) return;
+      const cleanup = await plotly.render(view);
+      // the view follows its own width: JupyterLab may lay the output out after the first frame
+      const observer = new ResizeObserver(() => followWidth(view.el));
+      observer.observe(view.el);
+      return () => {
+        observer.disconnect();
+        if (typeof cleanup === "function") cleanup();
+      };
     },
   };
 };
