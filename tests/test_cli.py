@@ -232,6 +232,7 @@ PARSER_ERRORS = {
     "reproduce_unknown_knob": ["reproduce", "--knobs", "moon", "--out", "{w}/rr"],
     "reproduce_negative_episodes": ["reproduce", "--episodes", -5, "--out", "{w}/rr"],
     "reproduce_zero_data_episodes": ["reproduce", "--data-episodes", 0, "--out", "{w}/rr"],
+    "reproduce_zero_workers": ["reproduce", "--workers", 0, "--out", "{w}/rr"],
     "view_negative_port": ["view", "--port", -1],
     "unknown_command": ["fly"],
 }
@@ -774,6 +775,15 @@ def test_reproduce_data_episodes_sets_the_data_size(tmp_path, reproduce_configs,
     rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--data-episodes", 800], capsys)
     assert rc == 0, err
     assert reproduce_configs == [ReproduceConfig.preset(True, data_episodes=800)]
+
+
+def test_reproduce_workers_sets_the_processes(tmp_path, reproduce_configs, capsys):
+    """``--workers N`` hands `reproduce` the preset with ``workers=N`` and nothing else changed."""
+    from haptic_click.reproduce import ReproduceConfig
+
+    rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--workers", 2], capsys)
+    assert rc == 0, err
+    assert reproduce_configs == [ReproduceConfig.preset(True, workers=2)]
 
 
 def test_reproduce_epochs_sets_every_representations_epochs(tmp_path, reproduce_configs, capsys):

@@ -123,6 +123,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="successes and failures (each) collected per knob and seed instead of the standard 200 + 200 "
         "(ReproduceConfig.data_episodes; 800 lifts the speaker, at 4x the training time)",
     )
+    r.add_argument(
+        "--workers",
+        type=pos_int,
+        help="worker processes, one torch thread each (default 3: two cores kept busy); 1 = this process. "
+        "The results do not depend on it",
+    )
     r.add_argument("--force", action="store_true")
     r.add_argument("--quiet", action="store_true")
     v = sub.add_parser("view", help="3D viewer of episodes (viser, 127.0.0.1)")

@@ -304,6 +304,8 @@ def cmd_reproduce(args) -> None:
         cfg = dataclasses.replace(cfg, elbo=dataclasses.replace(cfg.elbo, epochs=args.epochs), ours_epochs=args.epochs)
     if args.data_episodes:
         cfg = dataclasses.replace(cfg, data_episodes=args.data_episodes)
+    if args.workers:
+        cfg = dataclasses.replace(cfg, workers=args.workers)
     if args.q_iterations:
         cfg = dataclasses.replace(
             cfg,

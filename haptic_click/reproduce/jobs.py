@@ -30,21 +30,21 @@ from .tables import PROBED, ROWS
 
 COST = {
     ("data", None): 0.1,
-    ("train", "ours"): 40.0,
-    ("train", "ours_paper"): 26.5,
-    ("train", "lstm"): 23.0,
-    ("train", "non_recurrent"): 18.5,
+    ("train", "ours"): 45.0,
+    ("train", "ours_paper"): 29.9,
+    ("train", "lstm"): 15.9,
+    ("train", "non_recurrent"): 21.3,
     ("train", "chance"): 0.1,
-    ("train", "last_frame"): 0.2,
-    ("q", "lstm"): 16.0,
-    ("q", "non_recurrent"): 4.8,
-    ("q", "ours"): 4.7,
-    ("q", "ours_no_explore"): 3.8,
-    ("q", "ours_paper"): 2.2,
-    ("blind", None): 0.2,
+    ("train", "last_frame"): 0.1,
+    ("q", "lstm"): 21.3,
+    ("q", "non_recurrent"): 6.3,
+    ("q", "ours"): 6.4,
+    ("q", "ours_no_explore"): 5.3,
+    ("q", "ours_paper"): 3.5,
+    ("blind", None): 0.6,
 }
-"""Each task's CPU seconds in the quick run (one thread, one process, the mean of the three knobs'
-seed 0), only to order them."""
+"""Each task's CPU seconds in the quick run (``task_cpu_s`` of its ``results.json``: three workers on
+two cores, the mean of the three knobs' seed 0), only to order them."""
 
 
 class Task(NamedTuple):
