@@ -309,6 +309,23 @@ def test_train_q_is_deterministic_for_a_seed_and_differs_for_another():
     assert all(math.isfinite(x) for x in h1["loss"] + h1["mean_q"])
 
 
+@pytest.mark.parametrize("watched", [None, 7])
+def test_the_mean_q_curve_is_the_mean_best_value_over_the_recorded_transitions(monkeypatch, watched):
+    """``mean_q`` after the last iteration: ``max_a Q(s, a)`` over the allowed actions, averaged over D_gt
+    (every transition when D_gt is small; every k-th with k = len // MEAN_Q_TRANSITIONS otherwise)."""
+    if watched is not None:
+        monkeypatch.setattr(qlearn, "MEAN_Q_TRANSITIONS", watched)
+    data, model = random_data(), tiny_pomdp()
+    cfg = dataclasses.replace(SMALL, sample_states=False, explore=False)  # D_gt's states: the posterior means
+    q, hist = train_q(model, data, explore=False, config=cfg, progress=False)
+    with torch.no_grad():
+        d_gt, _ = recorded_transitions(model.features(as_obs(data.obs), as_actions(data.actions)), data)
+        best = q(d_gt.s).masked_fill(~allowed_actions(d_gt.phase, 3), -torch.inf).max(dim=1).values
+    k = 1 if watched is None else len(d_gt) // watched
+    assert k > 1 or watched is None
+    assert hist["mean_q"][-1] == pytest.approx(float(best[::k].mean()), rel=1e-5)
+
+
 def test_train_q_restores_the_model_mode():
     data, model = random_data(), tiny_pomdp()
     model.train()

@@ -46,6 +46,10 @@ from .transitions import (  # noqa: F401  (bellman_targets re-exported)
 )
 
 
+MEAN_Q_TRANSITIONS = 2048
+"""`train_q`'s history reads ``mean_q`` from every k-th recorded transition, k = ``len(D_gt) // this``."""
+
+
 @dataclass
 class QConfig:
     """Settings of `train_q` (Algorithm 1)."""
@@ -127,7 +131,12 @@ class QConfig:
 def _minibatches(data: Transitions, count: int, size: int, gen: torch.Generator) -> Transitions:
     """`count` minibatches of `size` transitions drawn with replacement, stacked: fields ``[count, size, ...]``."""
     idx = torch.randint(0, len(data), (count, min(size, len(data))), generator=gen)
-    return Transitions(*(getattr(data, f.name)[idx] for f in dataclasses.fields(Transitions)))
+    flat = idx.reshape(-1)  # index_select: the same rows as data.x[idx], about 5x faster on wide states
+
+    def pick(x: torch.Tensor) -> torch.Tensor:
+        return x.index_select(0, flat).view(*idx.shape, *x.shape[1:])
+
+    return Transitions(*(pick(getattr(data, f.name)) for f in dataclasses.fields(Transitions)))
 
 
 def dqn_loss(
@@ -168,7 +177,9 @@ def train_q(
         progress: tqdm bar over iterations.
 
     Returns:
-        (Q-network, history with per-iteration `loss`, `mean_q`, `n_gt`, `n_explore`). With
+        (Q-network, history with per-iteration `loss`, `mean_q` (the mean of ``max_a Q(s, a)`` over
+        D_gt after the iteration's updates, from every k-th transition: at least `MEAN_Q_TRANSITIONS`
+        of them), `n_gt`, `n_explore`). With
         ``config.ensemble > 1``: a `QEnsemble`; trained "independent", the first member's history
         with every member's under ``"members"``; trained "joint", the one run's history (``loss``
         the members' mean).
@@ -251,9 +262,12 @@ def train_q(
             losses.append(loss.item())
         if (it + 1) % cfg.target_every == 0:
             q_target.load_state_dict(q.state_dict())
-        with torch.no_grad():
-            ok = allowed_actions(d_gt.phase, q.n_actions, cfg.forward_only)
-            history["mean_q"].append(float(q(d_gt.s).masked_fill(~ok, -torch.inf).max(dim=1).values.mean()))
+        with torch.no_grad():  # every k-th recorded transition: on the LSTM's 256 features all of them
+            # cost a fifth of its Q-learning, for a curve the sample draws as well
+            watch = slice(None, None, max(1, len(d_gt) // MEAN_Q_TRANSITIONS))
+            ok = allowed_actions(d_gt.phase[watch], q.n_actions, cfg.forward_only)
+            best = q(d_gt.s[watch]).masked_fill(~ok, -torch.inf).max(dim=1).values
+            history["mean_q"].append(float(best.mean()))
         history["loss"].append(float(np.mean(losses)))
         history["n_gt"].append(len(d_gt))
         history["n_explore"].append(len(data) - len(d_gt))

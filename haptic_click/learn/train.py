@@ -60,8 +60,13 @@ class ELBOConfig:
     length_groups: int = 1
     """Training batches: the shuffled sequences of every this many batches are sorted by length
     before they are cut, and the batches are then shuffled (`haptic_click.data.batches.length_grouped`).
-    A batch is padded to its longest sequence, so with sequences of 26-86 steps drawn at random about
-    a third of every step's work is padding; grouped, far less. 1 = off (every batch a random draw)."""
+    A batch is padded to its longest sequence: on the speaker's training copies 74 % of the padded
+    steps are real with random batches, 92 % with 4 groups, 95 % with 8. 1 = off (every batch a
+    random draw). The presets leave it off: on ours (quick preset, 8 groups, "tune" stream, the three
+    knobs' seeds 0-2, 1000 episodes each) the mean success was 96.4 % either way and the CPU time
+    within the machine's noise, as most of ours' step does not grow with the length (the 10-step
+    frame loss from 8 starts); `bench/results/ablation_length_groups.json`. For recordings whose
+    lengths differ more than the knobs' 26-86 steps it saves more."""
     optimizer: str = "adam"
     """``"adam"`` or ``"adadelta"`` (the paper's)."""
     lr: float | None = None
