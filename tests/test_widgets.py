@@ -553,6 +553,21 @@ function kernelModel(state) {  // a model as the widget manager makes it; set() 
     },
   };
 }
+const observers = [];  // the page's ResizeObserver: the test calls back as the layout would
+globalThis.ResizeObserver = class {
+  constructor(callback) {
+    Object.assign(this, { callback, watched: [], connected: true });
+    observers.push(this);
+  }
+  observe(el) { this.watched.push(el); }
+  disconnect() { this.connected = false; }
+};
+function laidOut(width) {  // an element of that width with a plotly graph inside that counts its refits
+  const graph = { refits: 0, _responsiveChartHandler() { this.refits += 1; } };
+  const el = { width, getBoundingClientRect() { return { width: this.width }; } };
+  el.querySelector = (selector) => (selector === ".js-plotly-plot" ? graph : null);
+  return [el, graph];
+}
 const esm = readFileSync(process.argv[2], "utf8");
 const widget = (await import("data:text/javascript;base64," + Buffer.from(esm).toString("base64"))).default;
 const empty = { _py2js_addTraces: null, _py2js_relayout: null, _bundle_source: "IPY_MODEL_src" };
@@ -565,7 +580,7 @@ model.set("_py2js_addTraces", null);
 model.set("_widget_data", [{ name: "a" }, { name: "b" }]);
 model.set("_py2js_relayout", { relayout_data: { autosize: true } });
 model.set("_py2js_relayout", null);
-const el = {};
+const [el, graph] = laidOut(0);  // not laid out yet: no width
 const rendering = figure.render({ model, el, signal: new AbortController().signal });
 await new Promise((r) => setTimeout(r, 20));
 assert.equal(el.drawn, undefined, "a view was drawn before plotly's bundle was in");
@@ -576,9 +591,22 @@ model.set("_py2js_relayout", { relayout_data: { height: 200 } });  // now straig
 assert.equal(model.get("_widget_layout").height, 200);
 const second = widget(), other = kernelModel({ ...empty, _widget_data: [{ name: "c" }], _widget_layout: {} });
 second.initialize({ model: other });  // the bundle is in: no second import
-const el2 = {};
-await second.render({ model: other, el: el2 });
+const [el2] = laidOut(500);
+const cleanup = await second.render({ model: other, el: el2 });
 assert.deepEqual(el2.drawn, [["c"], {}]);
+// each view watches its own element: a new width (not 0, not the same again) refits its graph
+const [watcher] = observers.filter((o) => o.watched.includes(el));
+assert.equal(observers.length, 2);
+watcher.callback();
+assert.equal(graph.refits, 0, "refitted at width 0");
+el.width = 953;
+watcher.callback(), watcher.callback();
+assert.equal(graph.refits, 1);
+el.width = 700;
+watcher.callback();
+assert.equal(graph.refits, 2);
+cleanup();
+assert.equal(observers.find((o) => o.watched.includes(el2)).connected, false, "the view's cleanup keeps it");
 console.log("ok");
 """
 

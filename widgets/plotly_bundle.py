@@ -106,10 +106,10 @@ export default () => {
       if (view.signal?.aborted) return;
       const cleanup = await plotly.render(view);
       // the view follows its own width: JupyterLab may lay the output out after the first frame
-      const observer = new ResizeObserver(() => followWidth(view.el));
-      observer.observe(view.el);
+      const observer = typeof ResizeObserver === "function" ? new ResizeObserver(() => followWidth(view.el)) : null;
+      observer?.observe(view.el);
       return () => {
-        observer.disconnect();
+        observer?.disconnect();
         if (typeof cleanup === "function") cleanup();
       };
     },
