@@ -16,6 +16,7 @@ import signal
 import socket
 import stat
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -495,6 +496,42 @@ def test_signals_during_train_exit_cleanly(tmp_path, sig, code, word):
     rc, _, err = finish(proc)
     assert one_line_error(rc, err, code=code) == f"haptic-click train: {word}"
     assert not out.exists() or not temps(out)
+
+
+HOLDING = r"""
+import os, signal, sys, threading
+from haptic_click.cli import app
+assert "torch" not in sys.modules
+what = sys.argv[1]
+if what == "term":
+    signal.signal(signal.SIGTERM, app._on_sigterm)  # as main() sets it
+if what == "ignored":
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a runner in the background
+sig = signal.SIGTERM if what == "term" else signal.SIGINT
+threading.Timer(0.05, os.kill, (os.getpid(), sig)).start()  # while torch loads (a second or more)
+try:
+    app.import_torch_holding_signals()
+    print("imported", "torch" in sys.modules)
+except KeyboardInterrupt:
+    print("interrupted after the import", "torch" in sys.modules)
+except app.Terminated:
+    print("terminated after the import", "torch" in sys.modules)
+"""
+
+
+@pytest.mark.parametrize(
+    "what, said",
+    [("int", "interrupted after the import True"), ("term", "terminated after the import True"),
+     ("ignored", "imported True")],
+)  # fmt: skip
+def test_a_signal_while_torch_loads_acts_once_it_is_in(what, said):
+    """Ctrl-C inside torch's import once aborted the process from C++ (``pybind11::error_already_set``,
+    exit -6): the signal is now held until the import is done, then acts as it would have."""
+    proc = subprocess.run(
+        [sys.executable, "-c", HOLDING, what], capture_output=True, text=True, env=ENV, timeout=120,
+        preexec_fn=_default_sigint,
+    )  # fmt: skip
+    assert proc.returncode == 0 and proc.stdout.strip() == said, (proc.returncode, proc.stdout, proc.stderr[-2000:])
 
 
 def test_ctrl_c_while_starting_up_is_one_line(tmp_path):

@@ -172,6 +172,44 @@ def _signal_behind(err: BaseException) -> BaseException | None:
     return None
 
 
+NEEDS_TORCH = frozenset({"train", "evaluate", "qlearn", "reproduce"})
+"""Commands that import torch first thing: with signals held while it loads (`import_torch_holding_signals`)."""
+
+
+def import_torch_holding_signals() -> None:
+    """Import torch with Ctrl-C and SIGTERM held until it is in, then act on them.
+
+    An exception raised inside torch's import (a signal handler runs between any two
+    bytecodes) can reach C++ code that cannot pass it on, and the process aborts with
+    ``terminate called after throwing an instance of 'pybind11::error_already_set'``
+    instead of exiting with one line. While torch loads, the handlers only note the
+    signal; the first noted one is raised as soon as the import is done. Call it in the
+    main thread (where handlers are set); elsewhere it just imports.
+    """
+    import os
+    import signal
+    import threading
+
+    if "torch" in sys.modules or threading.current_thread() is not threading.main_thread():
+        import torch  # noqa: F401
+
+        return
+    noted: list[int] = []
+    held = [s for s in (signal.SIGINT, signal.SIGTERM) if signal.getsignal(s) not in (signal.SIG_IGN, None)]
+    previous = {s: signal.signal(s, lambda signum, frame: noted.append(signum)) for s in held}
+    try:
+        import torch  # noqa: F401
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if noted:  # what the signal would have done, now that torch is in
+        handler = previous[noted[0]]
+        if callable(handler):
+            handler(noted[0], None)
+        else:
+            os.kill(os.getpid(), noted[0])
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `haptic-click` console script.
 
@@ -190,6 +228,8 @@ def main(argv: list[str] | None = None) -> int:
         argv = list(sys.argv[1:] if argv is None else argv)
         args = parser.parse_args(argv)
         args.argv, command = argv, args.command
+        if command in NEEDS_TORCH:
+            import_torch_holding_signals()
         COMMANDS[args.command](args)
     except (CLIError, ValueError, OSError, RuntimeError) as e:
         behind = _signal_behind(e)
