@@ -43,7 +43,7 @@ def length_grouped(order: np.ndarray, lengths: np.ndarray, batch_size: int, grou
         A list of index arrays, one per batch.
     """
     if groups < 1:
-        raise ValueError(f"length groups must be >= 1, got {groups}")
+        raise ValueError(f"length_groups must be >= 1, got {groups}")
     order = np.asarray(order)
     if groups == 1:
         return [order[i : i + batch_size] for i in range(0, len(order), batch_size)]

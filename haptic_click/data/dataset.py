@@ -296,7 +296,7 @@ class HapticDataset:
         order = np.random.default_rng(seed).permutation(n) if shuffle else np.arange(n)
         stop = n - n % batch_size if drop_last else n
         groups = length_groups if shuffle else 1
-        sels = length_grouped(order[:stop], self.lengths, batch_size, groups, seed if groups > 1 else None)
+        sels = length_grouped(order[:stop], self.lengths, batch_size, groups, seed)  # seed read only if groups > 1
         return (self.to_batch(sel) for sel in sels)
 
     def summary(self) -> dict[str, Any]:

@@ -218,7 +218,8 @@ def tables_markdown(results: dict[str, Any]) -> str:
 
 
 def _cpu_note(results: dict) -> str:
-    """`` (tasks' CPU: N s; training M s)`` from ``task_cpu_s`` (results of earlier versions have none)."""
+    """`` (the tasks' CPU: N s, of which training the representations M s)`` from ``task_cpu_s``
+    (empty for results of earlier versions, which have none)."""
     cpu = results.get("task_cpu_s")
     if not cpu:
         return ""
