@@ -32,7 +32,7 @@ def run_pair(knob: str, seed: int, members: int, episodes: int, quick: bool, str
 
     torch.set_num_threads(1)
     t0 = time.time()
-    cfg = ReproduceConfig.preset(quick)
+    cfg = ReproduceConfig.preset(quick, data_episodes=None)  # the standard data, with its epochs
     data = dataset_for_seed(knob, seed)
     train, val = data.split(cfg.val_fraction, seed=seed)
     model = build_models(cfg, data.obs_dim, data.n_actions, seed)["ours"]

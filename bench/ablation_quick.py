@@ -10,7 +10,9 @@ non-Q overrides, so variants that change only Q-learning share one ELBO run.
 
 An override is ``key=value``: a field of `ReproduceConfig` (``hidden_dim=64``), of its `ELBOConfig`
 (``elbo.epochs=20``) or of its `QConfig` (``q.imagined_reward=model``); values are Python literals,
-else strings. Variants run in parallel processes (one torch thread each).
+else strings. ``q_data=N`` trains the Q ensemble instead on the training split of N + N freshly
+collected sequences (collection seed 1000 + seed), the representation on its own data: whether
+more data helps the representation or Q-learning. Variants run in parallel processes (one torch thread each).
 
     python bench/ablation_quick.py --variants base "h64:hidden_dim=64" "lr1e-3:elbo.lr=0.001" \
         [--pairs speaker:0 fan:1] [--episodes 200] [--workers 2]
@@ -50,7 +52,7 @@ def configure(overrides: dict):
     from haptic_click.reproduce import ReproduceConfig
 
     cfg = ReproduceConfig.preset(True)
-    top = {k: v for k, v in overrides.items() if "." not in k}
+    top = {k: v for k, v in overrides.items() if "." not in k and k != "q_data"}
     for part in ("elbo", "q"):
         sub = {k.split(".", 1)[1]: v for k, v in overrides.items() if k.startswith(part + ".")}
         if sub:
@@ -117,6 +119,7 @@ def run(job: tuple) -> dict:
 
     from haptic_click.control.closed_loop import closed_loop
     from haptic_click.control.policy import LatentQPolicy, plan_hold_steps
+    from haptic_click.data.collection import collect
     from haptic_click.reproduce.pipeline import knob_data
     from haptic_click.learn.qlearn import train_q
 
@@ -124,8 +127,12 @@ def run(job: tuple) -> dict:
     cfg = configure(overrides)
     train, val = knob_data(knob, cfg, seed)
     model, scores = trained_ours(cfg, knob, seed, train, val, cache)
+    q_train = train
+    if "q_data" in overrides:  # Q-learning on more (fresh) sequences than the representation saw
+        n = int(overrides["q_data"])
+        q_train, _ = collect(knob, n, n, seed=1000 + seed, progress=False).split(cfg.val_fraction, seed=seed)
     t1 = time.process_time()
-    q, _ = train_q(model, train, True, dataclasses.replace(cfg.q, seed=seed), progress=False)
+    q, _ = train_q(model, q_train, True, dataclasses.replace(cfg.q, seed=seed), progress=False)
     t2 = time.process_time()
     hold = plan_hold_steps(train) if cfg.fixed_hold else None
     r = closed_loop(LatentQPolicy(model, q, hold_steps=hold), knob, episodes, seed=seed, stream="tune")

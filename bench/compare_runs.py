@@ -92,15 +92,15 @@ def main() -> None:
 
 def prediction_cells(runs: list[str], knob: str, seed: int) -> list[dict]:
     """Held-out L2 error at 1 / 5 / 10 steps of each run's `ours` and `lstm` and of `last_frame`,
-    with ours' "clicked yet" probe, on the split `reproduce` uses for `seed` (default data size)."""
+    with ours' "clicked yet" probe, on the split the first run's `seed` trained on (`run_split`)."""
     from haptic_click.evaluate.latent import clicked_probe
     from haptic_click.evaluate.prediction import prediction_error
     from haptic_click.models import LastFramePredictor
-    from haptic_click.reproduce import ReproduceConfig, checkpoint_dir
-    from haptic_click.reproduce.pipeline import knob_data
+    from haptic_click.reproduce import checkpoint_dir
+    from haptic_click.reproduce.pipeline import run_split
     from haptic_click.store.checkpoint import load_checkpoint
 
-    train, val = knob_data(knob, ReproduceConfig.preset(False), seed)
+    train, val = run_split(runs[0], knob, seed)
     models = {("-", "last_frame"): LastFramePredictor(val.obs_dim, val.n_actions)}
     for run in runs:
         for name in ("ours", "lstm"):

@@ -147,13 +147,11 @@ def diagnose(run: Path, knob: str, seed: int, episodes: int, gru_hidden: int = 6
     from haptic_click.control.closed_loop import closed_loop
     from haptic_click.evaluate.latent import clicked_state, fit_probe
     from haptic_click.control.policy import LatentQPolicy, plan_hold_steps
-    from haptic_click.reproduce import ReproduceConfig
-    from haptic_click.data.standard import dataset_for_seed
+    from haptic_click.reproduce.pipeline import run_split
 
     torch.set_num_threads(1)
     folder = run / f"seed_{seed}" / knob
-    data = dataset_for_seed(knob, seed)
-    train, _ = data.split(ReproduceConfig().val_fraction, seed=seed)
+    train, _ = run_split(run, knob, seed)
     model = load_checkpoint(folder / "ours.pt").eval()
     q = load_q(folder / "q_ours.pt")
     hold = plan_hold_steps(train)

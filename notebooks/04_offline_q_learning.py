@@ -65,17 +65,19 @@ PHASES = hc.sim.PHASES
 # prior too early) and an **identity-initialised transition** (the
 # transition starts as $s_t \approx s_{t-1}$ and learns a residual). Every
 # setting is read from `ReproduceConfig.preset(quick=False)`, the budget of
-# `haptic-click reproduce`, with its first seed (0: the standard dataset), so
-# this is the stirrer model of that seed's run. As before, 20 % of the
-# episodes are held out; the Q-functions below never see them.
+# `haptic-click reproduce`, with its first seed, on the standard dataset
+# (`data_episodes=None`: the preset's epochs for 200 + 200 sequences;
+# `reproduce` itself collects four times as many and trains for the same
+# gradient steps). As before, 20 % of the episodes are held out; the
+# Q-functions below never see them.
 
 # %%
 data = hc.load_standard("knobs-v2", knob="stirrer")
 train, val = data.split(0.2, seed=0)
 if SMOKE:
     train, val = train[:32], val[:12]
-rcfg = ReproduceConfig.preset(quick=False)  # what `haptic-click reproduce` does for "ours"
-SEED = rcfg.seeds[0]  # its first seed: the standard dataset, split with seed 0 as above
+rcfg = ReproduceConfig.preset(quick=False, data_episodes=None)  # reproduce's "ours", on the standard data
+SEED = rcfg.seeds[0]  # its first seed, the split's seed above
 if SMOKE:
     rcfg = dataclasses.replace(rcfg, hidden_dim=32, elbo=dataclasses.replace(rcfg.elbo, epochs=2))
 elbo_cfg = rcfg.ours_elbo(SEED, "stirrer")

@@ -85,7 +85,8 @@ RUN = Path(os.environ.get("HC_REPRODUCE_RUN", REPO / "runs" / "reproduce"))  # `
 # every policy closed loop on fresh episodes (the simulator's "evaluate"
 # seed stream, which never overlaps the data). `haptic-click reproduce` runs
 # it for each knob and each seed (the full run: seeds 0, 1 and 2, each with
-# its own data, models and evaluation episodes; seed 0's data is `knobs-v2`)
+# its own data, models and evaluation episodes: 800 successes and 800
+# failures collected per knob and seed, four times `knobs-v2`)
 # and writes `results.json` (every row's mean, spread and minimum across
 # seeds, `reproduce.aggregate`) and `tables.md`.
 
@@ -112,7 +113,7 @@ def complete(path):
 scratch = tempfile.TemporaryDirectory(prefix="hc_nb05_")  # checkpoints of a run made here (removed at the end)
 if SMOKE:
     source = "a tiny smoke-test budget (the numbers mean nothing)"
-    cfg = ReproduceConfig.preset(quick=True, knobs=("stirrer",), episodes=12, hidden_dim=32,
+    cfg = ReproduceConfig.preset(quick=True, knobs=("stirrer",), episodes=12, hidden_dim=32, data_episodes=None,
                                  elbo=ELBOConfig(epochs=1, patience=None), q=QConfig(iterations=2),
                                  q_paper=QConfig(iterations=2))
 elif complete(RUN / "results.json"):
@@ -120,7 +121,8 @@ elif complete(RUN / "results.json"):
     results = json.loads((RUN / "results.json").read_text())
     cfg = ReproduceConfig.preset(quick=results["config"]["quick"], seeds=tuple(results["config"]["seeds"]),
                                  knobs=tuple(results["config"]["knobs"]), episodes=results["config"]["episodes"],
-                                 val_fraction=results["config"]["val_fraction"])
+                                 val_fraction=results["config"]["val_fraction"],
+                                 data_episodes=results["config"]["data_episodes"])
     run_dir = RUN
 else:
     source = "the --quick preset, run here for the stirrer"
@@ -258,7 +260,7 @@ for knob in runs:
 # ### Reading the failures
 #
 # The numbers above are this page's run (in smoke mode they mean nothing);
-# the full `haptic-click reproduce` on `knobs-v2` is on the docs' Results
+# the full `haptic-click reproduce` is on the docs' Results
 # page. What to read them against:
 #
 # * **The timer and the oracle bracket the task.** The timer is what a

@@ -102,7 +102,7 @@ if policy is None:
     train, val = stirrer.split(0.2, seed=0)
     if SMOKE:
         train, val = train[:32], val[:8]
-    rcfg = ReproduceConfig.preset(quick=False)  # as `haptic-click reproduce` (its first seed) and notebook 04
+    rcfg = ReproduceConfig.preset(quick=False, data_episodes=None)  # as notebook 04: on the standard data
     seed0 = rcfg.seeds[0]
     if SMOKE:
         rcfg = dataclasses.replace(rcfg, hidden_dim=32, elbo=dataclasses.replace(rcfg.elbo, epochs=2))

@@ -31,6 +31,7 @@ from haptic_click.learn.qlearn import (
     explore_transitions,
     load_q,
     recorded_transitions,
+    take_rows,
     save_q,
     train_q,
 )
@@ -128,6 +129,23 @@ def test_recorded_transitions_dtypes():
     assert tr.r.dtype == torch.float32 and tr.done.dtype == torch.float32
     cat = Transitions.cat([tr, tr])
     assert len(cat) == 2 * len(tr) and torch.equal(cat.s[len(tr) :], tr.s)
+
+
+def test_take_rows_is_indexing_the_concatenation():
+    """`take_rows(parts, rows)` gives, field by field and in order, ``Transitions.cat(parts)`` at `rows`,
+    with repeated rows, an empty part and a part no row falls in."""
+    data = hand_data()
+    tr, _ = recorded_transitions(index_states(data), data)
+    half = Transitions(*(getattr(tr, f.name)[: len(tr) // 2] * 1 for f in dataclasses.fields(Transitions)))
+    empty = Transitions(*(getattr(tr, f.name)[:0] for f in dataclasses.fields(Transitions)))
+    gen = torch.Generator().manual_seed(3)
+    for parts in ([tr], [tr, half], [half, empty, tr], [tr, empty]):
+        whole = Transitions.cat(parts)
+        for rows in (torch.randint(0, len(whole), (50,), generator=gen), torch.arange(len(tr)), torch.tensor([0, 0])):
+            got = take_rows(parts, rows)
+            for f in dataclasses.fields(Transitions):
+                want = getattr(whole, f.name)[rows]
+                assert getattr(got, f.name).dtype == want.dtype and torch.equal(getattr(got, f.name), want), f.name
 
 
 # -- allowed actions -----------------------------------------------------------------

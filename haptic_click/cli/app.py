@@ -120,8 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--data-episodes",
         type=pos_int,
-        help="successes and failures (each) collected per knob and seed instead of the standard 200 + 200 "
-        "(ReproduceConfig.data_episodes; 800 lifts the speaker, at 4x the training time)",
+        help="successes and failures (each) collected per knob and seed (default 800; "
+        "ReproduceConfig.data_episodes); the epochs follow, so training takes the same gradient steps",
     )
     r.add_argument(
         "--workers",

@@ -295,15 +295,14 @@ def cmd_reproduce(args) -> None:
     if args.seed is not None and args.seeds is not None:
         raise CLIError("give --seed or --seeds, not both")
     seeds = args.seeds if args.seeds is not None else ((args.seed,) if args.seed is not None else None)
-    cfg = ReproduceConfig.preset(args.quick, seeds=seeds)
+    data = {"data_episodes": args.data_episodes} if args.data_episodes else {}
+    cfg = ReproduceConfig.preset(args.quick, seeds=seeds, **data)  # the epochs follow the data's size
     if args.knobs:
         cfg = dataclasses.replace(cfg, knobs=tuple(args.knobs))
     if args.episodes:
         cfg = dataclasses.replace(cfg, episodes=args.episodes)
     if args.epochs:  # every representation's, ours' too
         cfg = dataclasses.replace(cfg, elbo=dataclasses.replace(cfg.elbo, epochs=args.epochs), ours_epochs=args.epochs)
-    if args.data_episodes:
-        cfg = dataclasses.replace(cfg, data_episodes=args.data_episodes)
     if args.workers:
         cfg = dataclasses.replace(cfg, workers=args.workers)
     if args.q_iterations:

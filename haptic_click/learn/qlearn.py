@@ -42,6 +42,7 @@ from .transitions import (  # noqa: F401  (bellman_targets re-exported)
     bellman_targets,
     explore_transitions,
     recorded_transitions,
+    take_rows,
     td_targets,
 )
 
@@ -128,28 +129,33 @@ class QConfig:
             raise ValueError(f"QConfig.imagined_reward must be 'penalty' or 'model', got {self.imagined_reward!r}")
 
 
-def _minibatches(data: Transitions, count: int, size: int, gen: torch.Generator) -> Transitions:
-    """`count` minibatches of `size` transitions drawn with replacement, stacked: fields ``[count, size, ...]``."""
-    idx = torch.randint(0, len(data), (count, min(size, len(data))), generator=gen)
-    flat = idx.reshape(-1)  # index_select: the same rows as data.x[idx], about 5x faster on wide states
-
-    def pick(x: torch.Tensor) -> torch.Tensor:
-        return x.index_select(0, flat).view(*idx.shape, *x.shape[1:])
-
-    return Transitions(*(pick(getattr(data, f.name)) for f in dataclasses.fields(Transitions)))
+def _minibatches(data: list[Transitions], count: int, size: int, gen: torch.Generator) -> Transitions:
+    """`count` minibatches of `size` transitions drawn with replacement from the parts of `data` taken
+    together (as from ``Transitions.cat(data)``), stacked: fields ``[count, size, ...]``."""
+    n = sum(len(part) for part in data)
+    idx = torch.randint(0, n, (count, min(size, n)), generator=gen)
+    batch = take_rows(data, idx.reshape(-1))  # index_select: the same rows as x[idx], about 5x faster on wide states
+    fields = (getattr(batch, f.name) for f in dataclasses.fields(Transitions))
+    return Transitions(*(x.view(*idx.shape, *x.shape[1:]) for x in fields))
 
 
 def dqn_loss(
-    q: QNetwork | QEnsemble, q_target: QNetwork | QEnsemble, data: Transitions, cfg: QConfig, gen: torch.Generator
+    q: QNetwork | QEnsemble,
+    q_target: QNetwork | QEnsemble,
+    data: Transitions | list[Transitions],
+    cfg: QConfig,
+    gen: torch.Generator,
 ) -> torch.Tensor:
     """One minibatch's squared TD error; a jointly trained ensemble averages its members' own losses.
+
+    `data` is one transition set or several drawn from as one (`D_gt` and `D_explore`).
 
     Each member of a `QEnsemble` draws its own minibatch and bootstraps from its own target
     network, so the members are the independent estimates an ensemble needs. All members are
     evaluated at once (`stacked_values`).
     """
     nets, target_nets = q.networks, q_target.networks
-    batch = _minibatches(data, len(nets), cfg.batch_size, gen)
+    batch = _minibatches([data] if isinstance(data, Transitions) else data, len(nets), cfg.batch_size, gen)
     with torch.no_grad():
         target = td_targets(stacked_values(target_nets, batch.s2), batch, cfg.gamma, cfg.forward_only)
     pred = stacked_values(nets, batch.s).gather(2, batch.a[..., None]).squeeze(2)
@@ -250,10 +256,9 @@ def train_q(
                     cfg.deviation_done,
                 )
             )
-        data = Transitions.cat(parts)
         losses = []
         for _ in range(cfg.updates_per_iteration):
-            loss = dqn_loss(q, q_target, data, cfg, gen)
+            loss = dqn_loss(q, q_target, parts, cfg, gen)
             if not torch.isfinite(loss):
                 raise RuntimeError(f"Q-learning diverged at iteration {it} (loss {loss.item()})")
             opt.zero_grad()
@@ -270,7 +275,7 @@ def train_q(
             history["mean_q"].append(float(best.mean()))
         history["loss"].append(float(np.mean(losses)))
         history["n_gt"].append(len(d_gt))
-        history["n_explore"].append(len(data) - len(d_gt))
+        history["n_explore"].append(sum(len(part) for part in parts[1:]))
         bar.set_postfix(loss=f"{history['loss'][-1]:.3f}")
     model.train(was_training)
     q.eval()

@@ -40,6 +40,31 @@ class Transitions:
         return Transitions(*(torch.cat([getattr(p, f.name) for p in parts]) for f in dataclasses.fields(Transitions)))
 
 
+def take_rows(parts: list[Transitions], rows: torch.Tensor) -> Transitions:
+    """``Transitions.cat(parts)`` at the flat indices `rows` [K], without building the concatenation.
+
+    Algorithm 1 draws a few thousand transitions a step from `D_gt` and `D_explore` together;
+    copying both into one set each iteration cost a quarter of the LSTM's Q-learning (256 features
+    per state). Returns the same rows, in the same order, as indexing the concatenation.
+    """
+    if len(parts) == 1:
+        return Transitions(*(getattr(parts[0], f.name).index_select(0, rows) for f in dataclasses.fields(Transitions)))
+    where, start = [], 0
+    for part in parts:  # the positions of `rows` in each part, and the part's own indices there
+        hit = torch.nonzero((rows >= start) & (rows < start + len(part))).squeeze(1)
+        where.append((hit, rows[hit] - start))
+        start += len(part)
+
+    def pick(name: str) -> torch.Tensor:
+        first = getattr(parts[0], name)
+        out = first.new_empty((len(rows), *first.shape[1:]))
+        for part, (hit, own) in zip(parts, where):
+            out[hit] = getattr(part, name).index_select(0, own)
+        return out
+
+    return Transitions(*(pick(f.name) for f in dataclasses.fields(Transitions)))
+
+
 def recorded_transitions(states: torch.Tensor, data: HapticDataset) -> tuple[Transitions, torch.Tensor]:
     """`D_gt`: every recorded transition of `data`, with given states.
 

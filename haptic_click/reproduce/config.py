@@ -13,6 +13,20 @@ from ..sim.knobs import get_knob
 from .tables import KNOBS
 
 
+PRESET_DATA_EPISODES = 800
+"""Successes and failures (each) the presets collect per knob and seed (`ReproduceConfig.data_episodes`)."""
+
+STANDARD_EPISODES = 200
+"""Successes and failures (each) of the standard dataset, the unit of the presets' epochs (`steps_of`)."""
+
+
+def steps_of(epochs: int, data_episodes: int | None) -> int:
+    """Epochs over `data_episodes` successes and failures (each; None = the standard 200) that take as
+    many gradient steps as `epochs` over the standard dataset's 200 + 200 (at least 1)."""
+    n = STANDARD_EPISODES if data_episodes is None else data_episodes
+    return max(1, round(epochs * STANDARD_EPISODES / n))
+
+
 @dataclass
 class ReproduceConfig:
     """Settings of `reproduce`."""
@@ -21,7 +35,7 @@ class ReproduceConfig:
     """One run per seed: new data (0 = the standard knobs-v2, others freshly collected), splits,
     models and evaluation episodes. Tables report the mean, std and minimum across seeds."""
     quick: bool = False
-    """Small budgets (about 8 min of CPU, 4 min on 2 idle cores), still 500 evaluation episodes per cell."""
+    """Small budgets (about 10 min of CPU, 5 min on 2 idle cores), still 500 evaluation episodes per cell."""
     knobs: tuple[str, ...] = KNOBS
     """Knobs to run."""
     episodes: int = 1000
@@ -32,7 +46,8 @@ class ReproduceConfig:
         default_factory=lambda: ELBOConfig(epochs=40, patience=None, lr=3e-3, lr_schedule="cosine")
     )
     """Training of the representations (ours adds the `ours_*` helpers; `ours_paper` uses it as is):
-    40 epochs from Adam's 3e-3 falling to 0 along a cosine (every representation: the LSTM then
+    40 epochs (the presets: as many steps over their larger data, 10 over 800 + 800) from Adam's
+    3e-3 falling to 0 along a cosine (every representation: the LSTM then
     predicts better at 10 steps, 0.63 against 0.73 on the stirrer, seed 0). 40 epochs at 1e-3 stop far
     from convergence (ours' "clicked yet" probe 0.91 on the speaker); 100 at 1e-3 with early
     stopping cost 2.2x the CPU and gave worse speaker policies on the tune stream (79-81 % against
@@ -80,7 +95,8 @@ class ReproduceConfig:
     the three knobs' ELBO together cost what they cost before (1.2x on each switch, 0.6x on the
     fan). With 20 epochs (twice the CPU on the switches) 97.2 and 94.0 %."""
     ours_epochs: int | None = None
-    """Ours' training epochs (None = those of `elbo`; 12 in the presets): 20 passes over the doubled
+    """Ours' training epochs (None = those of `elbo`; in the presets the steps of 12 over 200 + 200, that
+    is 3 over their 800 + 800, `steps_of`). Counted over 200 + 200: 20 passes over the doubled
     sequences of `ours_swap_halves` would be as many steps as `elbo`'s 40 over the recorded ones;
     12 over the four copies of `ours_mirror` are 1.2x that, 12 over the fan's two 0.6x."""
     ours_overshooting: int = 10
@@ -117,8 +133,12 @@ class ReproduceConfig:
     """Hidden width of the networks (LSTMs included)."""
     data_episodes: int | None = None
     """Successes and failures (each) collected per knob and seed; None = the standard dataset's
-    200 + 200 (knobs-v2 itself for seed 0). 800 lifted ours' speaker policy from 89-90 % to 94-96 %
-    on the "tune" stream (seeds 0-1, `bench/ablation_quick.py`) at about 4x the training time."""
+    200 + 200 (knobs-v2 itself for seed 0). The presets collect 800 + 800 (`PRESET_DATA_EPISODES`)
+    and train every representation for as many gradient steps as their epochs over 200 + 200 would
+    take (`steps_of`): at the same training cost, ours' speaker policy went from 91.8 to 93.8 % on
+    the "tune" stream (1000 episodes of each of seeds 0-2, quick preset); with the epochs as well
+    (4x the training time) 97.7 % (`bench/ablation_quick.py`, `docs/concepts/qlearning.md`).
+    Collecting is cheap (about a second of CPU per 1000 episodes); training is not."""
     val_fraction: float = 0.2
     """Held-out share of the sequences (prediction error, early stopping, the probe)."""
     workers: int = 3
@@ -164,8 +184,18 @@ class ReproduceConfig:
     @classmethod
     def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":
         """The full (3 seeds) or the `--quick` (seed 0) budget, ours with the knobs' `ours_swap_halves`
-        and `ours_mirror`, 12 epochs."""
-        knobs = {"ours_swap_halves": True, "ours_mirror": True, "ours_epochs": 12}
+        and `ours_mirror`, on `PRESET_DATA_EPISODES` successes and failures (or the ``data_episodes``
+        override; None = the standard dataset) with the gradient steps of 40 epochs (ours 12) over
+        200 + 200 (`steps_of`). Other overrides replace fields as given (``elbo``, ``ours_epochs``
+        included)."""
+        n = overrides.pop("data_episodes", PRESET_DATA_EPISODES)
+        knobs = {
+            "ours_swap_halves": True,
+            "ours_mirror": True,
+            "data_episodes": n,
+            "ours_epochs": steps_of(12, n),
+            "elbo": dataclasses.replace(cls().elbo, epochs=steps_of(cls().elbo.epochs, n)),
+        }
         if quick:
             base = cls(
                 seeds=(0,),

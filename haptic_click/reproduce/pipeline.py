@@ -45,6 +45,14 @@ def knob_data(knob: str, cfg: ReproduceConfig, seed: int):
     return data.split(cfg.val_fraction, seed=seed)
 
 
+def run_split(run: str | Path, knob: str, seed: int):
+    """The ``(train, val)`` split a `reproduce` folder's `seed` trained on: `knob_data` at the data size
+    and the held-out share its ``results.json`` records."""
+    conf = json.loads((Path(run) / "results.json").read_text())["config"]
+    cfg = dataclasses.replace(ReproduceConfig(), data_episodes=conf["data_episodes"], val_fraction=conf["val_fraction"])
+    return knob_data(knob, cfg, seed)
+
+
 REPRESENTATIONS = ("ours", "ours_paper", "lstm", "non_recurrent", "chance", "last_frame")
 """The models `build_models` returns, in its order (the order of the prediction table)."""
 
