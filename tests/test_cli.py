@@ -106,6 +106,8 @@ REPRO_ARGS = (
     "1",
     "--q-iterations",
     "2",
+    "--data-episodes",  # the standard data's size (the presets collect four times as many)
+    "200",
     "--quiet",
 )
 

@@ -33,7 +33,10 @@ from haptic_click.store.runs import RUN_FILE
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
 RNG = np.random.default_rng(12)
-TINY_REPRO = ("reproduce", "--quick", "--episodes", "4", "--epochs", "1", "--q-iterations", "2", "--quiet")
+TINY_REPRO = (  # the standard data's size (the presets collect four times as many)
+    *("reproduce", "--quick", "--episodes", "4", "--epochs", "1", "--q-iterations", "2", "--data-episodes", "200"),
+    "--quiet",
+)
 
 
 def exe() -> str:
