@@ -42,7 +42,7 @@
 # `haptic-click reproduce` (all three knobs): if `runs/reproduce/results.json`
 # exists (written by `haptic-click reproduce --out runs/reproduce`), it is
 # loaded with its checkpoints; otherwise the `--quick` preset runs here for
-# one knob and one seed (a couple of minutes on a CPU). With the environment variable `CI` set
+# one knob and one seed (about three minutes of CPU). With the environment variable `CI` set
 # (the tests) a tiny budget of one epoch and a few episodes, whose numbers
 # mean nothing.
 
