@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from ..data.standard import DEFAULT, STANDARD
 from ..learn.qlearn import QConfig
 from ..learn.train import ELBOConfig
 from ..models import HapticPOMDP
@@ -16,8 +17,8 @@ from .tables import KNOBS
 PRESET_DATA_EPISODES = 800
 """Successes and failures (each) the presets collect per knob and seed (`ReproduceConfig.data_episodes`)."""
 
-STANDARD_EPISODES = 200
-"""Successes and failures (each) of the standard dataset, the unit of the presets' epochs (`steps_of`)."""
+STANDARD_EPISODES = STANDARD[DEFAULT]["n_success"]
+"""Successes (and as many failures) of the standard dataset's recipe, the unit of the presets' epochs (`steps_of`)."""
 
 
 def steps_of(epochs: int, data_episodes: int | None) -> int:
@@ -32,10 +33,11 @@ class ReproduceConfig:
     """Settings of `reproduce`."""
 
     seeds: tuple[int, ...] = (0, 1, 2)
-    """One run per seed: new data (0 = the standard knobs-v2, others freshly collected), splits,
-    models and evaluation episodes. Tables report the mean, std and minimum across seeds."""
+    """One run per seed: new data (`data_episodes`: collected with that seed; the standard knobs-v2
+    for seed 0 when None), splits, models and evaluation episodes. Tables report the mean, std and
+    minimum across seeds."""
     quick: bool = False
-    """Small budgets (about 10 min of CPU, 5 min on 2 idle cores), still 500 evaluation episodes per cell."""
+    """Small budgets (about 9.5 min of CPU, 5 min on 2 idle cores), still 500 evaluation episodes per cell."""
     knobs: tuple[str, ...] = KNOBS
     """Knobs to run."""
     episodes: int = 1000
@@ -189,12 +191,13 @@ class ReproduceConfig:
         200 + 200 (`steps_of`). Other overrides replace fields as given (``elbo``, ``ours_epochs``
         included)."""
         n = overrides.pop("data_episodes", PRESET_DATA_EPISODES)
+        elbo = cls().elbo
         knobs = {
             "ours_swap_halves": True,
             "ours_mirror": True,
             "data_episodes": n,
             "ours_epochs": steps_of(12, n),
-            "elbo": dataclasses.replace(cls().elbo, epochs=steps_of(cls().elbo.epochs, n)),
+            "elbo": dataclasses.replace(elbo, epochs=steps_of(elbo.epochs, n)),
         }
         if quick:
             base = cls(
