@@ -335,21 +335,23 @@ def test_reproduce_turns_swap_halves_on_for_ours_only():
     for quick in (False, True):
         cfg = ReproduceConfig.preset(quick)
         assert cfg.ours_swap_halves and cfg.ours_elbo(0).swap_halves and not cfg.elbo.swap_halves
-        assert cfg.ours_elbo(0).epochs == cfg.ours_epochs == 3 and cfg.elbo.epochs == 10 and cfg.ours_mirror
-        assert cfg.data_episodes == 800  # four times the standard 200 + 200: the steps of 12 and 40 epochs
+        assert cfg.ours_elbo(0).epochs == cfg.ours_epochs == 4 and cfg.elbo.epochs == 10 and cfg.ours_mirror
+        assert cfg.ours_elbo(0).batch_size == cfg.ours_batch_size == 16 and cfg.elbo.batch_size == 32
+        assert cfg.data_episodes == 800  # four times the standard 200 + 200: the steps of 16 and 40 epochs
     off = ReproduceConfig()  # your own recordings: their halves need not be two arrays
     assert not off.ours_elbo(0).swap_halves and off.ours_elbo(0).epochs == off.elbo.epochs
+    assert off.ours_elbo(0).batch_size == off.elbo.batch_size
 
 
 def test_preset_epochs_keep_the_gradient_steps_of_the_standard_data():
-    """The presets' epochs over N successes and failures take the steps of 40 (ours 12) over 200 + 200,
+    """The presets' epochs over N successes and failures take the steps of 40 (ours 16) over 200 + 200,
     rounded, never below one; the standard data (None) keeps them as they are."""
     from haptic_click.reproduce import ReproduceConfig
     from haptic_click.reproduce.config import steps_of
 
     assert [steps_of(40, n) for n in (None, 200, 400, 800, 1600, 10_000)] == [40, 40, 20, 10, 5, 1]
     assert [steps_of(12, n) for n in (100, 800, 1600)] == [24, 3, 2]  # 1.5 rounds to the even 2
-    for n, (epochs, ours) in {None: (40, 12), 200: (40, 12), 400: (20, 6), 1600: (5, 2)}.items():
+    for n, (epochs, ours) in {None: (40, 16), 200: (40, 16), 400: (20, 8), 1600: (5, 2)}.items():
         cfg = ReproduceConfig.preset(False, data_episodes=n)
         assert (cfg.data_episodes, cfg.elbo.epochs, cfg.ours_epochs, cfg.ours_elbo(0).epochs) == (n, epochs, ours, ours)
     given = ReproduceConfig.preset(True, data_episodes=400, ours_epochs=7)  # an explicit override wins

@@ -17,6 +17,12 @@ from .tables import KNOBS
 PRESET_DATA_EPISODES = 800
 """Successes and failures (each) the presets collect per knob and seed (`ReproduceConfig.data_episodes`)."""
 
+PRESET_OURS_BATCH = 16
+"""Ours' training batch in the presets (`ReproduceConfig.ours_batch_size`)."""
+
+PRESET_OURS_EPOCHS = 16
+"""Ours' epochs in the presets, counted over 200 + 200 (`steps_of`): 4 over their 800 + 800."""
+
 STANDARD_EPISODES = STANDARD[DEFAULT]["n_success"]
 """Successes (and as many failures) of the standard dataset's recipe, the unit of the presets' epochs (`steps_of`)."""
 
@@ -97,10 +103,19 @@ class ReproduceConfig:
     the three knobs' ELBO together cost what they cost before (1.2x on each switch, 0.6x on the
     fan). With 20 epochs (twice the CPU on the switches) 97.2 and 94.0 %."""
     ours_epochs: int | None = None
-    """Ours' training epochs (None = those of `elbo`; in the presets the steps of 12 over 200 + 200, that
-    is 3 over their 800 + 800, `steps_of`). Counted over 200 + 200: 20 passes over the doubled
-    sequences of `ours_swap_halves` would be as many steps as `elbo`'s 40 over the recorded ones;
-    12 over the four copies of `ours_mirror` are 1.2x that, 12 over the fan's two 0.6x."""
+    """Ours' training epochs (None = those of `elbo`; in the presets `PRESET_OURS_EPOCHS` over
+    200 + 200, that is 4 over their 800 + 800, `steps_of`). Counted over 200 + 200 at a batch of
+    32: 20 passes over the doubled sequences of `ours_swap_halves` would be as many steps as
+    `elbo`'s 40 over the recorded ones; 12 over the four copies of `ours_mirror` are 1.2x that,
+    12 over the fan's two 0.6x."""
+    ours_batch_size: int | None = None
+    """Ours' training batch (None = that of `elbo`, 32; the presets `PRESET_OURS_BATCH`, 16). A
+    step's CPU is about 33 ms plus 1.7 ms per sequence (ours, quick preset), so halving the batch
+    doubles the steps at about 1.2x the CPU. On the "tune" stream (1000 episodes of each of seeds
+    0-2, 800 + 800 sequences) the speaker's policy went from 93.8 % (3 epochs at 32) to 94.7 % (3 at
+    16), 96.2 % (92.6-94.7 -> 96.0-96.4) with 4 epochs at 16, at 1.55x the ELBO's CPU; 6 epochs at
+    32 (2x the CPU) gave 95.6 %, 3 at 8 93.6 %, a learning rate of 6e-3 or 1e-2 at 32 92.8 / 93.0 %
+    (`bench/results/ablation_ours_batch.json`)."""
     ours_overshooting: int = 10
     """Horizon K of ours' multi-step loss (`ELBOConfig.overshooting`; 0 = that of `elbo`, off)."""
     ours_overshooting_target: str = "frame"
@@ -172,6 +187,8 @@ class ReproduceConfig:
             extra["channel_mirror"] = tuple(int(i) for i in MIRROR_Z)
         if self.ours_epochs is not None:
             extra["epochs"] = self.ours_epochs
+        if self.ours_batch_size is not None:
+            extra["batch_size"] = self.ours_batch_size
         if self.ours_overshooting:  # 0: whatever `elbo` says (off by default)
             extra |= {
                 "overshooting": self.ours_overshooting,
@@ -187,16 +204,17 @@ class ReproduceConfig:
     def preset(cls, quick: bool, seeds: tuple[int, ...] | None = None, **overrides) -> "ReproduceConfig":
         """The full (3 seeds) or the `--quick` (seed 0) budget, ours with the knobs' `ours_swap_halves`
         and `ours_mirror`, on `PRESET_DATA_EPISODES` successes and failures (or the ``data_episodes``
-        override; None = the standard dataset) with the gradient steps of 40 epochs (ours 12) over
-        200 + 200 (`steps_of`). Other overrides replace fields as given (``elbo``, ``ours_epochs``
-        included)."""
+        override; None = the standard dataset) with the gradient steps of 40 epochs over 200 + 200
+        (`steps_of`; ours `PRESET_OURS_EPOCHS` at a batch of `PRESET_OURS_BATCH`). Other overrides
+        replace fields as given (``elbo``, ``ours_epochs`` included)."""
         n = overrides.pop("data_episodes", PRESET_DATA_EPISODES)
         elbo = cls().elbo
         knobs = {
             "ours_swap_halves": True,
             "ours_mirror": True,
             "data_episodes": n,
-            "ours_epochs": steps_of(12, n),
+            "ours_epochs": steps_of(PRESET_OURS_EPOCHS, n),
+            "ours_batch_size": PRESET_OURS_BATCH,
             "elbo": dataclasses.replace(elbo, epochs=steps_of(elbo.epochs, n)),
         }
         if quick:
