@@ -30,8 +30,8 @@
 # **What it needs.** Notebook 02 (the model, its ELBO) and notebook 03 (what
 # the latent states look like). It trains one model as `haptic-click reproduce`
 # does for "ours" (free nats 3, identity-initialised transition, its full
-# budget of up to 150 epochs) and two Q-networks: one to two minutes on a
-# CPU. With the environment variable `CI` set (the tests) a couple of epochs
+# budget: 16 epochs at a batch of 16 on the standard data) and two
+# Q-networks: a few minutes on a CPU. With the environment variable `CI` set (the tests) a couple of epochs
 # and iterations on a few episodes.
 
 # %%
@@ -79,7 +79,7 @@ if SMOKE:
 rcfg = ReproduceConfig.preset(quick=False, data_episodes=None)  # reproduce's "ours", on the standard data
 SEED = rcfg.seeds[0]  # its first seed, the split's seed above
 if SMOKE:
-    rcfg = dataclasses.replace(rcfg, hidden_dim=32, elbo=dataclasses.replace(rcfg.elbo, epochs=2))
+    rcfg = dataclasses.replace(rcfg, hidden_dim=32, elbo=dataclasses.replace(rcfg.elbo, epochs=2), ours_epochs=2)
 elbo_cfg = rcfg.ours_elbo(SEED, "stirrer")
 model = rcfg.ours_model(44, 3, SEED)
 history = train_elbo(model, train, val, elbo_cfg, progress=False)

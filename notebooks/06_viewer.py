@@ -105,7 +105,7 @@ if policy is None:
     rcfg = ReproduceConfig.preset(quick=False, data_episodes=None)  # as notebook 04: on the standard data
     seed0 = rcfg.seeds[0]
     if SMOKE:
-        rcfg = dataclasses.replace(rcfg, hidden_dim=32, elbo=dataclasses.replace(rcfg.elbo, epochs=2))
+        rcfg = dataclasses.replace(rcfg, hidden_dim=32, elbo=dataclasses.replace(rcfg.elbo, epochs=2), ours_epochs=2)
     model = rcfg.ours_model(44, 3, seed0)
     train_elbo(model, train, val, rcfg.ours_elbo(seed0, "stirrer"), progress=False)
     q, _ = train_q(model, train, explore=True, progress=False,

@@ -43,7 +43,7 @@ class ReproduceConfig:
     for seed 0 when None), splits, models and evaluation episodes. Tables report the mean, std and
     minimum across seeds."""
     quick: bool = False
-    """Small budgets (about 9.5 min of CPU, 5 min on 2 idle cores), still 500 evaluation episodes per cell."""
+    """Small budgets (about 10 min of CPU, 5 min on 2 idle cores), still 500 evaluation episodes per cell."""
     knobs: tuple[str, ...] = KNOBS
     """Knobs to run."""
     episodes: int = 1000
