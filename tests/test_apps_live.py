@@ -218,6 +218,9 @@ def check_widths(browser: Chromium, cell: str) -> None:
     failed = [e for e in browser.errors() if "[anywidget]" in e or "[haptic_click]" in e]
     assert not failed, f"widget models failed in the page: {failed}"
     assert fitted, f"figures not as wide as their place in the output: {browser.evaluate(f'hc.widths({js(cell)})')}"
+    # what each view's width observer refits with: plotly sets it for a responsive figure
+    handlers = "[...document.querySelectorAll('.js-plotly-plot')].map((g) => typeof g._responsiveChartHandler)"
+    assert set(browser.evaluate(handlers)) == {"function"}
 
 
 def drag_slider(browser: Chromium, cell: str, label: str, dx: float) -> None:

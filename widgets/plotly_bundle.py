@@ -17,7 +17,9 @@ order, and handed to plotly's ``initialize`` when it runs; views wait for it and
 are plotly's own views. The traits, the messages in both directions and the Python
 API are those of ``go.FigureWidget``. Each view also watches its own width (a
 ``ResizeObserver``) and refits its figure when JupyterLab lays the output out or
-the panel changes width, with plotly's own handler of ``config.responsive``.
+the panel changes width, with plotly's own handler of ``config.responsive``; a
+width seen before plotly has drawn the graph (no handler yet) is tried again every
+250 ms for up to 30 s, not dropped.
 """
 
 from __future__ import annotations
@@ -57,13 +59,19 @@ async function importBundle(model) {
 }
 
 const WIDTHS = new WeakMap();  // view element -> the width its figure was last fitted to
+const RETRY_MS = 250, RETRIES = 120;  // a view laid out before plotly drew its graph: tried again for 30 s
 
-function followWidth(el) {
+function followWidth(el, tries = RETRIES) {
   // a new width (not 0: not laid out yet): plotly's own responsive handler refits the figure
   const width = Math.round(el.getBoundingClientRect().width);
   if (!width || WIDTHS.get(el) === width) return;
+  const graph = el.querySelector(".js-plotly-plot");
+  if (!graph?._responsiveChartHandler) {  // not drawn yet: this width is still to fit
+    if (tries > 0) setTimeout(() => followWidth(el, tries - 1), RETRY_MS);
+    return;
+  }
   WIDTHS.set(el, width);
-  el.querySelector(".js-plotly-plot")?._responsiveChartHandler?.();
+  graph._responsiveChartHandler();
 }
 
 export default () => {
