@@ -31,7 +31,8 @@
 # the latent states look like). It trains one model as `haptic-click reproduce`
 # does for "ours" (free nats 3, identity-initialised transition, its full
 # budget: 16 epochs at a batch of 16 on the standard data) and two
-# Q-networks: a few minutes on a CPU. With the environment variable `CI` set (the tests) a couple of epochs
+# Q-networks: about two minutes on a CPU (1 min 49 s here, 79 s of it the
+# model). With the environment variable `CI` set (the tests) a couple of epochs
 # and iterations on a few episodes.
 
 # %%
