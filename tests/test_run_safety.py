@@ -507,7 +507,7 @@ from haptic_click.cli import app
 assert "torch" not in sys.modules
 what = sys.argv[1]
 if what == "term":
-    signal.signal(signal.SIGTERM, app._on_sigterm)  # as main() sets it
+    signal.signal(signal.SIGTERM, app.on_signal)  # as main() sets it
 if what == "ignored":
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # a runner in the background
 sig = signal.SIGTERM if what == "term" else signal.SIGINT
@@ -535,6 +535,38 @@ def test_a_signal_while_torch_loads_acts_once_it_is_in(what, said):
         preexec_fn=_default_sigint,
     )  # fmt: skip
     assert proc.returncode == 0 and proc.stdout.strip() == said, (proc.returncode, proc.stdout, proc.stderr[-2000:])
+
+
+INSIDE_IMPORTLIB = r"""
+import signal, time, types
+from haptic_click.cli import app
+signal.signal(signal.SIGINT, app.on_signal)  # as main() sets it
+signal.signal(signal.SIGTERM, app.on_signal)
+inside = types.SimpleNamespace(f_code=types.SimpleNamespace(co_filename="<frozen importlib._bootstrap>"))
+outside = types.SimpleNamespace(f_code=types.SimpleNamespace(co_filename=app.__file__))
+for sig, raised in ((signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, app.Terminated)):
+    try:
+        app.on_signal(sig, outside)
+    except raised:
+        print("raised at once", sig.name)
+    try:
+        app.on_signal(sig, inside)  # where a raise would be dropped: sent again instead
+        print("held", sig.name)
+        time.sleep(10)
+    except raised:
+        print("raised again", sig.name)
+"""
+
+
+def test_a_signal_inside_importlib_is_sent_again_not_dropped():
+    """A Ctrl-C raised inside a module lock's weakref callback was printed as "Exception ignored" and
+    dropped (`train` then finished with status 0): inside importlib the handler sends it again."""
+    proc = subprocess.run(
+        [sys.executable, "-c", INSIDE_IMPORTLIB], capture_output=True, text=True, env=ENV, timeout=120,
+        preexec_fn=_default_sigint,
+    )  # fmt: skip
+    said = [f"{w} {s}" for s in ("SIGINT", "SIGTERM") for w in ("raised at once", "held", "raised again")]
+    assert proc.returncode == 0 and proc.stdout.split("\n")[:-1] == said, (proc.stdout, proc.stderr[-2000:])
 
 
 def test_ctrl_c_while_starting_up_is_one_line(tmp_path):

@@ -146,8 +146,28 @@ class Terminated(BaseException):
     """SIGTERM, raised like KeyboardInterrupt so that every ``finally`` (temp files, locks) runs."""
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
+RESEND_S = 0.05
+"""How soon a signal that landed inside importlib's own code is delivered again (`on_signal`)."""
+
+
+def on_signal(signum, frame):
+    """Ctrl-C and SIGTERM as `KeyboardInterrupt` and `Terminated`, raised where the main thread is.
+
+    Raised inside importlib's bootstrap (a module lock's weakref callback, say) the exception is
+    printed as "Exception ignored" and dropped, and the command would run on as if never signalled
+    (seen once in CI: ``train`` finished with status 0 after a Ctrl-C). There the signal is sent
+    again `RESEND_S` later instead, when the main thread is elsewhere.
+    """
+    import os
+    import signal
+    import threading
+
+    if frame is not None and frame.f_code.co_filename.startswith("<frozen importlib"):
+        timer = threading.Timer(RESEND_S, os.kill, (os.getpid(), signum))
+        timer.daemon = True
+        timer.start()
+        return
+    raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
 
 
 def _message(err: BaseException) -> str:
@@ -221,7 +241,11 @@ def main(argv: list[str] | None = None) -> int:
     import threading
 
     in_main = threading.current_thread() is threading.main_thread()  # signals can only be set there
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
+    previous = signal.signal(signal.SIGTERM, on_signal) if in_main else None
+    # Ctrl-C too, unless it is ignored (a runner in the background) or someone else's
+    own_int = in_main and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    if own_int:
+        signal.signal(signal.SIGINT, on_signal)
     command = "?"
     try:
         parser = build_parser()
@@ -248,6 +272,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if in_main:
             signal.signal(signal.SIGTERM, previous)
+        if own_int:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
     return 0
 
 
