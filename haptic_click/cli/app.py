@@ -241,11 +241,11 @@ def main(argv: list[str] | None = None) -> int:
     import threading
 
     in_main = threading.current_thread() is threading.main_thread()  # signals can only be set there
-    previous = signal.signal(signal.SIGTERM, on_signal) if in_main else None
-    # Ctrl-C too, unless it is ignored (a runner in the background) or someone else's
-    own_int = in_main and signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    if own_int:
-        signal.signal(signal.SIGINT, on_signal)
+    # SIGTERM, and Ctrl-C unless it is ignored (a runner in the background) or someone else's
+    ours = [signal.SIGTERM]
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        ours.append(signal.SIGINT)
+    previous = {s: signal.signal(s, on_signal) for s in ours} if in_main else {}
     command = "?"
     try:
         parser = build_parser()
@@ -270,10 +270,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"haptic-click {command}: terminated", file=sys.stderr)
         return 143
     finally:
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
-        if own_int:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return 0
 
 
