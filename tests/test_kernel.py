@@ -261,3 +261,26 @@ def test_reused_step_arrays_give_the_same_episodes():
     env.reset(seed=0)
     env.step(0)
     assert env.sim.reuse_arrays and env.sim._truth_tables[0] is env.sim._step_arrays[0]
+
+
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_a_copied_simulator_continues_the_same_episodes(kernel):
+    """`copy.deepcopy` of a running `BatchSim` is the whole state: stepped with the same actions, the
+    copy gives the original's frames, labels and truth (what `bench/forecast_ceiling.py` relies on)."""
+    import copy
+
+    sim = BatchSim("fan", episode_seeds(3, "tune", 0, 6), kernel=kernel)
+    ctrl = ChanceController("fan", episode_seeds(3, "controller", 0, 6))
+    obs = sim.reset()
+    ctrl.reset(sim.n)
+    for _ in range(25):
+        obs, *_ = sim.step(ctrl.act(obs))
+    twin = copy.deepcopy(sim)
+    for _ in range(40):
+        a = ctrl.act(obs)
+        mine, theirs = sim.step(a), twin.step(a.copy())
+        for x, y in zip(mine, theirs):
+            np.testing.assert_array_equal(x, y)
+        for k in TRUTH_STEP_KEYS:
+            np.testing.assert_array_equal(sim.truth[k], twin.truth[k])
+        obs = mine[0]
