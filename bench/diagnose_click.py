@@ -17,7 +17,9 @@ fresh episodes of the "tune" stream (never the ones `reproduce` reports):
   never used by the dataset or the tune stream): what more data would allow.
 
 Each detector stops where its probability first exceeds 0.5, 0.8 and 0.95 (all reported: one false
-alarm ends an episode, so the best threshold is above 0.5).
+alarm ends an episode, so the best threshold is above 0.5). Every row also gives its stop's delay
+after the click (mean and std over the episodes that clicked, as `reproduce`'s stop delays): how
+soon the frames let a detector told the click in training be sure of it.
 
 The gap between `ours` and the probes is Q-learning's; the gap between the probes and the GRU is
 the representation's. Prints a table and writes JSON (`--out`); asserts nothing.
@@ -179,7 +181,8 @@ def diagnose(run: Path, knob: str, seed: int, episodes: int, gru_hidden: int = 6
     for name, (features, reset, prob) in detectors.items():
         for threshold in THRESHOLDS:  # a stop needs confidence: the first false alarm ends the episode
             rows[f"{name}, p > {threshold}"] = score(ScorePolicy(features, reset, prob, hold, threshold))
-    return {name: {"rate": r["rate"], "ci95": r["ci95"], "failures": r["failures"]} for name, r in rows.items()}
+    keep = ("rate", "ci95", "failures", "timing")  # timing: the stop's delay after the click (s)
+    return {name: {k: r[k] for k in keep} for name, r in rows.items()}
 
 
 GRU_DATA_SEED = 900_000
@@ -208,7 +211,8 @@ def main() -> None:
         for name, r in out[knob].items():
             print(
                 f"{knob:8s} {name:52s} {100 * r['rate']:5.1f} %  [{100 * r['ci95'][0]:.1f}, "
-                f"{100 * r['ci95'][1]:.1f}]  {r['failures']}",
+                f"{100 * r['ci95'][1]:.1f}]  stop {r['timing']['mean_s']:.3f} ± {r['timing']['std_s']:.3f} s after "
+                f"the click  {r['failures']}",
                 flush=True,
             )
     atomic_write_text(
