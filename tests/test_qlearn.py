@@ -29,6 +29,7 @@ from haptic_click.learn.qlearn import (
     allowed_actions,
     bellman_targets,
     explore_transitions,
+    failed_stop_starts,
     load_q,
     recorded_transitions,
     take_rows,
@@ -606,6 +607,26 @@ def test_explore_from_all_sequences_and_the_checks_of_the_options():
     for field, value in (("explore_from", "failures"), ("imagined_reward", "oracle")):
         with pytest.raises(ValueError, match=field):
             dataclasses.replace(QConfig(), **{field: value}).validate()
+
+
+def test_failed_stops_are_the_turning_steps_before_a_stop_that_failed_after_it():
+    """`explore_from="failed_stops"` starts only where a stop is known from the rewards to fail."""
+    actions = [[0, 1, 1, 1, 2, 2], [0, 1, 1, 1, 2, 2, 2], [0, 1, 1, 1], [0, 1, 1, 2, 2]]
+    rewards = [[0, 0, 0, 0, 0, 1], [0, 0, 0, 0, 0, 0, -1], [0, 0, 0, -1], [0, 0, 0, -1, -1]]
+    # a success; a stop that failed after it (too soon); a failure while turning; a failure at the stop
+    data = HapticDataset.from_arrays(
+        [np.zeros((len(a), D), np.float32) for a in actions],
+        [np.array(a) for a in actions],
+        [np.array(r) for r in rewards],
+        success=np.array([True, False, False, False]),
+        n_actions=A,
+    )
+    d_gt, _ = recorded_transitions(index_states(data), data)
+    starts = failed_stop_starts(data)
+    assert starts.shape == (len(d_gt),)
+    assert d_gt.s[starts].tolist() == [[1.0, 1.0], [1.0, 2.0]]  # (sequence, step): a_t = a_t+1 = rotate
+    hist = train_q(StubRep(), data, config=QConfig(iterations=1, explore_from="failed_stops"), progress=False)[1]
+    assert hist["n_explore"][0] == 2
 
 
 # -- ensembles -----------------------------------------------------------------------------------

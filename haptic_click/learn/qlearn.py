@@ -41,6 +41,7 @@ from .transitions import (  # noqa: F401  (bellman_targets re-exported)
     allowed_actions,
     bellman_targets,
     explore_transitions,
+    failed_stop_starts,
     recorded_transitions,
     take_rows,
     td_targets,
@@ -81,7 +82,10 @@ class QConfig:
     """D_gt states are reparameterised samples (the paper); False uses the posterior means,
     which is what the closed-loop policy acts on."""
     explore_from: str = "success"
-    """Sequences D_explore starts from: "success" (the paper) or "all"."""
+    """Where D_explore starts: "success" (the states of successful sequences, the paper), "all"
+    (every sequence's) or "failed_stops" (`transitions.failed_stop_starts`: the turning steps
+    before a stop that failed, where stopping earlier would have failed too; no successful
+    sequence's stop is labelled -1)."""
     imagined_reward: str = "penalty"
     """Reward of an explored action that differs from the recorded one: "penalty" (the paper's
     -1) or "model" (the representation's own reward head at the imagined next state,
@@ -119,8 +123,10 @@ class QConfig:
             raise ValueError(f"QConfig.epsilon must be in [0, 1], got {self.epsilon}")
         if not (self.lr > 0.0 and math.isfinite(self.lr)):
             raise ValueError(f"QConfig.lr must be a positive finite number, got {self.lr}")
-        if self.explore_from not in ("success", "all"):
-            raise ValueError(f"QConfig.explore_from must be 'success' or 'all', got {self.explore_from!r}")
+        if self.explore_from not in ("success", "all", "failed_stops"):
+            raise ValueError(
+                f"QConfig.explore_from must be 'success', 'all' or 'failed_stops', got {self.explore_from!r}"
+            )
         if self.ensemble_training not in ("independent", "joint"):
             raise ValueError(
                 f"QConfig.ensemble_training must be 'independent' or 'joint', got {self.ensemble_training!r}"
@@ -241,6 +247,8 @@ def train_q(
             d_gt, from_success = recorded_transitions(states, dataset)
             if cfg.explore_from == "all":
                 from_success = torch.ones_like(from_success)
+            elif cfg.explore_from == "failed_stops":
+                from_success = failed_stop_starts(dataset)
         parts = [d_gt]
         if cfg.explore:
             parts.append(

@@ -93,6 +93,28 @@ def recorded_transitions(states: torch.Tensor, data: HapticDataset) -> tuple[Tra
     return tr, pick(succ)
 
 
+def failed_stop_starts(data: HapticDataset) -> torch.Tensor:
+    """[M] bool over `recorded_transitions`' transitions: where a stop would have failed, read from the rewards.
+
+    A sequence whose first -1 comes after its stop frame failed because of the stop (it stopped
+    too soon; a failure while turning, too far, is marked at or before the stop). The knob turns
+    one way, so any earlier stop of that sequence would have failed too: its transitions in the
+    phase before the stop (``a_t = a_{t+1} = `` the stop's phase minus one), before the stop, are
+    where exploring the stop has a known outcome, -1. No stop of a successful sequence is labelled.
+    """
+    n, t = data.actions.shape
+    stop = data.n_actions - 1
+    stopped = (data.actions == stop) & data.mask
+    first_stop = np.where(stopped.any(1), stopped.argmax(1), t)
+    negative = (data.rewards < 0) & data.mask
+    first_neg = np.where(negative.any(1), negative.argmax(1), t)
+    failed_by_stop = (first_stop < t) & (first_neg > first_stop) & (first_neg < t)
+    steps = np.arange(t - 1)[None, :]
+    before = (steps + 1 < first_stop[:, None]) & (data.actions[:, :-1] == stop - 1) & (data.actions[:, 1:] == stop - 1)
+    valid = steps < (data.lengths[:, None] - 1)
+    return torch.as_tensor((before & failed_by_stop[:, None])[valid])
+
+
 def allowed_actions(phase: torch.Tensor, n_actions: int, forward_only: bool = True) -> torch.Tensor:
     """[..., A] bool: the actions distinct in a state whose current phase is `phase` [...]."""
     a = torch.arange(n_actions)
