@@ -31,6 +31,7 @@ from haptic_click.learn.qlearn import (
     explore_transitions,
     failed_stop_starts,
     load_q,
+    near_successful_stops,
     recorded_transitions,
     take_rows,
     save_q,
@@ -627,6 +628,12 @@ def test_failed_stops_are_the_turning_steps_before_a_stop_that_failed_after_it()
     assert d_gt.s[starts].tolist() == [[1.0, 1.0], [1.0, 2.0]]  # (sequence, step): a_t = a_t+1 = rotate
     hist = train_q(StubRep(), data, config=QConfig(iterations=1, explore_from="failed_stops"), progress=False)[1]
     assert hist["n_explore"][0] == 2
+    # explore_margin: the success's last 2 turning steps before its stop (frame 4) are left out
+    assert d_gt.s[near_successful_stops(data, 2)].tolist() == [[0.0, 1.0], [0.0, 2.0]]
+    hist = train_q(StubRep(), data, config=QConfig(iterations=1, explore_margin=2), progress=False)[1]
+    assert hist["n_explore"][0] == len(actions[0]) - 1 - 2
+    with pytest.raises(ValueError, match="explore_margin"):
+        QConfig(explore_margin=-1).validate()
 
 
 # -- ensembles -----------------------------------------------------------------------------------

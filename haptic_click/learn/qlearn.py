@@ -42,6 +42,7 @@ from .transitions import (  # noqa: F401  (bellman_targets re-exported)
     bellman_targets,
     explore_transitions,
     failed_stop_starts,
+    near_successful_stops,
     recorded_transitions,
     take_rows,
     td_targets,
@@ -86,6 +87,11 @@ class QConfig:
     (every sequence's) or "failed_stops" (`transitions.failed_stop_starts`: the turning steps
     before a stop that failed, where stopping earlier would have failed too; no successful
     sequence's stop is labelled -1)."""
+    explore_margin: int = 0
+    """Leave out of D_explore's starts the last `explore_margin` steps before every successful
+    sequence's stop (`transitions.near_successful_stops`): stopping 1 to `explore_margin` steps
+    earlier than a stop that succeeded may have succeeded too, and the -1 the paper gives it makes
+    the policy stop late. 0 = the paper."""
     imagined_reward: str = "penalty"
     """Reward of an explored action that differs from the recorded one: "penalty" (the paper's
     -1) or "model" (the representation's own reward head at the imagined next state,
@@ -123,6 +129,8 @@ class QConfig:
             raise ValueError(f"QConfig.epsilon must be in [0, 1], got {self.epsilon}")
         if not (self.lr > 0.0 and math.isfinite(self.lr)):
             raise ValueError(f"QConfig.lr must be a positive finite number, got {self.lr}")
+        if isinstance(self.explore_margin, bool) or self.explore_margin < 0:
+            raise ValueError(f"QConfig.explore_margin must be an integer >= 0, got {self.explore_margin!r}")
         if self.explore_from not in ("success", "all", "failed_stops"):
             raise ValueError(
                 f"QConfig.explore_from must be 'success', 'all' or 'failed_stops', got {self.explore_from!r}"
@@ -249,6 +257,8 @@ def train_q(
                 from_success = torch.ones_like(from_success)
             elif cfg.explore_from == "failed_stops":
                 from_success = failed_stop_starts(dataset)
+            if cfg.explore_margin:
+                from_success = from_success & ~near_successful_stops(dataset, cfg.explore_margin)
         parts = [d_gt]
         if cfg.explore:
             parts.append(

@@ -115,6 +115,21 @@ def failed_stop_starts(data: HapticDataset) -> torch.Tensor:
     return torch.as_tensor((before & failed_by_stop[:, None])[valid])
 
 
+def near_successful_stops(data: HapticDataset, margin: int) -> torch.Tensor:
+    """[M] bool over `recorded_transitions`' transitions: the last `margin` steps before a successful stop.
+
+    Stopping there instead, 1 to `margin` steps earlier than a stop that succeeded, may well have
+    succeeded too (the click can have come already); the paper's exploration marks it -1.
+    """
+    n, t = data.actions.shape
+    stopped = (data.actions == data.n_actions - 1) & data.mask
+    first_stop = np.where(stopped.any(1) & data.success, stopped.argmax(1), -1)
+    earlier = first_stop[:, None] - (np.arange(t - 1)[None, :] + 1)  # steps a stop at t + 1 comes earlier
+    near = (first_stop[:, None] >= 0) & (earlier >= 1) & (earlier <= margin)
+    valid = np.arange(t - 1)[None, :] < (data.lengths[:, None] - 1)
+    return torch.as_tensor(near[valid])
+
+
 def allowed_actions(phase: torch.Tensor, n_actions: int, forward_only: bool = True) -> torch.Tensor:
     """[..., A] bool: the actions distinct in a state whose current phase is `phase` [...]."""
     a = torch.arange(n_actions)
