@@ -181,6 +181,16 @@ for h in (1, 5, 10):
 # varies from step to step. The full comparison over the three knobs, with
 # full training budgets, is `haptic-click reproduce` (notebook 05).
 #
+# How low could the error go? The simulator's physics is deterministic once an
+# episode is drawn, and only the sensor adds noise afterwards; a forecaster
+# handed the simulator's whole state (which no model here may read) errs by
+# about 0.16 at 1, 5 and 10 steps alike on every knob, against persistence's
+# 0.27 / 0.46 / 0.69 on the stirrer (`python bench/forecast_ceiling.py`, which
+# copies the simulator at every step and averages its continuations). So the
+# growth of every error above with the horizon is not noise: it is what the
+# frames so far do not tell of the knob's state — where its click is, how fast
+# the wrist turns — which is the partial observability this package is about.
+#
 # ## 6. Saving and loading
 #
 # A checkpoint carries the weights, the constructor config, the dimensions
