@@ -344,6 +344,7 @@ def test_qlearn_trains_reproduces_q_settings_by_default(q_run):
     q = json.loads((q_run[0] / "run.json").read_text())["q"]
     want = ReproduceConfig().q
     assert (q["gamma"], q["ensemble"], q["deviation_done"]) == (want.gamma, want.ensemble, want.deviation_done)
+    assert (q["explore_from"], q["explore_margin"]) == (want.explore_from, want.explore_margin)
     assert q["iterations"] == 2 and q["explore"] is True
     assert isinstance(q["hold_steps"], int) and q["hold_steps"] >= 0
 
@@ -357,6 +358,7 @@ def test_qlearn_paper_is_algorithm_1_as_written(run_dir, tmp_path, capsys):
     q = json.loads((run / "run.json").read_text())["q"]
     paper = QConfig()
     assert (q["gamma"], q["ensemble"], q["deviation_done"]) == (paper.gamma, 1, False)
+    assert (q["explore_from"], q["explore_margin"]) == ("success", 0)
     assert q["hold_steps"] is None
 
 

@@ -634,6 +634,10 @@ def test_failed_stops_are_the_turning_steps_before_a_stop_that_failed_after_it()
     assert hist["n_explore"][0] == len(actions[0]) - 1 - 2
     with pytest.raises(ValueError, match="explore_margin"):
         QConfig(explore_margin=-1).validate()
+    # both: the success's turning steps but the last 2, and the failed stop's two
+    both = QConfig(iterations=1, explore_from="success+failed_stops", explore_margin=2)
+    hist = train_q(StubRep(), data, config=both, progress=False)[1]
+    assert hist["n_explore"][0] == len(actions[0]) - 1 - 2 + 2
 
 
 # -- ensembles -----------------------------------------------------------------------------------

@@ -53,6 +53,10 @@ MEAN_Q_TRANSITIONS = 2048
 """`train_q`'s history reads ``mean_q`` from every k-th recorded transition, k = ``len(D_gt) // this``."""
 
 
+EXPLORE_FROM = ("success", "all", "failed_stops", "success+failed_stops")
+"""`QConfig.explore_from`'s choices."""
+
+
 @dataclass
 class QConfig:
     """Settings of `train_q` (Algorithm 1)."""
@@ -84,9 +88,9 @@ class QConfig:
     which is what the closed-loop policy acts on."""
     explore_from: str = "success"
     """Where D_explore starts: "success" (the states of successful sequences, the paper), "all"
-    (every sequence's) or "failed_stops" (`transitions.failed_stop_starts`: the turning steps
+    (every sequence's), "failed_stops" (`transitions.failed_stop_starts`: the turning steps
     before a stop that failed, where stopping earlier would have failed too; no successful
-    sequence's stop is labelled -1)."""
+    sequence's stop is labelled -1) or "success+failed_stops" (both)."""
     explore_margin: int = 0
     """Leave out of D_explore's starts the last `explore_margin` steps before every successful
     sequence's stop (`transitions.near_successful_stops`): stopping 1 to `explore_margin` steps
@@ -131,9 +135,9 @@ class QConfig:
             raise ValueError(f"QConfig.lr must be a positive finite number, got {self.lr}")
         if isinstance(self.explore_margin, bool) or self.explore_margin < 0:
             raise ValueError(f"QConfig.explore_margin must be an integer >= 0, got {self.explore_margin!r}")
-        if self.explore_from not in ("success", "all", "failed_stops"):
+        if self.explore_from not in EXPLORE_FROM:
             raise ValueError(
-                f"QConfig.explore_from must be 'success', 'all' or 'failed_stops', got {self.explore_from!r}"
+                f"QConfig.explore_from must be one of {', '.join(map(repr, EXPLORE_FROM))}, got {self.explore_from!r}"
             )
         if self.ensemble_training not in ("independent", "joint"):
             raise ValueError(
@@ -257,6 +261,8 @@ def train_q(
                 from_success = torch.ones_like(from_success)
             elif cfg.explore_from == "failed_stops":
                 from_success = failed_stop_starts(dataset)
+            elif cfg.explore_from == "success+failed_stops":
+                from_success = from_success | failed_stop_starts(dataset)
             if cfg.explore_margin:
                 from_success = from_success & ~near_successful_stops(dataset, cfg.explore_margin)
         parts = [d_gt]

@@ -129,7 +129,14 @@ class ReproduceConfig:
     """Random start times per sequence of ours' multi-step loss (`ELBOConfig.overshooting_starts`;
     None = every start: 2-4x the training time of 8, and no better on the seed-0 ablation)."""
     q: QConfig = field(
-        default_factory=lambda: QConfig(gamma=0.98, ensemble=5, ensemble_training="joint", deviation_done=True)
+        default_factory=lambda: QConfig(
+            gamma=0.98,
+            ensemble=5,
+            ensemble_training="joint",
+            deviation_done=True,
+            explore_from="success+failed_stops",
+            explore_margin=2,
+        )
     )
     """Q-learning of ours and of the learned baselines (`ours_no_explore`: the same, without
     exploration): Algorithm 1 with gamma 0.98 (chosen by `bench/ablation_control.py`: 0.9 makes
@@ -138,7 +145,13 @@ class ReproduceConfig:
     before the click look good; `bench/ablation_quick.py`: fan seed 1 44.5 -> 100 %), five
     Q-networks averaged (one network's success swings by tens of points with its seed: 46.5-99.5 %
     on one fan run), trained jointly (`QConfig.ensemble_training`: about half the time of five
-    separate runs, and as good on the fan model measured; `bench/ablation_q_seeds.py`)."""
+    separate runs, and as good on the fan model measured; `bench/ablation_q_seeds.py`), exploring
+    from the successful sequences but their last 2 steps before the stop (`QConfig.explore_margin`:
+    the paper marks those earlier stops -1 though they may have succeeded, which made the policy
+    stop late) and from the turning steps before every stop that the rewards show failed
+    (`explore_from="success+failed_stops"`: every earlier stop of such a sequence would have failed
+    too); on the "tune" stream the stops came 0.02 s earlier on the stirrer, 0.01 on the speaker
+    and 0.02 on the fan at the same or better success (`bench/results/ablation_explore_margin.json`)."""
     q_paper: QConfig = field(default_factory=QConfig)
     """Q-learning of `ours_paper`: the paper's Algorithm 1 as written."""
     fixed_hold: bool = True
