@@ -46,6 +46,7 @@ import haptic_click as hc
 from haptic_click.models.base import seeded_init
 from haptic_click.learn.qlearn import (QNetwork, allowed_actions, bellman_targets, explore_transitions,
                                  recorded_transitions, train_q)
+from haptic_click.learn.transitions import failed_stop_starts, near_successful_stops
 from haptic_click.reproduce import ReproduceConfig
 from haptic_click.learn.train import train_elbo
 from haptic_click.widgets import control_figures, figures
@@ -159,6 +160,29 @@ control_figures.transition_mix_figure({"D_gt": d_gt, "D_explore (iteration 0)": 
 # successful rotation, or rotating on once it had stopped — which `D_gt`
 # never shows. The greedy part follows the current Q, so the mix changes as
 # Q learns (the last figure of section 5 shows it at the end of training).
+#
+# That −1 is not always right. A stop one or two steps before a stop that
+# succeeded often comes after the click too, and would have succeeded; the
+# paper's exploration marks it a failure, and the policy learns to wait.
+# `reproduce` therefore starts `D_explore` from a slightly different set
+# (`QConfig(explore_from="success+failed_stops", explore_margin=2)`): the
+# successful sequences *without* their last 2 steps before the stop, plus the
+# turning steps before every stop that the rewards show failed (the sequence
+# went −1 only after it stopped: it stopped too soon, so any earlier stop
+# would have been too soon as well). Both sets are read off the recorded
+# actions and rewards alone:
+
+# %%
+near = near_successful_stops(train, rcfg.q.explore_margin)
+failed = failed_stop_starts(train)
+starts = (from_success & ~near) | failed
+print(f"starts of D_explore: {int(from_success.sum())} in the paper; reproduce drops {int(near.sum())} "
+      f"(the last {rcfg.q.explore_margin} steps before each successful stop) and adds {int(failed.sum())} "
+      f"(before the failed stops): {int(starts.sum())}")
+
+# %% [markdown]
+# On the "tune" stream this brought the stops forward on every knob at the
+# same or better success (the Concepts page on Q-learning has the table).
 #
 # The imagined next states are only as good as the learned transition. A
 # quick check on the recorded transitions (posterior means this time):
