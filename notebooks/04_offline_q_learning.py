@@ -46,7 +46,7 @@ import haptic_click as hc
 from haptic_click.models.base import seeded_init
 from haptic_click.learn.qlearn import (QNetwork, allowed_actions, bellman_targets, explore_transitions,
                                  recorded_transitions, train_q)
-from haptic_click.learn.transitions import failed_stop_starts, near_successful_stops
+from haptic_click.learn.transitions import explore_starts, failed_stop_starts, near_successful_stops
 from haptic_click.reproduce import ReproduceConfig
 from haptic_click.learn.train import train_elbo
 from haptic_click.widgets import control_figures, figures
@@ -175,7 +175,7 @@ control_figures.transition_mix_figure({"D_gt": d_gt, "D_explore (iteration 0)": 
 # %%
 near = near_successful_stops(train, rcfg.q.explore_margin)
 failed = failed_stop_starts(train)
-starts = (from_success & ~near) | failed
+starts = explore_starts(train, rcfg.q.explore_from, rcfg.q.explore_margin)  # what train_q starts from
 print(f"starts of D_explore: {int(from_success.sum())} in the paper; reproduce drops {int(near.sum())} "
       f"(the last {rcfg.q.explore_margin} steps before each successful stop) and adds {int(failed.sum())} "
       f"(before the failed stops): {int(starts.sum())}")

@@ -40,6 +40,7 @@ from .transitions import (  # noqa: F401  (bellman_targets re-exported)
     Transitions,
     allowed_actions,
     bellman_targets,
+    explore_starts,
     explore_transitions,
     failed_stop_starts,
     near_successful_stops,
@@ -249,35 +250,20 @@ def train_q(
     bar = tqdm(
         range(cfg.iterations), desc="Q-learning" + ("" if cfg.explore else " (no exploration)"), disable=not progress
     )
-    d_gt = from_success = None
+    d_gt = None
+    starts = explore_starts(dataset, cfg.explore_from, cfg.explore_margin)  # the sequences', once
     with torch.no_grad():
         draw_states = model.feature_sampler(obs, acts)  # the recognition runs once: only the samples change
     for it in bar:
         if it % cfg.resample_every == 0:
             with torch.no_grad():
                 states = draw_states(cfg.sample_states, gen)
-            d_gt, from_success = recorded_transitions(states, dataset)
-            if cfg.explore_from == "all":
-                from_success = torch.ones_like(from_success)
-            elif cfg.explore_from == "failed_stops":
-                from_success = failed_stop_starts(dataset)
-            elif cfg.explore_from == "success+failed_stops":
-                from_success = from_success | failed_stop_starts(dataset)
-            if cfg.explore_margin:
-                from_success = from_success & ~near_successful_stops(dataset, cfg.explore_margin)
+            d_gt, _ = recorded_transitions(states, dataset)
         parts = [d_gt]
         if cfg.explore:
             parts.append(
                 explore_transitions(
-                    model,
-                    q,
-                    d_gt,
-                    from_success,
-                    cfg.epsilon,
-                    gen,
-                    cfg.forward_only,
-                    cfg.imagined_reward,
-                    cfg.deviation_done,
+                    model, q, d_gt, starts, cfg.epsilon, gen, cfg.forward_only, cfg.imagined_reward, cfg.deviation_done
                 )
             )
         losses = []

@@ -76,7 +76,7 @@ def recorded_transitions(states: torch.Tensor, data: HapticDataset) -> tuple[Tra
         (transitions, success flag of each transition's sequence [M]).
     """
     n, t = data.actions.shape
-    valid = torch.as_tensor(np.arange(t - 1)[None, :] < (data.lengths[:, None] - 1))  # t+1 inside
+    valid = torch.as_tensor(_transition_rows(data))
     acts = torch.as_tensor(data.actions, dtype=torch.long)
     rews = torch.as_tensor(data.rewards.astype(np.float32))
     last = torch.as_tensor(np.arange(1, t)[None, :] == (data.lengths[:, None] - 1))
@@ -93,6 +93,18 @@ def recorded_transitions(states: torch.Tensor, data: HapticDataset) -> tuple[Tra
     return tr, pick(succ)
 
 
+def _transition_rows(data: HapticDataset) -> np.ndarray:
+    """[N, T-1] bool: step ``t`` of sequence ``i`` is a transition (``t + 1`` inside its length), the
+    rows `recorded_transitions` keeps, in its order when a ``[N, T-1]`` array is indexed with it."""
+    return np.arange(data.actions.shape[1] - 1)[None, :] < (data.lengths[:, None] - 1)
+
+
+def _first_stop(data: HapticDataset) -> np.ndarray:
+    """[N] the first frame executed in the last phase (the stop), ``T`` where a sequence never stops."""
+    stopped = (data.actions == data.n_actions - 1) & data.mask
+    return np.where(stopped.any(1), stopped.argmax(1), data.actions.shape[1])
+
+
 def failed_stop_starts(data: HapticDataset) -> torch.Tensor:
     """[M] bool over `recorded_transitions`' transitions: where a stop would have failed, read from the rewards.
 
@@ -102,17 +114,15 @@ def failed_stop_starts(data: HapticDataset) -> torch.Tensor:
     phase before the stop (``a_t = a_{t+1} = `` the stop's phase minus one), before the stop, are
     where exploring the stop has a known outcome, -1. No stop of a successful sequence is labelled.
     """
-    n, t = data.actions.shape
-    stop = data.n_actions - 1
-    stopped = (data.actions == stop) & data.mask
-    first_stop = np.where(stopped.any(1), stopped.argmax(1), t)
+    t = data.actions.shape[1]
+    first_stop = _first_stop(data)
     negative = (data.rewards < 0) & data.mask
     first_neg = np.where(negative.any(1), negative.argmax(1), t)
     failed_by_stop = (first_stop < t) & (first_neg > first_stop) & (first_neg < t)
-    steps = np.arange(t - 1)[None, :]
-    before = (steps + 1 < first_stop[:, None]) & (data.actions[:, :-1] == stop - 1) & (data.actions[:, 1:] == stop - 1)
-    valid = steps < (data.lengths[:, None] - 1)
-    return torch.as_tensor((before & failed_by_stop[:, None])[valid])
+    turning = data.n_actions - 2
+    before = (np.arange(t - 1)[None, :] + 1 < first_stop[:, None]) & (data.actions[:, :-1] == turning)
+    before &= data.actions[:, 1:] == turning
+    return torch.as_tensor((before & failed_by_stop[:, None])[_transition_rows(data)])
 
 
 def near_successful_stops(data: HapticDataset, margin: int) -> torch.Tensor:
@@ -121,13 +131,25 @@ def near_successful_stops(data: HapticDataset, margin: int) -> torch.Tensor:
     Stopping there instead, 1 to `margin` steps earlier than a stop that succeeded, may well have
     succeeded too (the click can have come already); the paper's exploration marks it -1.
     """
-    n, t = data.actions.shape
-    stopped = (data.actions == data.n_actions - 1) & data.mask
-    first_stop = np.where(stopped.any(1) & data.success, stopped.argmax(1), -1)
+    t = data.actions.shape[1]
+    first_stop = _first_stop(data)
     earlier = first_stop[:, None] - (np.arange(t - 1)[None, :] + 1)  # steps a stop at t + 1 comes earlier
-    near = (first_stop[:, None] >= 0) & (earlier >= 1) & (earlier <= margin)
-    valid = np.arange(t - 1)[None, :] < (data.lengths[:, None] - 1)
-    return torch.as_tensor(near[valid])
+    near = (data.success & (first_stop < t))[:, None] & (earlier >= 1) & (earlier <= margin)
+    return torch.as_tensor(near[_transition_rows(data)])
+
+
+def explore_starts(data: HapticDataset, explore_from: str = "success", margin: int = 0) -> torch.Tensor:
+    """[M] bool over `recorded_transitions`' transitions: where `D_explore` starts (`QConfig.explore_from`,
+    `QConfig.explore_margin`). It depends on the sequences only, not on their sampled states."""
+    rows = _transition_rows(data)
+    success = torch.as_tensor(np.broadcast_to(data.success[:, None], rows.shape)[rows])
+    starts = {
+        "success": lambda: success,
+        "all": lambda: torch.ones_like(success),
+        "failed_stops": lambda: failed_stop_starts(data),
+        "success+failed_stops": lambda: success | failed_stop_starts(data),
+    }[explore_from]()
+    return starts & ~near_successful_stops(data, margin) if margin else starts
 
 
 def allowed_actions(phase: torch.Tensor, n_actions: int, forward_only: bool = True) -> torch.Tensor:
