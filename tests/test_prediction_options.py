@@ -143,8 +143,35 @@ def test_sampled_overshooting_starts_estimate_the_full_sum_without_bias():
     assert torch.allclose(draws.mean(0), full, rtol=0.03)
 
 
+def test_overshooting_from_the_mean_scores_predicts_frames_whatever_the_sample():
+    """From the mean the k-step term is that of zero noise (`predict`'s rollout) for any noise; the
+    default starts from the sample the one-step terms read, so its term moves with the noise."""
+    batch = _batch(b=2, t=6)
+    m = _model(decoder_reads_frame=True)
+    noisy = torch.randn(2, 6, 4, generator=torch.Generator().manual_seed(5))
+
+    def term(start, noise):
+        cfg = hc.ELBOConfig(overshooting=3, overshooting_target="frame", overshooting_loss="l2", overshooting_from=start)
+        out = m.elbo(batch, options=cfg.loss_options(0), noise=noise)
+        return out["overshoot_loglik"], out["obs_loglik"]
+
+    with torch.no_grad():
+        exact, _ = term("sample", torch.zeros(2, 6, 4))
+        from_mean, obs_mean = term("mean", noisy)
+        from_sample, obs_sample = term("sample", noisy)
+    assert torch.equal(from_mean, exact)
+    assert not torch.allclose(from_sample, exact)
+    assert torch.equal(obs_mean, obs_sample)  # the one-step terms still read the sample
+    step = hc.ELBOConfig(overshooting=2, overshooting_from="mean").loss_options(0)
+    with torch.no_grad():
+        a = _model().elbo(batch, options=step, noise=noisy)["overshoot_loglik"]
+        b = _model().elbo(batch, options=step, noise=torch.zeros(2, 6, 4))["overshoot_loglik"]
+    assert torch.equal(a, b)  # the "step" target too
+
+
 def test_new_settings_are_validated():
     for bad in (
+        dict(overshooting_from="samples"),
         dict(overshooting_starts=0, overshooting_target="frame"),
         dict(overshooting_starts=4),  # the "step" target would ignore it
         dict(overshooting_target="frames"),

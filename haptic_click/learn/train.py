@@ -34,7 +34,7 @@ from ..data.dataset import HapticDataset
 from ..data.normalise import ScaleWarning, check_scale
 from ..models import Representation
 from ..models.base import batch_mask
-from ..models.elbo import OVERSHOOT_LOSSES, OVERSHOOT_TARGETS, ELBOOptions
+from ..models.elbo import OVERSHOOT_FROM, OVERSHOOT_LOSSES, OVERSHOOT_TARGETS, ELBOOptions
 
 OPTIMIZERS = ("adam", "adadelta")
 LR_SCHEDULES = ("constant", "cosine")
@@ -99,11 +99,16 @@ class ELBOConfig:
     overshooting_loss: str = "gaussian"
     """How the ``"frame"`` target is scored: ``"gaussian"`` (its log-density) or ``"l2"`` (the L2
     error of the predicted frame, in units of its predicted std: what Table I measures; its
-    minimiser is a median, so rare changes are not smeared over every step)."""
+    minimiser is a median, so rare changes are not smeared over every step), or ``"l2_flat"`` (the
+    L2 error in one unit per batch: every start weighs the same, as in Table I's mean)."""
     overshooting_starts: int | None = None
     """Roll the ``"frame"`` multi-step loss out from this many random start times per sequence and
     batch (an unbiased estimate of the sum over every start, at ``n / T`` of its cost); ``None`` =
     every start."""
+    overshooting_from: str = "sample"
+    """Where the multi-step rollouts start: ``"sample"`` the posterior sample the one-step terms
+    read (PlaNet's overshooting), ``"mean"`` the posterior mean, the state `predict` rolls out
+    (a rollout trained from noisy samples learns forecasts shrunk towards the average change)."""
     kl_balance: float = 0.0
     """KL balancing ``alpha`` (later work, DreamerV2; 0 = off): ``alpha`` of the transition KL
     trains the prior towards the posterior and is never clamped by `free_nats`, ``1 - alpha``
@@ -159,6 +164,8 @@ class ELBOConfig:
             )
         if self.overshooting_loss not in OVERSHOOT_LOSSES:
             raise ValueError(f"overshooting_loss must be one of {OVERSHOOT_LOSSES}, got {self.overshooting_loss!r}")
+        if self.overshooting_from not in OVERSHOOT_FROM:
+            raise ValueError(f"overshooting_from must be one of {OVERSHOOT_FROM}, got {self.overshooting_from!r}")
         if self.overshooting_starts is not None and self.overshooting_starts < 1:
             raise ValueError(f"overshooting_starts must be >= 1 or None, got {self.overshooting_starts}")
         if self.overshooting_starts is not None and self.overshooting_target != "frame":
@@ -197,6 +204,7 @@ class ELBOConfig:
             self.overshooting_target,
             self.overshooting_loss,
             self.overshooting_starts,
+            self.overshooting_from,
         )
 
 

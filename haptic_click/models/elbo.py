@@ -21,7 +21,8 @@ LogProbFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 DecoderFn = Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 
 OVERSHOOT_TARGETS = ("step", "frame")
-OVERSHOOT_LOSSES = ("gaussian", "l2")
+OVERSHOOT_LOSSES = ("gaussian", "l2", "l2_flat")
+OVERSHOOT_FROM = ("sample", "mean")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,11 +43,20 @@ class ELBOOptions(LossOptions):
     ``-sqrt(D) ||o_{t+k} - o_hat_{t+k}||_2 / sigma_k`` (``sigma_k`` the rms predicted std,
     without gradient): the L2 error Table I reports, whose minimiser is the conditional
     spatial median, so a change that comes on few steps (a sensor that holds its value
-    between updates) is predicted as none, as persistence does, not spread as a mean."""
+    between updates) is predicted as none, as persistence does, not spread as a mean;
+    ``"l2_flat"`` the same error in units of the batch's mean ``1 / sigma_k`` (over its valid
+    starts), so every start weighs the same, as in Table I's mean, where ``"l2"`` weighs down
+    the starts whose future the model deems uncertain."""
     overshoot_starts: int | None = None
     """Roll the ``"frame"`` overshooting out from this many start times per sequence, drawn
     uniformly without replacement each batch, and scale the sum by ``T / n`` (an unbiased
     estimate of the sum over every start at ``n / T`` of its cost); ``None`` = every start."""
+    overshoot_from: str = "sample"
+    """Where the k-step rollouts start: ``"sample"`` the reparameterised posterior sample
+    ``s_t`` the one-step terms read (the overshooting of PlaNet), ``"mean"`` the filtered
+    posterior mean, the state `predict` rolls out. A rollout trained from samples learns
+    ``E[o_{t+k} | s_t]`` for a noisy ``s_t``, which shrinks towards the average change as the
+    posterior widens; from the mean it learns the forecast `predict` makes."""
 
 
 def sequence_elbo(
@@ -117,11 +127,12 @@ def sequence_elbo(
         rew_ll = torch.zeros_like(obs_ll)
 
     target = getattr(opts, "overshoot_target", "step")
+    starts = q_mean if getattr(opts, "overshoot_from", "sample") == "mean" else states
     if target == "frame":
         if decoder is None:
             raise ValueError("overshoot_target='frame' needs the decoder")
         overshoot = _overshoot_frames(
-            states,
+            starts,
             obs if frames is None else frames,
             frames is not None,
             action_onehot,
@@ -132,7 +143,7 @@ def sequence_elbo(
             generator,
         )
     else:
-        overshoot = _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob, opts)
+        overshoot = _overshoot_loglik(starts, obs, action_onehot, mask, transition, obs_log_prob, opts)
     kl_trans = kl_steps.sum(1)
     elbo = obs_ll + rew_ll - kl_init - kl_trans
 
@@ -215,9 +226,14 @@ def _overshoot_frames(states, frames, is_delta, action_onehot, mask, transition,
         else:
             frame, var = mean, std * std
         target = at(o_pad, k)
-        if getattr(opts, "overshoot_loss", "gaussian") == "l2":
+        loss = getattr(opts, "overshoot_loss", "gaussian")
+        if loss in ("l2", "l2_flat"):
             err = torch.linalg.vector_norm(target - frame, dim=-1)
-            ll = -err * (d / var.expand_as(frame).sum(-1)).sqrt() * d**0.5
+            inv_rms = (d / var.expand_as(frame).sum(-1)).sqrt()  # 1 / the rms predicted std of each start
+            if loss == "l2_flat":  # one scale for the batch: every start weighs the same, as in Table I
+                valid_k = at(m_pad.unsqueeze(-1), k).squeeze(-1)
+                inv_rms = inv_rms[valid_k].mean() if bool(valid_k.any()) else inv_rms.new_ones(())
+            ll = -err * inv_rms * d**0.5
         else:
             ll = gaussian_log_prob(target, frame, var.sqrt())
         valid = at(m_pad.unsqueeze(-1), k).squeeze(-1)
