@@ -92,7 +92,7 @@ def test_kl_balance_trains_the_prior_under_free_nats_and_keeps_the_value():
     assert torch.allclose(plain, balanced)  # without free nats the value is the ELBO's; only gradients differ
 
 
-@pytest.mark.parametrize("loss_kind", ["gaussian", "l2"])
+@pytest.mark.parametrize("loss_kind", ["gaussian", "l2", "l2_flat"])
 def test_frame_overshooting_scores_the_frames_predict_gives(loss_kind):
     """With zero noise the k-step frames of the loss are `predict`'s, variances summed over steps."""
     from haptic_click.models.gaussian import gaussian_log_prob
@@ -112,9 +112,12 @@ def test_frame_overshooting_scores_the_frames_predict_gives(loss_kind):
             frame, var = frame + mean, var + std**2
             assert torch.allclose(frame[:, : 6 - k], pred[k][:, : 6 - k], atol=1e-5)
             target = obs[:, k:]
-            if loss_kind == "l2":
+            if loss_kind in ("l2", "l2_flat"):
                 err = torch.linalg.vector_norm(target - frame[:, : 6 - k], dim=-1)
-                ll = -err * (5 / var[:, : 6 - k].sum(-1)).sqrt() * 5**0.5
+                inv_rms = (5 / var[:, : 6 - k].sum(-1)).sqrt()
+                if loss_kind == "l2_flat":  # one unit for the batch: the mean over its valid starts
+                    inv_rms = inv_rms.mean()
+                ll = -err * inv_rms * 5**0.5
             else:
                 ll = gaussian_log_prob(target, frame[:, : 6 - k], var[:, : 6 - k].sqrt())
             want += ll.sum(1)
