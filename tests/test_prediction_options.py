@@ -154,7 +154,9 @@ def test_overshooting_from_the_mean_scores_predicts_frames_whatever_the_sample()
     noisy = torch.randn(2, 6, 4, generator=torch.Generator().manual_seed(5))
 
     def term(start, noise):
-        cfg = hc.ELBOConfig(overshooting=3, overshooting_target="frame", overshooting_loss="l2", overshooting_from=start)
+        cfg = hc.ELBOConfig(
+            overshooting=3, overshooting_target="frame", overshooting_loss="l2", overshooting_from=start
+        )
         out = m.elbo(batch, options=cfg.loss_options(0), noise=noise)
         return out["overshoot_loglik"], out["obs_loglik"]
 
