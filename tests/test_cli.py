@@ -774,17 +774,17 @@ def reproduce_configs(monkeypatch):
 
 def test_reproduce_data_episodes_sets_the_data_size(tmp_path, reproduce_configs, capsys):
     """``--data-episodes N`` hands `reproduce` the preset of ``data_episodes=N``: the epochs follow, so
-    the gradient steps stay those of 40 epochs (ours 16) over 200 + 200; nothing else changes."""
+    the gradient steps stay the quick preset's 20 epochs (ours 8) over 200 + 200; nothing else changes."""
     from haptic_click.reproduce import ReproduceConfig
 
     rc, _, err = in_process(["reproduce", "--quick", "--out", tmp_path / "r", "--data-episodes", 400], capsys)
     assert rc == 0, err
     (got,) = reproduce_configs
     assert got == ReproduceConfig.preset(True, data_episodes=400)
-    assert (got.data_episodes, got.elbo.epochs, got.ours_epochs) == (400, 20, 8)
+    assert (got.data_episodes, got.elbo.epochs, got.ours_epochs) == (400, 10, 4)
     base = ReproduceConfig.preset(True)
     assert got == dataclasses.replace(
-        base, data_episodes=400, elbo=dataclasses.replace(base.elbo, epochs=20), ours_epochs=8
+        base, data_episodes=400, elbo=dataclasses.replace(base.elbo, epochs=10), ours_epochs=4
     )
 
 

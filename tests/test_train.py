@@ -355,7 +355,11 @@ def test_preset_epochs_keep_the_gradient_steps_of_the_standard_data():
         cfg = ReproduceConfig.preset(False, data_episodes=n)
         assert (cfg.data_episodes, cfg.elbo.epochs, cfg.ours_epochs, cfg.ours_elbo(0).epochs) == (n, epochs, ours, ours)
     given = ReproduceConfig.preset(True, data_episodes=400, ours_epochs=7)  # an explicit override wins
-    assert given.ours_epochs == 7 and given.elbo.epochs == 20
+    assert given.ours_epochs == 7 and given.elbo.epochs == 10
+    quick = ReproduceConfig.preset(True)  # the quick preset: half the full run's steps, 50 Q iterations
+    assert (quick.elbo.epochs, quick.ours_epochs, quick.q.iterations, quick.q_paper.iterations) == (5, 2, 50, 50)
+    full = ReproduceConfig.preset(False)
+    assert dataclasses.replace(quick.q, iterations=full.q.iterations) == full.q  # otherwise the full run's Q
 
 
 def test_gain_jitter_multiplies_each_sequence_and_channel_by_one_gain_in_range():

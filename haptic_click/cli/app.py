@@ -104,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--force", action="store_true")
     q.add_argument("--quiet", action="store_true")
     r = sub.add_parser("reproduce", help="train and evaluate every row of Tables I and II")
-    r.add_argument("--quick", action="store_true", help="small budgets (about 5 min on 2 cores; seed 0 unless given)")
+    r.add_argument("--quick", action="store_true", help="small budgets (about 3 min on 2 cores; seed 0 unless given)")
     r.add_argument("--seed", type=nonneg_int, default=None, help="one seed (data, models, evaluation)")
     r.add_argument(
         "--seeds",

@@ -21,7 +21,14 @@ PRESET_OURS_BATCH = 16
 """Ours' training batch in the presets (`ReproduceConfig.ours_batch_size`)."""
 
 PRESET_OURS_EPOCHS = 16
-"""Ours' epochs in the presets, counted over 200 + 200 (`steps_of`): 4 over their 800 + 800."""
+"""Ours' epochs in the full preset, counted over 200 + 200 (`steps_of`): 4 over its 800 + 800."""
+
+QUICK_EPOCHS, QUICK_OURS_EPOCHS, QUICK_Q_ITERATIONS = 20, 8, 50
+"""The quick preset's budgets: half the full run's gradient steps for every representation (20 and,
+ours, 8 epochs over 200 + 200: 5 and 2 over its 800 + 800) and 50 Algorithm 1 iterations (full:
+150), so that it takes about 3 minutes on 2 cores. On the "tune" stream (seeds 0-2, 1000 episodes)
+ours' stop policies went from 99.3 / 96.2 / 99.9 % (the full run's steps) to 98.9 / 94.0 / 99.7 %
+(`bench/results/ablation_quick_budget.json`)."""
 
 STANDARD_EPISODES = STANDARD[DEFAULT]["n_success"]
 """Successes (and as many failures) of the standard dataset's recipe, the unit of the presets' epochs (`steps_of`)."""
@@ -43,7 +50,8 @@ class ReproduceConfig:
     for seed 0 when None), splits, models and evaluation episodes. Tables report the mean, std and
     minimum across seeds."""
     quick: bool = False
-    """Small budgets (about 10 min of CPU, 5 min on 2 idle cores), still 500 evaluation episodes per cell."""
+    """Small budgets (`QUICK_EPOCHS`, `QUICK_OURS_EPOCHS`, `QUICK_Q_ITERATIONS`: about 5 min of CPU,
+    3 min on 2 idle cores), still 500 evaluation episodes per cell."""
     knobs: tuple[str, ...] = KNOBS
     """Knobs to run."""
     episodes: int = 1000
@@ -218,25 +226,27 @@ class ReproduceConfig:
         """The full (3 seeds) or the `--quick` (seed 0) budget, ours with the knobs' `ours_swap_halves`
         and `ours_mirror`, on `PRESET_DATA_EPISODES` successes and failures (or the ``data_episodes``
         override; None = the standard dataset) with the gradient steps of 40 epochs over 200 + 200
-        (`steps_of`; ours `PRESET_OURS_EPOCHS` at a batch of `PRESET_OURS_BATCH`). Other overrides
-        replace fields as given (``elbo``, ``ours_epochs`` included)."""
+        (`steps_of`; ours `PRESET_OURS_EPOCHS` at a batch of `PRESET_OURS_BATCH`; the quick preset
+        half of them, `QUICK_EPOCHS` and `QUICK_OURS_EPOCHS`). Other overrides replace fields as
+        given (``elbo``, ``ours_epochs`` included)."""
         n = overrides.pop("data_episodes", PRESET_DATA_EPISODES)
         elbo = cls().elbo
+        epochs, ours_epochs = (QUICK_EPOCHS, QUICK_OURS_EPOCHS) if quick else (elbo.epochs, PRESET_OURS_EPOCHS)
         knobs = {
             "ours_swap_halves": True,
             "ours_mirror": True,
             "data_episodes": n,
-            "ours_epochs": steps_of(PRESET_OURS_EPOCHS, n),
+            "ours_epochs": steps_of(ours_epochs, n),
             "ours_batch_size": PRESET_OURS_BATCH,
-            "elbo": dataclasses.replace(elbo, epochs=steps_of(elbo.epochs, n)),
+            "elbo": dataclasses.replace(elbo, epochs=steps_of(epochs, n)),
         }
         if quick:
             base = cls(
                 seeds=(0,),
                 quick=True,
                 episodes=500,
-                q=dataclasses.replace(cls().q, iterations=100),  # the full run's Q-learning, fewer iterations
-                q_paper=QConfig(iterations=100),
+                q=dataclasses.replace(cls().q, iterations=QUICK_Q_ITERATIONS),  # the full run's Q-learning
+                q_paper=QConfig(iterations=QUICK_Q_ITERATIONS),
                 **knobs,
             )
         else:
