@@ -42,7 +42,7 @@
 # `haptic-click reproduce` (all three knobs): if `runs/reproduce/results.json`
 # exists (written by `haptic-click reproduce --out runs/reproduce`), it is
 # loaded with its checkpoints; otherwise the `--quick` preset runs here for
-# one knob and one seed (about three minutes of CPU). With the environment variable `CI` set
+# one knob and one seed (about two minutes of CPU). With the environment variable `CI` set
 # (the tests) a tiny budget of one epoch and a few episodes, whose numbers
 # mean nothing.
 
@@ -298,8 +298,9 @@ for knob in runs:
 # * **Stop timing (Table II).** The paper's robot stopped 0.18 ± 0.62,
 #   0.54 ± 1.47 and −0.41 ± 0.34 s after the click (stirrer, speaker, fan).
 #   The oracle's row is the timing of a stop a fixed k steps after the click.
-# * **Training budget.** The `--quick` preset trains for 40 epochs instead of
-#   up to 150 and runs 100 Q iterations instead of 150: learned rows from a
+# * **Training budget.** The `--quick` preset trains every representation for
+#   half the full run's gradient steps and runs 50 Q iterations instead of
+#   150, on 500 evaluation episodes instead of 1000: learned rows from a
 #   quick run say less than those of the full one; the timer, the threshold
 #   and the oracle need no learned state and do not depend on the budget.
 #
