@@ -332,10 +332,11 @@ def test_swap_halves_trains_on_the_doubled_set_and_leaves_validation_alone():
 def test_reproduce_turns_swap_halves_on_for_ours_only():
     from haptic_click.reproduce import ReproduceConfig
 
-    for quick in (False, True):
+    for quick, (ours_epochs, epochs) in ((False, (4, 10)), (True, (2, 5))):  # quick: half the steps
         cfg = ReproduceConfig.preset(quick)
         assert cfg.ours_swap_halves and cfg.ours_elbo(0).swap_halves and not cfg.elbo.swap_halves
-        assert cfg.ours_elbo(0).epochs == cfg.ours_epochs == 4 and cfg.elbo.epochs == 10 and cfg.ours_mirror
+        assert cfg.ours_elbo(0).epochs == cfg.ours_epochs == ours_epochs and cfg.elbo.epochs == epochs
+        assert cfg.ours_mirror
         assert cfg.ours_elbo(0).batch_size == cfg.ours_batch_size == 16 and cfg.elbo.batch_size == 32
         assert cfg.data_episodes == 800  # four times the standard 200 + 200: the steps of 16 and 40 epochs
     off = ReproduceConfig()  # your own recordings: their halves need not be two arrays
