@@ -8,6 +8,10 @@ error at 1 / 5 / 10 steps, and writes JSON (`--out`);
 asserts nothing. With ``--cache DIR`` a trained `ours` (and its probe) is kept per knob, seed and
 non-Q overrides, so variants that change only Q-learning share one ELBO run.
 
+The quick preset trains at half the full run's steps with 50 Q iterations since
+`bench/results/ablation_quick_budget.json`; the results files before it were measured at the full
+run's steps with 100 iterations, which ``ours_epochs=4,elbo.epochs=10,q.iterations=100`` restores.
+
 An override is ``key=value``: a field of `ReproduceConfig` (``hidden_dim=64``), of its `ELBOConfig`
 (``elbo.epochs=20``) or of its `QConfig` (``q.imagined_reward=model``); values are Python literals,
 else strings. ``q_data=N`` trains the Q ensemble instead on the training split of N + N freshly
