@@ -37,6 +37,7 @@ from ..data.dataset import HapticDataset
 from ..models.base import Representation, seeded_init
 from ..models.qnetwork import QEnsemble, QNetwork, stacked_values
 from .transitions import (  # noqa: F401  (bellman_targets re-exported)
+    EXPLORE_FROM,
     Transitions,
     allowed_actions,
     bellman_targets,
@@ -52,10 +53,6 @@ from .transitions import (  # noqa: F401  (bellman_targets re-exported)
 
 MEAN_Q_TRANSITIONS = 2048
 """`train_q`'s history reads ``mean_q`` from every k-th recorded transition, k = ``len(D_gt) // this``."""
-
-
-EXPLORE_FROM = ("success", "all", "failed_stops", "success+failed_stops")
-"""`QConfig.explore_from`'s choices."""
 
 
 @dataclass

@@ -138,6 +138,10 @@ def near_successful_stops(data: HapticDataset, margin: int) -> torch.Tensor:
     return torch.as_tensor(near[_transition_rows(data)])
 
 
+EXPLORE_FROM = ("success", "all", "failed_stops", "success+failed_stops")
+"""`explore_starts`' start sets (`QConfig.explore_from`)."""
+
+
 def explore_starts(data: HapticDataset, explore_from: str = "success", margin: int = 0) -> torch.Tensor:
     """[M] bool over `recorded_transitions`' transitions: where `D_explore` starts (`QConfig.explore_from`,
     `QConfig.explore_margin`). It depends on the sequences only, not on their sampled states."""

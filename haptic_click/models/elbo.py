@@ -226,17 +226,16 @@ def _overshoot_frames(states, frames, is_delta, action_onehot, mask, transition,
         else:
             frame, var = mean, std * std
         target = at(o_pad, k)
+        valid = at(m_pad.unsqueeze(-1), k).squeeze(-1)
         loss = getattr(opts, "overshoot_loss", "gaussian")
         if loss in ("l2", "l2_flat"):
             err = torch.linalg.vector_norm(target - frame, dim=-1)
             inv_rms = (d / var.expand_as(frame).sum(-1)).sqrt()  # 1 / the rms predicted std of each start
             if loss == "l2_flat":  # one scale for the batch: every start weighs the same, as in Table I
-                valid_k = at(m_pad.unsqueeze(-1), k).squeeze(-1)
-                inv_rms = inv_rms[valid_k].mean() if bool(valid_k.any()) else inv_rms.new_ones(())
+                inv_rms = inv_rms[valid].mean() if bool(valid.any()) else inv_rms.new_ones(())
             ll = -err * inv_rms * d**0.5
         else:
             ll = gaussian_log_prob(target, frame, var.sqrt())
-        valid = at(m_pad.unsqueeze(-1), k).squeeze(-1)
         total = total + torch.where(valid, ll, ll.new_zeros(())).sum(1)
     return total * scale / horizon
 
