@@ -277,6 +277,52 @@ def test_bellman_target_of_a_terminal_transition_is_its_reward():
     assert bellman_targets(q, tr, 0.5).tolist() == [1.0, -1.0 + 0.5 * 9.0]
 
 
+@pytest.mark.parametrize("forward_only", [True, False])
+def test_double_dqn_target_scores_the_online_networks_choice_with_the_target_network(forward_only):
+    """van Hasselt et al.'s target by hand: argmax of the online values over the allowed actions,
+    then the target network's value of that action; it differs from the max where they disagree."""
+    online = torch.tensor([[5.0, 1.0, 2.0], [0.0, 3.0, 1.0], [9.0, 0.0, 4.0]])
+    target = torch.tensor([[1.0, 7.0, 3.0], [2.0, 4.0, 6.0], [8.0, 5.0, 0.5]])
+    tr = Transitions(
+        s=torch.zeros(3, 1),
+        a=torch.tensor([0, 1, 2]),
+        r=torch.tensor([0.0, 0.5, -1.0]),
+        s2=torch.zeros(3, 1),
+        done=torch.tensor([0.0, 0.0, 0.0]),
+        phase=torch.tensor([0, 0, 1]),
+    )
+    got = qlearn.td_targets(target, tr, 0.5, forward_only, select_values=online)
+    want = []
+    for k in range(3):
+        allowed = range(max(int(tr.a[k]), int(tr.phase[k])), 3) if forward_only else range(3)
+        pick = max(allowed, key=lambda j: online[k, j])
+        want.append(float(tr.r[k]) + 0.5 * float(target[k, pick]))
+    assert got.tolist() == want
+    plain = qlearn.td_targets(target, tr, 0.5, forward_only)
+    assert (got <= plain).all() and (got < plain).any()  # never above the max, here below it
+
+
+def test_dqn_loss_with_double_targets_by_member():
+    data = hand_data()
+    d_gt, _ = recorded_transitions(index_states(data).nan_to_num(0.0), data)
+    cfg = QConfig(batch_size=4, gamma=0.9, double=True)
+    q = QEnsemble.of([tiny_q(seed=m) for m in range(2)])
+    q_target = QEnsemble.of([tiny_q(seed=10 + m) for m in range(2)])
+    loss = qlearn.dqn_loss(q, q_target, d_gt, cfg, torch.Generator().manual_seed(5))
+    gen = torch.Generator().manual_seed(5)
+    total = torch.zeros(())
+    for net, target_net in zip(q.members, q_target.members):
+        idx = torch.randint(0, len(d_gt), (cfg.batch_size,), generator=gen)
+        batch = Transitions(*(getattr(d_gt, f.name)[idx] for f in dataclasses.fields(Transitions)))
+        with torch.no_grad():
+            target = qlearn.td_targets(target_net(batch.s2), batch, cfg.gamma, select_values=net(batch.s2))
+        pred = net(batch.s).gather(1, batch.a[:, None]).squeeze(1)
+        total = total + ((target - pred) ** 2).mean()
+    assert torch.allclose(loss, total / 2, atol=1e-6)
+    plain = qlearn.dqn_loss(q, q_target, d_gt, dataclasses.replace(cfg, double=False), torch.Generator().manual_seed(5))
+    assert not torch.equal(loss, plain)
+
+
 # -- train_q ---------------------------------------------------------------------------
 
 
@@ -666,6 +712,35 @@ def test_an_ensemble_averages_members_trained_with_their_own_seeds(tmp_path):
     policy = LatentQPolicy(model, back, hold_steps=1)
     policy.reset(2)
     assert policy.act(np.zeros((2, model.obs_dim), np.float32)).shape == (2,)
+
+
+@pytest.mark.parametrize("training", ["independent", "joint"])
+def test_a_pessimistic_ensemble_acts_on_the_lower_bound_of_the_same_members(tmp_path, training):
+    """``pessimism`` changes what the trained ensemble returns, never how its members are trained."""
+    model, data = tiny_pomdp(), hand_data()
+    cfg = dataclasses.replace(SMALL, ensemble=3, ensemble_training=training)
+    plain, _ = train_q(model, data, config=cfg, progress=False)
+    low, _ = train_q(model, data, config=dataclasses.replace(cfg, pessimism=1.5), progress=False)
+    s = torch.randn(6, model.feature_dim)
+    with torch.no_grad():
+        each = plain.each(s)
+        assert torch.equal(low.each(s), each)  # the same members
+        mean = each.mean(0)
+        std = ((each - mean) ** 2).mean(0).sqrt()  # the members' spread, not Bessel-corrected
+        assert torch.allclose(low(s), mean - 1.5 * std, atol=1e-6)
+        assert torch.allclose(plain(s), mean, atol=1e-6)
+        back = load_q(save_q(low, tmp_path / "q.pt"))
+        assert back.pessimism == 1.5 and torch.equal(back(s), low(s))
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf")])
+def test_bad_pessimism_is_refused(bad):
+    with pytest.raises(ValueError, match="pessimism"):
+        dataclasses.replace(SMALL, ensemble=3, pessimism=bad).validate()
+    with pytest.raises(ValueError, match="pessimism"):
+        QEnsemble(4, 3, 8, size=2, pessimism=bad)
+    with pytest.raises(ValueError, match="ensemble"):  # one network has no spread
+        dataclasses.replace(SMALL, ensemble=1, pessimism=1.0).validate()
 
 
 @pytest.mark.parametrize("size", [0, -1])

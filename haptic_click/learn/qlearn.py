@@ -109,6 +109,13 @@ class QConfig:
     own state samples, exploration and minibatches) or "joint" (one run: the state samples and
     `D_explore`, explored greedily on the members' mean, are shared; every member draws its own
     minibatches and bootstraps from its own target network): about half the time of separate runs."""
+    pessimism: float = 0.0
+    """The trained ensemble acts on the lower bound ``mean - pessimism * std`` of its members'
+    values (`QEnsemble`'s ``pessimism``; needs ``ensemble > 1``); training, exploration included,
+    uses their mean. 0 = the mean."""
+    double: bool = False
+    """Double DQN targets: the next action is chosen by the network being trained and scored by
+    its target network (`transitions.td_targets`); False = the paper's max over the target network."""
     seed: int = 0
     """Seed of every random choice (samples, actions, minibatches, init)."""
 
@@ -141,6 +148,10 @@ class QConfig:
             raise ValueError(
                 f"QConfig.ensemble_training must be 'independent' or 'joint', got {self.ensemble_training!r}"
             )
+        if not (self.pessimism >= 0.0 and math.isfinite(self.pessimism)):
+            raise ValueError(f"QConfig.pessimism must be a finite number >= 0, got {self.pessimism!r}")
+        if self.pessimism and self.ensemble < 2:
+            raise ValueError("QConfig.pessimism needs an ensemble (QConfig.ensemble >= 2): one network has no spread")
         if self.imagined_reward not in ("penalty", "model"):
             raise ValueError(f"QConfig.imagined_reward must be 'penalty' or 'model', got {self.imagined_reward!r}")
 
@@ -173,7 +184,8 @@ def dqn_loss(
     nets, target_nets = q.networks, q_target.networks
     batch = _minibatches([data] if isinstance(data, Transitions) else data, len(nets), cfg.batch_size, gen)
     with torch.no_grad():
-        target = td_targets(stacked_values(target_nets, batch.s2), batch, cfg.gamma, cfg.forward_only)
+        select = stacked_values(nets, batch.s2) if cfg.double else None
+        target = td_targets(stacked_values(target_nets, batch.s2), batch, cfg.gamma, cfg.forward_only, select)
     pred = stacked_values(nets, batch.s).gather(2, batch.a[..., None]).squeeze(2)
     per_member = ((target - pred) ** 2).mean(1)
     total = torch.zeros(())
@@ -214,11 +226,13 @@ def train_q(
     cfg = dataclasses.replace(config or QConfig(), explore=explore)
     cfg.validate()
     if cfg.ensemble > 1 and cfg.ensemble_training == "independent":
+        one = dataclasses.replace(cfg, ensemble=1, pessimism=0.0)  # a member alone has no spread
         runs = [
-            train_q(model, dataset, explore, dataclasses.replace(cfg, ensemble=1, seed=cfg.seed + 1000 * m), progress)
+            train_q(model, dataset, explore, dataclasses.replace(one, seed=cfg.seed + 1000 * m), progress)
             for m in range(cfg.ensemble)
         ]
-        return QEnsemble.of([q for q, _ in runs]), {**runs[0][1], "members": [h for _, h in runs]}
+        ens = QEnsemble.of([q for q, _ in runs], cfg.pessimism)
+        return ens, {**runs[0][1], "members": [h for _, h in runs]}
     if len(dataset) == 0 or not dataset.success.any() and cfg.explore:
         raise ValueError("train_q needs a dataset with at least one successful sequence to explore from")
     if cfg.explore and cfg.imagined_reward == "model" and not hasattr(model, "expected_reward"):
@@ -286,4 +300,6 @@ def train_q(
         bar.set_postfix(loss=f"{history['loss'][-1]:.3f}")
     model.train(was_training)
     q.eval()
+    if cfg.ensemble > 1:
+        q.pessimism = cfg.pessimism
     return q, history

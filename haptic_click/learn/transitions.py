@@ -222,8 +222,23 @@ def bellman_targets(q_target: QNetwork, tr: Transitions, gamma: float, forward_o
         return td_targets(q_target(tr.s2), tr, gamma, forward_only)
 
 
-def td_targets(next_values: torch.Tensor, tr: Transitions, gamma: float, forward_only: bool = True) -> torch.Tensor:
-    """`bellman_targets` from the target network's values `next_values` [..., A] of `tr.s2` [..., F]."""
+def td_targets(
+    next_values: torch.Tensor,
+    tr: Transitions,
+    gamma: float,
+    forward_only: bool = True,
+    select_values: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """`bellman_targets` from the target network's values `next_values` [..., A] of `tr.s2` [..., F].
+
+    With `select_values` (the online network's values of `tr.s2`, the same shape) the next action is
+    the one they rank first and `next_values` only score it (double DQN, van Hasselt et al. 2016):
+    the max of one noisy estimate is biased up, and here that bias favours rotating over stopping.
+    """
     ok = allowed_actions(torch.maximum(tr.a, tr.phase), next_values.shape[-1], forward_only)
-    best = next_values.masked_fill(~ok, -torch.inf).max(dim=-1).values
+    if select_values is None:
+        best = next_values.masked_fill(~ok, -torch.inf).max(dim=-1).values
+    else:
+        pick = select_values.masked_fill(~ok, -torch.inf).argmax(dim=-1, keepdim=True)
+        best = next_values.gather(-1, pick).squeeze(-1)
     return tr.r + gamma * (1.0 - tr.done) * best

@@ -6,6 +6,8 @@ Trained by `haptic_click.learn.qlearn.train_q`; saved and loaded by `haptic_clic
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -45,38 +47,55 @@ class QNetwork(nn.Module):
 
 
 class QEnsemble(nn.Module):
-    """The mean of `size` `QNetwork`s of one shape: ``Q(s, a) = mean_m Q_m(s, a)``.
+    """The mean of `size` `QNetwork`s of one shape: ``Q(s, a) = mean_m Q_m(s, a)``, less
+    `pessimism` times their spread.
 
     Args:
         feature_dim: size F of the state.
         n_actions: number of phases.
         hidden: hidden width of every member.
         size: number of members (>= 2).
+        pessimism: k of the lower confidence bound ``mean_m Q_m(s, a) - k std_m Q_m(s, a)`` (the
+            members' std, not Bessel-corrected) that `forward` returns; 0 = their mean. An action
+            whose value the members disagree on counts for less, as in ensemble-based offline RL.
     """
 
-    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64, size: int = 2):
+    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64, size: int = 2, pessimism: float = 0.0):
         super().__init__()
         check_sizes("QEnsemble", size=size)
+        if not (pessimism >= 0.0 and math.isfinite(pessimism)):
+            raise ValueError(f"QEnsemble: pessimism must be a finite number >= 0, got {pessimism!r}")
         self.feature_dim, self.n_actions, self.hidden, self.size = feature_dim, n_actions, hidden, size
+        self.pessimism = float(pessimism)
         self.members = nn.ModuleList(QNetwork(feature_dim, n_actions, hidden) for _ in range(size))
 
     @classmethod
-    def of(cls, members: list[QNetwork]) -> "QEnsemble":
+    def of(cls, members: list[QNetwork], pessimism: float = 0.0) -> "QEnsemble":
         """An ensemble holding (copies of) trained `members`."""
         first = members[0]
-        ens = cls(first.feature_dim, first.n_actions, first.hidden, len(members))
+        ens = cls(first.feature_dim, first.n_actions, first.hidden, len(members), pessimism)
         for mine, theirs in zip(ens.members, members):
             mine.load_state_dict(theirs.state_dict())
         return ens.eval()
 
     @property
-    def config(self) -> dict[str, int]:
+    def config(self) -> dict[str, int | float]:
         """Constructor arguments."""
-        return {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden, "size": self.size}
+        return {
+            "feature_dim": self.feature_dim,
+            "n_actions": self.n_actions,
+            "hidden": self.hidden,
+            "size": self.size,
+            "pessimism": self.pessimism,
+        }
 
     def forward(self, s: torch.Tensor) -> torch.Tensor:
-        """[..., F] states -> [..., A] mean action values."""
-        return self.each(s).mean(0)
+        """[..., F] states -> [..., A] mean action values (less `pessimism` times their std)."""
+        values = self.each(s)
+        if not self.pessimism:
+            return values.mean(0)
+        std, mean = torch.std_mean(values, dim=0, correction=0)
+        return mean - self.pessimism * std
 
     def each(self, s: torch.Tensor) -> torch.Tensor:
         """[..., F] states -> [M, ..., A]: every member's action values.
