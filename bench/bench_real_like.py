@@ -36,11 +36,6 @@ HELPERS = {
         {"observation_noise": "laplace", "change_gate": True},
         {"overshooting_loss": "l2"},
     ),
-    "  + Laplace decoder + change gate + shrunk change + L2 frame overshooting": (
-        _C0,
-        {"observation_noise": "laplace", "change_gate": True, "change_shrink": True},
-        {"overshooting_loss": "l2"},
-    ),
 }
 """Rows of ours: (ReproduceConfig overrides, HapticPOMDP options, ELBOConfig options) -- the last two
 have no ReproduceConfig field yet."""

@@ -12,8 +12,6 @@ default; the paper's Gaussian is an option).
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -22,8 +20,6 @@ from .gaussian import gaussian_log_prob, laplace_log_prob, mlp, positive_std
 
 REWARD_HEADS = ("categorical", "gaussian")
 OBSERVATION_NOISES = ("gaussian", "laplace")
-SHRINK_INIT = 0.01
-"""Starting threshold of `ObservationModel`'s ``shrink``, in the units of the (normalised) frames."""
 
 
 class TransitionModel(nn.Module):
@@ -92,10 +88,6 @@ class ObservationModel(nn.Module):
         gate: multiply ``g_mu`` by a learned scalar ``sigmoid(g_gate(s_t, c_t))`` per frame, so
             that a decoder of the frame's change can say "no change at all" (a sensor that holds
             every channel between its updates) without cancelling ``D`` outputs one by one.
-        shrink: soft-threshold ``g_mu`` per value, ``sign(m) max(|m| - lambda_d, 0)``, with a
-            learned ``lambda_d = softplus(rho_d)`` per channel (starting at `SHRINK_INIT`): a
-            decoded change smaller than its channel's threshold is exactly none, as a sensor's
-            is between its updates, where a smooth output only comes near 0.
     """
 
     def __init__(
@@ -108,7 +100,6 @@ class ObservationModel(nn.Module):
         zero_init_mean: bool = False,
         noise: str = "gaussian",
         gate: bool = False,
-        shrink: bool = False,
     ):
         super().__init__()
         if noise not in OBSERVATION_NOISES:
@@ -119,10 +110,6 @@ class ObservationModel(nn.Module):
         self.context_dim = int(context_dim)
         self.gate = bool(gate)
         self.net = mlp(latent_dim + self.context_dim, hidden_dim, 2 * obs_dim + int(self.gate))
-        if shrink:  # rho with softplus(rho) = SHRINK_INIT
-            self.shrink_rho = nn.Parameter(torch.full((obs_dim,), math.log(math.expm1(SHRINK_INIT))))
-        else:
-            self.shrink_rho = None
         if zero_init_mean:
             last = self.net[-1]
             nn.init.zeros_(last.weight[:obs_dim])
@@ -152,8 +139,6 @@ class ObservationModel(nn.Module):
         mean, raw_std = out[..., : self.obs_dim], out[..., self.obs_dim : 2 * self.obs_dim]
         if self.gate:
             mean = mean * torch.sigmoid(out[..., -1:])
-        if self.shrink_rho is not None:
-            mean = torch.sign(mean) * torch.relu(mean.abs() - F.softplus(self.shrink_rho))
         return mean, positive_std(raw_std, self.std_floor)
 
     def log_prob(self, obs: torch.Tensor, state: torch.Tensor, context: torch.Tensor | None = None) -> torch.Tensor:

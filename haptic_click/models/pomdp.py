@@ -74,9 +74,6 @@ class HapticPOMDP(LatentGaussianModel):
         change_gate: with ``observation_mode="delta"``, the decoded change is scaled by a learned
             gate in (0, 1) per frame (`ObservationModel`'s ``gate``): "no change" is one output
             driven to 0, not ``D`` outputs held at 0; off = the plain decoder.
-        change_shrink: with ``observation_mode="delta"``, the decoded change is soft-thresholded
-            per channel (`ObservationModel`'s ``shrink``): a change below a learned threshold is
-            exactly none; off = the plain decoder.
     """
 
     def __init__(
@@ -98,7 +95,6 @@ class HapticPOMDP(LatentGaussianModel):
         persistence_init: bool = False,
         observation_noise: str = "gaussian",
         change_gate: bool = False,
-        change_shrink: bool = False,
     ):
         super().__init__()
         check_sizes(
@@ -116,8 +112,6 @@ class HapticPOMDP(LatentGaussianModel):
             raise ValueError("persistence_init needs observation_mode='delta' (a decoder of the frame's change)")
         if change_gate and observation_mode != "delta":
             raise ValueError("change_gate needs observation_mode='delta' (a decoder of the frame's change)")
-        if change_shrink and observation_mode != "delta":
-            raise ValueError("change_shrink needs observation_mode='delta' (a decoder of the frame's change)")
         self.observation_mode = str(observation_mode)
         self.recognition_change = bool(recognition_change)
         self.decoder_reads_frame = bool(decoder_reads_frame)
@@ -134,8 +128,6 @@ class HapticPOMDP(LatentGaussianModel):
                 self._config[key] = True
         if change_gate:
             self._config["change_gate"] = True
-        if change_shrink:
-            self._config["change_shrink"] = True
         if observation_noise != "gaussian":
             self._config["observation_noise"] = str(observation_noise)
         self.continuous_actions = bool(continuous_actions)
@@ -152,7 +144,6 @@ class HapticPOMDP(LatentGaussianModel):
                 zero_init_mean=bool(persistence_init),
                 noise=observation_noise,
                 gate=bool(change_gate),
-                shrink=bool(change_shrink),
             )
             self.reward = RewardModel(latent_dim, hidden_dim, reward_head, n_reward_classes, std_floor)
             self.recognition = RecognitionNet(
