@@ -33,6 +33,9 @@ import multiprocessing
 import time
 from pathlib import Path
 
+NEW_FIELD_DEFAULTS = {"ours_recognition_actions": False}
+"""`ReproduceConfig` fields added after the cache's keys were fixed, with their defaults."""
+
 PAIRS = ["stirrer:0", "speaker:0", "fan:0", "stirrer:1", "speaker:1", "fan:1"]
 
 
@@ -86,8 +89,13 @@ def trained_ours(cfg, knob: str, seed: int, train, val, cache: str | None):
     if cache:
         import hashlib
 
-        # unset (None) fields are left out, so a new optional field keeps the older models' keys
-        key = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in ("q", "q_paper") and v is not None}
+        # unset (None) fields, and fields added since at their defaults, are left out, so a new
+        # option keeps the older models' keys
+        key = {
+            k: v
+            for k, v in dataclasses.asdict(cfg).items()
+            if k not in ("q", "q_paper") and v is not None and NEW_FIELD_DEFAULTS.get(k, object()) != v
+        }
         digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
         stem = Path(cache) / f"{knob}_{seed}_{digest}"
         if stem.with_suffix(".json").exists():

@@ -383,6 +383,31 @@ def test_frame_change_input_is_causal_and_filters_online():
     assert twin.recognition_change and twin.recognition.obs_lstm.input_size == 2 * D
 
 
+@pytest.mark.parametrize("continuous", [False, True])
+def test_recognition_that_reads_actions_is_causal_filters_online_and_depends_on_the_actions(continuous):
+    batch = continuous_batch(3) if continuous else make_batch(min_len=12)
+    model = HapticPOMDP(
+        D, A, latent_dim=4, hidden_dim=16, recognition_reads_actions=True, seed=3, continuous_actions=continuous
+    ).eval()
+    assert model.recognition.obs_lstm.input_size == D + A
+    obs, actions = batch["obs"], batch["actions"]
+    t = 8
+    with torch.no_grad():
+        feats = model.features(obs, actions)
+        filt = model.filter(obs.shape[0])
+        online = torch.stack([filt.step(obs[:, i], actions[:, i]) for i in range(t)], 1)
+        other = actions.clone()
+        other[:, 5:] = (other[:, 5:] + 1) % A if not continuous else other[:, 5:] + 1.0
+        f2 = model.features(obs, other)
+        plain = HapticPOMDP(D, A, latent_dim=4, hidden_dim=16, seed=3, continuous_actions=continuous).eval()
+    torch.testing.assert_close(online, feats[:, :t], rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(f2[:, :5], feats[:, :5], rtol=0, atol=1e-6)  # causal in the actions
+    assert not torch.allclose(f2[:, 5:t], feats[:, 5:t])
+    twin = HapticPOMDP(**model.config)
+    assert twin.recognition.obs_reads_actions and twin.recognition.obs_lstm.input_size == D + A
+    assert "recognition_reads_actions" not in plain.config and plain.recognition.obs_lstm.input_size == D
+
+
 def test_reward_weight_scales_only_the_reward_term():
     batch = make_batch()
     model = HapticPOMDP(D, A, latent_dim=4, hidden_dim=16, seed=4)

@@ -74,6 +74,8 @@ class HapticPOMDP(LatentGaussianModel):
         change_gate: with ``observation_mode="delta"``, the decoded change is scaled by a learned
             gate in (0, 1) per frame (`ObservationModel`'s ``gate``): "no change" is one output
             driven to 0, not ``D`` outputs held at 0; off = the plain decoder.
+        recognition_reads_actions: the recognition's observation LSTM also reads the actions
+            (`RecognitionNet`'s ``obs_reads_actions``); off = the paper's two separate LSTMs.
     """
 
     def __init__(
@@ -95,6 +97,7 @@ class HapticPOMDP(LatentGaussianModel):
         persistence_init: bool = False,
         observation_noise: str = "gaussian",
         change_gate: bool = False,
+        recognition_reads_actions: bool = False,
     ):
         super().__init__()
         check_sizes(
@@ -128,6 +131,8 @@ class HapticPOMDP(LatentGaussianModel):
                 self._config[key] = True
         if change_gate:
             self._config["change_gate"] = True
+        if recognition_reads_actions:
+            self._config["recognition_reads_actions"] = True
         if observation_noise != "gaussian":
             self._config["observation_noise"] = str(observation_noise)
         self.continuous_actions = bool(continuous_actions)
@@ -153,6 +158,7 @@ class HapticPOMDP(LatentGaussianModel):
                 hidden_dim,
                 action_hidden_dim,
                 std_floor,
+                obs_reads_actions=bool(recognition_reads_actions),
             )
 
     # -- inference ---------------------------------------------------------

@@ -60,6 +60,9 @@ class RecognitionNet(nn.Module):
         hidden_dim: hidden size of the observation LSTM and of the merging MLP.
         action_hidden_dim: hidden size of the action LSTM (actions are simple).
         std_floor: lower bound of ``sigma_t`` (0 = only a numerical guard).
+        obs_reads_actions: the observation LSTM reads ``[o_t, a_t]``, so its memory of the frames
+            can follow the phase they came in (the paper: ``o_t`` only; the actions meet the
+            frames only in the merging MLP).
     """
 
     def __init__(
@@ -70,11 +73,13 @@ class RecognitionNet(nn.Module):
         hidden_dim: int,
         action_hidden_dim: int = 16,
         std_floor: float = 0.0,
+        obs_reads_actions: bool = False,
     ):
         super().__init__()
         self.latent_dim = latent_dim
         self.std_floor = std_floor
-        self.obs_lstm = nn.LSTM(obs_dim, hidden_dim, batch_first=True)
+        self.obs_reads_actions = bool(obs_reads_actions)
+        self.obs_lstm = nn.LSTM(obs_dim + (n_actions if obs_reads_actions else 0), hidden_dim, batch_first=True)
         self.act_lstm = nn.LSTM(n_actions, action_hidden_dim, batch_first=True)
         self.merge = mlp(hidden_dim + action_hidden_dim, hidden_dim, 2 * latent_dim)
 
@@ -93,7 +98,7 @@ class RecognitionNet(nn.Module):
             last step (to continue online).
         """
         state = state or RecognitionState()
-        h_obs, obs_state = self.obs_lstm(obs, state.obs)
+        h_obs, obs_state = self.obs_lstm(self._obs_input(obs, action_onehot), state.obs)
         h_act, act_state = self.act_lstm(action_onehot, state.act)
         return (*self._posterior(h_obs, h_act), RecognitionState(obs_state, act_state))
 
@@ -111,9 +116,13 @@ class RecognitionNet(nn.Module):
             ``(mean, std, state)``: ``[B, S]`` each, and the state after the step.
         """
         state = state or RecognitionState()
-        obs_state = lstm_step(self.obs_lstm, obs, state.obs)
+        obs_state = lstm_step(self.obs_lstm, self._obs_input(obs, action_onehot), state.obs)
         act_state = lstm_step(self.act_lstm, action_onehot, state.act)
         return (*self._posterior(obs_state[0][0], act_state[0][0]), RecognitionState(obs_state, act_state))
+
+    def _obs_input(self, obs: torch.Tensor, action_onehot: torch.Tensor) -> torch.Tensor:
+        """What the observation LSTM reads: ``o_t``, or ``[o_t, a_t]`` (``obs_reads_actions``)."""
+        return torch.cat([obs, action_onehot], dim=-1) if self.obs_reads_actions else obs
 
     def _posterior(self, h_obs: torch.Tensor, h_act: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(mean, std)`` of the merging MLP on both LSTMs' outputs ``[..., H]``."""

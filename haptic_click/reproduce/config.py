@@ -80,6 +80,9 @@ class ReproduceConfig:
     the frame itself (the paper)."""
     ours_recognition_change: bool = True
     """Ours' recognition LSTM also reads the change of the frame o_t - o_{t-1} (the paper: o_t only)."""
+    ours_recognition_actions: bool = False
+    """Ours' recognition: the observation LSTM also reads the actions (`HapticPOMDP`'s
+    ``recognition_reads_actions``); False = the paper's two separate LSTMs."""
     ours_decoder_reads_frame: bool = True
     """Ours' decoder also reads the previous frame, p(o_t | s_t, o_{t-1}) (`HapticPOMDP`'s
     ``decoder_reads_frame``; rollouts feed it their own predictions). With `ours_persistence_init`
@@ -194,6 +197,7 @@ class ReproduceConfig:
             identity_init_transition=self.ours_identity_init,
             observation_mode=self.ours_observation_mode,
             recognition_change=self.ours_recognition_change,
+            recognition_reads_actions=self.ours_recognition_actions,
             seed=seed,
             continuous_actions=continuous_actions,
             decoder_reads_frame=self.ours_decoder_reads_frame,
