@@ -33,7 +33,7 @@ import multiprocessing
 import time
 from pathlib import Path
 
-NEW_FIELD_DEFAULTS = {"ours_recognition_actions": False}
+NEW_FIELD_DEFAULTS = {"ours_recognition_actions": False, "ours_memory": None}
 """`ReproduceConfig` fields added after the cache's keys were fixed, with their defaults."""
 
 PAIRS = ["stirrer:0", "speaker:0", "fan:0", "stirrer:1", "speaker:1", "fan:1"]

@@ -116,6 +116,12 @@ class QConfig:
     double: bool = False
     """Double DQN targets: the next action is chosen by the network being trained and scored by
     its target network (`transitions.td_targets`); False = the paper's max over the target network."""
+    reads: str = "state"
+    """What the Q-network reads of the representation's state: "state" (all of it, the paper) or
+    "latent" (the latent ``s_t`` without the prior's deterministic memory: the leading
+    ``model.latent_dim`` values of ours' ``[s_t, h_t]`` with `HapticPOMDP`'s ``memory_dim``;
+    rollouts still carry the whole state). A state without a memory is all latent: there the two
+    are the same."""
     seed: int = 0
     """Seed of every random choice (samples, actions, minibatches, init)."""
 
@@ -152,6 +158,8 @@ class QConfig:
             raise ValueError(f"QConfig.pessimism must be a finite number >= 0, got {self.pessimism!r}")
         if self.pessimism and self.ensemble < 2:
             raise ValueError("QConfig.pessimism needs an ensemble (QConfig.ensemble >= 2): one network has no spread")
+        if self.reads not in ("state", "latent"):
+            raise ValueError(f"QConfig.reads must be 'state' or 'latent', got {self.reads!r}")
         if self.imagined_reward not in ("penalty", "model"):
             raise ValueError(f"QConfig.imagined_reward must be 'penalty' or 'model', got {self.imagined_reward!r}")
 
@@ -192,6 +200,15 @@ def dqn_loss(
     for loss in per_member:  # summed in member order, as one network's loss after another
         total = total + loss
     return total / len(nets)
+
+
+def q_reads(model: Representation, reads: str) -> int | None:
+    """`QNetwork`'s ``reads`` for `QConfig.reads` on `model`: its ``latent_dim`` leading values when
+    asked for the latent of a state that holds more (ours with a prior memory), else None (all)."""
+    latent = getattr(model, "latent_dim", None)
+    if reads == "state" or latent is None or latent >= model.feature_dim:
+        return None
+    return int(latent)
 
 
 def train_q(
@@ -241,16 +258,17 @@ def train_q(
         )
     if not (dataset.lengths > 1).any():
         raise ValueError("train_q needs sequences of at least 2 steps (every sequence has length 1: no transitions)")
+    reads = q_reads(model, cfg.reads)
     gen = torch.Generator().manual_seed(cfg.seed)
     if cfg.ensemble > 1:  # joint: member m starts as the independent run's member m would
         members = []
         for m in range(cfg.ensemble):
             with seeded_init(cfg.seed + 1000 * m):
-                members.append(QNetwork(model.feature_dim, model.n_actions, cfg.hidden))
+                members.append(QNetwork(model.feature_dim, model.n_actions, cfg.hidden, reads))
         q = QEnsemble.of(members).train()
     else:
         with seeded_init(cfg.seed):
-            q = QNetwork(model.feature_dim, model.n_actions, cfg.hidden)
+            q = QNetwork(model.feature_dim, model.n_actions, cfg.hidden, reads)
     q_target = copy.deepcopy(q)
     opt = torch.optim.Adam(q.parameters(), lr=cfg.lr, foreach=True)  # one op per step for all tensors
     obs = torch.as_tensor(dataset.obs)

@@ -9,6 +9,7 @@ from .baselines import LSTMPredictor, NonRecurrent
 from .chance import ChancePredictor, LastFramePredictor
 from .generative import ObservationModel, RewardModel, TransitionModel
 from .latent_gaussian import LatentGaussianModel
+from .memory import PriorMemory
 from .elbo import sequence_elbo
 from .pomdp import HapticPOMDP, POMDPFilter
 from .recognition import RecognitionNet
@@ -48,6 +49,7 @@ __all__ = [
     "ObservationModel",
     "OnlineFilter",
     "POMDPFilter",
+    "PriorMemory",
     "RecognitionNet",
     "Representation",
     "RewardModel",

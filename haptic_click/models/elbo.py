@@ -131,7 +131,7 @@ def sequence_elbo(
     if target == "frame":
         if decoder is None:
             raise ValueError("overshoot_target='frame' needs the decoder")
-        overshoot = _overshoot_frames(
+        overshoot = overshoot_frames(
             starts,
             obs if frames is None else frames,
             frames is not None,
@@ -190,7 +190,7 @@ def _overshoot_loglik(states, obs, action_onehot, mask, transition, obs_log_prob
     return total / horizon
 
 
-def _overshoot_frames(states, frames, is_delta, action_onehot, mask, transition, decoder, opts, generator=None):
+def overshoot_frames(states, frames, is_delta, action_onehot, mask, transition, decoder, opts, generator=None):
     """Multi-step loss on the frames: ``mean_{k=1..K} log N(o_{t+k}; o_hat_{t+k}, var_{t+k})``.
 
     ``o_hat_{t+k}`` is what `predict` gives from ``s_t``: the decoded frame of ``f_mu^k(s_t)``,

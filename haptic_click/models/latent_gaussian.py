@@ -17,7 +17,8 @@ from .base import Representation, check_horizons, future_actions
 from .gaussian import standard_normal
 
 
-def _sample_or_mean(mean: torch.Tensor, std: torch.Tensor, sample: bool, generator) -> torch.Tensor:
+def sample_or_mean(mean: torch.Tensor, std: torch.Tensor, sample: bool, generator) -> torch.Tensor:
+    """A reparameterised sample of ``N(mean, std^2)`` (``sample``), else `mean`."""
     return mean + std * standard_normal(tuple(mean.shape), generator, mean) if sample else mean
 
 
@@ -45,17 +46,17 @@ class LatentGaussianModel(Representation):
     def features(self, obs, actions, sample=False, generator=None):
         """The state's mean (or a reparameterised sample) at every step, ``[B, T, S]``."""
         mean, std = self.encode(obs, actions)
-        return _sample_or_mean(mean, std, sample, generator)
+        return sample_or_mean(mean, std, sample, generator)
 
     def feature_sampler(self, obs, actions):
         """Encodes once; every call draws from the same posterior (as `features` would)."""
         mean, std = self.encode(obs, actions)
-        return lambda sample, generator: _sample_or_mean(mean, std, sample, generator)
+        return lambda sample, generator: sample_or_mean(mean, std, sample, generator)
 
     def step(self, feat, action, sample=False, generator=None):
         """``s_{t+1}`` from ``p(s_{t+1} | s_t, a_{t+1})``: its mean, or a sample."""
         mean, std = self.transition(feat, self.embed_actions(action))
-        return _sample_or_mean(mean, std, sample, generator)
+        return sample_or_mean(mean, std, sample, generator)
 
     def decode(self, state: torch.Tensor, prev_frame: torch.Tensor | None = None) -> torch.Tensor:
         """Decoder mean, ``[..., S] -> [..., D]``: the frame, or (``"delta"``) its change.
@@ -78,7 +79,7 @@ class LatentGaussianModel(Representation):
         """
         hs = check_horizons(horizons)
         obs, actions = self.obs_tensor(obs), self.action_tensor(actions)
-        mean, _ = self.encode(obs, actions)
+        mean = self.features(obs, actions)  # the posterior mean (and whatever else `step` carries)
         b, t, s = mean.shape
         ahead = future_actions(actions, max(hs)).flatten(0, 1)  # [B*T, H] (or [B*T, H, A])
         z = mean.reshape(b * t, s)

@@ -7,14 +7,17 @@ trained on the ELBO of `sequence_elbo` (`models.elbo`).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import torch
 
 from .base import Batch, LossOptions, OnlineFilter, action_config, batch_mask, check_sizes, seeded_init
-from .elbo import OVERSHOOT_LOSSES, OVERSHOOT_TARGETS, ELBOOptions, sequence_elbo
+from .elbo import OVERSHOOT_LOSSES, OVERSHOOT_TARGETS, ELBOOptions, overshoot_frames, sequence_elbo
+from .gaussian import standard_normal
 from .generative import ObservationModel, RewardModel, TransitionModel
-from .latent_gaussian import LatentGaussianModel
+from .latent_gaussian import LatentGaussianModel, sample_or_mean
+from .memory import PriorMemory
 from .recognition import RecognitionNet, RecognitionState
 
 __all__ = [
@@ -76,6 +79,10 @@ class HapticPOMDP(LatentGaussianModel):
             driven to 0, not ``D`` outputs held at 0; off = the plain decoder.
         recognition_reads_actions: the recognition's observation LSTM also reads the actions
             (`RecognitionNet`'s ``obs_reads_actions``); off = the paper's two separate LSTMs.
+        memory_dim: width ``M`` of a deterministic memory in the prior (`PriorMemory`,
+            ``h_t = GRU(h_{t-1}, [s_{t-1}, a_t])``) that the transition reads,
+            ``p(s_t | s_{t-1}, a_t, h_t)``; the features are then ``[s_t, h_t]``
+            (``F = S + M``) and the multi-step loss must score frames. 0 = the paper's prior.
     """
 
     def __init__(
@@ -98,6 +105,7 @@ class HapticPOMDP(LatentGaussianModel):
         observation_noise: str = "gaussian",
         change_gate: bool = False,
         recognition_reads_actions: bool = False,
+        memory_dim: int = 0,
     ):
         super().__init__()
         check_sizes(
@@ -113,6 +121,8 @@ class HapticPOMDP(LatentGaussianModel):
             raise ValueError(f"observation_mode must be 'absolute' or 'delta', got {observation_mode!r}")
         if persistence_init and observation_mode != "delta":
             raise ValueError("persistence_init needs observation_mode='delta' (a decoder of the frame's change)")
+        if isinstance(memory_dim, bool) or not isinstance(memory_dim, int) or memory_dim < 0:
+            raise ValueError(f"HapticPOMDP: memory_dim must be an integer >= 0, got {memory_dim!r}")
         if change_gate and observation_mode != "delta":
             raise ValueError("change_gate needs observation_mode='delta' (a decoder of the frame's change)")
         self.observation_mode = str(observation_mode)
@@ -133,13 +143,18 @@ class HapticPOMDP(LatentGaussianModel):
             self._config["change_gate"] = True
         if recognition_reads_actions:
             self._config["recognition_reads_actions"] = True
+        if memory_dim:
+            self._config["memory_dim"] = int(memory_dim)
         if observation_noise != "gaussian":
             self._config["observation_noise"] = str(observation_noise)
         self.continuous_actions = bool(continuous_actions)
         self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
-        self.latent_dim = self.feature_dim = int(latent_dim)
+        self.latent_dim = int(latent_dim)
+        self.feature_dim = self.latent_dim + int(memory_dim)
         with seeded_init(seed):
-            self.transition = TransitionModel(latent_dim, n_actions, hidden_dim, std_floor, identity_init_transition)
+            self.transition = TransitionModel(
+                latent_dim, n_actions + memory_dim, hidden_dim, std_floor, identity_init_transition
+            )
             self.observation = ObservationModel(
                 latent_dim,
                 obs_dim,
@@ -160,6 +175,7 @@ class HapticPOMDP(LatentGaussianModel):
                 std_floor,
                 obs_reads_actions=bool(recognition_reads_actions),
             )
+            self.memory = PriorMemory(latent_dim, n_actions, memory_dim) if memory_dim else None
 
     # -- inference ---------------------------------------------------------
     def recognition_inputs(self, obs: torch.Tensor, prev: torch.Tensor) -> torch.Tensor:
@@ -225,17 +241,84 @@ class HapticPOMDP(LatentGaussianModel):
             obs_log_prob = lambda x, s: self.observation.log_prob(x, s, prev)  # noqa: E731
         else:
             obs_log_prob = self.observation.log_prob
-        return sequence_elbo(
-            q_mean, q_std, target, a1h, batch_mask(batch),
+        if self.memory is None:
+            return sequence_elbo(
+                q_mean, q_std, target, a1h, batch_mask(batch),
+                self.transition, obs_log_prob,
+                self.reward.log_prob, batch["rewards"], noise, generator, options,
+                self.decode_dist, obs if delta else None,
+            )  # fmt: skip
+        return self._memory_elbo(batch, q_mean, q_std, obs, target, a1h, obs_log_prob, noise, generator, options)
+
+    def _memory_elbo(self, batch, q_mean, q_std, obs, target, a1h, obs_log_prob, noise, generator, options):
+        """`elbo` with the prior's memory: the memory runs over the posterior samples (the
+        transition's prior of ``s_t`` reads ``h_t`` as part of its action), and the multi-step
+        loss (`overshoot_frames`) rolls ``[s, h]`` forward by `step`'s mean."""
+        opts = options or ELBOOptions()
+        horizon = int(opts.overshoot_horizon)
+        if horizon > 0 and getattr(opts, "overshoot_target", "step") != "frame":
+            raise ValueError("memory_dim: overshooting must score frames (overshooting_target='frame')")
+        if noise is None:
+            noise = standard_normal(tuple(q_mean.shape), generator, q_mean)
+        states = q_mean + q_std * noise
+        memory = self.memory.sequence(states, a1h)
+        mask = batch_mask(batch)
+        delta = self.observation_mode == "delta"
+        terms = sequence_elbo(
+            q_mean, q_std, target, torch.cat([a1h, memory], dim=-1), mask,
             self.transition, obs_log_prob,
-            self.reward.log_prob, batch["rewards"], noise, generator, options,
+            self.reward.log_prob, batch["rewards"], noise, generator, dataclasses.replace(opts, overshoot_horizon=0),
             self.decode_dist, obs if delta else None,
         )  # fmt: skip
+        if horizon > 0:
+            if getattr(opts, "overshoot_from", "sample") == "mean":
+                starts = torch.cat([q_mean, self.memory.sequence(q_mean, a1h)], dim=-1)
+            else:
+                starts = torch.cat([states, memory], dim=-1)
+            rollout = lambda z, a: (self._advance(z, a, False, None), None)  # noqa: E731
+            over = overshoot_frames(starts, obs, delta, a1h, mask, rollout, self.decode_dist, opts, generator)
+            terms["overshoot_loglik"] = over
+            terms["objective"] = terms["objective"] + opts.overshoot_weight * over
+        return terms
+
+    # -- the state with the prior's memory: [s_t, h_t] ----------------------------------
+    def features(self, obs, actions, sample=False, generator=None):
+        """The state's mean (or a reparameterised sample) at every step, ``[B, T, F]``; with
+        `memory_dim`, beside the memory ``h_t`` run over the posterior means."""
+        if self.memory is None:
+            return super().features(obs, actions, sample, generator)
+        return self.feature_sampler(obs, actions)(sample, generator)
+
+    def feature_sampler(self, obs, actions):
+        """Encodes once; every call draws from the same posterior (as `features` would)."""
+        if self.memory is None:
+            return super().feature_sampler(obs, actions)
+        mean, std = self.encode(obs, actions)
+        memory = self.memory.sequence(mean, self.embed_actions(actions))
+        return lambda sample, generator: torch.cat([sample_or_mean(mean, std, sample, generator), memory], dim=-1)
+
+    def step(self, feat, action, sample=False, generator=None):
+        """``s_{t+1}`` from ``p(s_{t+1} | s_t, a_{t+1})`` (its mean, or a sample); with
+        `memory_dim`, ``[s_{t+1}, h_{t+1}]`` from ``[s_t, h_t]``."""
+        if self.memory is None:
+            return super().step(feat, action, sample, generator)
+        return self._advance(feat, self.embed_actions(action), sample, generator)
+
+    def _advance(self, feat: torch.Tensor, action_onehot: torch.Tensor, sample: bool, generator) -> torch.Tensor:
+        """`step` of ``[s_t, h_t]`` with an embedded action ``[..., A]``."""
+        s, h = feat.split([self.latent_dim, self.memory.memory_dim], dim=-1)
+        h = self.memory.advance(s, action_onehot, h)
+        mean, std = self.transition(s, torch.cat([action_onehot, h], dim=-1))
+        return torch.cat([sample_or_mean(mean, std, sample, generator), h], dim=-1)
+
+    def decode(self, state: torch.Tensor, prev_frame: torch.Tensor | None = None) -> torch.Tensor:
+        """Decoder mean of the state ``[..., F]`` (its ``s_t`` part); see `LatentGaussianModel.decode`."""
+        return super().decode(state[..., : self.latent_dim], prev_frame)
 
     def decode_dist(self, state: torch.Tensor, prev_frame: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Decoder ``(mean, std)`` of ``s_t`` given the (predicted) previous frame (read only
         with `decoder_reads_frame`), ``[..., D]`` each."""
-        return self.observation(state, prev_frame if self.decoder_reads_frame else None)
+        return self.observation(state[..., : self.latent_dim], prev_frame if self.decoder_reads_frame else None)
 
     def loss(self, batch, generator=None, options=None):
         """Negative ELBO objective per valid step, and its terms (nats per step)."""
@@ -248,8 +331,8 @@ class HapticPOMDP(LatentGaussianModel):
 
     # -- generative model (features, step, decode, predict: LatentGaussianModel) ----
     def expected_reward(self, state: torch.Tensor) -> torch.Tensor:
-        """``E[r | s]`` under the reward head, ``[..., S] -> [...]``."""
-        return self.reward.expected(state)
+        """``E[r | s]`` under the reward head, ``[..., F] -> [...]`` (it reads ``s_t``)."""
+        return self.reward.expected(state[..., : self.latent_dim])
 
     def filter(self, batch_size: int) -> POMDPFilter:
         """Online recognition filter (see `POMDPFilter`)."""
@@ -262,7 +345,8 @@ def previous_frames(obs: torch.Tensor) -> torch.Tensor:
 
 
 class POMDPFilter(OnlineFilter):
-    """Online ``q(s_t | o_<=t, a_<=t)``: carries both LSTM states; returns the mean.
+    """Online ``q(s_t | o_<=t, a_<=t)``: carries both LSTM states; returns the mean (with
+    `memory_dim`, beside the prior's memory run over the means, as `features`).
 
     After each `step`, ``self.std`` holds the posterior std ``[B, S]``.
     """
@@ -273,11 +357,14 @@ class POMDPFilter(OnlineFilter):
         self.state = RecognitionState()
         self.std: torch.Tensor | None = None
         self.prev: torch.Tensor | None = None
+        self.memory: torch.Tensor | None = None
+        self.prev_mean: torch.Tensor | None = None
 
     def reset(self) -> None:
         """Start every episode anew."""
         super().reset()
         self.state, self.std, self.prev = RecognitionState(), None, None
+        self.memory, self.prev_mean = None, None
 
     @torch.no_grad()
     def step(self, obs, prev_action):
@@ -288,4 +375,11 @@ class POMDPFilter(OnlineFilter):
         a = self.model.embed_actions(prev_action).reshape(self.batch_size, -1)
         mean, self.std, self.state = self.model.recognition.step(self.model.recognition_inputs(o, prev), a, self.state)
         self.t += 1
-        return mean
+        if self.model.memory is None:
+            return mean
+        if self.prev_mean is None:  # h_1 = 0
+            self.memory = mean.new_zeros(self.batch_size, self.model.memory.memory_dim)
+        else:
+            self.memory = self.model.memory.advance(self.prev_mean, a, self.memory)
+        self.prev_mean = mean
+        return torch.cat([mean, self.memory], dim=-1)

@@ -23,22 +23,29 @@ class QNetwork(nn.Module):
         feature_dim: size F of the state.
         n_actions: number of phases.
         hidden: hidden width.
+        reads: how many of the state's leading values the network reads (e.g. ``s_t`` of a
+            state ``[s_t, h_t]``); None = all ``F``.
     """
 
-    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64):
+    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64, reads: int | None = None):
         super().__init__()
         check_sizes("QNetwork", feature_dim=feature_dim, n_actions=n_actions, hidden=hidden)
         self.feature_dim, self.n_actions, self.hidden = feature_dim, n_actions, hidden
-        self.net = nn.Sequential(nn.Linear(feature_dim, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
+        self.reads = check_reads("QNetwork", feature_dim, reads)
+        width = feature_dim if reads is None else reads
+        self.net = nn.Sequential(nn.Linear(width, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
 
     @property
     def config(self) -> dict[str, int]:
         """Constructor arguments."""
-        return {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden}
+        out = {"feature_dim": self.feature_dim, "n_actions": self.n_actions, "hidden": self.hidden}
+        if self.reads is not None:
+            out["reads"] = self.reads
+        return out
 
     def forward(self, s: torch.Tensor) -> torch.Tensor:
         """[..., F] states -> [..., A] action values."""
-        return self.net(s)
+        return self.net(s if self.reads is None else s[..., : self.reads])
 
     @property
     def networks(self) -> list["QNetwork"]:
@@ -55,25 +62,35 @@ class QEnsemble(nn.Module):
         n_actions: number of phases.
         hidden: hidden width of every member.
         size: number of members (>= 2).
+        reads: the leading values of the state every member reads (`QNetwork`); None = all.
         pessimism: k of the lower confidence bound ``mean_m Q_m(s, a) - k std_m Q_m(s, a)`` (the
             members' std, not Bessel-corrected) that `forward` returns; 0 = their mean. An action
             whose value the members disagree on counts for less, as in ensemble-based offline RL.
     """
 
-    def __init__(self, feature_dim: int, n_actions: int = 3, hidden: int = 64, size: int = 2, pessimism: float = 0.0):
+    def __init__(
+        self,
+        feature_dim: int,
+        n_actions: int = 3,
+        hidden: int = 64,
+        size: int = 2,
+        pessimism: float = 0.0,
+        reads: int | None = None,
+    ):
         super().__init__()
         check_sizes("QEnsemble", size=size)
         if not (pessimism >= 0.0 and math.isfinite(pessimism)):
             raise ValueError(f"QEnsemble: pessimism must be a finite number >= 0, got {pessimism!r}")
         self.feature_dim, self.n_actions, self.hidden, self.size = feature_dim, n_actions, hidden, size
         self.pessimism = float(pessimism)
-        self.members = nn.ModuleList(QNetwork(feature_dim, n_actions, hidden) for _ in range(size))
+        self.reads = check_reads("QEnsemble", feature_dim, reads)
+        self.members = nn.ModuleList(QNetwork(feature_dim, n_actions, hidden, reads) for _ in range(size))
 
     @classmethod
     def of(cls, members: list[QNetwork], pessimism: float = 0.0) -> "QEnsemble":
         """An ensemble holding (copies of) trained `members`."""
         first = members[0]
-        ens = cls(first.feature_dim, first.n_actions, first.hidden, len(members), pessimism)
+        ens = cls(first.feature_dim, first.n_actions, first.hidden, len(members), pessimism, first.reads)
         for mine, theirs in zip(ens.members, members):
             mine.load_state_dict(theirs.state_dict())
         return ens.eval()
@@ -81,13 +98,16 @@ class QEnsemble(nn.Module):
     @property
     def config(self) -> dict[str, int | float]:
         """Constructor arguments."""
-        return {
+        out = {
             "feature_dim": self.feature_dim,
             "n_actions": self.n_actions,
             "hidden": self.hidden,
             "size": self.size,
             "pessimism": self.pessimism,
         }
+        if self.reads is not None:
+            out["reads"] = self.reads
+        return out
 
     def forward(self, s: torch.Tensor) -> torch.Tensor:
         """[..., F] states -> [..., A] mean action values (less `pessimism` times their std)."""
@@ -112,6 +132,15 @@ class QEnsemble(nn.Module):
         return list(self.members)
 
 
+def check_reads(who: str, feature_dim: int, reads: int | None) -> int | None:
+    """`reads` if it is None or an integer in ``[1, feature_dim]``, else ValueError."""
+    if reads is None:
+        return None
+    if isinstance(reads, bool) or not isinstance(reads, int) or not 1 <= reads <= feature_dim:
+        raise ValueError(f"{who}: reads must be None or an integer in [1, {feature_dim}], got {reads!r}")
+    return int(reads)
+
+
 def stacked_values(nets: list[QNetwork], s: torch.Tensor) -> torch.Tensor:
     """Network ``m``'s action values of its own states ``s[m]``: ``[M, N, F] -> [M, N, A]``.
 
@@ -123,7 +152,7 @@ def stacked_values(nets: list[QNetwork], s: torch.Tensor) -> torch.Tensor:
     if len(nets) == 1:
         return nets[0](s[0])[None]
     layers = [[net.net[i] for net in nets] for i in (0, 2)]
-    h = s
+    h = s if nets[0].reads is None else s[..., : nets[0].reads]
     for k, group in enumerate(layers):
         w = torch.stack([layer.weight for layer in group]).transpose(1, 2)
         b = torch.stack([layer.bias for layer in group])[:, None]

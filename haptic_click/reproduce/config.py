@@ -80,6 +80,10 @@ class ReproduceConfig:
     the frame itself (the paper)."""
     ours_recognition_change: bool = True
     """Ours' recognition LSTM also reads the change of the frame o_t - o_{t-1} (the paper: o_t only)."""
+    ours_memory: int | None = None
+    """Width of a deterministic memory in ours' prior (`HapticPOMDP`'s ``memory_dim``: ``h_t =
+    GRU(h_{t-1}, [s_{t-1}, a_t])`` read by the transition; the policy then reads ``[s_t, h_t]``);
+    None = the paper's prior."""
     ours_recognition_actions: bool = False
     """Ours' recognition: the observation LSTM also reads the actions (`HapticPOMDP`'s
     ``recognition_reads_actions``); False = the paper's two separate LSTMs."""
@@ -198,6 +202,7 @@ class ReproduceConfig:
             observation_mode=self.ours_observation_mode,
             recognition_change=self.ours_recognition_change,
             recognition_reads_actions=self.ours_recognition_actions,
+            memory_dim=self.ours_memory or 0,
             seed=seed,
             continuous_actions=continuous_actions,
             decoder_reads_frame=self.ours_decoder_reads_frame,
