@@ -82,8 +82,12 @@ class ReproduceConfig:
     """Ours' recognition LSTM also reads the change of the frame o_t - o_{t-1} (the paper: o_t only)."""
     ours_memory: int | None = None
     """Width of a deterministic memory in ours' prior (`HapticPOMDP`'s ``memory_dim``: ``h_t =
-    GRU(h_{t-1}, [s_{t-1}, a_t])`` read by the transition; the policy then reads ``[s_t, h_t]``);
-    None = the paper's prior."""
+    GRU(h_{t-1}, [s_{t-1}, a_t])`` read by the transition, as in PlaNet's RSSM; ours' state is then
+    ``[s_t, h_t]``: give `q` ``reads="latent"`` so that its Q-network reads ``s_t`` alone); None =
+    the paper's prior. 64 takes 3 % off the stirrer's 10-step error and 9 % off the fan's (past the
+    LSTM's), under 1 % off the speaker's, with the full run's policies (`bench/results/ablation_memory.json`);
+    off because at the quick run's budget the speaker's policy loses 2-5 points (90.6 / 89.6 / 92.0 %
+    on seeds 0 / 1 / 2 against 92.6 / 94.8 / 94.6 %), below the quick run's 90 %."""
     ours_recognition_actions: bool = False
     """Ours' recognition: the observation LSTM also reads the actions (`HapticPOMDP`'s
     ``recognition_reads_actions``); False = the paper's two separate LSTMs."""
