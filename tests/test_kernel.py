@@ -206,7 +206,9 @@ def test_failure_codes_follow_the_failure_names():
 
 
 def test_detent_tables_are_the_full_evaluation():
-    """The tables evaluated on each episode's support window equal the whole-grid evaluation bit for bit."""
+    """The tables evaluated on each episode's support window equal the whole-grid evaluation: the
+    wells bit for bit, the switches to 2 ulp (numpy's vectorised ``x ** 1.5`` differs from the
+    compiled kernel's libm power in the last bit on some CPUs, e.g. 54 of 1001 values on an AMD EPYC)."""
     from haptic_click.sim.knobs import switch_torque, wells_torque
     from haptic_click.sim.physics import _GRID, detent_tables
 
@@ -222,7 +224,11 @@ def test_detent_tables_are_the_full_evaluation():
                 full = wells_torque(
                     _GRID - p["free_travel"], p["spacing"], p["capture"], p["detent_peak"], p["snap"], spec.n_wells
                 )
-            np.testing.assert_array_equal(table.view(np.int64), full.view(np.int64))
+            if spec.mechanism == "switch":
+                np.testing.assert_array_max_ulp(table, full, maxulp=2)
+                assert np.array_equal(table == 0, full == 0)  # the same support, exactly
+            else:
+                np.testing.assert_array_equal(table.view(np.int64), full.view(np.int64))
 
 
 @pytest.mark.parametrize("knob", KNOB_NAMES)

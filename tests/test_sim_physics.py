@@ -211,8 +211,10 @@ def test_detent_tables(knob, seed):
 
 
 @pytest.mark.parametrize("knob", [k for k in KNOB_NAMES if KNOBS[k].mechanism == "switch"])
-def test_compiled_switch_windows_are_the_numpy_function_bit_for_bit(knob):
-    """`detent.switch_windows` (the tables' compiled pass) against `knobs.switch_torque` on 300 episodes."""
+def test_compiled_switch_windows_are_the_numpy_function_to_2_ulp(knob):
+    """`detent.switch_windows` (the tables' compiled pass) against `knobs.switch_torque` on 300 episodes:
+    to 2 ulp, as numpy's vectorised ``x ** 1.5`` rounds otherwise than libm's power in the last bit
+    on some CPUs (the simulator runs the compiled pass only); zero at exactly the same points."""
     spec, rng = KNOBS[knob], np.random.default_rng(3)
     p = stack_params([draw_knob_params(spec, rng) for _ in range(300)])
     keys = ("click_start", "click_width", "peak_fraction", "detent_peak", "snap")
@@ -223,7 +225,9 @@ def test_compiled_switch_windows_are_the_numpy_function_bit_for_bit(knob):
     u[:, :4] = np.concatenate([q["click_start"], u_peak, u_peak + q["snap"], q["click_start"] + q["click_width"]], 1)
     got = np.empty(u.shape)
     switch_windows(u.ravel(), 400 * np.arange(300), *(p[k] for k in keys), got)  # on the branches' edges too
-    np.testing.assert_array_equal(got.view(np.int64), switch_torque(u, *(q[k] for k in keys)).view(np.int64))
+    want = switch_torque(u, *(q[k] for k in keys))
+    np.testing.assert_array_max_ulp(got, want, maxulp=2)
+    assert np.array_equal(got == 0, want == 0) and np.array_equal(np.signbit(got), np.signbit(want))
 
 
 def test_compiled_wells_windows_are_the_numpy_function_bit_for_bit():

@@ -51,7 +51,9 @@ def detent_tables(spec: KnobSpec, params: list[dict[str, float]] | dict[str, np.
     of grid points that covers its `detent_support` (plus two points either
     side, `detent_windows`); the rest of each table is the zero the function
     gives there. Every entry is the function's value at that grid point, so the
-    tables are the full per-episode evaluation's bit for bit, several times faster.
+    tables are the full per-episode evaluation's (bit for bit for the wells; for the
+    switches to an ulp or two where numpy's vectorised power rounds otherwise than the
+    compiled kernel's), several times faster.
     """
     start, values = detent_windows(spec, params)
     table = np.zeros((len(start), len(_GRID)))
