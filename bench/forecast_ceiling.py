@@ -15,6 +15,12 @@ LSTM models of every knob and seed (``--run``), with the L2 error over the 44 va
 `evaluate.prediction`. Prints one line per knob and predictor and writes JSON (``--out``); it
 asserts nothing.
 
+Where does a forecaster's error grow with the horizon? ``by_click`` splits the starts ``t`` that
+have 10 steps ahead inside the episode (the same starts at every horizon): holding, turning with
+no click in the next 10 steps, the click within them (``t < click <= t + 10``, the click's frame
+from the ground truth), after the click. The click's time is what the task hides, and the full
+state knows it.
+
     python bench/forecast_ceiling.py [--knobs fan] [--episodes 64] [--draws 8] [--run runs/full]
 """
 
@@ -58,6 +64,7 @@ def record(knob: str, n: int, seed: int) -> tuple[dict, list[BatchSim]]:
         "obs": (np.stack(frames, 1) * pad[..., None]).astype(np.float32),
         "actions": np.stack(acts, 1) * pad,
         "lengths": lengths,
+        "click_step": np.asarray(sim.click_step).copy(),  # the frame index of the click, -1: none
     }
     return arrays, states
 
@@ -103,16 +110,48 @@ def ceiling_predictions(
     return out
 
 
-def errors_of(pred: dict[int, np.ndarray], arrays: dict) -> dict[int, float]:
-    """Mean L2 error at every horizon over the steps with ``t + h`` inside the episode (as `prediction_errors`)."""
+def errors_of(pred: dict[int, np.ndarray], arrays: dict, starts: np.ndarray | None = None) -> dict[int, float]:
+    """Mean L2 error at every horizon over the steps with ``t + h`` inside the episode (as
+    `prediction_errors`), or over the starts ``t`` where `starts` [B, T] is True."""
     obs, lengths = arrays["obs"], arrays["lengths"]
     t = obs.shape[1]
     out = {}
     for h in HORIZONS:
         valid = np.arange(t - h)[None, :] + h < lengths[:, None]
+        if starts is not None:
+            valid &= starts[:, : t - h]
         err = np.linalg.norm(pred[h][:, : t - h] - obs[:, h:], axis=-1)
         out[h] = float(err[valid].mean())
     return out
+
+
+def click_groups(arrays: dict) -> dict[str, np.ndarray]:
+    """[B, T] start masks of `by_click`: the starts ``t`` with all of ``HORIZONS`` inside the
+    episode, split into holding (``a_{t+1}`` is hold), turning with the click more than
+    ``max(HORIZONS)`` steps ahead (or never), the click within them, and after the click."""
+    acts = arrays["actions"]
+    b, t = acts.shape
+    hmax = max(HORIZONS)
+    start = np.arange(t)[None, :]
+    full = start + hmax < arrays["lengths"][:, None]
+    click = np.where(arrays["click_step"] >= 0, arrays["click_step"], t + hmax)[:, None]
+    holding = np.concatenate([acts[:, 1:] == 0, np.zeros((b, 1), bool)], 1)
+    ahead = (start < click) & (click <= start + hmax)
+    after = start >= click
+    return {
+        "holding": full & holding & ~ahead & ~after,
+        f"turning, no click within {hmax} steps": full & ~holding & ~ahead & ~after,
+        f"click within {hmax} steps": full & ahead,
+        "after the click": full & after,
+    }
+
+
+def model_predictions(path: Path, arrays: dict) -> dict[int, np.ndarray]:
+    """``{h: [B, T, D]}``: a checkpoint's h-step forecasts from every step (as `prediction_errors`)."""
+    model = load_checkpoint(path).eval()
+    with torch.no_grad():
+        pred = model.predict(torch.as_tensor(arrays["obs"]), torch.as_tensor(arrays["actions"]), HORIZONS)
+    return {h: p.numpy() for h, p in pred.items()}
 
 
 def model_errors(path: Path, arrays: dict) -> dict[int, float]:
@@ -136,19 +175,34 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     results: dict[str, dict] = {}
+    by_click: dict[str, dict] = {}
     for knob in args.knobs:
         arrays, states = record(knob, args.episodes, args.seed)
-        rows = {"last_frame": errors_of({h: arrays["obs"] for h in HORIZONS}, arrays)}
+        preds = {"last_frame": {h: arrays["obs"] for h in HORIZONS}}
         for name, pred in ceiling_predictions(arrays, states, args.draws, args.seed).items():
-            rows[f"full state ({name})"] = errors_of(pred, arrays)
+            preds[f"full state ({name})"] = pred
+        rows = {name: errors_of(pred, arrays) for name, pred in preds.items()}
         if args.run:
             for folder in sorted(Path(args.run).glob("seed_*")):
                 for rep in ("ours", "lstm"):
-                    rows[f"{rep} ({folder.name})"] = model_errors(folder / knob / f"{rep}.pt", arrays)
+                    path = folder / knob / f"{rep}.pt"
+                    rows[f"{rep} ({folder.name})"] = model_errors(path, arrays)
+                    preds[f"{rep} ({folder.name})"] = model_predictions(path, arrays)
         results[knob] = rows
+        groups = click_groups(arrays)
+        by_click[knob] = {
+            group: {"starts": int(mask.sum()), **{name: errors_of(p, arrays, mask) for name, p in preds.items()}}
+            for group, mask in groups.items()
+        }
         for name, errs in rows.items():
             figures = " / ".join(f"{errs[h]:.3f}" for h in HORIZONS)
             print(f"{knob:8s} {name:28s} {figures}   10-step / 1-step {errs[10] / errs[1]:.2f}", flush=True)
+        for group, table in by_click[knob].items():
+            print(f"{knob:8s} {group} ({table['starts']} starts):")
+            for name in preds:
+                errs = table[name]
+                figures = " / ".join(f"{errs[h]:.3f}" for h in HORIZONS)
+                print(f"{knob:8s}   {name:26s} {figures}   10-step / 1-step {errs[10] / errs[1]:.2f}", flush=True)
     write_report(
         args.out,
         {
@@ -157,6 +211,7 @@ def main() -> None:
             "args": vars(args),
             "horizons": list(HORIZONS),
             "results": results,
+            "by_click": by_click,
             "machine": machine(),
         },
     )
