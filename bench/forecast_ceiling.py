@@ -34,8 +34,6 @@ import numpy as np
 import torch
 from report import machine, run_timed, write_report
 
-from haptic_click.data.dataset import HapticDataset
-from haptic_click.evaluate.prediction import prediction_errors
 from haptic_click.sim.batch import NOISE_AHEAD, BatchSim
 from haptic_click.sim.controller import ChanceController
 from haptic_click.sim.knobs import KNOB_NAMES
@@ -147,21 +145,12 @@ def click_groups(arrays: dict) -> dict[str, np.ndarray]:
 
 
 def model_predictions(path: Path, arrays: dict) -> dict[int, np.ndarray]:
-    """``{h: [B, T, D]}``: a checkpoint's h-step forecasts from every step (as `prediction_errors`)."""
+    """``{h: [B, T, D]}``: a checkpoint's h-step forecasts from every step (`errors_of` scores them
+    as `evaluate.prediction.prediction_errors` does: the same figures to float32 rounding)."""
     model = load_checkpoint(path).eval()
     with torch.no_grad():
         pred = model.predict(torch.as_tensor(arrays["obs"]), torch.as_tensor(arrays["actions"]), HORIZONS)
     return {h: p.numpy() for h, p in pred.items()}
-
-
-def model_errors(path: Path, arrays: dict) -> dict[int, float]:
-    model = load_checkpoint(path)
-    n, t = arrays["actions"].shape
-    data = HapticDataset(
-        obs=arrays["obs"], actions=arrays["actions"], rewards=np.zeros((n, t), np.int8),
-        lengths=arrays["lengths"], success=np.zeros(n, bool),
-    )  # fmt: skip
-    return {h: float(e.mean()) for h, e in prediction_errors(model, data, HORIZONS).items()}
 
 
 def main() -> None:
@@ -185,9 +174,9 @@ def main() -> None:
         if args.run:
             for folder in sorted(Path(args.run).glob("seed_*")):
                 for rep in ("ours", "lstm"):
-                    path = folder / knob / f"{rep}.pt"
-                    rows[f"{rep} ({folder.name})"] = model_errors(path, arrays)
-                    preds[f"{rep} ({folder.name})"] = model_predictions(path, arrays)
+                    name = f"{rep} ({folder.name})"
+                    preds[name] = model_predictions(folder / knob / f"{rep}.pt", arrays)
+                    rows[name] = errors_of(preds[name], arrays)
         results[knob] = rows
         groups = click_groups(arrays)
         by_click[knob] = {
